@@ -1,0 +1,27 @@
+//! Subcommands. Each lives in its own file; this one only dispatches and
+//! turns an error into one line on stderr and a non-zero exit code.
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "stepwise", version, about = "Plan and control a legged robot one footstep at a time")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {}
+
+pub fn run() -> ExitCode {
+    let cli = Cli::parse();
+    let result: Result<(), String> = match cli.command {};
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("error: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}

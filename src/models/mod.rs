@@ -1,0 +1,2 @@
+//! Walking models.
+pub mod compass_gait;

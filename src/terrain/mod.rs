@@ -1,0 +1,1 @@
+//! Terrain cost maps and local foothold cost models (issue 3).
