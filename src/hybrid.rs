@@ -1,1 +1,123 @@
-//! TODO
+//! The hybrid-model abstraction: everything the integrator, the return map
+//! and the linearisers need from a walking model, and nothing more.
+//!
+//! A model has a full state `q` (dimension `NQ`), a section state `x`
+//! (dimension `NX`, the Poincaré section just before touchdown, possibly
+//! augmented with discrete states such as the foothold) and once-per-step
+//! controls `u` (dimension `NU`). One step of the return map is
+//!
+//! ```text
+//! q⁻ = D⁻¹(x)  →  q⁺ = M(q⁻, u)  →  q̇ = f(t, q, u) until the guard fires at t_c  →  x' = D(q(t_c), x)
+//! ```
+//!
+//! Symbols: `f` flow, `φ` guard (positive during the swing, its downward zero
+//! crossing is the touchdown), `M` reset (impact map with impulses), `D`
+//! projection onto the section, `D⁻¹` lift. `t` is the time since the step's
+//! impact [s]. Every map comes in a scalar-generic form (so that forward-mode
+//! dual numbers can run through it) and with its exact Jacobians, following
+//! the `calc`/`calcDiff` contract of Crocoddyl.
+
+use nalgebra::{SMatrix, SVector};
+use num_dual::DualNum;
+
+/// A scalar the models and the integrator can compute with: `f64`, or a
+/// forward-mode dual number over `f64` (num-dual).
+pub trait Real: DualNum<Primitive = f64> + Copy + Send + Sync {}
+impl<T: DualNum<Primitive = f64> + Copy + Send + Sync> Real for T {}
+
+/// Why a swing phase ended in a fall instead of a regular touchdown.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FallReason {
+    /// The hip went below the ground (stance leg past horizontal).
+    HipBelowGround,
+    /// The stance leg rotated backwards behind the vertical: gravity pulls it
+    /// further back and the walker cannot vault over its stance toe.
+    FellBackward,
+    /// The swing toe struck the ground just as the legs passed each other
+    /// (a zero-length step), which no gait survives.
+    StrikeAtMidStance,
+}
+
+impl FallReason {
+    /// A short human-readable description.
+    pub fn describe(self) -> &'static str {
+        match self {
+            FallReason::HipBelowGround => "hip below the ground",
+            FallReason::FellBackward => "stance leg fell backwards past the vertical",
+            FallReason::StrikeAtMidStance => "swing toe struck the ground at mid-stance",
+        }
+    }
+}
+
+/// A hybrid walking model with one continuous phase per step.
+///
+/// Adding a walker means implementing this trait; the integrator, the return
+/// map and the linearisers are generic over it.
+pub trait HybridModel<const NQ: usize, const NX: usize, const NU: usize>: Sync {
+    /// Names of the controls, in order (used in errors and outputs).
+    fn control_names(&self) -> [&'static str; NU];
+
+    /// Lower and upper bounds of the controls.
+    fn control_bounds(&self) -> (SVector<f64, NU>, SVector<f64, NU>);
+
+    /// The flow `q̇ = f(t, q, u)`.
+    fn flow<T: Real>(&self, t: T, q: &SVector<T, NQ>, u: &SVector<T, NU>) -> SVector<T, NQ>;
+
+    /// `(f, ∂f/∂q, ∂f/∂u)` at `(t, q, u)`.
+    #[allow(clippy::type_complexity)]
+    fn flow_jacobians(
+        &self,
+        t: f64,
+        q: &SVector<f64, NQ>,
+        u: &SVector<f64, NU>,
+    ) -> (SVector<f64, NQ>, SMatrix<f64, NQ, NQ>, SMatrix<f64, NQ, NU>);
+
+    /// Touchdown witness: positive during the swing; the step ends at its
+    /// first downward zero crossing.
+    fn guard<T: Real>(&self, q: &SVector<T, NQ>) -> T;
+
+    /// Time derivative of the guard, `∇φ(q)·q̇`, along `q_dot`.
+    fn guard_rate<T: Real>(&self, q: &SVector<T, NQ>, q_dot: &SVector<T, NQ>) -> T;
+
+    /// Gradient of the active branch of the guard at `q`.
+    fn guard_gradient(&self, q: &SVector<f64, NQ>) -> SVector<f64, NQ>;
+
+    /// Times (since the impact) where `f` is not smooth in `t`; the integrator
+    /// stops exactly there rather than stepping across.
+    fn breakpoints(&self) -> &[f64];
+
+    /// Checked after every accepted integration step: has the walker fallen?
+    fn check_swing(&self, q: &SVector<f64, NQ>) -> Option<FallReason>;
+
+    /// Checked at touchdown: is this a regular heel strike?
+    fn check_touchdown(&self, q_minus: &SVector<f64, NQ>) -> Option<FallReason>;
+
+    /// The impact map with impulses, `q⁺ = M(q⁻, u)`.
+    fn reset<T: Real>(&self, q_minus: &SVector<T, NQ>, u: &SVector<T, NU>) -> SVector<T, NQ>;
+
+    /// `(∂M/∂q⁻, ∂M/∂u)`.
+    fn reset_jacobians(
+        &self,
+        q_minus: &SVector<f64, NQ>,
+        u: &SVector<f64, NU>,
+    ) -> (SMatrix<f64, NQ, NQ>, SMatrix<f64, NQ, NU>);
+
+    /// The lift `q⁻ = D⁻¹(x)`.
+    fn lift<T: Real>(&self, x: &SVector<T, NX>) -> SVector<T, NQ>;
+
+    /// `∂D⁻¹/∂x`.
+    fn lift_jacobian(&self, x: &SVector<f64, NX>) -> SMatrix<f64, NQ, NX>;
+
+    /// The projection `x' = D(q⁻', x)`: the next section state from the
+    /// state at the next touchdown and the current section state (which
+    /// carries the discrete states, e.g. the foothold).
+    fn project<T: Real>(&self, q_next: &SVector<T, NQ>, x: &SVector<T, NX>) -> SVector<T, NX>;
+
+    /// `(∂D/∂q⁻', ∂D/∂x)`.
+    fn project_jacobians(
+        &self,
+        q_next: &SVector<f64, NQ>,
+        x: &SVector<f64, NX>,
+    ) -> (SMatrix<f64, NX, NQ>, SMatrix<f64, NX, NX>);
+}

@@ -18,10 +18,12 @@
 //! derivation of the model and of the linearisation.
 
 pub mod error;
+pub mod gait;
 pub mod hybrid;
 pub mod integrate;
 pub mod linearize;
 pub mod models;
+pub mod reference;
 pub mod return_map;
 pub mod terrain;
 

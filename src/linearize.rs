@@ -1,1 +1,284 @@
-//! TODO
+//! Four ways to linearise the return map, chosen by value (paper eq. 9,
+//! Table I): `A = ∂P/∂x`, `B = ∂P/∂u`, the foothold row included.
+//!
+//! - [`Linearizer::Analytic`]: one forward pass integrating the state with
+//!   its sensitivities `S_x = ∂q/∂x`, `S_u = ∂q/∂u` on the same steps
+//!   (`Ṡ_x = F_q S_x`, `Ṡ_u = F_q S_u + F_u`, from `S_x(0) = M_q D⁻¹_x`,
+//!   `S_u(0) = M_u`), then the impact-time sensitivity
+//!   `∂t_c = −(∇φ·S)/(∇φ·q̇⁻)` (paper eqs. 24–28) and
+//!   `A = D_q (S_x + q̇⁻ ∂t_c/∂x) + D_x`, `B = D_q (S_u + q̇⁻ ∂t_c/∂u)`.
+//!   The impact is already inside the initial condition, so `M_q` appears
+//!   once (the paper's printed eqs. 29–30 apply it a second time).
+//! - [`Linearizer::ForwardDifference`], [`Linearizer::CentralDifference`]:
+//!   one plain step per perturbed coordinate, steps from theory:
+//!   `h = √ε·max(|z|, 1)` and `h = ∛ε·max(|z|, 1)`, with `ε` the noise level
+//!   of one step, taken as the integrator's relative tolerance (not machine
+//!   epsilon: the adaptive integrator's output is only that smooth).
+//! - [`Linearizer::Dual`]: forward-mode dual numbers (num-dual) through the
+//!   whole step — lift, impact, every RK stage and the event location.
+
+use num_dual::DualStruct;
+use crate::hybrid::HybridModel;
+use crate::integrate::{self, Ending, OdeState, Problem};
+use crate::return_map::{Jacobians, Primary, ReturnMap, StepOutcome, Swing};
+use crate::Error;
+use nalgebra::{Const, SMatrix, SVector, U1};
+use num_dual::DualSVec64;
+
+/// How to compute `(A, B)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Linearizer {
+    Analytic,
+    ForwardDifference,
+    CentralDifference,
+    Dual,
+}
+
+impl Linearizer {
+    pub const ALL: [Linearizer; 4] = [
+        Linearizer::Analytic,
+        Linearizer::ForwardDifference,
+        Linearizer::CentralDifference,
+        Linearizer::Dual,
+    ];
+
+    /// The name used on the command line and in outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Linearizer::Analytic => "analytic",
+            Linearizer::ForwardDifference => "forward",
+            Linearizer::CentralDifference => "central",
+            Linearizer::Dual => "dual",
+        }
+    }
+
+    /// Parse a command-line name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Linearizer::ALL.into_iter().find(|m| m.name() == name)
+    }
+}
+
+/// The state with its sensitivities, integrated together.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Sensitivity<const NQ: usize, const NX: usize, const NU: usize> {
+    q: SVector<f64, NQ>,
+    s_x: SMatrix<f64, NQ, NX>,
+    s_u: SMatrix<f64, NQ, NU>,
+}
+
+impl<const NQ: usize, const NX: usize, const NU: usize> OdeState for Sensitivity<NQ, NX, NU> {
+    type T = f64;
+    fn zero() -> Self {
+        Sensitivity { q: SVector::zeros(), s_x: SMatrix::zeros(), s_u: SMatrix::zeros() }
+    }
+    #[inline]
+    fn axpy(&mut self, a: f64, x: &Self) {
+        self.q.axpy(a, &x.q, 1.0);
+        self.s_x += x.s_x * a;
+        self.s_u += x.s_u * a;
+    }
+    fn error_norm(err: &Self, y0: &Self, y1: &Self, rtol: f64, atol: f64) -> f64 {
+        <SVector<f64, NQ> as OdeState>::error_norm(&err.q, &y0.q, &y1.q, rtol, atol)
+    }
+}
+
+impl<const NQ: usize, const NX: usize, const NU: usize> Primary<NQ> for Sensitivity<NQ, NX, NU> {
+    fn primary(&self) -> SVector<f64, NQ> {
+        self.q
+    }
+}
+
+/// The swing with its variational equations.
+struct Variational<'a, M, const NQ: usize, const NX: usize, const NU: usize> {
+    model: &'a M,
+    u: SVector<f64, NU>,
+}
+
+impl<M, const NQ: usize, const NX: usize, const NU: usize> Problem for Variational<'_, M, NQ, NX, NU>
+where
+    M: HybridModel<NQ, NX, NU>,
+{
+    type Y = Sensitivity<NQ, NX, NU>;
+    #[inline]
+    fn rhs(&self, t: f64, y: &Self::Y) -> Self::Y {
+        let (f, f_q, f_u) = self.model.flow_jacobians(t, &y.q, &self.u);
+        Sensitivity { q: f, s_x: f_q * y.s_x, s_u: f_q * y.s_u + f_u }
+    }
+    fn guard(&self, y: &Self::Y) -> f64 {
+        self.model.guard(&y.q)
+    }
+    fn guard_rate(&self, y: &Self::Y, y_dot: &Self::Y) -> f64 {
+        self.model.guard_rate(&y.q, &y_dot.q)
+    }
+    fn check(&self, y: &Self::Y) -> Option<crate::hybrid::FallReason> {
+        self.model.check_swing(&y.q)
+    }
+    fn breakpoints(&self) -> &[f64] {
+        self.model.breakpoints()
+    }
+}
+
+impl<M> ReturnMap<'_, M> {
+    /// One step and its Jacobians. The Jacobians are `None` when the step
+    /// (or, for finite differences, a perturbed step) is not a regular
+    /// touchdown. `ND` must equal `NX + NU` (the number of dual directions;
+    /// stable Rust cannot compute it from the other two).
+    #[allow(clippy::type_complexity)]
+    pub fn linearize<const NQ: usize, const NX: usize, const NU: usize, const ND: usize>(
+        &self,
+        method: Linearizer,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> Result<(StepOutcome<NQ, NX>, Option<Jacobians<NX, NU>>), Error>
+    where
+        M: HybridModel<NQ, NX, NU>,
+    {
+        if ND != NX + NU {
+            return Err(Error::DimensionMismatch { what: "dual directions", expected: NX + NU, found: ND });
+        }
+        Ok(match method {
+            Linearizer::Analytic => self.analytic(x, u),
+            Linearizer::ForwardDifference => self.finite_difference(x, u, false),
+            Linearizer::CentralDifference => self.finite_difference(x, u, true),
+            Linearizer::Dual => self.dual::<NQ, NX, NU, ND>(x, u),
+        })
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn analytic<const NQ: usize, const NX: usize, const NU: usize>(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (StepOutcome<NQ, NX>, Option<Jacobians<NX, NU>>)
+    where
+        M: HybridModel<NQ, NX, NU>,
+    {
+        let model = self.model;
+        let q_minus = model.lift(x);
+        let (m_q, m_u) = model.reset_jacobians(&q_minus, u);
+        let q_plus = model.reset(&q_minus, u);
+        let y0 = Sensitivity { q: q_plus, s_x: m_q * model.lift_jacobian(x), s_u: m_u };
+        let ending = integrate::integrate(&Variational { model, u: *u }, y0, &self.settings, None);
+        let jacobians = match &ending {
+            Ending::Event { y, y_dot, .. } => {
+                let grad = model.guard_gradient(&y.q);
+                let rate = grad.dot(&y_dot.q);
+                let dt_dx = -(grad.transpose() * y.s_x) / rate;
+                let dt_du = -(grad.transpose() * y.s_u) / rate;
+                let (d_q, d_x) = model.project_jacobians(&y.q, x);
+                Some(Jacobians {
+                    a: d_q * (y.s_x + y_dot.q * dt_dx) + d_x,
+                    b: d_q * (y.s_u + y_dot.q * dt_du),
+                })
+            }
+            _ => None,
+        };
+        let outcome = self.finish::<NQ, NX, NU, _>(x, q_plus, ending);
+        let jacobians = if outcome.impact().is_some() { jacobians } else { None };
+        (outcome, jacobians)
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn finite_difference<const NQ: usize, const NX: usize, const NU: usize>(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        central: bool,
+    ) -> (StepOutcome<NQ, NX>, Option<Jacobians<NX, NU>>)
+    where
+        M: HybridModel<NQ, NX, NU>,
+    {
+        let outcome = self.step(x, u);
+        let Some(nominal) = outcome.impact() else {
+            return (outcome, None);
+        };
+        let eps = f64::EPSILON;
+        let rel = if central { eps.cbrt() } else { eps.sqrt() };
+        let next = |x: &SVector<f64, NX>, u: &SVector<f64, NU>| self.step(x, u).impact().map(|s| s.x_next);
+        // Column of the Jacobian along one coordinate `z` with perturbation `dz`.
+        let column = |z: f64, perturb: &dyn Fn(f64) -> Option<SVector<f64, NX>>| -> Option<SVector<f64, NX>> {
+            let h = rel * z.abs().max(1.0);
+            if central {
+                Some((perturb(h)? - perturb(-h)?) / (2.0 * h))
+            } else {
+                Some((perturb(h)? - nominal.x_next) / h)
+            }
+        };
+        let mut a = SMatrix::<f64, NX, NX>::zeros();
+        let mut b = SMatrix::<f64, NX, NU>::zeros();
+        for j in 0..NX {
+            let perturb = |h: f64| {
+                let mut xp = *x;
+                xp[j] += h;
+                next(&xp, u)
+            };
+            match column(x[j], &perturb) {
+                Some(c) => a.set_column(j, &c),
+                None => return (outcome, None),
+            }
+        }
+        for j in 0..NU {
+            let perturb = |h: f64| {
+                let mut up = *u;
+                up[j] += h;
+                next(x, &up)
+            };
+            match column(u[j], &perturb) {
+                Some(c) => b.set_column(j, &c),
+                None => return (outcome, None),
+            }
+        }
+        (outcome, Some(Jacobians { a, b }))
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn dual<const NQ: usize, const NX: usize, const NU: usize, const ND: usize>(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (StepOutcome<NQ, NX>, Option<Jacobians<NX, NU>>)
+    where
+        M: HybridModel<NQ, NX, NU>,
+    {
+        type D<const N: usize> = DualSVec64<N>;
+        let model = self.model;
+        let xd: SVector<D<ND>, NX> = SVector::from_fn(|i, _| D::<ND>::from_re(x[i]).derivative(i));
+        let ud: SVector<D<ND>, NU> = SVector::from_fn(|i, _| D::<ND>::from_re(u[i]).derivative(NX + i));
+        let q_plus = model.reset(&model.lift(&xd), &ud);
+        let swing = Swing::<M, D<ND>, NQ, NX, NU> { model, u: ud };
+        let ending = integrate::integrate(&swing, q_plus, &self.settings, None);
+        let jacobians = match &ending {
+            Ending::Event { y, .. } => {
+                let x_next = model.project(y, &xd);
+                let mut a = SMatrix::<f64, NX, NX>::zeros();
+                let mut b = SMatrix::<f64, NX, NU>::zeros();
+                for i in 0..NX {
+                    let d = x_next[i].eps.unwrap_generic(Const::<ND>, U1);
+                    for j in 0..NX {
+                        a[(i, j)] = d[j];
+                    }
+                    for j in 0..NU {
+                        b[(i, j)] = d[NX + j];
+                    }
+                }
+                Some(Jacobians { a, b })
+            }
+            _ => None,
+        };
+        let outcome = self.finish::<NQ, NX, NU, _>(x, q_plus.map(|v| v.re()), ending);
+        let jacobians = if outcome.impact().is_some() { jacobians } else { None };
+        (outcome, jacobians)
+    }
+}
+
+/// Largest entry-wise disagreement between two linearisations, relative to
+/// the largest entry of each matrix of the reference:
+/// `max(max|ΔA|/max|A|, max|ΔB|/max|B|)`.
+pub fn relative_disagreement<const NX: usize, const NU: usize>(
+    reference: &Jacobians<NX, NU>,
+    other: &Jacobians<NX, NU>,
+) -> f64 {
+    let rel = |delta: f64, scale: f64| delta / scale.max(f64::MIN_POSITIVE);
+    rel((reference.a - other.a).amax(), reference.a.amax()).max(rel((reference.b - other.b).amax(), reference.b.amax()))
+}

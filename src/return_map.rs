@@ -1,1 +1,182 @@
-//! TODO
+//! The step-to-step return map `x[n+1] = P(x[n], u[n])` (paper eq. 7).
+//!
+//! `x` is the section state just before a touchdown, `u` the once-per-step
+//! controls. One step lifts `x` to the full state (`D⁻¹`), applies the impact
+//! with impulses (`M`), integrates the controlled swing until the guard
+//! fires, and projects the touchdown state back (`D`). The outcome is a
+//! value: a regular touchdown, a fall (with where and why), or no touchdown
+//! within the time limit.
+//!
+//! Symbols: `q_minus` full state just before the next touchdown, `q_plus`
+//! just after this step's impact, `time` the step's duration [s].
+
+use num_dual::DualStruct;
+use crate::hybrid::{FallReason, HybridModel, Real};
+use crate::integrate::{self, Ending, OdeState, Problem, Settings, StepRecord};
+use nalgebra::{SMatrix, SVector};
+
+/// A completed step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Step<const NQ: usize, const NX: usize> {
+    /// The next section state `x[n+1]`.
+    pub x_next: SVector<f64, NX>,
+    /// Full state just after this step's impact.
+    pub q_plus: SVector<f64, NQ>,
+    /// Full state at the touchdown ending the step.
+    pub q_minus: SVector<f64, NQ>,
+    /// Duration of the swing [s].
+    pub time: f64,
+    /// Number of accepted integration steps.
+    pub integrator_steps: usize,
+}
+
+/// What one step of the return map did. A fall is an outcome, not an error.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum StepOutcome<const NQ: usize, const NX: usize> {
+    /// A regular touchdown.
+    Impact(Step<NQ, NX>),
+    /// The walker fell at `time` [s] after the impact, in state `q`.
+    Fell { reason: FallReason, time: f64, q: SVector<f64, NQ> },
+    /// No touchdown within the time or step limit.
+    NoImpact { time: f64, q: SVector<f64, NQ> },
+}
+
+impl<const NQ: usize, const NX: usize> StepOutcome<NQ, NX> {
+    /// The completed step, if there was one.
+    pub fn impact(&self) -> Option<&Step<NQ, NX>> {
+        match self {
+            StepOutcome::Impact(step) => Some(step),
+            _ => None,
+        }
+    }
+
+    /// A short label: `impact`, `fell: <reason>` or `no_impact`.
+    pub fn label(&self) -> String {
+        match self {
+            StepOutcome::Impact(_) => "impact".into(),
+            StepOutcome::Fell { reason, .. } => format!("fell: {}", reason.describe()),
+            StepOutcome::NoImpact { .. } => "no_impact".into(),
+        }
+    }
+}
+
+/// The swing phase as an initial-value problem over any scalar.
+pub(crate) struct Swing<'a, M, T: Real, const NQ: usize, const NX: usize, const NU: usize> {
+    pub model: &'a M,
+    pub u: SVector<T, NU>,
+}
+
+impl<M, T, const NQ: usize, const NX: usize, const NU: usize> Problem for Swing<'_, M, T, NQ, NX, NU>
+where
+    M: HybridModel<NQ, NX, NU>,
+    T: Real,
+{
+    type Y = SVector<T, NQ>;
+    #[inline]
+    fn rhs(&self, t: T, y: &Self::Y) -> Self::Y {
+        self.model.flow(t, y, &self.u)
+    }
+    fn guard(&self, y: &Self::Y) -> T {
+        self.model.guard(y)
+    }
+    fn guard_rate(&self, y: &Self::Y, y_dot: &Self::Y) -> T {
+        self.model.guard_rate(y, y_dot)
+    }
+    fn check(&self, y: &Self::Y) -> Option<FallReason> {
+        self.model.check_swing(&y.map(|v| v.re()))
+    }
+    fn breakpoints(&self) -> &[f64] {
+        self.model.breakpoints()
+    }
+}
+
+/// The return map of a model at a given integrator accuracy.
+#[derive(Clone, Copy, Debug)]
+pub struct ReturnMap<'a, M> {
+    pub model: &'a M,
+    pub settings: Settings,
+}
+
+impl<'a, M> ReturnMap<'a, M> {
+    pub fn new(model: &'a M, settings: Settings) -> Self {
+        ReturnMap { model, settings }
+    }
+
+    /// One step `P(x, u)`.
+    pub fn step<const NQ: usize, const NX: usize, const NU: usize>(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> StepOutcome<NQ, NX>
+    where
+        M: HybridModel<NQ, NX, NU>,
+    {
+        self.step_observed(x, u, None)
+    }
+
+    /// One step, reporting every accepted integration step to `observer`
+    /// (for dense output of the continuous trajectory).
+    pub fn step_observed<const NQ: usize, const NX: usize, const NU: usize>(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        observer: Option<&mut dyn FnMut(&StepRecord<SVector<f64, NQ>>)>,
+    ) -> StepOutcome<NQ, NX>
+    where
+        M: HybridModel<NQ, NX, NU>,
+    {
+        let q_plus = self.model.reset(&self.model.lift(x), u);
+        let swing = Swing::<M, f64, NQ, NX, NU> { model: self.model, u: *u };
+        let ending = integrate::integrate(&swing, q_plus, &self.settings, observer);
+        self.finish(x, q_plus, ending)
+    }
+
+    pub(crate) fn finish<const NQ: usize, const NX: usize, const NU: usize, Y: OdeState>(
+        &self,
+        x: &SVector<f64, NX>,
+        q_plus: SVector<f64, NQ>,
+        ending: Ending<Y>,
+    ) -> StepOutcome<NQ, NX>
+    where
+        M: HybridModel<NQ, NX, NU>,
+        Y: Primary<NQ>,
+    {
+        match ending {
+            Ending::Event { t, y, steps, .. } => {
+                let q_minus = y.primary();
+                if let Some(reason) = self.model.check_touchdown(&q_minus) {
+                    return StepOutcome::Fell { reason, time: t.re(), q: q_minus };
+                }
+                StepOutcome::Impact(Step {
+                    x_next: self.model.project(&q_minus, x),
+                    q_plus,
+                    q_minus,
+                    time: t.re(),
+                    integrator_steps: steps,
+                })
+            }
+            Ending::Fell { t, y, reason } => StepOutcome::Fell { reason, time: t, q: y.primary() },
+            Ending::NoEvent { t, y, .. } => StepOutcome::NoImpact { time: t, q: y.primary() },
+        }
+    }
+}
+
+/// The full state (real part) carried by an integrator state.
+pub(crate) trait Primary<const NQ: usize> {
+    fn primary(&self) -> SVector<f64, NQ>;
+}
+
+impl<T: Real, const NQ: usize> Primary<NQ> for SVector<T, NQ> {
+    fn primary(&self) -> SVector<f64, NQ> {
+        self.map(|v| v.re())
+    }
+}
+
+/// Jacobians of one step of the return map.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Jacobians<const NX: usize, const NU: usize> {
+    /// `∂P/∂x`.
+    pub a: SMatrix<f64, NX, NX>,
+    /// `∂P/∂u`.
+    pub b: SMatrix<f64, NX, NU>,
+}

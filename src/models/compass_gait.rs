@@ -1,1 +1,549 @@
-//! TODO
+//! The compass gait walker on a slope, with hip PD control and toe impulses
+//! (paper §IV, Fig. 6; parameters and conventions of Drake's
+//! `examples/compass_gait`).
+//!
+//! Symbols and units:
+//! - `m` leg mass [kg], `mh` hip mass [kg], `l` leg length [m],
+//!   `b` hip → leg mass [m], `a = l − b` toe → leg mass [m], `g` [m/s²],
+//!   `gamma` slope γ [rad];
+//! - `q = [θst, θsw, θ̇st, θ̇sw]`, angles measured from the true vertical,
+//!   positive leaning forward (hip ahead of the stance toe); world `x`
+//!   forward and downhill, `y` up;
+//! - section state `x = [θst⁻, θ̇st⁻, θ̇sw⁻, p]` just before touchdown, with
+//!   `θsw⁻ = 2γ − θst⁻` implied by the guard and `p` the position along the
+//!   ramp of the stance toe [m] during the step ending at this touchdown;
+//! - controls `u = [ι1, ι2, kp1, kp2, kd1, kd2]`: front-toe impulse just
+//!   before touchdown and rear-toe impulse just after it [N·s] (along the leg,
+//!   toe → hip), and the hip PD gains for the following swing
+//!   [N·m/rad, N·m·s/rad]: `τ = −(kp1 θ̄st + kp2 θ̄sw + kd1 θ̄̇st + kd2 θ̄̇sw)`,
+//!   `θ̄ = θ − θᵈ(t)`, `qᵈ(t)` the passive gait since the impact.
+//!
+//! The derivation is in `docs/model.md`.
+
+use crate::error::Error;
+use crate::hybrid::{FallReason, HybridModel, Real};
+use crate::reference::Reference;
+use nalgebra::{Matrix2, SMatrix, SVector, Vector2, Vector4};
+use num_dual::DualSVec64;
+use serde::{Deserialize, Serialize};
+
+/// Full state `[θst, θsw, θ̇st, θ̇sw]`.
+pub type State = SVector<f64, 4>;
+/// Section state `[θst⁻, θ̇st⁻, θ̇sw⁻, p]`.
+pub type Section = SVector<f64, 4>;
+/// Controls `[ι1, ι2, kp1, kp2, kd1, kd2]`.
+pub type Controls = SVector<f64, 6>;
+
+/// Names of the controls, in order.
+pub const CONTROL_NAMES: [&str; 6] = ["i1", "i2", "kp1", "kp2", "kd1", "kd2"];
+
+/// Physical parameters. Defaults are Drake's compass gait on a 3° slope.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Params {
+    /// Leg mass [kg]. Default 5.0.
+    pub m: f64,
+    /// Hip mass [kg]. Default 10.0.
+    pub mh: f64,
+    /// Leg length [m]. Default 1.0.
+    pub l: f64,
+    /// Distance from the hip to the leg mass [m]. Default 0.5.
+    pub b: f64,
+    /// Gravity [m/s²]. Default 9.81.
+    pub g: f64,
+    /// Slope of the ramp [rad], in [0, π/2). Default 3° = π/60.
+    pub slope: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            m: 5.0,
+            mh: 10.0,
+            l: 1.0,
+            b: 0.5,
+            g: 9.81,
+            slope: std::f64::consts::PI / 60.0,
+        }
+    }
+}
+
+impl Params {
+    /// Toe → leg mass distance `a = l − b` [m].
+    pub fn a(&self) -> f64 {
+        self.l - self.b
+    }
+
+    /// Check that the parameters describe a physical walker.
+    pub fn validate(&self) -> Result<(), Error> {
+        let positive = |field, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::InvalidParameter { field, value, reason: "must be a finite number > 0" })
+            }
+        };
+        positive("m", self.m)?;
+        positive("mh", self.mh)?;
+        positive("l", self.l)?;
+        positive("b", self.b)?;
+        positive("g", self.g)?;
+        if self.b >= self.l {
+            return Err(Error::InvalidParameter {
+                field: "b",
+                value: self.b,
+                reason: "the leg mass must lie on the leg: need b < l",
+            });
+        }
+        if !(self.slope.is_finite() && (0.0..std::f64::consts::FRAC_PI_2).contains(&self.slope)) {
+            return Err(Error::InvalidParameter {
+                field: "slope",
+                value: self.slope,
+                reason: "must lie in [0, π/2) rad",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Bounds of the once-per-step controls. A toe can only push; gains are
+/// limited to a range where the hip torque stays moderate.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlBounds {
+    /// Largest toe impulse [N·s] (both toes; the lower bound is 0). Default 3.0.
+    pub impulse_max: f64,
+    /// Proportional gains lie in [-kp_max, kp_max] [N·m/rad]. Default 100.0.
+    pub kp_max: f64,
+    /// Derivative gains lie in [-kd_max, kd_max] [N·m·s/rad]. Default 20.0.
+    pub kd_max: f64,
+}
+
+impl Default for ControlBounds {
+    fn default() -> Self {
+        ControlBounds { impulse_max: 3.0, kp_max: 100.0, kd_max: 20.0 }
+    }
+}
+
+impl ControlBounds {
+    fn validate(&self) -> Result<(), Error> {
+        for (field, value) in [
+            ("impulse_max", self.impulse_max),
+            ("kp_max", self.kp_max),
+            ("kd_max", self.kd_max),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(Error::InvalidParameter { field, value, reason: "must be a finite number ≥ 0" });
+            }
+        }
+        Ok(())
+    }
+
+    /// `(lower, upper)`.
+    pub fn vectors(&self) -> (Controls, Controls) {
+        let lower = Controls::from([0.0, 0.0, -self.kp_max, -self.kp_max, -self.kd_max, -self.kd_max]);
+        let upper = Controls::from([
+            self.impulse_max,
+            self.impulse_max,
+            self.kp_max,
+            self.kp_max,
+            self.kd_max,
+            self.kd_max,
+        ]);
+        (lower, upper)
+    }
+}
+
+/// The compass gait walker: parameters, control bounds and the PD reference.
+#[derive(Clone, Debug)]
+pub struct CompassGait {
+    params: Params,
+    bounds: ControlBounds,
+    reference: Reference<4>,
+    breakpoints: [f64; 1],
+}
+
+impl CompassGait {
+    /// A walker with a zero PD reference. Use [`crate::gait::PassiveGait`]
+    /// to find its passive gait and [`CompassGait::with_reference`] to track it.
+    pub fn new(params: Params, bounds: ControlBounds) -> Result<Self, Error> {
+        params.validate()?;
+        bounds.validate()?;
+        Ok(CompassGait { params, bounds, reference: Reference::zero(), breakpoints: [f64::INFINITY] })
+    }
+
+    /// The same walker with the PD reference `qᵈ(t)`.
+    pub fn with_reference(mut self, reference: Reference<4>) -> Self {
+        self.breakpoints = [reference.duration()];
+        self.reference = reference;
+        self
+    }
+
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    pub fn bounds(&self) -> &ControlBounds {
+        &self.bounds
+    }
+
+    pub fn reference(&self) -> &Reference<4> {
+        &self.reference
+    }
+
+    /// Check that every control lies within its bounds.
+    pub fn check_controls(&self, u: &Controls) -> Result<(), Error> {
+        let (lower, upper) = self.bounds.vectors();
+        for i in 0..6 {
+            if !(u[i] >= lower[i] && u[i] <= upper[i]) {
+                return Err(Error::ControlOutOfBounds {
+                    name: CONTROL_NAMES[i],
+                    value: u[i],
+                    lower: lower[i],
+                    upper: upper[i],
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Mass matrix of the swing phase (stance toe pinned).
+    fn mass_matrix<T: Real>(&self, q: &SVector<T, 4>) -> Matrix2<T> {
+        let Params { m, mh, l, b, .. } = self.params;
+        let a = self.params.a();
+        let c = (q[0] - q[1]).cos();
+        let m12 = c * (-m * l * b);
+        Matrix2::new(T::from(mh * l * l + m * (l * l + a * a)), m12, m12, T::from(m * b * b))
+    }
+
+    /// `M⁻¹ r` for the swing mass matrix, in closed form.
+    fn solve_mass<T: Real>(&self, q: &SVector<T, 4>, r: &Vector2<T>) -> Vector2<T> {
+        let mm = self.mass_matrix(q);
+        let det = mm[(0, 0)] * mm[(1, 1)] - mm[(0, 1)] * mm[(1, 0)];
+        Vector2::new(
+            (mm[(1, 1)] * r[0] - mm[(0, 1)] * r[1]) / det,
+            (mm[(0, 0)] * r[1] - mm[(1, 0)] * r[0]) / det,
+        )
+    }
+
+    /// Hip torque of the PD law [N·m].
+    #[inline]
+    fn hip_torque<T: Real>(&self, t: T, q: &SVector<T, 4>, u: &SVector<T, 6>) -> T {
+        let qd = self.reference.eval(t);
+        -(u[2] * (q[0] - qd[0]) + u[3] * (q[1] - qd[1]) + u[4] * (q[2] - qd[2]) + u[5] * (q[3] - qd[3]))
+    }
+
+    /// Generalised forces minus Coriolis/centrifugal terms, `r = Bτ − bias`.
+    #[inline]
+    fn forces<T: Real>(&self, q: &SVector<T, 4>, tau: T) -> Vector2<T> {
+        let Params { m, mh, l, b, g, .. } = self.params;
+        let a = self.params.a();
+        let s = (q[0] - q[1]).sin();
+        Vector2::new(
+            -tau + s * q[3] * q[3] * (m * l * b) + q[0].sin() * ((mh * l + m * (a + l)) * g),
+            tau - s * q[2] * q[2] * (m * l * b) - q[1].sin() * (m * b * g),
+        )
+    }
+
+    /// Kinetic energy [J].
+    pub fn kinetic_energy(&self, q: &State) -> f64 {
+        let Params { m, mh, l, b, .. } = self.params;
+        let a = self.params.a();
+        0.5 * (mh * l * l + m * a * a) * q[2] * q[2] + 0.5 * m * (l * l * q[2] * q[2] + b * b * q[3] * q[3])
+            - m * l * b * q[2] * q[3] * (q[1] - q[0]).cos()
+    }
+
+    /// Potential energy [J] with the stance toe at ramp position `p` [m].
+    pub fn potential_energy(&self, q: &State, p: f64) -> f64 {
+        let Params { m, mh, l, b, g, slope } = self.params;
+        let a = self.params.a();
+        let y_toe = -p * slope.sin();
+        let y_hip = y_toe + l * q[0].cos();
+        m * g * (y_toe + a * q[0].cos()) + mh * g * y_hip + m * g * (y_hip - b * q[1].cos())
+    }
+
+    /// Total mechanical energy [J].
+    pub fn energy(&self, q: &State, p: f64) -> f64 {
+        self.kinetic_energy(q) + self.potential_energy(q, p)
+    }
+
+    /// Angular momentum of the whole walker about a point `o` of the plane
+    /// [kg·m²/s], with the stance toe at the origin.
+    pub fn angular_momentum_about(&self, q: &State, o: [f64; 2]) -> f64 {
+        self.point_masses(q)
+            .iter()
+            .map(|(mass, r, v)| mass * ((r[0] - o[0]) * v[1] - (r[1] - o[1]) * v[0]))
+            .sum()
+    }
+
+    /// `(mass, position, velocity)` of the three point masses, stance toe at the origin.
+    fn point_masses(&self, q: &State) -> [(f64, [f64; 2], [f64; 2]); 3] {
+        let Params { m, mh, l, b, .. } = self.params;
+        let a = self.params.a();
+        let e = |th: f64| [th.sin(), th.cos()];
+        let de = |th: f64, w: f64| [w * th.cos(), -w * th.sin()];
+        let (est, esw) = (e(q[0]), e(q[1]));
+        let (dst, dsw) = (de(q[0], q[2]), de(q[1], q[3]));
+        let hip = [l * est[0], l * est[1]];
+        let v_hip = [l * dst[0], l * dst[1]];
+        [
+            (m, [a * est[0], a * est[1]], [a * dst[0], a * dst[1]]),
+            (mh, hip, v_hip),
+            (m, [hip[0] - b * esw[0], hip[1] - b * esw[1]], [v_hip[0] - b * dsw[0], v_hip[1] - b * dsw[1]]),
+        ]
+    }
+
+    /// Position of the swing toe relative to the stance toe [m].
+    pub fn swing_toe(&self, q: &State) -> [f64; 2] {
+        let l = self.params.l;
+        [l * (q[0].sin() - q[1].sin()), l * (q[0].cos() - q[1].cos())]
+    }
+
+    /// Height of the hip above the ramp [m].
+    pub fn hip_height(&self, q: &State) -> f64 {
+        self.params.l * (q[0] - self.params.slope).cos()
+    }
+
+    /// Distance along the ramp between the toes when both are on it [m]:
+    /// `2 l sin α`, `α = (θst − θsw)/2` the half inter-leg angle.
+    pub fn step_length<T: Real>(&self, q_minus: &SVector<T, 4>) -> T {
+        ((q_minus[0] - q_minus[1]) * 0.5).sin() * (2.0 * self.params.l)
+    }
+
+    /// Generalised impulse of a toe impulse `iota` directed along the leg
+    /// from the toe to the hip: `Jᵀ e ι = [l sin(θsw − θst) ι, 0]` for the
+    /// swing toe (the force passes through the hip, so only the stance
+    /// coordinate feels it).
+    #[inline]
+    fn toe_impulse<T: Real>(&self, q: &SVector<T, 4>, iota: T) -> SVector<T, 4> {
+        let r = Vector2::new((q[1] - q[0]).sin() * iota * self.params.l, T::from(0.0));
+        let dv = self.solve_mass(q, &r);
+        Vector4::new(q[0], q[1], q[2] + dv[0], q[3] + dv[1])
+    }
+
+    /// Plastic heel strike with the legs swapped: angular momentum of the
+    /// whole walker about the landing toe, and of the trailing leg about the
+    /// hip, are conserved (`Q⁺ v⁺ = Q⁻ v⁻`).
+    fn heel_strike<T: Real>(&self, q: &SVector<T, 4>) -> SVector<T, 4> {
+        let Params { m, mh, l, b, .. } = self.params;
+        let a = self.params.a();
+        let (st, sw) = (q[0], q[1]);
+        let e = |th: T| [th.sin(), th.cos()];
+        let de = |th: T| [th.cos(), -th.sin()];
+        let cross = |r: [T; 2], v: [T; 2]| r[0] * v[1] - r[1] * v[0];
+        let sub = |p: [T; 2], r: [T; 2]| [p[0] - r[0], p[1] - r[1]];
+        let (est, esw, dst, dsw) = (e(st), e(sw), de(st), de(sw));
+        // Positions, stance toe at the origin; the landing toe is `land`.
+        let hip = [est[0] * l, est[1] * l];
+        let trail_mass = [est[0] * a, est[1] * a];
+        let land_mass = [hip[0] - esw[0] * b, hip[1] - esw[1] * b];
+        let land = [hip[0] - esw[0] * l, hip[1] - esw[1] * l];
+        // Momenta before: rates (θ̇st, θ̇sw) of the stance toe-pinned chain.
+        let before = |w_st: T, w_sw: T| {
+            let v_hip = [dst[0] * w_st * l, dst[1] * w_st * l];
+            let v_trail = [dst[0] * w_st * a, dst[1] * w_st * a];
+            let v_land = [v_hip[0] - dsw[0] * w_sw * b, v_hip[1] - dsw[1] * w_sw * b];
+            let about_toe = cross(sub(trail_mass, land), v_trail) * m
+                + cross(sub(hip, land), v_hip) * mh
+                + cross(sub(land_mass, land), v_land) * m;
+            let trail_about_hip = cross(sub(trail_mass, hip), v_trail) * m;
+            [about_toe, trail_about_hip]
+        };
+        // Momenta after: rates (ω_st of the landing leg about its toe, ω_sw of the trailing leg).
+        let after = |w_st: T, w_sw: T| {
+            let v_hip = [dsw[0] * w_st * l, dsw[1] * w_st * l];
+            let v_land = [dsw[0] * w_st * a, dsw[1] * w_st * a];
+            let v_trail = [v_hip[0] - dst[0] * w_sw * b, v_hip[1] - dst[1] * w_sw * b];
+            let about_toe = cross(sub(trail_mass, land), v_trail) * m
+                + cross(sub(hip, land), v_hip) * mh
+                + cross(sub(land_mass, land), v_land) * m;
+            let trail_about_hip = cross(sub(trail_mass, hip), v_trail) * m;
+            [about_toe, trail_about_hip]
+        };
+        let (zero, one) = (T::from(0.0), T::from(1.0));
+        let h_minus = before(q[2], q[3]);
+        let (c0, c1) = (after(one, zero), after(zero, one));
+        let det = c0[0] * c1[1] - c1[0] * c0[1];
+        let w_st = (h_minus[0] * c1[1] - c1[0] * h_minus[1]) / det;
+        let w_sw = (c0[0] * h_minus[1] - h_minus[0] * c0[1]) / det;
+        Vector4::new(sw, st, w_st, w_sw)
+    }
+}
+
+impl HybridModel<4, 4, 6> for CompassGait {
+    fn control_names(&self) -> [&'static str; 6] {
+        CONTROL_NAMES
+    }
+
+    fn control_bounds(&self) -> (Controls, Controls) {
+        self.bounds.vectors()
+    }
+
+    #[inline]
+    fn flow<T: Real>(&self, t: T, q: &SVector<T, 4>, u: &SVector<T, 6>) -> SVector<T, 4> {
+        let tau = self.hip_torque(t, q, u);
+        let acc = self.solve_mass(q, &self.forces(q, tau));
+        Vector4::new(q[2], q[3], acc[0], acc[1])
+    }
+
+    fn flow_jacobians(&self, t: f64, q: &State, u: &Controls) -> (State, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>) {
+        let Params { m, mh, l, b, g, .. } = self.params;
+        let a = self.params.a();
+        let qd = self.reference.eval(t);
+        let dev = q - qd;
+        let tau = -(u[2] * dev[0] + u[3] * dev[1] + u[4] * dev[2] + u[5] * dev[3]);
+        let (s, c) = (q[0] - q[1]).sin_cos();
+        let (s_st, c_st) = q[0].sin_cos();
+        let (s_sw, c_sw) = q[1].sin_cos();
+        let mlb = m * l * b;
+        let (g1, g2) = ((mh * l + m * (a + l)) * g, m * b * g);
+        let r = Vector2::new(-tau + mlb * s * q[3] * q[3] + g1 * s_st, tau - mlb * s * q[2] * q[2] - g2 * s_sw);
+        let mm = Matrix2::new(mh * l * l + m * (l * l + a * a), -mlb * c, -mlb * c, m * b * b);
+        let m_inv = mm.try_inverse().unwrap_or_else(Matrix2::zeros);
+        let acc = m_inv * r;
+        // ∂τ/∂q = −[kp1, kp2, kd1, kd2]; r = [−τ, τ] + (τ-free part).
+        let dtau = -Vector4::new(u[2], u[3], u[4], u[5]);
+        let mut r_q = SMatrix::<f64, 2, 4>::zeros();
+        for j in 0..4 {
+            r_q[(0, j)] = -dtau[j];
+            r_q[(1, j)] = dtau[j];
+        }
+        r_q[(0, 0)] += mlb * c * q[3] * q[3] + g1 * c_st;
+        r_q[(0, 1)] += -mlb * c * q[3] * q[3];
+        r_q[(0, 3)] += 2.0 * mlb * s * q[3];
+        r_q[(1, 0)] += -mlb * c * q[2] * q[2];
+        r_q[(1, 1)] += mlb * c * q[2] * q[2] - g2 * c_sw;
+        r_q[(1, 2)] += -2.0 * mlb * s * q[2];
+        // ∂M/∂θst = mlb s [[0,1],[1,0]] = −∂M/∂θsw.
+        let m_acc = Vector2::new(mlb * s * acc[1], mlb * s * acc[0]);
+        let mut f_q = SMatrix::<f64, 4, 4>::zeros();
+        f_q[(0, 2)] = 1.0;
+        f_q[(1, 3)] = 1.0;
+        let mut rhs = r_q;
+        for i in 0..2 {
+            rhs[(i, 0)] -= m_acc[i];
+            rhs[(i, 1)] += m_acc[i];
+        }
+        f_q.fixed_view_mut::<2, 4>(2, 0).copy_from(&(m_inv * rhs));
+        // ∂τ/∂k = −θ̄ for the four gains; impulses do not enter the flow.
+        let col = m_inv * Vector2::new(-1.0, 1.0);
+        let mut f_u = SMatrix::<f64, 4, 6>::zeros();
+        for j in 0..4 {
+            f_u[(2, 2 + j)] = -col[0] * dev[j];
+            f_u[(3, 2 + j)] = -col[1] * dev[j];
+        }
+        (Vector4::new(q[2], q[3], acc[0], acc[1]), f_q, f_u)
+    }
+
+    /// Drake's witness `max(2γ − θst − θsw, θsw − θst)`: the toe may pass
+    /// below the ramp while the legs swing past each other (mid-stance scuff,
+    /// ignored), and a touchdown behind the stance toe is never a strike.
+    #[inline]
+    fn guard<T: Real>(&self, q: &SVector<T, 4>) -> T {
+        let strike = -q[0] - q[1] + 2.0 * self.params.slope;
+        let passing = q[1] - q[0];
+        if strike.re() >= passing.re() { strike } else { passing }
+    }
+
+    #[inline]
+    fn guard_rate<T: Real>(&self, q: &SVector<T, 4>, q_dot: &SVector<T, 4>) -> T {
+        let strike = -q[0] - q[1] + 2.0 * self.params.slope;
+        let passing = q[1] - q[0];
+        if strike.re() >= passing.re() { -q_dot[0] - q_dot[1] } else { q_dot[1] - q_dot[0] }
+    }
+
+    fn guard_gradient(&self, q: &State) -> State {
+        if 2.0 * self.params.slope - q[0] - q[1] >= q[1] - q[0] {
+            Vector4::new(-1.0, -1.0, 0.0, 0.0)
+        } else {
+            Vector4::new(-1.0, 1.0, 0.0, 0.0)
+        }
+    }
+
+    fn breakpoints(&self) -> &[f64] {
+        &self.breakpoints
+    }
+
+    /// A fall is declared when the hip goes below the ramp, or when the
+    /// stance leg is behind the vertical and rotating backwards (gravity then
+    /// only pulls it further back).
+    fn check_swing(&self, q: &State) -> Option<FallReason> {
+        if self.hip_height(q) <= 0.0 {
+            Some(FallReason::HipBelowGround)
+        } else if q[0] < 0.0 && q[2] < 0.0 {
+            Some(FallReason::FellBackward)
+        } else {
+            None
+        }
+    }
+
+    fn check_touchdown(&self, q_minus: &State) -> Option<FallReason> {
+        let strike = 2.0 * self.params.slope - q_minus[0] - q_minus[1];
+        let passing = q_minus[1] - q_minus[0];
+        (passing > strike).then_some(FallReason::StrikeAtMidStance)
+    }
+
+    fn reset<T: Real>(&self, q_minus: &SVector<T, 4>, u: &SVector<T, 6>) -> SVector<T, 4> {
+        let q = self.toe_impulse(q_minus, u[0]);
+        let q = self.heel_strike(&q);
+        self.toe_impulse(&q, u[1])
+    }
+
+    fn reset_jacobians(&self, q_minus: &State, u: &Controls) -> (SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>) {
+        // The reset is closed-form algebra; forward-mode AD of it is exact
+        // (to round-off) and cheaper to keep right than a hand expansion of
+        // the nested 2×2 solves.
+        type D6 = DualSVec64<6>;
+        let q: SVector<D6, 4> = SVector::from_fn(|i, _| D6::from_re(q_minus[i]).derivative(i));
+        let uu: SVector<D6, 6> = SVector::from_fn(|i, _| match i {
+            0 | 1 => D6::from_re(u[i]).derivative(4 + i),
+            _ => D6::from_re(u[i]),
+        });
+        let q_plus = self.reset(&q, &uu);
+        let mut m_q = SMatrix::<f64, 4, 4>::zeros();
+        let mut m_u = SMatrix::<f64, 4, 6>::zeros();
+        for i in 0..4 {
+            let d = q_plus[i].eps.unwrap_generic(nalgebra::Const::<6>, nalgebra::U1);
+            for j in 0..4 {
+                m_q[(i, j)] = d[j];
+            }
+            m_u[(i, 0)] = d[4];
+            m_u[(i, 1)] = d[5];
+        }
+        (m_q, m_u)
+    }
+
+    #[inline]
+    fn lift<T: Real>(&self, x: &SVector<T, 4>) -> SVector<T, 4> {
+        Vector4::new(x[0], -x[0] + 2.0 * self.params.slope, x[1], x[2])
+    }
+
+    fn lift_jacobian(&self, _x: &Section) -> SMatrix<f64, 4, 4> {
+        SMatrix::<f64, 4, 4>::from_row_slice(&[
+            1.0, 0.0, 0.0, 0.0, //
+            -1.0, 0.0, 0.0, 0.0, //
+            0.0, 1.0, 0.0, 0.0, //
+            0.0, 0.0, 1.0, 0.0,
+        ])
+    }
+
+    #[inline]
+    fn project<T: Real>(&self, q_next: &SVector<T, 4>, x: &SVector<T, 4>) -> SVector<T, 4> {
+        let q_minus = self.lift(x);
+        Vector4::new(q_next[0], q_next[2], q_next[3], x[3] + self.step_length(&q_minus))
+    }
+
+    fn project_jacobians(&self, _q_next: &State, x: &Section) -> (SMatrix<f64, 4, 4>, SMatrix<f64, 4, 4>) {
+        let d_q = SMatrix::<f64, 4, 4>::from_row_slice(&[
+            1.0, 0.0, 0.0, 0.0, //
+            0.0, 0.0, 1.0, 0.0, //
+            0.0, 0.0, 0.0, 1.0, //
+            0.0, 0.0, 0.0, 0.0,
+        ]);
+        // p' = p + 2 l sin(θst − γ) since α = (θst − θsw)/2 = θst − γ on the section.
+        let mut d_x = SMatrix::<f64, 4, 4>::zeros();
+        d_x[(3, 0)] = 2.0 * self.params.l * (x[0] - self.params.slope).cos();
+        d_x[(3, 3)] = 1.0;
+        (d_q, d_x)
+    }
+}
