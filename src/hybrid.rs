@@ -73,6 +73,26 @@ pub trait HybridModel<const NQ: usize, const NX: usize, const NU: usize>: Sync {
         u: &SVector<f64, NU>,
     ) -> (SVector<f64, NQ>, SMatrix<f64, NQ, NQ>, SMatrix<f64, NQ, NU>);
 
+    /// The variational right-hand side `(f, F_q S_x, F_q S_u + F_u)`.
+    /// Override to exploit the structure of `F_q` (it is on the hot path of
+    /// the analytic lineariser).
+    #[allow(clippy::type_complexity)]
+    fn flow_sensitivity<const NS: usize, const NV: usize>(
+        &self,
+        t: f64,
+        q: &SVector<f64, NQ>,
+        u: &SVector<f64, NU>,
+        s_x: &SMatrix<f64, NQ, NS>,
+        s_u: &SMatrix<f64, NQ, NV>,
+    ) -> (SVector<f64, NQ>, SMatrix<f64, NQ, NS>, SMatrix<f64, NQ, NV>) {
+        let (f, f_q, f_u) = self.flow_jacobians(t, q, u);
+        let mut ds_u = f_q * s_u;
+        for j in 0..NV.min(NU) {
+            ds_u.set_column(j, &(ds_u.column(j) + f_u.column(j)));
+        }
+        (f, f_q * s_x, ds_u)
+    }
+
     /// Touchdown witness: positive during the swing; the step ends at its
     /// first downward zero crossing.
     fn guard<T: Real>(&self, q: &SVector<T, NQ>) -> T;

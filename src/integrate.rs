@@ -70,9 +70,10 @@ pub trait OdeState: Copy {
     fn zero() -> Self;
     /// `self += a·x`.
     fn axpy(&mut self, a: Self::T, x: &Self);
-    /// Hairer's scaled RMS norm of the error estimate `err`, taken over the
-    /// primary components only (sensitivities ride on the same steps).
-    fn error_norm(err: &Self, y0: &Self, y1: &Self, rtol: f64, atol: f64) -> f64;
+    /// Hairer's scaled RMS norm of the local error estimate `h Σ e_i k_i`,
+    /// taken over the primary components only (sensitivities ride on the
+    /// same steps, so they need not be formed).
+    fn error_norm(k: &[Self; 7], e: &[f64; 7], h: f64, y0: &Self, y1: &Self, rtol: f64, atol: f64) -> f64;
 }
 
 impl<T: Real, const N: usize> OdeState for SVector<T, N> {
@@ -86,11 +87,12 @@ impl<T: Real, const N: usize> OdeState for SVector<T, N> {
             *yi += a * *xi;
         }
     }
-    fn error_norm(err: &Self, y0: &Self, y1: &Self, rtol: f64, atol: f64) -> f64 {
+    fn error_norm(k: &[Self; 7], e: &[f64; 7], h: f64, y0: &Self, y1: &Self, rtol: f64, atol: f64) -> f64 {
         let sum: f64 = (0..N)
             .map(|i| {
+                let err: f64 = k.iter().zip(e).map(|(ki, ei)| h * ei * ki[i].re()).sum();
                 let scale = atol + rtol * y0[i].re().abs().max(y1[i].re().abs());
-                (err[i].re() / scale).powi(2)
+                (err / scale).powi(2)
             })
             .sum();
         (sum / N as f64).sqrt()
@@ -182,16 +184,6 @@ fn rk_step<P: Problem>(
     unreachable!("the tableau has seven stages")
 }
 
-fn error_estimate<Y: OdeState>(k: &[Y; 7], h: f64, y0: &Y, y1: &Y, s: &Settings) -> f64 {
-    let mut err = Y::zero();
-    for (ki, e) in k.iter().zip(E) {
-        if e != 0.0 {
-            err.axpy(<Y::T>::from(h * e), ki);
-        }
-    }
-    Y::error_norm(&err, y0, y1, s.rtol, s.atol)
-}
-
 /// Integrate `p` from `t = 0`, `y0` until its event, a fall, or the limits.
 /// `observer`, when given, sees every accepted step (dense output).
 pub fn integrate<P: Problem>(
@@ -213,7 +205,7 @@ pub fn integrate<P: Problem>(
         let next_break = p.breakpoints().iter().copied().find(|&b| b > t + 1e-14).unwrap_or(f64::INFINITY);
         let h_try = h.min(next_break - t).min(settings.t_max - t).min(settings.h_max);
         let (y1, k) = rk_step(p, real(t), &y, &k1, real(h_try));
-        let err = error_estimate(&k, h_try, &y, &y1, settings);
+        let err = P::Y::error_norm(&k, &E, h_try, &y, &y1, settings.rtol, settings.atol);
         let fac = if err == 0.0 { 10.0 } else { (0.9 * err.powf(-0.2)).clamp(0.2, 10.0) };
         if !(err <= 1.0) {
             h = h_try * fac.min(1.0);

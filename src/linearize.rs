@@ -78,8 +78,9 @@ impl<const NQ: usize, const NX: usize, const NU: usize> OdeState for Sensitivity
         self.s_x += x.s_x * a;
         self.s_u += x.s_u * a;
     }
-    fn error_norm(err: &Self, y0: &Self, y1: &Self, rtol: f64, atol: f64) -> f64 {
-        <SVector<f64, NQ> as OdeState>::error_norm(&err.q, &y0.q, &y1.q, rtol, atol)
+    fn error_norm(k: &[Self; 7], e: &[f64; 7], h: f64, y0: &Self, y1: &Self, rtol: f64, atol: f64) -> f64 {
+        let kq = k.map(|ki| ki.q);
+        <SVector<f64, NQ> as OdeState>::error_norm(&kq, e, h, &y0.q, &y1.q, rtol, atol)
     }
 }
 
@@ -102,8 +103,8 @@ where
     type Y = Sensitivity<NQ, NX, NU>;
     #[inline]
     fn rhs(&self, t: f64, y: &Self::Y) -> Self::Y {
-        let (f, f_q, f_u) = self.model.flow_jacobians(t, &y.q, &self.u);
-        Sensitivity { q: f, s_x: f_q * y.s_x, s_u: f_q * y.s_u + f_u }
+        let (q, s_x, s_u) = self.model.flow_sensitivity(t, &y.q, &self.u, &y.s_x, &y.s_u);
+        Sensitivity { q, s_x, s_u }
     }
     fn guard(&self, y: &Self::Y) -> f64 {
         self.model.guard(&y.q)

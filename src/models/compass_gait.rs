@@ -154,6 +154,23 @@ impl ControlBounds {
     }
 }
 
+/// `[[0, I], [acc_q]] · s` for a second-order system.
+#[inline]
+fn propagate_sensitivity<const C: usize>(acc_q: &SMatrix<f64, 2, 4>, s: &SMatrix<f64, 4, C>) -> SMatrix<f64, 4, C> {
+    let mut ds = SMatrix::<f64, 4, C>::zeros();
+    ds.fixed_rows_mut::<2>(0).copy_from(&s.fixed_rows::<2>(2));
+    ds.fixed_rows_mut::<2>(2).copy_from(&(acc_q * s));
+    ds
+}
+
+/// `q̈`, `∂q̈/∂q`, `∂q̈/∂τ` and `∂τ/∂[kp1, kp2, kd1, kd2]`.
+struct AccelPartials {
+    acc: Vector2<f64>,
+    acc_q: SMatrix<f64, 2, 4>,
+    acc_tau: Vector2<f64>,
+    tau_k: Vector4<f64>,
+}
+
 /// The compass gait walker: parameters, control bounds and the PD reference.
 #[derive(Clone, Debug)]
 pub struct CompassGait {
@@ -243,6 +260,43 @@ impl CompassGait {
             -tau + s * q[3] * q[3] * (m * l * b) + q[0].sin() * ((mh * l + m * (a + l)) * g),
             tau - s * q[2] * q[2] * (m * l * b) - q[1].sin() * (m * b * g),
         )
+    }
+
+    /// Accelerations and their partial derivatives, sharing one evaluation
+    /// of the trigonometric terms:
+    /// `∂q̈/∂q = M⁻¹ (∂r/∂q − (∂M/∂q) q̈)`, `∂q̈/∂k = M⁻¹ B ∂τ/∂k`.
+    #[inline]
+    fn accel_partials(&self, t: f64, q: &State, u: &Controls) -> AccelPartials {
+        let Params { m, mh, l, b, g, .. } = self.params;
+        let a = self.params.a();
+        let dev = q - self.reference.eval(t);
+        let tau = -(u[2] * dev[0] + u[3] * dev[1] + u[4] * dev[2] + u[5] * dev[3]);
+        let (s, c) = (q[0] - q[1]).sin_cos();
+        let (s_st, c_st) = q[0].sin_cos();
+        let (s_sw, c_sw) = q[1].sin_cos();
+        let mlb = m * l * b;
+        let (g1, g2) = ((mh * l + m * (a + l)) * g, m * b * g);
+        let (m11, m12, m22) = (mh * l * l + m * (l * l + a * a), -mlb * c, m * b * b);
+        let inv_det = 1.0 / (m11 * m22 - m12 * m12);
+        let m_inv = Matrix2::new(m22, -m12, -m12, m11) * inv_det;
+        let r = Vector2::new(-tau + mlb * s * q[3] * q[3] + g1 * s_st, tau - mlb * s * q[2] * q[2] - g2 * s_sw);
+        let acc = m_inv * r;
+        // r = [−τ, τ] + (τ-free part); ∂τ/∂q = −[kp1, kp2, kd1, kd2].
+        let mut r_q = SMatrix::<f64, 2, 4>::from_fn(|i, j| if i == 0 { u[2 + j] } else { -u[2 + j] });
+        // ∂M/∂θst = mlb s [[0, 1], [1, 0]] = −∂M/∂θsw.
+        let (m_acc0, m_acc1) = (mlb * s * acc[1], mlb * s * acc[0]);
+        r_q[(0, 0)] += mlb * c * q[3] * q[3] + g1 * c_st - m_acc0;
+        r_q[(0, 1)] += -mlb * c * q[3] * q[3] + m_acc0;
+        r_q[(0, 3)] += 2.0 * mlb * s * q[3];
+        r_q[(1, 0)] += -mlb * c * q[2] * q[2] - m_acc1;
+        r_q[(1, 1)] += mlb * c * q[2] * q[2] - g2 * c_sw + m_acc1;
+        r_q[(1, 2)] += -2.0 * mlb * s * q[2];
+        AccelPartials {
+            acc,
+            acc_q: m_inv * r_q,
+            acc_tau: m_inv * Vector2::new(-1.0, 1.0),
+            tau_k: -dev,
+        }
     }
 
     /// Kinetic energy [J].
@@ -387,52 +441,37 @@ impl HybridModel<4, 4, 6> for CompassGait {
     }
 
     fn flow_jacobians(&self, t: f64, q: &State, u: &Controls) -> (State, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>) {
-        let Params { m, mh, l, b, g, .. } = self.params;
-        let a = self.params.a();
-        let qd = self.reference.eval(t);
-        let dev = q - qd;
-        let tau = -(u[2] * dev[0] + u[3] * dev[1] + u[4] * dev[2] + u[5] * dev[3]);
-        let (s, c) = (q[0] - q[1]).sin_cos();
-        let (s_st, c_st) = q[0].sin_cos();
-        let (s_sw, c_sw) = q[1].sin_cos();
-        let mlb = m * l * b;
-        let (g1, g2) = ((mh * l + m * (a + l)) * g, m * b * g);
-        let r = Vector2::new(-tau + mlb * s * q[3] * q[3] + g1 * s_st, tau - mlb * s * q[2] * q[2] - g2 * s_sw);
-        let mm = Matrix2::new(mh * l * l + m * (l * l + a * a), -mlb * c, -mlb * c, m * b * b);
-        let m_inv = mm.try_inverse().unwrap_or_else(Matrix2::zeros);
-        let acc = m_inv * r;
-        // ∂τ/∂q = −[kp1, kp2, kd1, kd2]; r = [−τ, τ] + (τ-free part).
-        let dtau = -Vector4::new(u[2], u[3], u[4], u[5]);
-        let mut r_q = SMatrix::<f64, 2, 4>::zeros();
-        for j in 0..4 {
-            r_q[(0, j)] = -dtau[j];
-            r_q[(1, j)] = dtau[j];
-        }
-        r_q[(0, 0)] += mlb * c * q[3] * q[3] + g1 * c_st;
-        r_q[(0, 1)] += -mlb * c * q[3] * q[3];
-        r_q[(0, 3)] += 2.0 * mlb * s * q[3];
-        r_q[(1, 0)] += -mlb * c * q[2] * q[2];
-        r_q[(1, 1)] += mlb * c * q[2] * q[2] - g2 * c_sw;
-        r_q[(1, 2)] += -2.0 * mlb * s * q[2];
-        // ∂M/∂θst = mlb s [[0,1],[1,0]] = −∂M/∂θsw.
-        let m_acc = Vector2::new(mlb * s * acc[1], mlb * s * acc[0]);
+        let p = self.accel_partials(t, q, u);
         let mut f_q = SMatrix::<f64, 4, 4>::zeros();
         f_q[(0, 2)] = 1.0;
         f_q[(1, 3)] = 1.0;
-        let mut rhs = r_q;
-        for i in 0..2 {
-            rhs[(i, 0)] -= m_acc[i];
-            rhs[(i, 1)] += m_acc[i];
-        }
-        f_q.fixed_view_mut::<2, 4>(2, 0).copy_from(&(m_inv * rhs));
-        // ∂τ/∂k = −θ̄ for the four gains; impulses do not enter the flow.
-        let col = m_inv * Vector2::new(-1.0, 1.0);
+        f_q.fixed_view_mut::<2, 4>(2, 0).copy_from(&p.acc_q);
         let mut f_u = SMatrix::<f64, 4, 6>::zeros();
         for j in 0..4 {
-            f_u[(2, 2 + j)] = -col[0] * dev[j];
-            f_u[(3, 2 + j)] = -col[1] * dev[j];
+            f_u[(2, 2 + j)] = p.acc_tau[0] * p.tau_k[j];
+            f_u[(3, 2 + j)] = p.acc_tau[1] * p.tau_k[j];
         }
-        (Vector4::new(q[2], q[3], acc[0], acc[1]), f_q, f_u)
+        (Vector4::new(q[2], q[3], p.acc[0], p.acc[1]), f_q, f_u)
+    }
+
+    /// `F_q = [[0, I], [∂q̈/∂q]]`: the top rows of `F_q S` are the bottom rows
+    /// of `S`, and `F_u` only has the gain block.
+    fn flow_sensitivity<const NS: usize, const NV: usize>(
+        &self,
+        t: f64,
+        q: &State,
+        u: &Controls,
+        s_x: &SMatrix<f64, 4, NS>,
+        s_u: &SMatrix<f64, 4, NV>,
+    ) -> (State, SMatrix<f64, 4, NS>, SMatrix<f64, 4, NV>) {
+        let p = self.accel_partials(t, q, u);
+        let ds_x = propagate_sensitivity(&p.acc_q, s_x);
+        let mut ds_u = propagate_sensitivity(&p.acc_q, s_u);
+        for j in 0..4.min(NV.saturating_sub(2)) {
+            ds_u[(2, 2 + j)] += p.acc_tau[0] * p.tau_k[j];
+            ds_u[(3, 2 + j)] += p.acc_tau[1] * p.tau_k[j];
+        }
+        (Vector4::new(q[2], q[3], p.acc[0], p.acc[1]), ds_x, ds_u)
     }
 
     /// Drake's witness `max(2γ − θst − θsw, θsw − θst)`: the toe may pass
