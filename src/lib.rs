@@ -17,8 +17,10 @@
 //! See `ARCHITECTURE.md` for the data flow and `docs/model.md` for the
 //! derivation of the model and of the linearisation.
 
+pub mod cost;
 pub mod error;
 pub mod hybrid;
+pub mod ilqr;
 pub mod integrate;
 pub mod linearize;
 pub mod models;
