@@ -372,6 +372,55 @@ fn shifted_plan_warm_starts_the_next_step() {
     assert_eq!(solver.solution().k_fb[N - 1], SMatrix::<f64, 6, 4>::zeros());
 }
 
+#[test]
+fn running_out_of_iterations_is_a_status_with_the_best_plan_so_far() {
+    let walker = ToyWalker::default();
+    let cost = walking_cost(bump());
+    let settings = Settings {
+        max_iterations: 2,
+        ..Settings::default()
+    };
+    let mut solver = Solver::<4, 6>::new(N, settings).unwrap();
+    let sol = solver
+        .solve(&V4::zeros(), &[V6::zeros(); N], &walker, &cost)
+        .unwrap();
+    assert_eq!(sol.status, Status::MaxIterations);
+    assert_eq!(sol.iterations, 2);
+    assert_eq!(sol.history.len(), 2);
+    let truth = rollout_cost(&walker, &cost, &V4::zeros(), &sol.us).unwrap();
+    assert_eq!(truth.to_bits(), sol.cost.to_bits());
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+    #[test]
+    fn from_any_start_bounds_hold_and_the_cost_only_goes_down(
+        e in proptest::collection::vec(-0.2..0.2f64, 3),
+        impulse_max in 0.01..1.0f64,
+        gain_max in 0.1..20.0f64,
+        center in 1.0..4.0f64,
+    ) {
+        let walker = ToyWalker { impulse_max, gain_max, ..ToyWalker::default() };
+        let cost = walking_cost(GaussianBump { center, ..bump() });
+        let x0 = V4::from([e[0], e[1], e[2], 0.0]);
+        let j0 = rollout_cost(&walker, &cost, &x0, &[V6::zeros(); N]).unwrap();
+        let mut solver = Solver::<4, 6>::new(N, Settings::default()).unwrap();
+        let sol = solver.solve(&x0, &[V6::zeros(); N], &walker, &cost).unwrap();
+        let (lower, upper) = walker.control_bounds();
+        for u in &sol.us {
+            for i in 0..6 {
+                prop_assert!(lower[i] <= u[i] && u[i] <= upper[i]);
+            }
+        }
+        let mut previous = j0;
+        for it in &sol.history {
+            prop_assert!(it.cost <= previous);
+            previous = it.cost;
+        }
+        prop_assert!(sol.status != Status::InitialRolloutFailed);
+    }
+}
+
 // ---------------------------------------------------------------- cost
 
 #[test]
@@ -631,25 +680,4 @@ fn bad_setups_are_typed_errors_with_the_numbers() {
         )
         .is_err()
     );
-}
-
-#[test]
-#[ignore]
-fn show_bump_solve() {
-    let walker = ToyWalker::default();
-    let sol = solve_bump(&walker);
-    println!("status {:?} iterations {}", sol.status, sol.iterations);
-    for it in &sol.history {
-        println!("{it:?}");
-    }
-    for n in 0..=N {
-        println!(
-            "x{n} = {:?}  c = {}",
-            sol.xs[n].as_slice(),
-            bump().cost(sol.xs[n][3])
-        );
-    }
-    for n in 0..N {
-        println!("u{n} = {:?}", sol.us[n].as_slice());
-    }
 }
