@@ -391,6 +391,42 @@ fn running_out_of_iterations_is_a_status_with_the_best_plan_so_far() {
     assert_eq!(truth.to_bits(), sol.cost.to_bits());
 }
 
+#[test]
+fn a_linearisation_that_fails_or_a_hopeless_hessian_is_a_status() {
+    struct NoJacobians;
+    impl Dynamics<1, 1> for NoJacobians {
+        fn step(&self, x: &SVector<f64, 1>, u: &SVector<f64, 1>) -> Option<SVector<f64, 1>> {
+            Some(x + u)
+        }
+        fn linearize(
+            &self,
+            _: &SVector<f64, 1>,
+            _: &SVector<f64, 1>,
+        ) -> Option<(SVector<f64, 1>, SMatrix<f64, 1, 1>, SMatrix<f64, 1, 1>)> {
+            None
+        }
+        fn control_bounds(&self) -> (SVector<f64, 1>, SVector<f64, 1>) {
+            (SVector::repeat(-1.0), SVector::repeat(1.0))
+        }
+    }
+    let cost = |r: f64| QuadraticCost::<1, 1> {
+        x_ref: SVector::repeat(1.0),
+        q: SMatrix::repeat(1.0),
+        r: SMatrix::repeat(r),
+        q_final: SMatrix::repeat(1.0),
+    };
+    let mut solver = Solver::<1, 1>::new(3, Settings::default()).unwrap();
+    let x0 = SVector::zeros();
+    let guess = [SVector::zeros(); 3];
+    let sol = solver.solve(&x0, &guess, &NoJacobians, &cost(1.0)).unwrap();
+    assert_eq!(sol.status, Status::LinearizationFailed);
+
+    // q_uu = r + … stays indefinite for every μ ≤ mu_max.
+    let linear = Linear::unbounded(SMatrix::<f64, 1, 1>::identity(), SMatrix::identity());
+    let sol = solver.solve(&x0, &guess, &linear, &cost(-1e12)).unwrap();
+    assert_eq!(sol.status, Status::BackwardPassFailed);
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(24))]
     #[test]

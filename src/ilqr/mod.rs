@@ -22,6 +22,45 @@
 //!   expected reduction at α is `−(α dv1 + α² dv2)`.
 //!
 //! See `docs/planner.md` for the choices and their reasons.
+//!
+//! ```
+//! use nalgebra::{SMatrix, SVector};
+//! use stepwise::cost::QuadraticCost;
+//! use stepwise::ilqr::{Dynamics, Settings, Solver, Status, Tail};
+//!
+//! /// `x⁺ = x + u`, `|u| ≤ 0.3`.
+//! struct Walk;
+//! impl Dynamics<1, 1> for Walk {
+//!     fn step(&self, x: &SVector<f64, 1>, u: &SVector<f64, 1>) -> Option<SVector<f64, 1>> {
+//!         Some(x + u)
+//!     }
+//!     fn linearize(&self, x: &SVector<f64, 1>, u: &SVector<f64, 1>)
+//!         -> Option<(SVector<f64, 1>, SMatrix<f64, 1, 1>, SMatrix<f64, 1, 1>)> {
+//!         Some((x + u, SMatrix::identity(), SMatrix::identity()))
+//!     }
+//!     fn control_bounds(&self) -> (SVector<f64, 1>, SVector<f64, 1>) {
+//!         (SVector::repeat(-0.3), SVector::repeat(0.3))
+//!     }
+//! }
+//!
+//! let cost = QuadraticCost::<1, 1> {
+//!     x_ref: SVector::repeat(1.0),
+//!     q: SMatrix::repeat(0.0),
+//!     r: SMatrix::repeat(0.01),
+//!     q_final: SMatrix::repeat(100.0),
+//! };
+//! let mut solver = Solver::<1, 1>::new(5, Settings::default())?; // allocates once
+//! let plan = solver.solve(&SVector::zeros(), &[SVector::zeros(); 5], &Walk, &cost)?;
+//! assert_eq!(plan.status, Status::Converged);
+//! assert!(plan.us.iter().all(|u| u[0].abs() <= 0.3));
+//! let x1 = plan.xs[1];
+//!
+//! // MPC: drop u_0, replan from the measured state (no allocation).
+//! solver.shift(Tail::RepeatLast);
+//! let replan = solver.solve_warm(&x1, &Walk, &cost)?;
+//! assert_eq!(replan.status, Status::Converged);
+//! # Ok::<(), stepwise::ilqr::SetupError>(())
+//! ```
 
 mod box_qp;
 mod solver;
