@@ -22,6 +22,7 @@ pub mod hybrid;
 pub mod integrate;
 pub mod linearize;
 pub mod models;
+pub mod report;
 pub mod return_map;
 pub mod terrain;
 
