@@ -174,7 +174,8 @@ pub enum ReportError {
         expected: usize,
         found: usize,
     },
-    /// A sequence that must not decrease does.
+    /// A sequence that must not decrease does (by more than round-off,
+    /// `1e-9 · (1 + |previous|)`).
     #[error("{field} decreases at index {index}: {previous} then {value}")]
     Decreasing {
         field: String,
@@ -222,12 +223,16 @@ fn all_finite(field: &str, values: &[f64]) -> Result<(), ReportError> {
     Ok(())
 }
 
-fn non_decreasing(field: &str, values: impl Iterator<Item = f64>) -> Result<(), ReportError> {
+fn non_decreasing(
+    field: impl Fn(usize) -> String,
+    values: impl Iterator<Item = f64>,
+) -> Result<(), ReportError> {
     let mut previous = f64::NEG_INFINITY;
     for (index, value) in values.enumerate() {
-        if value < previous {
+        // round-off (e.g. `n * T + T` against `(n + 1) * T`) is not a decrease
+        if value < previous - 1e-9 * (1.0 + previous.abs()) {
             return Err(ReportError::Decreasing {
-                field: format!("{field}[{index}]"),
+                field: field(index),
                 index,
                 previous,
                 value,
@@ -280,7 +285,7 @@ impl ReportData {
                 found: t.cost.len(),
             });
         }
-        non_decreasing("terrain.s", t.s.iter().copied())?;
+        non_decreasing(|i| format!("terrain.s[{i}]"), t.s.iter().copied())?;
 
         if self.runs.is_empty() {
             return Err(ReportError::Empty {
@@ -308,9 +313,12 @@ impl RunData {
             finite(|| field("theta_st"), f.theta_st)?;
             finite(|| field("theta_sw"), f.theta_sw)?;
         }
-        non_decreasing(&format!("{at}.frames.t"), self.frames.iter().map(|f| f.t))?;
         non_decreasing(
-            &format!("{at}.frames.step"),
+            |i| format!("{at}.frames[{i}].t"),
+            self.frames.iter().map(|f| f.t),
+        )?;
+        non_decreasing(
+            |i| format!("{at}.frames[{i}].step"),
             self.frames.iter().map(|f| f.step as f64),
         )?;
         for (i, f) in self.footholds.iter().enumerate() {
