@@ -105,7 +105,7 @@ fn walk(
             let (a, b) = if falls {
                 // toppling forward: the stance leg accelerates towards the ground
                 let a = th_st + (1.45 - th_st) * (tau / duration).powi(2);
-                (a, a - 0.35 * (tau / duration))
+                (a, th_sw + (1.62 - th_sw) * (tau / duration).powi(2))
             } else {
                 (
                     th_st + (th_end - th_st) * u,

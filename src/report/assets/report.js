@@ -165,9 +165,15 @@
     var c = setupCanvas(panel.canvas), ctx = c.ctx, W = c.w, H = c.h;
     var stripH = 30, viewH = H - stripH;
     var f = frameAt(run, state.t), p = pose(f);
-    var scale = viewH / (2.5 * L);                       // px per metre
-    var camX = p.hip.x + 0.25 * W / scale - 0.6 * L;       // walker at ~30 % of the width
-    var camY = p.hip.y - 0.45 * L;
+    // Camera: follows the hip along the ramp (walker at ~30 % of the width) and
+    // is fixed relative to the ground, so the hip's bobbing is visible. The
+    // scale leaves room above the hip and for the ground's drop across the view.
+    // Vertical budget: margin, hip 1.15 l above the ground at the centre, the
+    // ramp's drop to the right edge, metre labels 0.42 l below the ground.
+    var top = 34, bottom = 6, tanG = Math.abs(SIN_G / COS_G);
+    var scale = Math.max(30, (viewH - top - bottom - 0.5 * W * tanG) / (1.57 * L)); // px per metre
+    var camX = p.hip.x + 0.25 * W / scale - 0.6 * L;
+    var camY = ground(camX / COS_G).y + (top + 1.15 * L * scale - viewH / 2) / scale;
     function X(x) { return W / 2 + (x - camX) * scale; }
     function Y(y) { return viewH / 2 - (y - camY) * scale; }
     var sViewLo = (camX - W / 2 / scale) / COS_G - 1, sViewHi = (camX + W / 2 / scale) / COS_G + 1;
@@ -195,7 +201,7 @@
     ctx.closePath();
     ctx.fill();
     // terrain cost: coloured band under the surface and a profile curve below it
-    var ts = DATA.terrain.s, tc = DATA.terrain.cost, band = 0.07 * L, depth = 0.28 * L;
+    var ts = DATA.terrain.s, tc = DATA.terrain.cost, band = 0.07 * L, depth = 0.22 * L;
     var nx = -SIN_G, ny = -COS_G;                         // unit normal pointing into the ground
     for (var k = 0; k + 1 < ts.length; k++) {
       if (ts[k + 1] < sViewLo || ts[k] > sViewHi) continue;
@@ -234,7 +240,7 @@
     ctx.font = '11px system-ui, sans-serif';
     ctx.textAlign = 'center';
     for (var m = Math.ceil(sViewLo); m <= sViewHi; m++) {
-      var gm = ground(m), off = band + depth + 0.1 * L;
+      var gm = ground(m), off = band + depth + 0.08 * L;
       ctx.fillText(m + ' m', X(gm.x + nx * off), Y(gm.y + ny * off) + 4);
     }
     // landed footholds
@@ -354,8 +360,8 @@
       ctx.save();
       ctx.globalAlpha = flashing * 0.8;
       ctx.strokeStyle = '#dc2626';
-      ctx.lineWidth = 6;
-      ctx.strokeRect(3, 3, W - 6, viewH - 6);
+      ctx.lineWidth = 4;
+      ctx.strokeRect(2, 2, W - 4, viewH - 4);
       ctx.restore();
     }
     drawStrip(ctx, run, i, f, p, 0, viewH, W, stripH, sViewLo + 1, sViewHi - 1);
@@ -430,6 +436,10 @@
         if (fr[k].step !== fr[k - 1].step) ctx.fillRect(tlX(fr[k].t, W), y, 1, TL_ROW - 4);
       }
       ctx.globalAlpha = 1;
+      ctx.fillStyle = '#374151';
+      ctx.font = '10px system-ui, sans-serif';
+      ctx.textAlign = 'left';
+      ctx.fillText(r.name, tlX(fr[0].t, W) + 4, y + TL_ROW - 6);
       if (r.fell) {
         var xe = tlX(fr[fr.length - 1].t, W);
         ctx.strokeStyle = '#b91c1c';
