@@ -5,7 +5,8 @@
 //! the same push and falls. Nothing here is simulated; it only exercises the
 //! page (and the browser check) until `stepwise walk` writes real reports.
 //!
-//! Usage: `cargo run --example report_demo -- OUT.html`
+//! Usage: `cargo run --example report_demo -- [--minimal] OUT.html`
+//! (`--minimal`: one run, one frame, no terrain or plots — the page's edge cases).
 
 use stepwise::report::{
     Disturbance, Foothold, Frame, ModelInfo, Plan, ReportData, RunData, Series, TerrainProfile,
@@ -205,10 +206,18 @@ fn run_data(name: &str, w: Walk, fell: Option<&str>, disturbances: Vec<Disturban
 }
 
 fn main() -> std::process::ExitCode {
-    let Some(out) = std::env::args().nth(1) else {
-        eprintln!("usage: report_demo OUT.html");
-        return std::process::ExitCode::from(2);
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let (minimal, out) = match args.as_slice() {
+        [flag, out] if flag == "--minimal" => (true, out.clone()),
+        [out] => (false, out.clone()),
+        _ => {
+            eprintln!("usage: report_demo [--minimal] OUT.html");
+            return std::process::ExitCode::from(2);
+        }
     };
+    if minimal {
+        return write(&minimal_data(), &out);
+    }
     // unified: shift the landing off the patches; damp inherited deviation
     let unified = walk(
         &|_, toe, inherited| {
@@ -272,11 +281,48 @@ fn main() -> std::process::ExitCode {
             run_data("passive", passive, Some("hip below ground"), vec![push(tp)]),
         ],
     };
-    match write_html(&data, &out) {
+    write(&data, &out)
+}
+
+fn write(data: &ReportData, out: &str) -> std::process::ExitCode {
+    match write_html(data, out) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
             std::process::ExitCode::FAILURE
         }
+    }
+}
+
+/// Edge cases for the page: one run that fell at once (a single frame), no
+/// terrain samples, no footholds, plans, disturbances, series or summary.
+fn minimal_data() -> ReportData {
+    ReportData {
+        title: "stepwise report demo \u{2014} minimal edge case".into(),
+        model: ModelInfo {
+            leg_length_m: L,
+            slope_rad: GAMMA,
+            hip_mass_kg: 10.0,
+            leg_mass_kg: 5.0,
+            leg_mass_from_hip_m: 0.5,
+        },
+        terrain: TerrainProfile::default(),
+        runs: vec![RunData {
+            name: "passive".into(),
+            outcome: "fell at step 0: no gait".into(),
+            fell: true,
+            frames: vec![Frame {
+                t: 0.0,
+                step: 0,
+                stance_toe_s: 0.0,
+                theta_st: TH_ST0,
+                theta_sw: 2.0 * GAMMA - TH_ST0,
+            }],
+            footholds: vec![],
+            plans: vec![],
+            disturbances: vec![],
+            series: vec![],
+            summary: vec![],
+        }],
     }
 }

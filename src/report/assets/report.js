@@ -70,7 +70,7 @@
     tStart = Math.min(tStart, r.frames[0].t);
     tEnd = Math.max(tEnd, r.frames[r.frames.length - 1].t);
   });
-  if (!(tEnd > tStart)) tEnd = tStart + 1e-3;
+  if (!(tEnd - tStart >= 0.05)) tEnd = tStart + 1; // a (nearly) single-frame walk still gets an axis
 
   // Frame at time t: linear interpolation within a step, never across an impact.
   function frameAt(run, t) {
@@ -130,7 +130,7 @@
     '\u00b0 (' + fmt(model.slope_rad, 4) + ' rad), hip mass ' + fmt(model.hip_mass_kg, 1) +
     ' kg, leg mass ' + fmt(model.leg_mass_kg, 1) + ' kg at b = ' + fmt(B) + ' m from the hip \u00b7 ' +
     runs.length + (runs.length === 1 ? ' run' : ' runs') + ', ' + fmt(tEnd - tStart, 1) + ' s, up to ' +
-    Math.max.apply(null, totalSteps) + ' steps';
+    Math.max.apply(null, totalSteps) + (Math.max.apply(null, totalSteps) === 1 ? ' step' : ' steps');
   var playBtn = document.getElementById('play');
   var scrub = document.getElementById('scrub');
   var clock = document.getElementById('clock');
