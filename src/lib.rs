@@ -26,6 +26,7 @@ pub mod integrate;
 pub mod linearize;
 pub mod models;
 pub mod reference;
+pub mod report;
 pub mod return_map;
 pub mod terrain;
 
