@@ -123,6 +123,8 @@ pub enum Ending<Y: OdeState> {
     Fell { t: f64, y: Y, reason: FallReason },
     /// No event before `t_max` or `max_steps`.
     NoEvent { t: f64, y: Y, steps: usize },
+    /// Reached the requested pause time `t` with no event before it.
+    Paused { t: f64, y: Y, steps: usize },
 }
 
 /// One accepted step, for dense output: cubic Hermite between the two ends.
@@ -190,19 +192,41 @@ pub fn integrate<P: Problem>(
     p: &P,
     y0: P::Y,
     settings: &Settings,
+    observer: Option<&mut dyn FnMut(&StepRecord<P::Y>)>,
+) -> Ending<P::Y> {
+    integrate_span(p, 0.0, y0, f64::INFINITY, settings, observer)
+}
+
+/// Integrate `p` from `(t0, y0)` until its event, a fall, the limits, or
+/// the pause time `t_pause` (reached exactly, e.g. to apply a disturbance).
+pub fn integrate_span<P: Problem>(
+    p: &P,
+    t0: f64,
+    y0: P::Y,
+    t_pause: f64,
+    settings: &Settings,
     mut observer: Option<&mut dyn FnMut(&StepRecord<P::Y>)>,
 ) -> Ending<P::Y> {
     type S<P> = <<P as Problem>::Y as OdeState>::T;
     let real = |v: f64| S::<P>::from(v);
-    let mut t = 0.0_f64;
+    let mut t = t0;
     let mut y = y0;
-    let mut k1 = p.rhs(real(0.0), &y);
+    let mut k1 = p.rhs(real(t), &y);
     let mut h = settings.initial_step();
     let mut g_prev = p.guard(&y).re();
     let mut steps = 0;
     let mut rejected_last = false;
     while steps < settings.max_steps && t < settings.t_max {
-        let next_break = p.breakpoints().iter().copied().find(|&b| b > t + 1e-14).unwrap_or(f64::INFINITY);
+        if t >= t_pause {
+            return Ending::Paused { t, y, steps };
+        }
+        let next_break = p
+            .breakpoints()
+            .iter()
+            .copied()
+            .chain(std::iter::once(t_pause))
+            .filter(|&b| b > t + 1e-14)
+            .fold(f64::INFINITY, f64::min);
         let h_try = h.min(next_break - t).min(settings.t_max - t).min(settings.h_max);
         let (y1, k) = rk_step(p, real(t), &y, &k1, real(h_try));
         let err = P::Y::error_norm(&k, &E, h_try, &y, &y1, settings.rtol, settings.atol);

@@ -60,6 +60,16 @@ impl<const NQ: usize, const NX: usize> StepOutcome<NQ, NX> {
     }
 }
 
+/// A swing continued with [`ReturnMap::swing`]. In `Ended`, the outcome's
+/// `q_plus` is the state the swing was continued from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Swinging<const NQ: usize, const NX: usize> {
+    /// Paused at `time` in state `q`.
+    Paused { time: f64, q: SVector<f64, NQ> },
+    /// The step ended.
+    Ended(StepOutcome<NQ, NX>),
+}
+
 /// The swing phase as an initial-value problem over any scalar.
 pub(crate) struct Swing<'a, M, T: Real, const NQ: usize, const NX: usize, const NU: usize> {
     pub model: &'a M,
@@ -131,6 +141,29 @@ impl<'a, M> ReturnMap<'a, M> {
         self.finish(x, q_plus, ending)
     }
 
+    /// Continue a swing from `(t0, q)` (time since the impact) with gains
+    /// `u` until the touchdown, a fall, the limits, or `t_pause` — for a plant
+    /// that disturbs the walker mid-swing. `x` is the section state the step
+    /// started from (it carries the foothold).
+    pub fn swing<const NQ: usize, const NX: usize, const NU: usize>(
+        &self,
+        x: &SVector<f64, NX>,
+        t0: f64,
+        q: &SVector<f64, NQ>,
+        u: &SVector<f64, NU>,
+        t_pause: f64,
+        observer: Option<&mut dyn FnMut(&StepRecord<SVector<f64, NQ>>)>,
+    ) -> Swinging<NQ, NX>
+    where
+        M: HybridModel<NQ, NX, NU>,
+    {
+        let swing = Swing::<M, f64, NQ, NX, NU> { model: self.model, u: *u };
+        match integrate::integrate_span(&swing, t0, *q, t_pause, &self.settings, observer) {
+            Ending::Paused { t, y, .. } => Swinging::Paused { time: t, q: y },
+            ending => Swinging::Ended(self.finish::<NQ, NX, NU, _>(x, *q, ending)),
+        }
+    }
+
     pub(crate) fn finish<const NQ: usize, const NX: usize, const NU: usize, Y: OdeState>(
         &self,
         x: &SVector<f64, NX>,
@@ -156,7 +189,9 @@ impl<'a, M> ReturnMap<'a, M> {
                 })
             }
             Ending::Fell { t, y, reason } => StepOutcome::Fell { reason, time: t, q: y.primary() },
-            Ending::NoEvent { t, y, .. } => StepOutcome::NoImpact { time: t, q: y.primary() },
+            Ending::NoEvent { t, y, .. } | Ending::Paused { t, y, .. } => {
+                StepOutcome::NoImpact { time: t, q: y.primary() }
+            }
         }
     }
 }

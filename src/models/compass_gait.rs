@@ -353,6 +353,16 @@ impl CompassGait {
         [l * (q[0].sin() - q[1].sin()), l * (q[0].cos() - q[1].cos())]
     }
 
+    /// The state after an impulse `[px, py]` [N·s] on the hip (world frame,
+    /// x forward, y up) with the stance toe held: `Δq̇ = M⁻¹ J_hipᵀ p`, and
+    /// the hip's Jacobian only involves the stance angle.
+    pub fn hip_impulse(&self, q: &State, impulse: [f64; 2]) -> State {
+        let l = self.params.l;
+        let r = Vector2::new(l * (q[0].cos() * impulse[0] - q[0].sin() * impulse[1]), 0.0);
+        let dv = self.solve_mass(q, &r);
+        Vector4::new(q[0], q[1], q[2] + dv[0], q[3] + dv[1])
+    }
+
     /// Height of the hip above the ramp [m].
     pub fn hip_height(&self, q: &State) -> f64 {
         self.params.l * (q[0] - self.params.slope).cos()
