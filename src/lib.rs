@@ -25,6 +25,7 @@ pub mod ilqr;
 pub mod integrate;
 pub mod linearize;
 pub mod models;
+pub mod output;
 pub mod reference;
 pub mod report;
 pub mod return_map;

@@ -1,0 +1,340 @@
+//! `fixed-point`, `step`, `simulate` and `linearize`: the return map of the
+//! compass gait from the command line.
+
+use clap::Args;
+use serde_json::{Value, json};
+use std::path::PathBuf;
+use std::time::Instant;
+use stepwise::gait::{PassiveGait, Walker};
+use stepwise::integrate::Settings;
+use stepwise::linearize::{Linearizer, relative_disagreement};
+use stepwise::models::compass_gait::{CONTROL_NAMES, ControlBounds, Controls, Params, Section};
+use stepwise::output::{csv_bytes, write_atomic};
+use stepwise::return_map::{Jacobians, StepOutcome};
+use stepwise::simulate::simulate;
+
+/// The walker's slope and the integrator accuracy.
+#[derive(Args, Clone, Debug)]
+pub struct ModelArgs {
+    /// Slope of the ramp [rad], in [0, π/2). Default 3° (π/60).
+    #[arg(long, allow_hyphen_values = true)]
+    slope: Option<f64>,
+    /// Use the planner's faster integrator setting (~1e-7) instead of the accurate one (~1e-10).
+    #[arg(long)]
+    fast: bool,
+}
+
+impl ModelArgs {
+    fn walker(&self) -> Result<Walker, String> {
+        let params = Params { slope: self.slope.unwrap_or(Params::default().slope), ..Params::default() };
+        let settings = if self.fast { Settings::fast() } else { Settings::accurate() };
+        Walker::new(params, ControlBounds::default(), settings).map_err(|e| e.to_string())
+    }
+}
+
+/// Pre-impact section state and controls.
+#[derive(Args, Clone, Debug)]
+pub struct PointArgs {
+    /// Section state just before a touchdown: θst, θ̇st, θ̇sw [rad, rad/s]. Default: the passive fixed point.
+    #[arg(long, allow_hyphen_values = true)]
+    state: Option<String>,
+    /// Controls ι1, ι2 [N·s], kp1, kp2 [N·m/rad], kd1, kd2 [N·m·s/rad]. Default: all zero (passive).
+    #[arg(long, allow_hyphen_values = true)]
+    controls: Option<String>,
+}
+
+impl PointArgs {
+    fn resolve(&self, walker: &Walker) -> Result<(Section, Controls), String> {
+        let x = match &self.state {
+            Some(text) => {
+                let v = parse_list("--state", text, 3)?;
+                Section::new(v[0], v[1], v[2], 0.0)
+            }
+            None => walker.gait().section,
+        };
+        let u = match &self.controls {
+            Some(text) => Controls::from_column_slice(&parse_list("--controls", text, 6)?),
+            None => Controls::zeros(),
+        };
+        walker.model().check_controls(&u).map_err(|e| e.to_string())?;
+        Ok((x, u))
+    }
+}
+
+/// Parse `n` comma-separated finite numbers.
+fn parse_list(flag: &str, text: &str, n: usize) -> Result<Vec<f64>, String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != n {
+        return Err(format!("{flag} '{text}': expected {n} comma-separated numbers, found {}", parts.len()));
+    }
+    parts
+        .iter()
+        .map(|p| match p.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(format!("{flag} '{text}': '{p}' is not a finite number")),
+        })
+        .collect()
+}
+
+fn print_json(value: &Value) -> Result<(), String> {
+    println!("{}", serde_json::to_string_pretty(value).map_err(|e| e.to_string())?);
+    Ok(())
+}
+
+fn complex_pairs(gait: &PassiveGait) -> Vec<[f64; 2]> {
+    gait.eigenvalues.iter().map(|c| [c.re, c.im]).collect()
+}
+
+#[derive(Args, Debug)]
+pub struct FixedPointArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    /// Print JSON (keys: slope, x_minus, x_plus, period, step_length, eigenvalues).
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn fixed_point(args: FixedPointArgs) -> Result<(), String> {
+    let walker = args.model.walker()?;
+    let g = walker.gait();
+    if args.json {
+        return print_json(&json!({
+            "slope": g.slope,
+            "x_minus": g.x_minus.as_slice(),
+            "x_plus": g.x_plus.as_slice(),
+            "period": g.period,
+            "step_length": g.step_length,
+            "eigenvalues": complex_pairs(g),
+        }));
+    }
+    let v = |s: &[f64]| s.iter().map(|x| format!("{x:+.10}")).collect::<Vec<_>>().join(", ");
+    println!("passive gait on slope {:.6} rad", g.slope);
+    println!("  q just before impact  [θst, θsw, θ̇st, θ̇sw] = [{}]", v(g.x_minus.as_slice()));
+    println!("  q just after impact                       = [{}]", v(g.x_plus.as_slice()));
+    println!("  period {:.10} s, step length {:.10} m", g.period, g.step_length);
+    let eig: Vec<String> = g.eigenvalues.iter().map(|c| format!("{:+.6}{:+.6}i (|λ| = {:.6})", c.re, c.im, c.norm())).collect();
+    println!("  return-map eigenvalues: {}", eig.join(", "));
+    println!("  fixed-point residual {:.1e}", g.residual);
+    Ok(())
+}
+
+#[derive(Args, Debug)]
+pub struct StepArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
+    point: PointArgs,
+    /// Print JSON (keys: x_next, q_minus, time, step_length, outcome).
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn step(args: StepArgs) -> Result<(), String> {
+    let walker = args.model.walker()?;
+    let (x, u) = args.point.resolve(&walker)?;
+    let outcome = walker.step(&x, &u).map_err(|e| e.to_string())?;
+    let (x_next, q_minus, time, step_length) = match &outcome {
+        StepOutcome::Impact(s) => (
+            Some(s.x_next.fixed_rows::<3>(0).iter().copied().collect::<Vec<_>>()),
+            s.q_minus,
+            s.time,
+            Some(walker.model().step_length(&s.q_minus)),
+        ),
+        StepOutcome::Fell { time, q, .. } | StepOutcome::NoImpact { time, q } => (None, *q, *time, None),
+    };
+    if args.json {
+        return print_json(&json!({
+            "x_next": x_next,
+            "q_minus": q_minus.as_slice(),
+            "time": time,
+            "step_length": step_length,
+            "outcome": outcome.label(),
+        }));
+    }
+    println!("outcome: {}", outcome.label());
+    match x_next {
+        Some(xn) => println!("x_next [θst, θ̇st, θ̇sw] = [{:+.10}, {:+.10}, {:+.10}]", xn[0], xn[1], xn[2]),
+        None => println!("state at the end [θst, θsw, θ̇st, θ̇sw] = {:?}", q_minus.as_slice()),
+    }
+    println!("time {time:.10} s");
+    if let Some(l) = step_length {
+        println!("step length {l:.10} m");
+    }
+    Ok(())
+}
+
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
+    point: PointArgs,
+    /// Number of steps.
+    #[arg(long, default_value_t = 10)]
+    steps: usize,
+    /// Sample spacing of the continuous trajectory [s].
+    #[arg(long, default_value_t = 0.01)]
+    dt: f64,
+    /// Output directory for trajectory.csv and steps.csv.
+    #[arg(long, default_value = "out/simulate")]
+    out: PathBuf,
+}
+
+pub fn simulate_cmd(args: SimulateArgs) -> Result<(), String> {
+    let walker = args.model.walker()?;
+    let (x, u) = args.point.resolve(&walker)?;
+    let sim = simulate(&walker, &x, &u, args.steps, args.dt).map_err(|e| e.to_string())?;
+    let trajectory = csv_bytes(&sim.samples).map_err(|e| e.to_string())?;
+    let steps = csv_bytes(&sim.steps).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
+    for (name, bytes) in [("trajectory.csv", &trajectory), ("steps.csv", &steps)] {
+        let path = args.out.join(name);
+        write_atomic(&path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
+    println!("{:>4} {:>10} {:>9} {:>12} {:>12} {:>12} {:>9} {:>9}  outcome", "step", "t_end", "period", "θst", "θ̇st", "θ̇sw", "length", "foothold");
+    for r in &sim.steps {
+        println!(
+            "{:>4} {:>10.5} {:>9.5} {:>12.8} {:>12.8} {:>12.8} {:>9.5} {:>9.5}  {}",
+            r.step, r.t_end, r.period, r.theta_st, r.dtheta_st, r.dtheta_sw, r.step_length, r.foothold, r.outcome
+        );
+    }
+    println!("wrote {} samples to {}", sim.samples.len(), args.out.join("trajectory.csv").display());
+    Ok(())
+}
+
+#[derive(Args, Debug)]
+pub struct LinearizeArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
+    point: PointArgs,
+    /// analytic, forward, central, dual, or all.
+    #[arg(long, default_value = "analytic")]
+    method: String,
+    /// Time every method in one run (median of repeated calls) and print the ratios (paper Table I).
+    #[arg(long)]
+    bench: bool,
+    /// Repetitions per method for --bench.
+    #[arg(long, default_value_t = 200)]
+    repeat: usize,
+    /// Print JSON (keys: A, B per method; max_disagreement with all; timings with --bench).
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
+    let walker = args.model.walker()?;
+    let (x, u) = args.point.resolve(&walker)?;
+    let methods: Vec<Linearizer> = if args.method == "all" || args.bench {
+        Linearizer::ALL.to_vec()
+    } else {
+        vec![Linearizer::from_name(&args.method)
+            .ok_or_else(|| format!("--method '{}': expected analytic, forward, central, dual or all", args.method))?]
+    };
+    let mut results: Vec<(Linearizer, Jacobians<4, 6>)> = Vec::new();
+    for &m in &methods {
+        let (outcome, jac) = walker.linearize(m, &x, &u).map_err(|e| e.to_string())?;
+        let jac = jac.ok_or_else(|| format!("no Jacobian at this point: the step ends in '{}'", outcome.label()))?;
+        results.push((m, jac));
+    }
+    let disagreement = (results.len() > 1).then(|| {
+        results[1..].iter().map(|(m, j)| (m.name(), relative_disagreement(&results[0].1, j))).collect::<Vec<_>>()
+    });
+    let timings = if args.bench { Some(bench_methods(&walker, &x, &u, args.repeat.max(1))?) } else { None };
+    if args.json {
+        let mut obj = serde_json::Map::new();
+        for (m, j) in &results {
+            obj.insert(m.name().into(), json!({ "A": rows(&j.a), "B": rows(&j.b) }));
+        }
+        if let Some(d) = &disagreement {
+            let worst = d.iter().map(|(_, v)| *v).fold(0.0, f64::max);
+            obj.insert("max_disagreement".into(), json!(worst));
+            obj.insert("disagreement_vs_analytic".into(), json!(d.iter().map(|(n, v)| (n.to_string(), *v)).collect::<serde_json::Map<_, _>>().into_iter().map(|(k, v)| (k, json!(v))).collect::<serde_json::Map<String, Value>>()));
+        }
+        if let Some(t) = &timings {
+            obj.insert("timings".into(), t.to_json());
+        }
+        return print_json(&Value::Object(obj));
+    }
+    for (m, j) in &results {
+        println!("{} — A = ∂P/∂x (rows/cols θst, θ̇st, θ̇sw, p):", m.name());
+        print_matrix(&rows(&j.a));
+        println!("{} — B = ∂P/∂u (cols {}):", m.name(), CONTROL_NAMES.join(", "));
+        print_matrix(&rows(&j.b));
+    }
+    if let Some(d) = &disagreement {
+        for (name, v) in d {
+            println!("relative disagreement analytic vs {name}: {v:.2e}");
+        }
+    }
+    if let Some(t) = &timings {
+        t.print();
+    }
+    Ok(())
+}
+
+fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
+    (0..R).map(|i| (0..C).map(|j| m[(i, j)]).collect()).collect()
+}
+
+fn print_matrix(rows: &[Vec<f64>]) {
+    for r in rows {
+        println!("  [{}]", r.iter().map(|v| format!("{v:+.9e}")).collect::<Vec<_>>().join(", "));
+    }
+}
+
+/// Median wall time of each method, measured in one run, interleaved.
+struct Timings {
+    step_s: f64,
+    methods: Vec<(Linearizer, f64)>,
+}
+
+impl Timings {
+    fn analytic(&self) -> f64 {
+        self.methods.iter().find(|(m, _)| *m == Linearizer::Analytic).map_or(f64::NAN, |(_, t)| *t)
+    }
+
+    fn to_json(&self) -> Value {
+        let a = self.analytic();
+        json!({
+            "step_median_s": self.step_s,
+            "analytic_over_step": a / self.step_s,
+            "methods": self.methods.iter().map(|(m, t)| json!({
+                "method": m.name(), "median_s": t, "ratio_to_analytic": t / a,
+            })).collect::<Vec<_>>(),
+        })
+    }
+
+    fn print(&self) {
+        let a = self.analytic();
+        println!("timing (median over repeated calls, one run):");
+        println!("  {:<10} {:>12} {:>18}", "method", "median", "ratio to analytic");
+        for (m, t) in &self.methods {
+            println!("  {:<10} {:>9.1} µs {:>18.2}", m.name(), t * 1e6, t / a);
+        }
+        println!("  {:<10} {:>9.1} µs", "one step", self.step_s * 1e6);
+        println!("  analytic / one plain step = {:.2}", a / self.step_s);
+    }
+}
+
+fn bench_methods(walker: &Walker, x: &Section, u: &Controls, repeat: usize) -> Result<Timings, String> {
+    let mut samples: Vec<Vec<f64>> = vec![Vec::with_capacity(repeat); Linearizer::ALL.len() + 1];
+    // Interleave the methods so a change in machine load hits all of them alike.
+    for _ in 0..repeat {
+        let start = Instant::now();
+        std::hint::black_box(walker.step(x, u).map_err(|e| e.to_string())?);
+        samples[0].push(start.elapsed().as_secs_f64());
+        for (i, &m) in Linearizer::ALL.iter().enumerate() {
+            let start = Instant::now();
+            std::hint::black_box(walker.linearize(m, x, u).map_err(|e| e.to_string())?);
+            samples[i + 1].push(start.elapsed().as_secs_f64());
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let step_s = median(&mut samples[0]);
+    let methods = Linearizer::ALL.iter().enumerate().map(|(i, &m)| (m, median(&mut samples[i + 1]))).collect();
+    Ok(Timings { step_s, methods })
+}
