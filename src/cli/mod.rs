@@ -1,6 +1,8 @@
 //! Subcommands. Each lives in its own file; this one only dispatches and
 //! turns an error into one line on stderr and a non-zero exit code.
 
+mod terrain;
+
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
@@ -12,11 +14,16 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
-enum Command {}
+enum Command {
+    /// Terrain cost maps: draw (`show`) and generate (`generate`).
+    Terrain(terrain::TerrainArgs),
+}
 
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
-    let result: Result<(), String> = match cli.command {};
+    let result: Result<(), String> = match cli.command {
+        Command::Terrain(args) => terrain::run(args),
+    };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(message) => {

@@ -156,8 +156,9 @@ impl<'a> Figure<'a> {
             y_hi = y_hi.max(ci);
         }
         y_lo = y_lo.min(0.0);
+        // Head room above the data for the legend.
         let pad = ((y_hi - y_lo) * 0.08).max(0.05);
-        let (y0, y1) = (y_lo - pad * 0.25, y_hi + pad);
+        let (y0, y1) = (y_lo - pad * 0.25, y_hi + 4.0 * pad);
 
         let title_style = ("sans-serif", 22).into_font();
         let mut chart = ChartBuilder::on(root)

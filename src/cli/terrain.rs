@@ -1,0 +1,216 @@
+//! `stepwise terrain show|generate`: look at a terrain cost map and generate
+//! one from a TOML spec. Outputs are written atomically (temporary file in
+//! the target folder, then rename), so nothing is written on error.
+
+use clap::{Args, Subcommand, ValueEnum};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use stepwise::terrain::{
+    Figure, ImageFormat, LocalModelKind, LocalModelSettings, TerrainMap, TerrainSpec,
+};
+
+/// Terrain cost maps: draw them, generate them.
+#[derive(Args)]
+pub struct TerrainArgs {
+    #[command(subcommand)]
+    command: TerrainCommand,
+}
+
+#[derive(Subcommand)]
+enum TerrainCommand {
+    /// Draw the cost cloud, its interpolant and the local quadratics at the
+    /// given footholds (the paper's Fig. 5).
+    Show(ShowArgs),
+    /// Generate a cost cloud (CSV `s,cost`) from a TOML terrain spec.
+    Generate(GenerateArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ModelArg {
+    /// Paper eq. 14 (least-squares fit, slope 2·sign(ζ)·ψ·h, curvature 2).
+    Paper,
+    /// Least-squares quadratic with clamped curvature.
+    Lsq,
+    /// Second-order expansion of the interpolant with clamped curvature.
+    Expansion,
+}
+
+#[derive(Args)]
+struct ShowArgs {
+    /// Terrain map: a CSV cloud (`s,cost`) or a TOML spec (`.toml`).
+    #[arg(long, value_name = "FILE")]
+    map: PathBuf,
+    /// Footholds at which to draw the local quadratics [m], comma-separated.
+    #[arg(long, value_name = "P1,P2,..", value_delimiter = ',', allow_hyphen_values = true)]
+    footholds: Vec<f64>,
+    /// Output figure; the format follows the extension (.svg or .png).
+    #[arg(long, value_name = "FIG.svg|FIG.png")]
+    out: PathBuf,
+    /// Local model kind.
+    #[arg(long, value_enum, default_value = "paper")]
+    model: ModelArg,
+    /// Slope amplification ψ of eq. 14.
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    psi: f64,
+    /// Nominal step length [m].
+    #[arg(long, default_value_t = 0.38, allow_hyphen_values = true)]
+    step_length: f64,
+    /// Fit half-width as a fraction of the nominal step length.
+    #[arg(long, default_value_t = 0.2, allow_hyphen_values = true)]
+    fit_fraction: f64,
+    /// Shade a perception window of this look-ahead [m] from the first
+    /// foothold (or the map start).
+    #[arg(long, value_name = "METRES", allow_hyphen_values = true)]
+    window: Option<f64>,
+    /// First position drawn [m] (default: the map's first point).
+    #[arg(long, allow_hyphen_values = true)]
+    from: Option<f64>,
+    /// Last position drawn [m] (default: the map's last point).
+    #[arg(long, allow_hyphen_values = true)]
+    to: Option<f64>,
+    /// Figure title (default: the map's file name).
+    #[arg(long)]
+    title: Option<String>,
+}
+
+#[derive(Args)]
+struct GenerateArgs {
+    /// TOML terrain spec.
+    #[arg(long, value_name = "FILE.toml")]
+    spec: PathBuf,
+    /// Output CSV (`s,cost`).
+    #[arg(long, value_name = "FILE.csv")]
+    out: PathBuf,
+    /// Apply the spec's timed updates up to this MPC step.
+    #[arg(long, value_name = "N")]
+    at_step: Option<usize>,
+}
+
+pub fn run(args: TerrainArgs) -> Result<(), String> {
+    match args.command {
+        TerrainCommand::Show(a) => show(a),
+        TerrainCommand::Generate(a) => generate(a),
+    }
+}
+
+fn folder_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
+fn load_map(path: &Path) -> Result<TerrainMap, String> {
+    let is_toml = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+    if is_toml {
+        let spec = TerrainSpec::load(path).map_err(|e| e.to_string())?;
+        spec.build(folder_of(path)).map_err(|e| e.to_string())
+    } else {
+        TerrainMap::from_csv_path(path).map_err(|e| e.to_string())
+    }
+}
+
+fn show(a: ShowArgs) -> Result<(), String> {
+    let format = ImageFormat::from_path(&a.out).map_err(|e| e.to_string())?;
+    let map = load_map(&a.map)?;
+    let model = match a.model {
+        ModelArg::Paper => LocalModelKind::PaperEq14 { psi: a.psi },
+        ModelArg::Lsq => LocalModelKind::ClampedLeastSquares,
+        ModelArg::Expansion => LocalModelKind::ClampedExpansion,
+    };
+    let settings = LocalModelSettings {
+        model,
+        nominal_step: a.step_length,
+        fit_fraction: a.fit_fraction,
+        ..LocalModelSettings::default()
+    };
+    settings.validate().map_err(|e| match e {
+        stepwise::terrain::TerrainError::InvalidParameter { field, value, reason } => {
+            let flag = match field.as_str() {
+                "nominal_step" => "--step-length",
+                "fit_fraction" => "--fit-fraction",
+                "psi" => "--psi",
+                other => other,
+            };
+            format!("{flag} {value}: {reason}")
+        }
+        other => other.to_string(),
+    })?;
+    if let Some(p) = a.footholds.iter().find(|p| !p.is_finite()) {
+        return Err(format!("--footholds: {p} is not a finite position"));
+    }
+    let (lo, hi) = map.range();
+    let range = match (a.from, a.to) {
+        (None, None) => None,
+        (f, t) => {
+            let (f, t) = (f.unwrap_or(lo), t.unwrap_or(hi));
+            if !(f.is_finite() && t.is_finite() && t > f) {
+                return Err(format!("--from {f} / --to {t}: need finite values with from < to"));
+            }
+            Some((f, t))
+        }
+    };
+    let window = match a.window {
+        None => None,
+        Some(l) if l.is_finite() && l > 0.0 => {
+            let start = a.footholds.first().copied().unwrap_or(lo);
+            Some((start, start + l))
+        }
+        Some(l) => return Err(format!("--window {l}: must be a finite look-ahead > 0 m")),
+    };
+    let mut fig = Figure::new(&map, &a.footholds, settings);
+    fig.window = window;
+    fig.range = range;
+    fig.title = a.title.unwrap_or_else(|| {
+        a.map
+            .file_name()
+            .map(|n| format!("Terrain cost: {}", n.to_string_lossy()))
+            .unwrap_or_else(|| "Terrain cost".into())
+    });
+    let bytes = fig.render(format).map_err(|e| e.to_string())?;
+    write_atomically(&a.out, |f| f.write_all(&bytes))
+}
+
+fn generate(a: GenerateArgs) -> Result<(), String> {
+    let spec = TerrainSpec::load(&a.spec).map_err(|e| e.to_string())?;
+    let base_dir = folder_of(&a.spec);
+    let map = match a.at_step {
+        None => spec.build(base_dir).map_err(|e| e.to_string())?,
+        Some(step) => spec
+            .timeline(base_dir)
+            .map_err(|e| e.to_string())?
+            .at_step(step)
+            .clone(),
+    };
+    write_atomically(&a.out, |f| map.write_csv(std::io::BufWriter::new(f)))
+}
+
+/// Write through a temporary file in the target's folder, then rename.
+fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&mut std::fs::File) -> std::io::Result<()>,
+) -> Result<(), String> {
+    let shown = path.display();
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".stepwise-")
+        .suffix(".tmp")
+        .tempfile_in(folder_of(path))
+        .map_err(|e| format!("{shown}: cannot create a file in its folder: {e}"))?;
+    // A temporary file is private (0600); the output is an ordinary file.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        tmp.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644))
+            .map_err(|e| format!("{shown}: {e}"))?;
+    }
+    write(tmp.as_file_mut()).map_err(|e| format!("{shown}: {e}"))?;
+    tmp.as_file()
+        .sync_all()
+        .map_err(|e| format!("{shown}: {e}"))?;
+    tmp.persist(path)
+        .map_err(|e| format!("{shown}: {}", e.error))?;
+    Ok(())
+}
