@@ -143,7 +143,10 @@ fn fit_recovers_an_exact_quadratic_from_a_dense_subsampled_window() {
         .local_model_with_info(7.1, &settings(LocalModelKind::ClampedLeastSquares))
         .unwrap();
     assert!(info.points_in_window > 2000);
-    assert!(info.points_used <= 512 && info.points_used >= 256, "{info:?}");
+    assert!(
+        info.points_used <= 512 && info.points_used >= 256,
+        "{info:?}"
+    );
     assert!(!info.fallback);
     assert!((q.value - f(7.1)).abs() < 1e-8);
     assert!((q.slope - (0.1 + 8.0 * 0.1)).abs() < 1e-7);
@@ -179,7 +182,13 @@ fn eq14_slope_points_away_from_higher_cost() {
     let ramp = quadratic_map(301, 0.0, 3.0, |s| 0.2 + 0.5 * s);
     for psi in [1.0, 3.0] {
         let s = settings(LocalModelKind::PaperEq14 { psi });
-        for (m, p0) in [(&map, 1.8), (&map, 2.2), (&map, 1.6), (&map, 2.45), (&ramp, 1.5)] {
+        for (m, p0) in [
+            (&map, 1.8),
+            (&map, 2.2),
+            (&map, 1.6),
+            (&map, 2.45),
+            (&ramp, 1.5),
+        ] {
             let q = m.local_model(p0, &s).unwrap();
             let (_, dc, _) = m.derivatives(p0);
             assert_eq!(q.slope.signum(), dc.signum(), "p0 = {p0}");
@@ -320,14 +329,27 @@ fn interpolant_derivatives_agree_with_finite_differences() {
         let (_, dc, ddc) = map.derivatives(x);
         let fd1 = (map.cost(x + h) - map.cost(x - h)) / (2.0 * h);
         let fd2 = (map.derivatives(x + h).1 - map.derivatives(x - h).1) / (2.0 * h);
-        assert!((dc - fd1).abs() < 1e-5 * (1.0 + dc.abs()), "c' at {x}: {dc} vs {fd1}");
-        assert!((ddc - fd2).abs() < 1e-4 * (1.0 + ddc.abs()), "c'' at {x}: {ddc} vs {fd2}");
+        assert!(
+            (dc - fd1).abs() < 1e-5 * (1.0 + dc.abs()),
+            "c' at {x}: {dc} vs {fd1}"
+        );
+        assert!(
+            (ddc - fd2).abs() < 1e-4 * (1.0 + ddc.abs()),
+            "c'' at {x}: {ddc} vs {fd2}"
+        );
     }
 }
 
 #[test]
 fn interpolant_passes_through_every_point_and_is_c2_at_knots() {
-    let pts = [(0.0, 1.0), (0.3, 0.2), (0.35, 0.9), (1.0, 0.0), (1.7, 2.0), (2.0, 0.5)];
+    let pts = [
+        (0.0, 1.0),
+        (0.3, 0.2),
+        (0.35, 0.9),
+        (1.0, 0.0),
+        (1.7, 2.0),
+        (2.0, 0.5),
+    ];
     let map = TerrainMap::from_points(pts).unwrap();
     for &(s, c) in &pts {
         assert!((map.cost(s) - c).abs() < 1e-12);
@@ -335,7 +357,10 @@ fn interpolant_passes_through_every_point_and_is_c2_at_knots() {
     for &(s, _) in &pts[1..pts.len() - 1] {
         let (_, d1l, d2l) = map.derivatives(s - 1e-9);
         let (_, d1r, d2r) = map.derivatives(s + 1e-9);
-        assert!((d1l - d1r).abs() < 1e-6 && (d2l - d2r).abs() < 1e-5, "at {s}");
+        assert!(
+            (d1l - d1r).abs() < 1e-6 && (d2l - d2r).abs() < 1e-5,
+            "at {s}"
+        );
     }
 }
 
@@ -497,7 +522,9 @@ fn a_map_update_is_a_toml_table() {
     )
     .unwrap();
     assert_eq!(u.step, 3);
-    let bad = toml::from_str::<MapUpdate>("step = 3\nwhen = 2\nfeature = { kind = \"flat\", cost = 1.0 }");
+    let bad = toml::from_str::<MapUpdate>(
+        "step = 3\nwhen = 2\nfeature = { kind = \"flat\", cost = 1.0 }",
+    );
     assert!(bad.unwrap_err().to_string().contains("when"));
 }
 
@@ -551,13 +578,8 @@ fn rough_field_stays_within_zero_and_its_amplitude() {
 #[test]
 fn height_profile_cost_is_higher_on_steeper_ground() {
     // Slope 0.05 on [0, 5], 0.15 on [5, 10], 0.4 on [10, 15].
-    let profile = HeightProfile::from_points(&[
-        (0.0, 0.0),
-        (5.0, 0.25),
-        (10.0, 1.0),
-        (15.0, 3.0),
-    ])
-    .unwrap();
+    let profile =
+        HeightProfile::from_points(&[(0.0, 0.0), (5.0, 0.25), (10.0, 1.0), (15.0, 3.0)]).unwrap();
     let generator = HeightProfileCost::default();
     let (g1, r1) = generator.slope_and_roughness(&profile, 2.5);
     assert!((g1 - 0.05).abs() < 1e-12 && r1 < 1e-12);
@@ -576,7 +598,11 @@ fn height_profile_cost_is_higher_on_rougher_ground() {
     };
     let generator = HeightProfileCost::default();
     let (smooth, rough, rougher) = (zigzag(0.0), zigzag(0.005), zigzag(0.02));
-    let mean = |p: &HeightProfile| (100..300).map(|i| generator.cost(p, i as f64 * 0.01)).sum::<f64>();
+    let mean = |p: &HeightProfile| {
+        (100..300)
+            .map(|i| generator.cost(p, i as f64 * 0.01))
+            .sum::<f64>()
+    };
     assert_eq!(mean(&smooth), 0.0);
     assert!(mean(&rough) > 0.0);
     assert!(mean(&rougher) > 10.0 * mean(&rough));
@@ -637,7 +663,11 @@ fn the_example_spec_builds() {
 #[test]
 fn a_spec_can_reference_a_csv_by_relative_path() {
     let dir = tmpdir();
-    write(dir.path(), "base.csv", "s,cost\n0,0.1\n1,0.1\n2,0.1\n3,0.1\n");
+    write(
+        dir.path(),
+        "base.csv",
+        "s,cost\n0,0.1\n1,0.1\n2,0.1\n3,0.1\n",
+    );
     write(dir.path(), "heights.csv", "s,height\n0,0\n3,0.6\n");
     let spec = write(
         dir.path(),
@@ -662,7 +692,10 @@ fn csv_err(text: &str) -> String {
 #[test]
 fn nan_cost_is_rejected_naming_the_line() {
     let e = csv_err("s,cost\n0,1\n0.5,NaN\n");
-    assert!(e.contains("map.csv line 3") && e.contains("cost = NaN"), "{e}");
+    assert!(
+        e.contains("map.csv line 3") && e.contains("cost = NaN"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -674,7 +707,10 @@ fn negative_cost_is_rejected_naming_the_line() {
 #[test]
 fn a_non_numeric_cell_is_rejected_naming_the_line_and_column() {
     let e = csv_err("s,cost\n0,1\n0.5,high\n");
-    assert!(e.contains("line 3") && e.contains("cost") && e.contains("high"), "{e}");
+    assert!(
+        e.contains("line 3") && e.contains("cost") && e.contains("high"),
+        "{e}"
+    );
     let e = csv_err("x,cost\n0,1\n");
     assert!(e.contains("line 1") && e.contains("`s`"), "{e}");
 }
@@ -682,7 +718,10 @@ fn a_non_numeric_cell_is_rejected_naming_the_line_and_column() {
 #[test]
 fn conflicting_duplicate_s_is_rejected_naming_both_lines() {
     let e = csv_err("s,cost\n0,1\n0.5,2\n1,0\n0.5,3\n");
-    assert!(e.contains("line 5") && e.contains("line 3") && e.contains("0.5"), "{e}");
+    assert!(
+        e.contains("line 5") && e.contains("line 3") && e.contains("0.5"),
+        "{e}"
+    );
     // An exact repeat is merged.
     let map = TerrainMap::from_csv_reader("s,cost\n0,1\n0.5,2\n0.5,2\n".as_bytes(), "m").unwrap();
     assert_eq!(map.len(), 2);
@@ -703,7 +742,11 @@ fn an_empty_map_is_rejected() {
 #[test]
 fn unknown_toml_keys_are_rejected_naming_the_key_and_line() {
     for (text, key, line) in [
-        ("grid = { start = 0.0, end = 1.0 }\nfeatres = []\n", "featres", 2),
+        (
+            "grid = { start = 0.0, end = 1.0 }\nfeatres = []\n",
+            "featres",
+            2,
+        ),
         ("[grid]\nstart = 0.0\nstep = 0.1\n", "step", 3),
         (
             "[[features]]\nkind = \"gaussian\"\ncenter = 1.0\nwidth = 0.1\nheight = 1.0\nsigma = 2.0\n",
@@ -717,7 +760,9 @@ fn unknown_toml_keys_are_rejected_naming_the_key_and_line() {
             3,
         ),
     ] {
-        let e = TerrainSpec::from_toml_str(text, "spec.toml").unwrap_err().to_string();
+        let e = TerrainSpec::from_toml_str(text, "spec.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains(key), "{key}: {e}");
         assert!(e.contains(&format!("spec.toml line {line}")), "{key}: {e}");
         assert!(!e.contains('\n'), "one line: {e}");
@@ -727,10 +772,19 @@ fn unknown_toml_keys_are_rejected_naming_the_key_and_line() {
 #[test]
 fn bad_generator_values_are_rejected_naming_the_field() {
     for (text, field) in [
-        ("[[features]]\nkind = \"gaussian\"\ncenter = 1.0\nwidth = 0.0\nheight = 1.0\n", "features[0].width"),
-        ("[[features]]\nkind = \"flat\"\ncost = 0.1\n[[features]]\nkind = \"no_go\"\nstart = 2.0\nend = 1.0\n", "features[1].end"),
+        (
+            "[[features]]\nkind = \"gaussian\"\ncenter = 1.0\nwidth = 0.0\nheight = 1.0\n",
+            "features[0].width",
+        ),
+        (
+            "[[features]]\nkind = \"flat\"\ncost = 0.1\n[[features]]\nkind = \"no_go\"\nstart = 2.0\nend = 1.0\n",
+            "features[1].end",
+        ),
         ("[grid]\nspacing = -1.0\n", "grid.spacing"),
-        ("[[features]]\nkind = \"height_profile\"\npoints = [[0.0, 0.0], [1.0, 1.0]]\nsamples = 2\n", "features[0].samples"),
+        (
+            "[[features]]\nkind = \"height_profile\"\npoints = [[0.0, 0.0], [1.0, 1.0]]\nsamples = 2\n",
+            "features[0].samples",
+        ),
     ] {
         let e = TerrainSpec::from_toml_str(text, "spec")
             .unwrap()
@@ -751,8 +805,13 @@ fn bad_generator_values_are_rejected_naming_the_field() {
 fn a_missing_file_is_an_error_naming_the_path() {
     let dir = tmpdir();
     let e = TerrainMap::from_csv_path(dir.path().join("nope.csv")).unwrap_err();
-    assert!(matches!(&e, TerrainError::Io { path, .. } if path.ends_with("nope.csv")), "{e}");
-    let e = TerrainSpec::load(dir.path().join("nope.toml")).unwrap_err().to_string();
+    assert!(
+        matches!(&e, TerrainError::Io { path, .. } if path.ends_with("nope.csv")),
+        "{e}"
+    );
+    let e = TerrainSpec::load(dir.path().join("nope.toml"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("nope.toml"), "{e}");
     let spec = TerrainSpec::from_toml_str("csv = \"gone.csv\"\n", "spec").unwrap();
     let e = spec.build(dir.path()).unwrap_err().to_string();
@@ -791,7 +850,10 @@ fn a_large_map_loads_in_bounded_memory() {
     let per_row = peak as f64 / n as f64;
     eprintln!("peak heap while loading: {peak} B = {per_row:.1} B/row");
     assert!(per_row < 100.0, "peak {peak} B = {per_row:.1} B/row");
-    assert!(peak < 3 * file_bytes, "peak {peak} B vs file {file_bytes} B");
+    assert!(
+        peak < 3 * file_bytes,
+        "peak {peak} B vs file {file_bytes} B"
+    );
 }
 
 // ---------------------------------------------------------------------------
@@ -803,7 +865,14 @@ fn cli_generate_writes_the_same_bytes_for_the_same_spec() {
     let spec = examples().join("rocky.toml");
     let (a, b) = (dir.path().join("a.csv"), dir.path().join("b.csv"));
     for out in [&a, &b] {
-        let (ok, err) = stepwise(&["terrain", "generate", "--spec", spec.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        let (ok, err) = stepwise(&[
+            "terrain",
+            "generate",
+            "--spec",
+            spec.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         assert!(ok, "{err}");
     }
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
@@ -818,8 +887,20 @@ fn cli_show_draws_png_and_svg() {
     for name in ["fig.png", "fig.svg"] {
         let out = dir.path().join(name);
         let (ok, err) = stepwise(&[
-            "terrain", "show", "--map", map.to_str().unwrap(), "--footholds", "1.52,1.9,2.28",
-            "--window", "4", "--from", "0", "--to", "6", "--out", out.to_str().unwrap(),
+            "terrain",
+            "show",
+            "--map",
+            map.to_str().unwrap(),
+            "--footholds",
+            "1.52,1.9,2.28",
+            "--window",
+            "4",
+            "--from",
+            "0",
+            "--to",
+            "6",
+            "--out",
+            out.to_str().unwrap(),
         ]);
         assert!(ok, "{err}");
         let bytes = std::fs::read(&out).unwrap();
@@ -845,14 +926,88 @@ fn cli_errors_are_one_line_and_write_nothing() {
     let out_csv = d.join("out.csv");
     let p = |x: &Path| x.to_str().unwrap().to_string();
     let cases: Vec<(Vec<String>, &str)> = vec![
-        (vec!["show".into(), "--map".into(), p(&nan), "--out".into(), p(&out_png)], "line 3"),
-        (vec!["show".into(), "--map".into(), p(&dup), "--out".into(), p(&out_png)], "line 3"),
-        (vec!["show".into(), "--map".into(), p(&empty), "--out".into(), p(&out_png)], "no points"),
-        (vec!["show".into(), "--map".into(), p(&d.join("missing.csv")), "--out".into(), p(&out_png)], "missing.csv"),
-        (vec!["show".into(), "--map".into(), p(&sparse), "--out".into(), p(&d.join("out.gif"))], "svg"),
-        (vec!["show".into(), "--map".into(), p(&sparse), "--psi".into(), "-1".into(), "--out".into(), p(&out_png)], "--psi"),
-        (vec!["generate".into(), "--spec".into(), p(&unknown), "--out".into(), p(&out_csv)], "stride"),
-        (vec!["generate".into(), "--spec".into(), p(&d.join("missing.toml")), "--out".into(), p(&out_csv)], "missing.toml"),
+        (
+            vec![
+                "show".into(),
+                "--map".into(),
+                p(&nan),
+                "--out".into(),
+                p(&out_png),
+            ],
+            "line 3",
+        ),
+        (
+            vec![
+                "show".into(),
+                "--map".into(),
+                p(&dup),
+                "--out".into(),
+                p(&out_png),
+            ],
+            "line 3",
+        ),
+        (
+            vec![
+                "show".into(),
+                "--map".into(),
+                p(&empty),
+                "--out".into(),
+                p(&out_png),
+            ],
+            "no points",
+        ),
+        (
+            vec![
+                "show".into(),
+                "--map".into(),
+                p(&d.join("missing.csv")),
+                "--out".into(),
+                p(&out_png),
+            ],
+            "missing.csv",
+        ),
+        (
+            vec![
+                "show".into(),
+                "--map".into(),
+                p(&sparse),
+                "--out".into(),
+                p(&d.join("out.gif")),
+            ],
+            "svg",
+        ),
+        (
+            vec![
+                "show".into(),
+                "--map".into(),
+                p(&sparse),
+                "--psi".into(),
+                "-1".into(),
+                "--out".into(),
+                p(&out_png),
+            ],
+            "--psi",
+        ),
+        (
+            vec![
+                "generate".into(),
+                "--spec".into(),
+                p(&unknown),
+                "--out".into(),
+                p(&out_csv),
+            ],
+            "stride",
+        ),
+        (
+            vec![
+                "generate".into(),
+                "--spec".into(),
+                p(&d.join("missing.toml")),
+                "--out".into(),
+                p(&out_csv),
+            ],
+            "missing.toml",
+        ),
     ];
     for (args, needle) in cases {
         let mut full = vec!["terrain".to_string()];
@@ -869,5 +1024,14 @@ fn cli_errors_are_one_line_and_write_nothing() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     left.sort();
-    assert_eq!(left, ["dup.csv", "empty.csv", "nan.csv", "sparse.csv", "unknown.toml"]);
+    assert_eq!(
+        left,
+        [
+            "dup.csv",
+            "empty.csv",
+            "nan.csv",
+            "sparse.csv",
+            "unknown.toml"
+        ]
+    );
 }

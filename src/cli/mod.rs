@@ -7,7 +7,11 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "stepwise", version, about = "Plan and control a legged robot one footstep at a time")]
+#[command(
+    name = "stepwise",
+    version,
+    about = "Plan and control a legged robot one footstep at a time"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -41,7 +41,12 @@ struct ShowArgs {
     #[arg(long, value_name = "FILE")]
     map: PathBuf,
     /// Footholds at which to draw the local quadratics [m], comma-separated.
-    #[arg(long, value_name = "P1,P2,..", value_delimiter = ',', allow_hyphen_values = true)]
+    #[arg(
+        long,
+        value_name = "P1,P2,..",
+        value_delimiter = ',',
+        allow_hyphen_values = true
+    )]
     footholds: Vec<f64>,
     /// Output figure; the format follows the extension (.svg or .png).
     #[arg(long, value_name = "FIG.svg|FIG.png")]
@@ -127,7 +132,11 @@ fn show(a: ShowArgs) -> Result<(), String> {
         ..LocalModelSettings::default()
     };
     settings.validate().map_err(|e| match e {
-        stepwise::terrain::TerrainError::InvalidParameter { field, value, reason } => {
+        stepwise::terrain::TerrainError::InvalidParameter {
+            field,
+            value,
+            reason,
+        } => {
             let flag = match field.as_str() {
                 "nominal_step" => "--step-length",
                 "fit_fraction" => "--fit-fraction",
@@ -147,7 +156,9 @@ fn show(a: ShowArgs) -> Result<(), String> {
         (f, t) => {
             let (f, t) = (f.unwrap_or(lo), t.unwrap_or(hi));
             if !(f.is_finite() && t.is_finite() && t > f) {
-                return Err(format!("--from {f} / --to {t}: need finite values with from < to"));
+                return Err(format!(
+                    "--from {f} / --to {t}: need finite values with from < to"
+                ));
             }
             Some((f, t))
         }

@@ -362,7 +362,11 @@ impl HeightProfile {
             .enumerate()
             .map(|(i, &(s, z))| (s, z, i as u64))
             .collect();
-        Self::from_records(records, |i| format!("height profile point {i}"), "height profile")
+        Self::from_records(
+            records,
+            |i| format!("height profile point {i}"),
+            "height profile",
+        )
     }
 
     /// From a CSV file with header `s,height`.
@@ -404,19 +408,19 @@ impl HeightProfile {
         let mut z: Vec<f64> = Vec::with_capacity(records.len());
         let mut last_tag = 0;
         for &(si, zi, tag) in &records {
-            if let (Some(&ps), Some(&pz)) = (s.last(), z.last()) {
-                if ps == si {
-                    if pz != zi {
-                        return Err(TerrainError::ConflictingDuplicate {
-                            at: at(tag),
-                            first_at: at(last_tag),
-                            s: si,
-                            first: pz,
-                            second: zi,
-                        });
-                    }
-                    continue;
+            if let (Some(&ps), Some(&pz)) = (s.last(), z.last())
+                && ps == si
+            {
+                if pz != zi {
+                    return Err(TerrainError::ConflictingDuplicate {
+                        at: at(tag),
+                        first_at: at(last_tag),
+                        s: si,
+                        first: pz,
+                        second: zi,
+                    });
                 }
+                continue;
             }
             s.push(si);
             z.push(zi);
@@ -487,7 +491,7 @@ impl ValueNoise {
         field: &str,
     ) -> Result<Self, TerrainError> {
         let nodes = ((end - start) / spacing).ceil() + 2.0;
-        if !(nodes <= MAX_POINTS as f64) {
+        if nodes.is_nan() || nodes > MAX_POINTS as f64 {
             return Err(TerrainError::param(
                 field,
                 spacing,
@@ -801,6 +805,10 @@ fn non_negative(field: &str, v: f64) -> Result<(), TerrainError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(TerrainError::param(field, v, "must be a finite number >= 0"))
+        Err(TerrainError::param(
+            field,
+            v,
+            "must be a finite number >= 0",
+        ))
     }
 }

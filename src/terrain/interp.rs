@@ -102,8 +102,8 @@ impl NaturalCubic {
         let a = (s1 - x) / h;
         let b = 1.0 - a;
         let value = a * c0 + b * c1 + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * h * h / 6.0;
-        let slope = (c1 - c0) / h - (3.0 * a * a - 1.0) * h * m0 / 6.0
-            + (3.0 * b * b - 1.0) * h * m1 / 6.0;
+        let slope =
+            (c1 - c0) / h - (3.0 * a * a - 1.0) * h * m0 / 6.0 + (3.0 * b * b - 1.0) * h * m1 / 6.0;
         let curvature = a * m0 + b * m1;
         (value, slope, curvature)
     }

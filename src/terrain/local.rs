@@ -160,11 +160,7 @@ impl LocalModelSettings {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(TerrainError::param(
-                    field,
-                    v,
-                    "must be a finite number > 0",
-                ))
+                Err(TerrainError::param(field, v, "must be a finite number > 0"))
             }
         };
         if let LocalModelKind::PaperEq14 { psi } = self.model {
@@ -229,7 +225,7 @@ fn least_squares(s: &[f64], c: &[f64], p0: f64, w: f64, stride: usize) -> Option
     let b = nalgebra::Vector3::new(r[0], r[1], r[2]);
     // Reject a numerically singular system (fewer than 3 distinct offsets).
     let det = a.determinant();
-    if !(det.abs() > 1e-12 * m[0].powi(3)) {
+    if det.is_nan() || det.abs() <= 1e-12 * m[0].powi(3) {
         return None;
     }
     let x = a.lu().solve(&b)?;

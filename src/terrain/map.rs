@@ -137,20 +137,19 @@ impl TerrainMap {
         let mut c = Vec::with_capacity(records.len());
         let mut last_tag = 0u64;
         for &(si, ci, tag) in &records {
-            if let Some(&prev) = s.last() {
-                if si == prev {
-                    let prev_c: f64 = *c.last().unwrap_or(&ci);
-                    if ci != prev_c {
-                        return Err(TerrainError::ConflictingDuplicate {
-                            at: origin.at(tag),
-                            first_at: origin.at(last_tag),
-                            s: si,
-                            first: prev_c,
-                            second: ci,
-                        });
-                    }
-                    continue;
+            if let (Some(&prev), Some(&prev_c)) = (s.last(), c.last())
+                && si == prev
+            {
+                if ci != prev_c {
+                    return Err(TerrainError::ConflictingDuplicate {
+                        at: origin.at(tag),
+                        first_at: origin.at(last_tag),
+                        s: si,
+                        first: prev_c,
+                        second: ci,
+                    });
                 }
+                continue;
             }
             s.push(si);
             c.push(ci);

@@ -219,7 +219,9 @@ impl<'a> Figure<'a> {
             .draw_series(LineSeries::new(curve, blue.stroke_width(2)))
             .map_err(e)?
             .label("interpolant c(s)")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], blue.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], blue.stroke_width(2))
+            });
 
         let red = RGBColor(205, 40, 40);
         let w = self.settings.half_width();
