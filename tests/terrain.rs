@@ -1035,3 +1035,23 @@ fn cli_errors_are_one_line_and_write_nothing() {
         ]
     );
 }
+
+#[test]
+fn settings_and_window_read_from_toml_with_defaults() {
+    let s: LocalModelSettings =
+        toml::from_str("model = { kind = \"paper_eq14\", psi = 2.0 }\nfit_fraction = 0.25\n")
+            .unwrap();
+    assert_eq!(s.model, LocalModelKind::PaperEq14 { psi: 2.0 });
+    assert_eq!(
+        (s.fit_fraction, s.nominal_step, s.min_points),
+        (0.25, 0.38, 3)
+    );
+    let s: LocalModelSettings =
+        toml::from_str("model = { kind = \"clamped_expansion\" }\nsparse = \"error\"\n").unwrap();
+    assert_eq!(s.model, LocalModelKind::ClampedExpansion);
+    assert_eq!(s.sparse, SparseFallback::Error);
+    assert!(toml::from_str::<LocalModelSettings>("fit_fractoin = 0.3\n").is_err());
+    let w: PerceptionWindow = toml::from_str("look_ahead = 3.0\n").unwrap();
+    assert_eq!((w.look_ahead, w.look_behind), (3.0, 0.0));
+    assert!(toml::from_str::<PerceptionWindow>("lookahead = 3.0\n").is_err());
+}
