@@ -76,6 +76,9 @@ struct ShowArgs {
     /// Figure title (default: the map's file name).
     #[arg(long)]
     title: Option<String>,
+    /// Draw the map known at this MPC step (a TOML spec's timed updates).
+    #[arg(long, value_name = "N")]
+    at_step: Option<usize>,
 }
 
 #[derive(Args)]
@@ -105,21 +108,31 @@ fn folder_of(path: &Path) -> &Path {
     }
 }
 
-fn load_map(path: &Path) -> Result<TerrainMap, String> {
+fn load_map(path: &Path, at_step: Option<usize>) -> Result<TerrainMap, String> {
     let is_toml = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
-    if is_toml {
-        let spec = TerrainSpec::load(path).map_err(|e| e.to_string())?;
-        spec.build(folder_of(path)).map_err(|e| e.to_string())
-    } else {
-        TerrainMap::from_csv_path(path).map_err(|e| e.to_string())
+    match (is_toml, at_step) {
+        (true, None) => {
+            let spec = TerrainSpec::load(path).map_err(|e| e.to_string())?;
+            spec.build(folder_of(path)).map_err(|e| e.to_string())
+        }
+        (true, Some(step)) => {
+            let spec = TerrainSpec::load(path).map_err(|e| e.to_string())?;
+            let timeline = spec.timeline(folder_of(path)).map_err(|e| e.to_string())?;
+            Ok(timeline.at_step(step).clone())
+        }
+        (false, None) => TerrainMap::from_csv_path(path).map_err(|e| e.to_string()),
+        (false, Some(step)) => Err(format!(
+            "--at-step {step}: timed updates need a TOML spec, {} is a CSV cloud",
+            path.display()
+        )),
     }
 }
 
 fn show(a: ShowArgs) -> Result<(), String> {
     let format = ImageFormat::from_path(&a.out).map_err(|e| e.to_string())?;
-    let map = load_map(&a.map)?;
+    let map = load_map(&a.map, a.at_step)?;
     let model = match a.model {
         ModelArg::Paper => LocalModelKind::PaperEq14 { psi: a.psi },
         ModelArg::Lsq => LocalModelKind::ClampedLeastSquares,
