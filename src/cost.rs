@@ -254,27 +254,8 @@ impl<const NX: usize, const NU: usize> Cost<NX, NU> for QuadraticCost<NX, NU> {
     }
 }
 
-/// Local model of the foothold cost around `p0`:
-/// `c(p) ≈ value + slope·(p−p0) + ½ curvature·(p−p0)²`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LocalQuadratic {
-    /// Expansion point [m].
-    pub p0: f64,
-    /// `c(p0)`.
-    pub value: f64,
-    /// `c'(p0)` [1/m].
-    pub slope: f64,
-    /// `c''(p0)` or a fitted curvature [1/m²].
-    pub curvature: f64,
-}
-
-impl LocalQuadratic {
-    /// The model's value at `p`.
-    pub fn eval(&self, p: f64) -> f64 {
-        let d = p - self.p0;
-        self.value + self.slope * d + 0.5 * self.curvature * d * d
-    }
-}
+/// Local model of the foothold cost around `p0` (defined with the terrain maps).
+pub use crate::terrain::LocalQuadratic;
 
 /// Cost of placing a foot at `p` along the ground, and its local quadratic model.
 ///

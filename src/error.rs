@@ -28,6 +28,9 @@ pub enum Error {
         lower: f64,
         upper: f64,
     },
+    /// A terrain map or spec could not be used.
+    #[error(transparent)]
+    Terrain(#[from] crate::terrain::TerrainError),
     /// A numerical procedure failed to produce a usable result.
     #[error("{what} failed: {reason}")]
     Numerical { what: &'static str, reason: String },

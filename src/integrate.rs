@@ -70,6 +70,18 @@ pub trait OdeState: Copy {
     fn zero() -> Self;
     /// `self += a·x`.
     fn axpy(&mut self, a: Self::T, x: &Self);
+    /// `y + h Σ_j a_j k_j` (a Runge–Kutta stage). Override with a fused
+    /// loop where it matters: it is the integrator's inner loop.
+    #[inline]
+    fn combine(y: &Self, h: Self::T, a: &[f64], k: &[Self]) -> Self {
+        let mut out = *y;
+        for (aj, kj) in a.iter().zip(k) {
+            if *aj != 0.0 {
+                out.axpy(h * *aj, kj);
+            }
+        }
+        out
+    }
     /// Hairer's scaled RMS norm of the local error estimate `h Σ e_i k_i`,
     /// taken over the primary components only (sensitivities ride on the
     /// same steps, so they need not be formed).
@@ -159,31 +171,23 @@ const E: [f64; 7] = [
     -1.0 / 40.0,
 ];
 
-/// One Dormand–Prince step from `(t, y)` with `k1 = f(t, y)`:
-/// returns `(y1, k7 = f(t + h, y1), k)` with all stage slopes `k`.
+/// One Dormand–Prince step from `(t, y)` with `k[0] = f(t, y)` given:
+/// fills the other stage slopes `k` (`k[6] = f(t + h, y1)`) and returns `y1`.
 #[inline]
 fn rk_step<P: Problem>(
     p: &P,
     t: <P::Y as OdeState>::T,
     y: &P::Y,
-    k1: &P::Y,
+    k: &mut [P::Y; 7],
     h: <P::Y as OdeState>::T,
-) -> (P::Y, [P::Y; 7]) {
-    let mut k = [*k1; 7];
+) -> P::Y {
+    let mut ys = *y;
     for s in 1..7 {
-        let mut ys = *y;
-        for (j, kj) in k.iter().enumerate().take(s) {
-            if A[s][j] != 0.0 {
-                ys.axpy(h * A[s][j], kj);
-            }
-        }
+        ys = P::Y::combine(y, h, &A[s][..s], &k[..s]);
         k[s] = p.rhs(t + h * C[s], &ys);
-        if s == 6 {
-            // The last stage is evaluated at y1 itself (FSAL).
-            return (ys, k);
-        }
     }
-    unreachable!("the tableau has seven stages")
+    // The last stage is evaluated at y1 itself (FSAL).
+    ys
 }
 
 /// Integrate `p` from `t = 0`, `y0` until its event, a fall, or the limits.
@@ -211,7 +215,7 @@ pub fn integrate_span<P: Problem>(
     let real = |v: f64| S::<P>::from(v);
     let mut t = t0;
     let mut y = y0;
-    let mut k1 = p.rhs(real(t), &y);
+    let mut k = [p.rhs(real(t), &y); 7];
     let mut h = settings.initial_step();
     let mut g_prev = p.guard(&y).re();
     let mut steps = 0;
@@ -228,7 +232,7 @@ pub fn integrate_span<P: Problem>(
             .filter(|&b| b > t + 1e-14)
             .fold(f64::INFINITY, f64::min);
         let h_try = h.min(next_break - t).min(settings.t_max - t).min(settings.h_max);
-        let (y1, k) = rk_step(p, real(t), &y, &k1, real(h_try));
+        let y1 = rk_step(p, real(t), &y, &mut k, real(h_try));
         let err = P::Y::error_norm(&k, &E, h_try, &y, &y1, settings.rtol, settings.atol);
         let fac = if err == 0.0 { 10.0 } else { (0.9 * err.powf(-0.2)).clamp(0.2, 10.0) };
         if !(err <= 1.0) {
@@ -243,21 +247,21 @@ pub fn integrate_span<P: Problem>(
         let t1 = t + h_try;
         let g1 = p.guard(&y1).re();
         if g_prev > 0.0 && g1 <= 0.0 {
-            let (tc, yc, fc) = locate_event(p, t, &y, &k1, h_try, g_prev, g1);
+            let (tc, yc, fc) = locate_event(p, t, &y, &k[0], h_try, g_prev, g1);
             if let Some(obs) = observer.as_mut() {
-                obs(&StepRecord { t0: t, y0: y, f0: k1, t1: tc.re(), y1: yc, f1: fc });
+                obs(&StepRecord { t0: t, y0: y, f0: k[0], t1: tc.re(), y1: yc, f1: fc });
             }
             return Ending::Event { t: tc, y: yc, y_dot: fc, steps };
         }
         if let Some(obs) = observer.as_mut() {
-            obs(&StepRecord { t0: t, y0: y, f0: k1, t1, y1, f1: k[6] });
+            obs(&StepRecord { t0: t, y0: y, f0: k[0], t1, y1, f1: k[6] });
         }
         if let Some(reason) = p.check(&y1) {
             return Ending::Fell { t: t1, y: y1, reason };
         }
         t = t1;
         y = y1;
-        k1 = k[6];
+        k[0] = k[6];
         g_prev = g1;
         h = h_try * if rejected_last { fac.min(1.0) } else { fac };
         rejected_last = false;
@@ -278,10 +282,11 @@ fn locate_event<P: Problem>(
 ) -> (<P::Y as OdeState>::T, P::Y, P::Y) {
     type S<P> = <<P as Problem>::Y as OdeState>::T;
     let real = |v: f64| S::<P>::from(v);
+    let mut k = [*k1; 7];
     let (mut lo, mut hi) = (0.0, h);
     let mut hc = h * g0 / (g0 - g1);
     for _ in 0..50 {
-        let (yc, k) = rk_step(p, real(t), y, k1, real(hc));
+        let yc = rk_step(p, real(t), y, &mut k, real(hc));
         let g = p.guard(&yc).re();
         if g > 0.0 { lo = hc } else { hi = hc }
         let rate = p.guard_rate(&yc, &k[6]).re();
@@ -297,8 +302,8 @@ fn locate_event<P: Problem>(
     }
     // Final update in the state's own arithmetic: for dual numbers this
     // carries dt_c = −(∇φ·S)/(∇φ·ẏ) (implicit function theorem).
-    let (yc, k) = rk_step(p, real(t), y, k1, real(hc));
+    let yc = rk_step(p, real(t), y, &mut k, real(hc));
     let hd = real(hc) - p.guard(&yc) / p.guard_rate(&yc, &k[6]);
-    let (yc, k) = rk_step(p, real(t), y, k1, hd);
+    let yc = rk_step(p, real(t), y, &mut k, hd);
     (hd + t, yc, k[6])
 }

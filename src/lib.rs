@@ -29,6 +29,7 @@ pub mod output;
 pub mod reference;
 pub mod report;
 pub mod return_map;
+pub mod simulate;
 pub mod terrain;
 
 pub use error::Error;

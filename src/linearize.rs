@@ -74,9 +74,9 @@ impl<const NQ: usize, const NX: usize, const NU: usize> OdeState for Sensitivity
     }
     #[inline]
     fn axpy(&mut self, a: f64, x: &Self) {
-        self.q.axpy(a, &x.q, 1.0);
-        self.s_x += x.s_x * a;
-        self.s_u += x.s_u * a;
+        axpy_slice(self.q.as_mut_slice(), a, x.q.as_slice());
+        axpy_slice(self.s_x.as_mut_slice(), a, x.s_x.as_slice());
+        axpy_slice(self.s_u.as_mut_slice(), a, x.s_u.as_slice());
     }
     fn error_norm(k: &[Self; 7], e: &[f64; 7], h: f64, y0: &Self, y1: &Self, rtol: f64, atol: f64) -> f64 {
         let kq = k.map(|ki| ki.q);
@@ -87,6 +87,13 @@ impl<const NQ: usize, const NX: usize, const NU: usize> OdeState for Sensitivity
 impl<const NQ: usize, const NX: usize, const NU: usize> Primary<NQ> for Sensitivity<NQ, NX, NU> {
     fn primary(&self) -> SVector<f64, NQ> {
         self.q
+    }
+}
+
+#[inline]
+fn axpy_slice(y: &mut [f64], a: f64, x: &[f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
     }
 }
 

@@ -249,7 +249,8 @@ pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
         if let Some(d) = &disagreement {
             let worst = d.iter().map(|(_, v)| *v).fold(0.0, f64::max);
             obj.insert("max_disagreement".into(), json!(worst));
-            obj.insert("disagreement_vs_analytic".into(), json!(d.iter().map(|(n, v)| (n.to_string(), *v)).collect::<serde_json::Map<_, _>>().into_iter().map(|(k, v)| (k, json!(v))).collect::<serde_json::Map<String, Value>>()));
+            let per_method: serde_json::Map<String, Value> = d.iter().map(|(n, v)| (n.to_string(), json!(v))).collect();
+            obj.insert("disagreement_vs_analytic".into(), Value::Object(per_method));
         }
         if let Some(t) = &timings {
             obj.insert("timings".into(), t.to_json());

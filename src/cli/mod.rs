@@ -1,6 +1,7 @@
 //! Subcommands. Each lives in its own file; this one only dispatches and
 //! turns an error into one line on stderr and a non-zero exit code.
 
+mod gait;
 mod terrain;
 
 use clap::{Parser, Subcommand};
@@ -19,6 +20,14 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The passive gait: fixed point of the return map, period, eigenvalues.
+    FixedPoint(gait::FixedPointArgs),
+    /// One step of the return map from a pre-impact section state.
+    Step(gait::StepArgs),
+    /// Several steps with fixed controls: continuous trajectory and per-step table as CSV.
+    Simulate(gait::SimulateArgs),
+    /// Jacobians (A, B) of the return map by one or all four linearisers; --bench times them.
+    Linearize(gait::LinearizeArgs),
     /// Terrain cost maps: draw (`show`) and generate (`generate`).
     Terrain(terrain::TerrainArgs),
 }
@@ -26,6 +35,10 @@ enum Command {
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let result: Result<(), String> = match cli.command {
+        Command::FixedPoint(args) => gait::fixed_point(args),
+        Command::Step(args) => gait::step(args),
+        Command::Simulate(args) => gait::simulate_cmd(args),
+        Command::Linearize(args) => gait::linearize(args),
         Command::Terrain(args) => terrain::run(args),
     };
     match result {

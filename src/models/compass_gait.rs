@@ -250,16 +250,23 @@ impl CompassGait {
         -(u[2] * (q[0] - qd[0]) + u[3] * (q[1] - qd[1]) + u[4] * (q[2] - qd[2]) + u[5] * (q[3] - qd[3]))
     }
 
-    /// Generalised forces minus Coriolis/centrifugal terms, `r = Bτ − bias`.
+    /// Accelerations `q̈ = M⁻¹ (Bτ − bias)`, with `sin`/`cos` of the leg
+    /// difference from those of the legs (two `sin_cos` per call).
     #[inline]
-    fn forces<T: Real>(&self, q: &SVector<T, 4>, tau: T) -> Vector2<T> {
+    fn accel<T: Real>(&self, q: &SVector<T, 4>, tau: T) -> Vector2<T> {
         let Params { m, mh, l, b, g, .. } = self.params;
         let a = self.params.a();
-        let s = (q[0] - q[1]).sin();
-        Vector2::new(
-            -tau + s * q[3] * q[3] * (m * l * b) + q[0].sin() * ((mh * l + m * (a + l)) * g),
-            tau - s * q[2] * q[2] * (m * l * b) - q[1].sin() * (m * b * g),
-        )
+        let (s_st, c_st) = q[0].sin_cos();
+        let (s_sw, c_sw) = q[1].sin_cos();
+        let s = s_st * c_sw - c_st * s_sw;
+        let c = c_st * c_sw + s_st * s_sw;
+        let mlb = m * l * b;
+        let r0 = -tau + s * q[3] * q[3] * mlb + s_st * ((mh * l + m * (a + l)) * g);
+        let r1 = tau - s * q[2] * q[2] * mlb - s_sw * (m * b * g);
+        let (m11, m22) = (mh * l * l + m * (l * l + a * a), m * b * b);
+        let m12 = c * (-mlb);
+        let det = m12 * m12 * -1.0 + m11 * m22;
+        Vector2::new((r0 * m22 - m12 * r1) / det, (r1 * m11 - m12 * r0) / det)
     }
 
     /// Accelerations and their partial derivatives, sharing one evaluation
@@ -271,9 +278,10 @@ impl CompassGait {
         let a = self.params.a();
         let dev = q - self.reference.eval(t);
         let tau = -(u[2] * dev[0] + u[3] * dev[1] + u[4] * dev[2] + u[5] * dev[3]);
-        let (s, c) = (q[0] - q[1]).sin_cos();
         let (s_st, c_st) = q[0].sin_cos();
         let (s_sw, c_sw) = q[1].sin_cos();
+        let s = s_st * c_sw - c_st * s_sw;
+        let c = c_st * c_sw + s_st * s_sw;
         let mlb = m * l * b;
         let (g1, g2) = ((mh * l + m * (a + l)) * g, m * b * g);
         let (m11, m12, m22) = (mh * l * l + m * (l * l + a * a), -mlb * c, m * b * b);
@@ -445,8 +453,7 @@ impl HybridModel<4, 4, 6> for CompassGait {
 
     #[inline]
     fn flow<T: Real>(&self, t: T, q: &SVector<T, 4>, u: &SVector<T, 6>) -> SVector<T, 4> {
-        let tau = self.hip_torque(t, q, u);
-        let acc = self.solve_mass(q, &self.forces(q, tau));
+        let acc = self.accel(q, self.hip_torque(t, q, u));
         Vector4::new(q[2], q[3], acc[0], acc[1])
     }
 
