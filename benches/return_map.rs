@@ -9,14 +9,23 @@ use stepwise::linearize::Linearizer;
 use stepwise::models::compass_gait::{Controls, Params, Section};
 
 fn bench(c: &mut Criterion) {
-    for (label, settings) in [("accurate", Settings::accurate()), ("fast", Settings::fast())] {
-        let walker = Walker::default_walker().and_then(|w| w.with_settings(settings)).expect("default walker");
+    for (label, settings) in [
+        ("accurate", Settings::accurate()),
+        ("fast", Settings::fast()),
+    ] {
+        let walker = Walker::default_walker()
+            .and_then(|w| w.with_settings(settings))
+            .expect("default walker");
         let x = walker.gait().section + Section::new(0.01, -0.03, 0.05, 0.0);
         let u = Controls::from([0.3, 0.2, 8.0, -4.0, 1.5, 0.5]);
         let mut group = c.benchmark_group(format!("return_map/{label}"));
-        group.bench_function("step", |b| b.iter(|| walker.step(black_box(&x), black_box(&u))));
+        group.bench_function("step", |b| {
+            b.iter(|| walker.step(black_box(&x), black_box(&u)))
+        });
         for method in Linearizer::ALL {
-            group.bench_function(method.name(), |b| b.iter(|| walker.linearize(method, black_box(&x), black_box(&u))));
+            group.bench_function(method.name(), |b| {
+                b.iter(|| walker.linearize(method, black_box(&x), black_box(&u)))
+            });
         }
         group.finish();
     }

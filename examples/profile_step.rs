@@ -14,8 +14,16 @@ fn main() {
     let mut acc = 0.0;
     for _ in 0..n {
         acc += match Linearizer::from_name(what) {
-            Some(method) => walker.linearize(method, &x, &u).ok().and_then(|(_, j)| j).map_or(0.0, |j| j.a[(0, 0)]),
-            None => walker.step(&x, &u).ok().and_then(|o| o.impact().map(|s| s.time)).unwrap_or(0.0),
+            Some(method) => walker
+                .linearize(method, &x, &u)
+                .ok()
+                .and_then(|(_, j)| j)
+                .map_or(0.0, |j| j.a[(0, 0)]),
+            None => walker
+                .step(&x, &u)
+                .ok()
+                .and_then(|o| o.impact().map(|s| s.time))
+                .unwrap_or(0.0),
         };
     }
     println!("{acc}");

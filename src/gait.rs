@@ -51,17 +51,27 @@ impl PassiveGait {
     /// in slope from the published 3° gait. `Err` when there is none.
     pub fn find(params: &Params, settings: &Settings) -> Result<PassiveGait, Error> {
         params.validate()?;
-        let start = CompassGait::new(Params { slope: GOSWAMI_SLOPE, ..*params }, ControlBounds::default())?;
+        let start = CompassGait::new(
+            Params {
+                slope: GOSWAMI_SLOPE,
+                ..*params
+            },
+            ControlBounds::default(),
+        )?;
         let map = ReturnMap::new(&start, *settings);
         let guess_plus = State::from(GOSWAMI_3DEG_PLUS);
-        let first = touchdown_from(&map, &guess_plus).ok_or_else(|| no_gait(params.slope, "no touchdown from the 3° guess"))?;
+        let first = touchdown_from(&map, &guess_plus)
+            .ok_or_else(|| no_gait(params.slope, "no touchdown from the 3° guess"))?;
         let mut z = Vector3::new(first[0], first[2], first[3]);
-        let n = ((params.slope - GOSWAMI_SLOPE).abs() / CONTINUATION_STEP).ceil().max(1.0) as usize;
+        let n = ((params.slope - GOSWAMI_SLOPE).abs() / CONTINUATION_STEP)
+            .ceil()
+            .max(1.0) as usize;
         let mut gait = None;
         for i in 1..=n {
             let slope = GOSWAMI_SLOPE + (params.slope - GOSWAMI_SLOPE) * i as f64 / n as f64;
             let model = CompassGait::new(Params { slope, ..*params }, ControlBounds::default())?;
-            let found = newton(&model, settings, z).ok_or_else(|| no_gait(slope, "Newton on P(x) − x did not converge"))?;
+            let found = newton(&model, settings, z)
+                .ok_or_else(|| no_gait(slope, "Newton on P(x) − x did not converge"))?;
             z = Vector3::new(found.section[0], found.section[1], found.section[2]);
             gait = Some(found);
         }
@@ -70,12 +80,18 @@ impl PassiveGait {
 }
 
 fn no_gait(slope: f64, reason: &str) -> Error {
-    Error::Numerical { what: "passive gait", reason: format!("none found at slope {slope} rad: {reason}") }
+    Error::Numerical {
+        what: "passive gait",
+        reason: format!("none found at slope {slope} rad: {reason}"),
+    }
 }
 
 /// The full state at the first touchdown from a post-impact state, passive.
 fn touchdown_from(map: &ReturnMap<CompassGait>, q_plus: &State) -> Option<State> {
-    let swing = crate::return_map::Swing::<CompassGait, f64, 4, 4, 6> { model: map.model, u: Controls::zeros() };
+    let swing = crate::return_map::Swing::<CompassGait, f64, 4, 4, 6> {
+        model: map.model,
+        u: Controls::zeros(),
+    };
     match integrate::integrate(&swing, *q_plus, &map.settings, None) {
         Ending::Event { y, .. } => Some(y),
         _ => None,
@@ -86,11 +102,14 @@ fn newton(model: &CompassGait, settings: &Settings, mut z: Vector3<f64>) -> Opti
     let map = ReturnMap::new(model, *settings);
     let u = Controls::zeros();
     let section = |z: &Vector3<f64>| Section::new(z[0], z[1], z[2], 0.0);
-    let residual = |z: &Vector3<f64>| -> Option<(Vector3<f64>, Jacobians<4, 6>, StepOutcome<4, 4>)> {
-        let (outcome, jac) = map.linearize::<4, 4, 6, 10>(Linearizer::Analytic, &section(z), &u).ok()?;
-        let step = outcome.impact()?;
-        Some((step.x_next.fixed_rows::<3>(0) - z, jac?, outcome))
-    };
+    let residual =
+        |z: &Vector3<f64>| -> Option<(Vector3<f64>, Jacobians<4, 6>, StepOutcome<4, 4>)> {
+            let (outcome, jac) = map
+                .linearize::<4, 4, 6, 10>(Linearizer::Analytic, &section(z), &u)
+                .ok()?;
+            let step = outcome.impact()?;
+            Some((step.x_next.fixed_rows::<3>(0) - z, jac?, outcome))
+        };
     let tol = 10.0 * settings.rtol.max(1e-14);
     let (mut r, mut jac, mut outcome) = residual(&z)?;
     for _ in 0..40 {
@@ -120,7 +139,8 @@ fn newton(model: &CompassGait, settings: &Settings, mut z: Vector3<f64>) -> Opti
     }
     let step = *outcome.impact()?;
     let jacobian: Matrix3<f64> = jac.a.fixed_view::<3, 3>(0, 0).into();
-    let mut eigenvalues: Vec<Complex<f64>> = jacobian.complex_eigenvalues().iter().copied().collect();
+    let mut eigenvalues: Vec<Complex<f64>> =
+        jacobian.complex_eigenvalues().iter().copied().collect();
     eigenvalues.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
     Some(PassiveGait {
         slope: model.params().slope,
@@ -176,12 +196,19 @@ fn passive_reference(model: &CompassGait, gait: &PassiveGait, settings: &Setting
             next += 1;
         }
     };
-    let limits = Settings { t_max: gait.period * (1.0 + 1e-12), ..*settings };
+    let limits = Settings {
+        t_max: gait.period * (1.0 + 1e-12),
+        ..*settings
+    };
     integrate::integrate(&sampler, gait.x_plus, &limits, Some(&mut record));
     // The last sample is the touchdown state itself.
     q.truncate(REFERENCE_INTERVALS);
     q.push(gait.x_minus);
-    let q_dot = q.iter().enumerate().map(|(i, qi)| model.flow(i as f64 * dt, qi, &Controls::zeros())).collect();
+    let q_dot = q
+        .iter()
+        .enumerate()
+        .map(|(i, qi)| model.flow(i as f64 * dt, qi, &Controls::zeros()))
+        .collect();
     Reference::from_samples(dt, q, q_dot)
 }
 
@@ -203,12 +230,20 @@ impl Walker {
         let accurate = Settings::accurate();
         let gait = PassiveGait::find(&params, &accurate)?;
         let reference = passive_reference(&model, &gait, &accurate);
-        Ok(Walker { model: model.with_reference(reference), gait, settings })
+        Ok(Walker {
+            model: model.with_reference(reference),
+            gait,
+            settings,
+        })
     }
 
     /// The default walker: Drake's parameters on a 3° slope, accurate steps.
     pub fn default_walker() -> Result<Walker, Error> {
-        Walker::new(Params::default(), ControlBounds::default(), Settings::accurate())
+        Walker::new(
+            Params::default(),
+            ControlBounds::default(),
+            Settings::accurate(),
+        )
     }
 
     pub fn model(&self) -> &CompassGait {
@@ -226,7 +261,10 @@ impl Walker {
     /// The same walker with other integrator settings.
     pub fn with_settings(&self, settings: Settings) -> Result<Walker, Error> {
         validate_settings(&settings)?;
-        Ok(Walker { settings, ..self.clone() })
+        Ok(Walker {
+            settings,
+            ..self.clone()
+        })
     }
 
     pub fn return_map(&self) -> ReturnMap<'_, CompassGait> {
@@ -254,20 +292,37 @@ impl Walker {
     fn check_input(&self, x: &Section, u: &Controls) -> Result<(), Error> {
         const NAMES: [&str; 4] = ["theta_st", "dtheta_st", "dtheta_sw", "p"];
         if let Some(i) = (0..4).find(|&i| !x[i].is_finite()) {
-            return Err(Error::InvalidParameter { field: NAMES[i], value: x[i], reason: "must be finite" });
+            return Err(Error::InvalidParameter {
+                field: NAMES[i],
+                value: x[i],
+                reason: "must be finite",
+            });
         }
         self.model.check_controls(u)
     }
 }
 
 fn validate_settings(s: &Settings) -> Result<(), Error> {
-    for (field, value) in [("rtol", s.rtol), ("atol", s.atol), ("h_max", s.h_max), ("t_max", s.t_max)] {
+    for (field, value) in [
+        ("rtol", s.rtol),
+        ("atol", s.atol),
+        ("h_max", s.h_max),
+        ("t_max", s.t_max),
+    ] {
         if !(value.is_finite() && value > 0.0) {
-            return Err(Error::InvalidParameter { field, value, reason: "must be a finite number > 0" });
+            return Err(Error::InvalidParameter {
+                field,
+                value,
+                reason: "must be a finite number > 0",
+            });
         }
     }
     if s.max_steps == 0 {
-        return Err(Error::InvalidParameter { field: "max_steps", value: 0.0, reason: "must be ≥ 1" });
+        return Err(Error::InvalidParameter {
+            field: "max_steps",
+            value: 0.0,
+            reason: "must be ≥ 1",
+        });
     }
     Ok(())
 }

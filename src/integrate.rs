@@ -20,9 +20,9 @@
 //! Symbols: `t` time [s], `h` step [s], `y` state, `k_i` stage slopes,
 //! `rtol`/`atol` tolerances.
 
-use num_dual::DualStruct;
 use crate::hybrid::{FallReason, Real};
 use nalgebra::SVector;
+use num_dual::DualStruct;
 
 /// Integrator settings. Two presets: [`Settings::accurate`] (the default)
 /// and [`Settings::fast`] for the planner.
@@ -50,12 +50,22 @@ impl Default for Settings {
 impl Settings {
     /// Next section state to ~1e-10 (measured in `tests/integrator.rs`).
     pub fn accurate() -> Self {
-        Settings { rtol: 1e-12, atol: 1e-12, h_max: 0.1, max_steps: 100_000, t_max: 3.0 }
+        Settings {
+            rtol: 1e-12,
+            atol: 1e-12,
+            h_max: 0.1,
+            max_steps: 100_000,
+            t_max: 3.0,
+        }
     }
 
     /// Next section state to ~1e-7, several times cheaper: for the planner.
     pub fn fast() -> Self {
-        Settings { rtol: 1e-8, atol: 1e-8, ..Settings::accurate() }
+        Settings {
+            rtol: 1e-8,
+            atol: 1e-8,
+            ..Settings::accurate()
+        }
     }
 
     fn initial_step(&self) -> f64 {
@@ -85,7 +95,15 @@ pub trait OdeState: Copy {
     /// Hairer's scaled RMS norm of the local error estimate `h Σ e_i k_i`,
     /// taken over the primary components only (sensitivities ride on the
     /// same steps, so they need not be formed).
-    fn error_norm(k: &[Self; 7], e: &[f64; 7], h: f64, y0: &Self, y1: &Self, rtol: f64, atol: f64) -> f64;
+    fn error_norm(
+        k: &[Self; 7],
+        e: &[f64; 7],
+        h: f64,
+        y0: &Self,
+        y1: &Self,
+        rtol: f64,
+        atol: f64,
+    ) -> f64;
 }
 
 impl<T: Real, const N: usize> OdeState for SVector<T, N> {
@@ -99,7 +117,15 @@ impl<T: Real, const N: usize> OdeState for SVector<T, N> {
             *yi += a * *xi;
         }
     }
-    fn error_norm(k: &[Self; 7], e: &[f64; 7], h: f64, y0: &Self, y1: &Self, rtol: f64, atol: f64) -> f64 {
+    fn error_norm(
+        k: &[Self; 7],
+        e: &[f64; 7],
+        h: f64,
+        y0: &Self,
+        y1: &Self,
+        rtol: f64,
+        atol: f64,
+    ) -> f64 {
         let sum: f64 = (0..N)
             .map(|i| {
                 let err: f64 = k.iter().zip(e).map(|(ki, ei)| h * ei * ki[i].re()).sum();
@@ -130,7 +156,12 @@ pub trait Problem {
 #[derive(Clone, Copy, Debug)]
 pub enum Ending<Y: OdeState> {
     /// The guard crossed zero at `t` (a dual number for dual states).
-    Event { t: Y::T, y: Y, y_dot: Y, steps: usize },
+    Event {
+        t: Y::T,
+        y: Y,
+        y_dot: Y,
+        steps: usize,
+    },
     /// [`Problem::check`] reported a fall after the step ending at `t`.
     Fell { t: f64, y: Y, reason: FallReason },
     /// No event before `t_max` or `max_steps`.
@@ -138,6 +169,9 @@ pub enum Ending<Y: OdeState> {
     /// Reached the requested pause time `t` with no event before it.
     Paused { t: f64, y: Y, steps: usize },
 }
+
+/// Receives every accepted step (dense output).
+pub type Observer<'a, Y> = Option<&'a mut dyn FnMut(&StepRecord<Y>)>;
 
 /// One accepted step, for dense output: cubic Hermite between the two ends.
 #[derive(Clone, Copy, Debug)]
@@ -157,9 +191,30 @@ const A: [[f64; 6]; 7] = [
     [0.2, 0.0, 0.0, 0.0, 0.0, 0.0],
     [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
     [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
-    [19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0],
-    [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0],
-    [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
+    [
+        19372.0 / 6561.0,
+        -25360.0 / 2187.0,
+        64448.0 / 6561.0,
+        -212.0 / 729.0,
+        0.0,
+        0.0,
+    ],
+    [
+        9017.0 / 3168.0,
+        -355.0 / 33.0,
+        46732.0 / 5247.0,
+        49.0 / 176.0,
+        -5103.0 / 18656.0,
+        0.0,
+    ],
+    [
+        35.0 / 384.0,
+        0.0,
+        500.0 / 1113.0,
+        125.0 / 192.0,
+        -2187.0 / 6784.0,
+        11.0 / 84.0,
+    ],
 ];
 const E: [f64; 7] = [
     71.0 / 57600.0,
@@ -196,7 +251,7 @@ pub fn integrate<P: Problem>(
     p: &P,
     y0: P::Y,
     settings: &Settings,
-    observer: Option<&mut dyn FnMut(&StepRecord<P::Y>)>,
+    observer: Observer<'_, P::Y>,
 ) -> Ending<P::Y> {
     integrate_span(p, 0.0, y0, f64::INFINITY, settings, observer)
 }
@@ -209,7 +264,7 @@ pub fn integrate_span<P: Problem>(
     y0: P::Y,
     t_pause: f64,
     settings: &Settings,
-    mut observer: Option<&mut dyn FnMut(&StepRecord<P::Y>)>,
+    mut observer: Observer<'_, P::Y>,
 ) -> Ending<P::Y> {
     type S<P> = <<P as Problem>::Y as OdeState>::T;
     let real = |v: f64| S::<P>::from(v);
@@ -231,11 +286,18 @@ pub fn integrate_span<P: Problem>(
             .chain(std::iter::once(t_pause))
             .filter(|&b| b > t + 1e-14)
             .fold(f64::INFINITY, f64::min);
-        let h_try = h.min(next_break - t).min(settings.t_max - t).min(settings.h_max);
+        let h_try = h
+            .min(next_break - t)
+            .min(settings.t_max - t)
+            .min(settings.h_max);
         let y1 = rk_step(p, real(t), &y, &mut k, real(h_try));
         let err = P::Y::error_norm(&k, &E, h_try, &y, &y1, settings.rtol, settings.atol);
-        let fac = if err == 0.0 { 10.0 } else { (0.9 * err.powf(-0.2)).clamp(0.2, 10.0) };
-        if !(err <= 1.0) {
+        let fac = if err == 0.0 {
+            10.0
+        } else {
+            (0.9 * err.powf(-0.2)).clamp(0.2, 10.0)
+        };
+        if err.is_nan() || err > 1.0 {
             h = h_try * fac.min(1.0);
             rejected_last = true;
             if !h.is_finite() || h < 1e-14 {
@@ -249,15 +311,38 @@ pub fn integrate_span<P: Problem>(
         if g_prev > 0.0 && g1 <= 0.0 {
             let (tc, yc, fc) = locate_event(p, t, &y, &k[0], h_try, g_prev, g1);
             if let Some(obs) = observer.as_mut() {
-                obs(&StepRecord { t0: t, y0: y, f0: k[0], t1: tc.re(), y1: yc, f1: fc });
+                obs(&StepRecord {
+                    t0: t,
+                    y0: y,
+                    f0: k[0],
+                    t1: tc.re(),
+                    y1: yc,
+                    f1: fc,
+                });
             }
-            return Ending::Event { t: tc, y: yc, y_dot: fc, steps };
+            return Ending::Event {
+                t: tc,
+                y: yc,
+                y_dot: fc,
+                steps,
+            };
         }
         if let Some(obs) = observer.as_mut() {
-            obs(&StepRecord { t0: t, y0: y, f0: k[0], t1, y1, f1: k[6] });
+            obs(&StepRecord {
+                t0: t,
+                y0: y,
+                f0: k[0],
+                t1,
+                y1,
+                f1: k[6],
+            });
         }
         if let Some(reason) = p.check(&y1) {
-            return Ending::Fell { t: t1, y: y1, reason };
+            return Ending::Fell {
+                t: t1,
+                y: y1,
+                reason,
+            };
         }
         t = t1;
         y = y1;
@@ -288,10 +373,14 @@ fn locate_event<P: Problem>(
     for _ in 0..50 {
         let yc = rk_step(p, real(t), y, &mut k, real(hc));
         let g = p.guard(&yc).re();
-        if g > 0.0 { lo = hc } else { hi = hc }
+        if g > 0.0 {
+            lo = hc
+        } else {
+            hi = hc
+        }
         let rate = p.guard_rate(&yc, &k[6]).re();
         let mut next = hc - g / rate;
-        if !(next > lo && next < hi) || !next.is_finite() {
+        if !(next > lo && next < hi && next.is_finite()) {
             next = 0.5 * (lo + hi);
         }
         let done = (next - hc).abs() <= 1e-15 * (1.0 + t + h);

@@ -17,13 +17,13 @@
 //! - [`Linearizer::Dual`]: forward-mode dual numbers (num-dual) through the
 //!   whole step — lift, impact, every RK stage and the event location.
 
-use num_dual::DualStruct;
+use crate::Error;
 use crate::hybrid::HybridModel;
 use crate::integrate::{self, Ending, OdeState, Problem};
 use crate::return_map::{Jacobians, Primary, ReturnMap, StepOutcome, Swing};
-use crate::Error;
 use nalgebra::{Const, SMatrix, SVector, U1};
 use num_dual::DualSVec64;
+use num_dual::DualStruct;
 
 /// How to compute `(A, B)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -70,7 +70,11 @@ pub(crate) struct Sensitivity<const NQ: usize, const NX: usize, const NU: usize>
 impl<const NQ: usize, const NX: usize, const NU: usize> OdeState for Sensitivity<NQ, NX, NU> {
     type T = f64;
     fn zero() -> Self {
-        Sensitivity { q: SVector::zeros(), s_x: SMatrix::zeros(), s_u: SMatrix::zeros() }
+        Sensitivity {
+            q: SVector::zeros(),
+            s_x: SMatrix::zeros(),
+            s_u: SMatrix::zeros(),
+        }
     }
     #[inline]
     fn axpy(&mut self, a: f64, x: &Self) {
@@ -78,7 +82,15 @@ impl<const NQ: usize, const NX: usize, const NU: usize> OdeState for Sensitivity
         axpy_slice(self.s_x.as_mut_slice(), a, x.s_x.as_slice());
         axpy_slice(self.s_u.as_mut_slice(), a, x.s_u.as_slice());
     }
-    fn error_norm(k: &[Self; 7], e: &[f64; 7], h: f64, y0: &Self, y1: &Self, rtol: f64, atol: f64) -> f64 {
+    fn error_norm(
+        k: &[Self; 7],
+        e: &[f64; 7],
+        h: f64,
+        y0: &Self,
+        y1: &Self,
+        rtol: f64,
+        atol: f64,
+    ) -> f64 {
         let kq = k.map(|ki| ki.q);
         <SVector<f64, NQ> as OdeState>::error_norm(&kq, e, h, &y0.q, &y1.q, rtol, atol)
     }
@@ -103,14 +115,17 @@ struct Variational<'a, M, const NQ: usize, const NX: usize, const NU: usize> {
     u: SVector<f64, NU>,
 }
 
-impl<M, const NQ: usize, const NX: usize, const NU: usize> Problem for Variational<'_, M, NQ, NX, NU>
+impl<M, const NQ: usize, const NX: usize, const NU: usize> Problem
+    for Variational<'_, M, NQ, NX, NU>
 where
     M: HybridModel<NQ, NX, NU>,
 {
     type Y = Sensitivity<NQ, NX, NU>;
     #[inline]
     fn rhs(&self, t: f64, y: &Self::Y) -> Self::Y {
-        let (q, s_x, s_u) = self.model.flow_sensitivity(t, &y.q, &self.u, &y.s_x, &y.s_u);
+        let (q, s_x, s_u) = self
+            .model
+            .flow_sensitivity(t, &y.q, &self.u, &y.s_x, &y.s_u);
         Sensitivity { q, s_x, s_u }
     }
     fn guard(&self, y: &Self::Y) -> f64 {
@@ -143,7 +158,11 @@ impl<M> ReturnMap<'_, M> {
         M: HybridModel<NQ, NX, NU>,
     {
         if ND != NX + NU {
-            return Err(Error::DimensionMismatch { what: "dual directions", expected: NX + NU, found: ND });
+            return Err(Error::DimensionMismatch {
+                what: "dual directions",
+                expected: NX + NU,
+                found: ND,
+            });
         }
         Ok(match method {
             Linearizer::Analytic => self.analytic(x, u),
@@ -166,7 +185,11 @@ impl<M> ReturnMap<'_, M> {
         let q_minus = model.lift(x);
         let (m_q, m_u) = model.reset_jacobians(&q_minus, u);
         let q_plus = model.reset(&q_minus, u);
-        let y0 = Sensitivity { q: q_plus, s_x: m_q * model.lift_jacobian(x), s_u: m_u };
+        let y0 = Sensitivity {
+            q: q_plus,
+            s_x: m_q * model.lift_jacobian(x),
+            s_u: m_u,
+        };
         let ending = integrate::integrate(&Variational { model, u: *u }, y0, &self.settings, None);
         let jacobians = match &ending {
             Ending::Event { y, y_dot, .. } => {
@@ -183,7 +206,11 @@ impl<M> ReturnMap<'_, M> {
             _ => None,
         };
         let outcome = self.finish::<NQ, NX, NU, _>(x, q_plus, ending);
-        let jacobians = if outcome.impact().is_some() { jacobians } else { None };
+        let jacobians = if outcome.impact().is_some() {
+            jacobians
+        } else {
+            None
+        };
         (outcome, jacobians)
     }
 
@@ -203,9 +230,12 @@ impl<M> ReturnMap<'_, M> {
         };
         let eps = f64::EPSILON;
         let rel = if central { eps.cbrt() } else { eps.sqrt() };
-        let next = |x: &SVector<f64, NX>, u: &SVector<f64, NU>| self.step(x, u).impact().map(|s| s.x_next);
+        let next =
+            |x: &SVector<f64, NX>, u: &SVector<f64, NU>| self.step(x, u).impact().map(|s| s.x_next);
         // Column of the Jacobian along one coordinate `z` with perturbation `dz`.
-        let column = |z: f64, perturb: &dyn Fn(f64) -> Option<SVector<f64, NX>>| -> Option<SVector<f64, NX>> {
+        let column = |z: f64,
+                      perturb: &dyn Fn(f64) -> Option<SVector<f64, NX>>|
+         -> Option<SVector<f64, NX>> {
             let h = rel * z.abs().max(1.0);
             if central {
                 Some((perturb(h)? - perturb(-h)?) / (2.0 * h))
@@ -252,7 +282,8 @@ impl<M> ReturnMap<'_, M> {
         type D<const N: usize> = DualSVec64<N>;
         let model = self.model;
         let xd: SVector<D<ND>, NX> = SVector::from_fn(|i, _| D::<ND>::from_re(x[i]).derivative(i));
-        let ud: SVector<D<ND>, NU> = SVector::from_fn(|i, _| D::<ND>::from_re(u[i]).derivative(NX + i));
+        let ud: SVector<D<ND>, NU> =
+            SVector::from_fn(|i, _| D::<ND>::from_re(u[i]).derivative(NX + i));
         let q_plus = model.reset(&model.lift(&xd), &ud);
         let swing = Swing::<M, D<ND>, NQ, NX, NU> { model, u: ud };
         let ending = integrate::integrate(&swing, q_plus, &self.settings, None);
@@ -275,7 +306,11 @@ impl<M> ReturnMap<'_, M> {
             _ => None,
         };
         let outcome = self.finish::<NQ, NX, NU, _>(x, q_plus.map(|v| v.re()), ending);
-        let jacobians = if outcome.impact().is_some() { jacobians } else { None };
+        let jacobians = if outcome.impact().is_some() {
+            jacobians
+        } else {
+            None
+        };
         (outcome, jacobians)
     }
 }
@@ -288,5 +323,6 @@ pub fn relative_disagreement<const NX: usize, const NU: usize>(
     other: &Jacobians<NX, NU>,
 ) -> f64 {
     let rel = |delta: f64, scale: f64| delta / scale.max(f64::MIN_POSITIVE);
-    rel((reference.a - other.a).amax(), reference.a.amax()).max(rel((reference.b - other.b).amax(), reference.b.amax()))
+    rel((reference.a - other.a).amax(), reference.a.amax())
+        .max(rel((reference.b - other.b).amax(), reference.b.amax()))
 }

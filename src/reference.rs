@@ -38,7 +38,11 @@ impl<const N: usize> Reference<N> {
     /// Build from samples at `t = i·dt`, `i = 0..q.len()`.
     /// `q` and `q_dot` must have the same length ≥ 2 and `dt > 0`
     /// (checked by the caller that produced them).
-    pub(crate) fn from_samples(dt: f64, q: Vec<SVector<f64, N>>, q_dot: Vec<SVector<f64, N>>) -> Self {
+    pub(crate) fn from_samples(
+        dt: f64,
+        q: Vec<SVector<f64, N>>,
+        q_dot: Vec<SVector<f64, N>>,
+    ) -> Self {
         debug_assert!(q.len() >= 2 && q.len() == q_dot.len() && dt > 0.0);
         Reference { dt, q, q_dot }
     }
@@ -68,7 +72,12 @@ impl<const N: usize> Reference<N> {
         let h10 = s3 - s2 * 2.0 + s;
         let h01 = -s3 * 2.0 + s2 * 3.0;
         let h11 = s3 - s2;
-        let (q0, q1, d0, d1) = (&self.q[i], &self.q[i + 1], &self.q_dot[i], &self.q_dot[i + 1]);
+        let (q0, q1, d0, d1) = (
+            &self.q[i],
+            &self.q[i + 1],
+            &self.q_dot[i],
+            &self.q_dot[i + 1],
+        );
         SVector::from_fn(|k, _| {
             h00 * q0[k] + h10 * (d0[k] * self.dt) + h01 * q1[k] + h11 * (d1[k] * self.dt)
         })

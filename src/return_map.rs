@@ -10,10 +10,10 @@
 //! Symbols: `q_minus` full state just before the next touchdown, `q_plus`
 //! just after this step's impact, `time` the step's duration [s].
 
-use num_dual::DualStruct;
 use crate::hybrid::{FallReason, HybridModel, Real};
-use crate::integrate::{self, Ending, OdeState, Problem, Settings, StepRecord};
+use crate::integrate::{self, Ending, Observer, OdeState, Problem, Settings};
 use nalgebra::{SMatrix, SVector};
+use num_dual::DualStruct;
 
 /// A completed step.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -36,7 +36,11 @@ pub enum StepOutcome<const NQ: usize, const NX: usize> {
     /// A regular touchdown.
     Impact(Step<NQ, NX>),
     /// The walker fell at `time` [s] after the impact, in state `q`.
-    Fell { reason: FallReason, time: f64, q: SVector<f64, NQ> },
+    Fell {
+        reason: FallReason,
+        time: f64,
+        q: SVector<f64, NQ>,
+    },
     /// No touchdown within the time or step limit.
     NoImpact { time: f64, q: SVector<f64, NQ> },
 }
@@ -76,7 +80,8 @@ pub(crate) struct Swing<'a, M, T: Real, const NQ: usize, const NX: usize, const 
     pub u: SVector<T, NU>,
 }
 
-impl<M, T, const NQ: usize, const NX: usize, const NU: usize> Problem for Swing<'_, M, T, NQ, NX, NU>
+impl<M, T, const NQ: usize, const NX: usize, const NU: usize> Problem
+    for Swing<'_, M, T, NQ, NX, NU>
 where
     M: HybridModel<NQ, NX, NU>,
     T: Real,
@@ -130,13 +135,16 @@ impl<'a, M> ReturnMap<'a, M> {
         &self,
         x: &SVector<f64, NX>,
         u: &SVector<f64, NU>,
-        observer: Option<&mut dyn FnMut(&StepRecord<SVector<f64, NQ>>)>,
+        observer: Observer<'_, SVector<f64, NQ>>,
     ) -> StepOutcome<NQ, NX>
     where
         M: HybridModel<NQ, NX, NU>,
     {
         let q_plus = self.model.reset(&self.model.lift(x), u);
-        let swing = Swing::<M, f64, NQ, NX, NU> { model: self.model, u: *u };
+        let swing = Swing::<M, f64, NQ, NX, NU> {
+            model: self.model,
+            u: *u,
+        };
         let ending = integrate::integrate(&swing, q_plus, &self.settings, observer);
         self.finish(x, q_plus, ending)
     }
@@ -152,19 +160,22 @@ impl<'a, M> ReturnMap<'a, M> {
         q: &SVector<f64, NQ>,
         u: &SVector<f64, NU>,
         t_pause: f64,
-        observer: Option<&mut dyn FnMut(&StepRecord<SVector<f64, NQ>>)>,
+        observer: Observer<'_, SVector<f64, NQ>>,
     ) -> Swinging<NQ, NX>
     where
         M: HybridModel<NQ, NX, NU>,
     {
-        let swing = Swing::<M, f64, NQ, NX, NU> { model: self.model, u: *u };
+        let swing = Swing::<M, f64, NQ, NX, NU> {
+            model: self.model,
+            u: *u,
+        };
         match integrate::integrate_span(&swing, t0, *q, t_pause, &self.settings, observer) {
             Ending::Paused { t, y, .. } => Swinging::Paused { time: t, q: y },
             ending => Swinging::Ended(self.finish::<NQ, NX, NU, _>(x, *q, ending)),
         }
     }
 
-    pub(crate) fn finish<const NQ: usize, const NX: usize, const NU: usize, Y: OdeState>(
+    pub(crate) fn finish<const NQ: usize, const NX: usize, const NU: usize, Y>(
         &self,
         x: &SVector<f64, NX>,
         q_plus: SVector<f64, NQ>,
@@ -172,13 +183,17 @@ impl<'a, M> ReturnMap<'a, M> {
     ) -> StepOutcome<NQ, NX>
     where
         M: HybridModel<NQ, NX, NU>,
-        Y: Primary<NQ>,
+        Y: OdeState + Primary<NQ>,
     {
         match ending {
             Ending::Event { t, y, steps, .. } => {
                 let q_minus = y.primary();
                 if let Some(reason) = self.model.check_touchdown(&q_minus) {
-                    return StepOutcome::Fell { reason, time: t.re(), q: q_minus };
+                    return StepOutcome::Fell {
+                        reason,
+                        time: t.re(),
+                        q: q_minus,
+                    };
                 }
                 StepOutcome::Impact(Step {
                     x_next: self.model.project(&q_minus, x),
@@ -188,10 +203,15 @@ impl<'a, M> ReturnMap<'a, M> {
                     integrator_steps: steps,
                 })
             }
-            Ending::Fell { t, y, reason } => StepOutcome::Fell { reason, time: t, q: y.primary() },
-            Ending::NoEvent { t, y, .. } | Ending::Paused { t, y, .. } => {
-                StepOutcome::NoImpact { time: t, q: y.primary() }
-            }
+            Ending::Fell { t, y, reason } => StepOutcome::Fell {
+                reason,
+                time: t,
+                q: y.primary(),
+            },
+            Ending::NoEvent { t, y, .. } | Ending::Paused { t, y, .. } => StepOutcome::NoImpact {
+                time: t,
+                q: y.primary(),
+            },
         }
     }
 }

@@ -61,9 +61,19 @@ pub struct Simulation {
 /// Simulate `steps` steps from the section state `x0` with the controls `u`
 /// applied at every step, sampling the trajectory every `dt` seconds.
 /// Stops early at a fall (reported in the last row).
-pub fn simulate(walker: &Walker, x0: &Section, u: &Controls, steps: usize, dt: f64) -> Result<Simulation, Error> {
+pub fn simulate(
+    walker: &Walker,
+    x0: &Section,
+    u: &Controls,
+    steps: usize,
+    dt: f64,
+) -> Result<Simulation, Error> {
     if !(dt.is_finite() && dt > 0.0) {
-        return Err(Error::InvalidParameter { field: "dt", value: dt, reason: "must be a finite number > 0" });
+        return Err(Error::InvalidParameter {
+            field: "dt",
+            value: dt,
+            reason: "must be a finite number > 0",
+        });
     }
     walker.step(x0, u)?; // validates the inputs once
     let model = walker.model();
@@ -92,10 +102,18 @@ pub fn simulate(walker: &Walker, x0: &Section, u: &Controls, steps: usize, dt: f
         };
         let outcome = map.step_observed(&x, u, Some(&mut record));
         let (period, row_x, step_length, label) = match &outcome {
-            StepOutcome::Impact(s) => (s.time, s.x_next, model.step_length(&s.q_minus), outcome.label()),
-            StepOutcome::Fell { time, q, .. } | StepOutcome::NoImpact { time, q } => {
-                (*time, Section::new(q[0], q[2], q[3], p), f64::NAN, outcome.label())
-            }
+            StepOutcome::Impact(s) => (
+                s.time,
+                s.x_next,
+                model.step_length(&s.q_minus),
+                outcome.label(),
+            ),
+            StepOutcome::Fell { time, q, .. } | StepOutcome::NoImpact { time, q } => (
+                *time,
+                Section::new(q[0], q[2], q[3], p),
+                f64::NAN,
+                outcome.label(),
+            ),
         };
         sim.steps.push(StepRow {
             step: n,
@@ -109,7 +127,9 @@ pub fn simulate(walker: &Walker, x0: &Section, u: &Controls, steps: usize, dt: f
             foothold: p + step_length,
             outcome: label,
         });
-        let StepOutcome::Impact(s) = outcome else { break };
+        let StepOutcome::Impact(s) = outcome else {
+            break;
+        };
         x = s.x_next;
         t_start += period;
     }

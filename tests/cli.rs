@@ -3,8 +3,15 @@
 use std::process::Command;
 
 fn stepwise(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_stepwise")).args(args).output().expect("run stepwise");
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+    let out = Command::new(env!("CARGO_BIN_EXE_stepwise"))
+        .args(args)
+        .output()
+        .expect("run stepwise");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
 }
 
 fn json(args: &[&str]) -> serde_json::Value {
@@ -16,7 +23,14 @@ fn json(args: &[&str]) -> serde_json::Value {
 #[test]
 fn fixed_point_json_has_the_documented_keys() {
     let v = json(&["fixed-point", "--json"]);
-    for key in ["slope", "x_minus", "x_plus", "period", "step_length", "eigenvalues"] {
+    for key in [
+        "slope",
+        "x_minus",
+        "x_plus",
+        "period",
+        "step_length",
+        "eigenvalues",
+    ] {
         assert!(v.get(key).is_some(), "missing {key}");
     }
     assert_eq!(v["x_minus"].as_array().unwrap().len(), 4);
@@ -45,7 +59,10 @@ fn linearize_all_reports_every_method_and_their_disagreement() {
     let v = json(&["linearize", "--method", "all", "--json"]);
     for m in ["analytic", "forward", "central", "dual"] {
         assert_eq!(v[m]["A"].as_array().unwrap().len(), 4);
-        assert_eq!(v[m]["B"].as_array().unwrap()[0].as_array().unwrap().len(), 6);
+        assert_eq!(
+            v[m]["B"].as_array().unwrap()[0].as_array().unwrap().len(),
+            6
+        );
     }
     assert!(v["max_disagreement"].as_f64().unwrap() < 1e-4);
 }

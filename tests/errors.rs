@@ -30,20 +30,45 @@ fn non_physical_parameters_are_rejected_by_name() {
         (Params { b: 1.5, ..d }, "b"),
         (Params { g: 0.0, ..d }, "g"),
         (Params { slope: -0.01, ..d }, "slope"),
-        (Params { slope: std::f64::consts::FRAC_PI_2, ..d }, "slope"),
-        (Params { slope: f64::NAN, ..d }, "slope"),
-        (Params { slope: f64::INFINITY, ..d }, "slope"),
+        (
+            Params {
+                slope: std::f64::consts::FRAC_PI_2,
+                ..d
+            },
+            "slope",
+        ),
+        (
+            Params {
+                slope: f64::NAN,
+                ..d
+            },
+            "slope",
+        ),
+        (
+            Params {
+                slope: f64::INFINITY,
+                ..d
+            },
+            "slope",
+        ),
     ];
     for (params, field) in cases {
         let err = build(params).expect_err("must be rejected");
         assert_eq!(field_of(&err), field, "{err}");
-        assert!(err.to_string().contains(field), "the message names the field: {err}");
+        assert!(
+            err.to_string().contains(field),
+            "the message names the field: {err}"
+        );
     }
 }
 
 #[test]
 fn a_slope_with_no_passive_gait_is_an_error_not_a_panic() {
-    let err = build(Params { slope: 1.2, ..Params::default() }).expect_err("no gait on a 69° slope");
+    let err = build(Params {
+        slope: 1.2,
+        ..Params::default()
+    })
+    .expect_err("no gait on a 69° slope");
     assert!(matches!(err, Error::Numerical { .. }), "{err}");
     assert!(err.to_string().contains("passive gait"));
 }
@@ -70,15 +95,27 @@ fn controls_outside_their_bounds_are_rejected_with_the_bounds() {
 #[test]
 fn a_non_finite_state_is_rejected_by_name() {
     let w = Walker::default_walker().unwrap();
-    let err = w.step(&Section::new(0.3, f64::NAN, 1.0, 0.0), &Controls::zeros()).unwrap_err();
+    let err = w
+        .step(&Section::new(0.3, f64::NAN, 1.0, 0.0), &Controls::zeros())
+        .unwrap_err();
     assert_eq!(field_of(&err), "dtheta_st");
 }
 
 #[test]
 fn bad_integrator_settings_are_rejected_by_name() {
     let w = Walker::default_walker().unwrap();
-    let err = w.with_settings(Settings { rtol: 0.0, ..Settings::accurate() }).unwrap_err();
+    let err = w
+        .with_settings(Settings {
+            rtol: 0.0,
+            ..Settings::accurate()
+        })
+        .unwrap_err();
     assert_eq!(field_of(&err), "rtol");
-    let err = w.with_settings(Settings { t_max: f64::NAN, ..Settings::accurate() }).unwrap_err();
+    let err = w
+        .with_settings(Settings {
+            t_max: f64::NAN,
+            ..Settings::accurate()
+        })
+        .unwrap_err();
     assert_eq!(field_of(&err), "t_max");
 }

@@ -48,8 +48,15 @@ fn flow_jacobians_match_central_differences_of_the_flow() {
         assert!((f - model.flow(t, &q, &u)).amax() < 1e-14);
         let num_q = numerical_jacobian(|q| model.flow(t, q, &u), &q, 1e-6);
         let num_u = numerical_jacobian(|u| model.flow(t, &q, u), &u, 1e-6);
-        assert!((f_q - num_q).amax() < 1e-7 * f_q.amax(), "F_q at t = {t}: {:e}", (f_q - num_q).amax());
-        assert!((f_u - num_u).amax() < 1e-7 * f_u.amax().max(1e-3), "F_u at t = {t}");
+        assert!(
+            (f_q - num_q).amax() < 1e-7 * f_q.amax(),
+            "F_q at t = {t}: {:e}",
+            (f_q - num_q).amax()
+        );
+        assert!(
+            (f_u - num_u).amax() < 1e-7 * f_u.amax().max(1e-3),
+            "F_u at t = {t}"
+        );
     }
 }
 
@@ -77,9 +84,20 @@ fn reset_jacobians_match_central_differences_of_the_impact_map() {
     let (m_q, m_u) = model.reset_jacobians(&q, &u);
     let num_q = numerical_jacobian(|q| model.reset(q, &u), &q, 1e-6);
     let num_u = numerical_jacobian(|u| model.reset(&q, u), &u, 1e-6);
-    assert!((m_q - num_q).amax() < 1e-8, "M_q {:e}", (m_q - num_q).amax());
-    assert!((m_u - num_u).amax() < 1e-8, "M_u {:e}", (m_u - num_u).amax());
-    assert!(m_u.columns(2, 4).amax() == 0.0, "gains do not enter the impact");
+    assert!(
+        (m_q - num_q).amax() < 1e-8,
+        "M_q {:e}",
+        (m_q - num_q).amax()
+    );
+    assert!(
+        (m_u - num_u).amax() < 1e-8,
+        "M_u {:e}",
+        (m_u - num_u).amax()
+    );
+    assert!(
+        m_u.columns(2, 4).amax() == 0.0,
+        "gains do not enter the impact"
+    );
 }
 
 #[test]
@@ -117,7 +135,12 @@ fn the_return_map_jacobian_is_not_the_monodromy_matrix() {
     // The monodromy matrix has an eigenvalue 1 along the flow; the 3-D
     // section map's Jacobian has none near 1 (all |λ| < 0.6 here).
     let w = default_walker();
-    assert!(w.gait().eigenvalues.iter().all(|l| (l - nalgebra::Complex::new(1.0, 0.0)).norm() > 0.3));
+    assert!(
+        w.gait()
+            .eigenvalues
+            .iter()
+            .all(|l| (l - nalgebra::Complex::new(1.0, 0.0)).norm() > 0.3)
+    );
 }
 
 proptest! {
@@ -146,12 +169,24 @@ proptest! {
 fn the_analytic_jacobian_predicts_a_nearby_step() {
     // A linearisation is only useful if P(x + δx, u + δu) ≈ P(x, u) + A δx + B δu.
     let w = default_walker();
-    let (x, u) = (w.gait().section, Controls::from([0.2, 0.2, 5.0, 0.0, 0.5, 0.0]));
+    let (x, u) = (
+        w.gait().section,
+        Controls::from([0.2, 0.2, 5.0, 0.0, 0.5, 0.0]),
+    );
     let (outcome, jac) = w.linearize(Linearizer::Analytic, &x, &u).unwrap();
     let jac = jac.unwrap();
     let dx = Section::new(1e-4, -2e-4, 3e-4, 0.0);
     let du = Controls::from([1e-3, 0.0, 0.05, -0.05, 0.0, 0.01]);
     let predicted = outcome.impact().unwrap().x_next + jac.a * dx + jac.b * du;
-    let actual = w.step(&(x + dx), &(u + du)).unwrap().impact().unwrap().x_next;
-    assert!((predicted - actual).amax() < 1e-5, "{:e}", (predicted - actual).amax());
+    let actual = w
+        .step(&(x + dx), &(u + du))
+        .unwrap()
+        .impact()
+        .unwrap()
+        .x_next;
+    assert!(
+        (predicted - actual).amax() < 1e-5,
+        "{:e}",
+        (predicted - actual).amax()
+    );
 }

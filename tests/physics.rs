@@ -6,11 +6,17 @@ mod common;
 use common::walker;
 use stepwise::hybrid::{FallReason, HybridModel};
 use stepwise::integrate::{Settings, StepRecord};
-use stepwise::models::compass_gait::{CompassGait, ControlBounds, Controls, Params, Section, State};
+use stepwise::models::compass_gait::{
+    CompassGait, ControlBounds, Controls, Params, Section, State,
+};
 use stepwise::return_map::{StepOutcome, Swinging};
 
 fn tight() -> Settings {
-    Settings { rtol: 1e-13, atol: 1e-13, ..Settings::accurate() }
+    Settings {
+        rtol: 1e-13,
+        atol: 1e-13,
+        ..Settings::accurate()
+    }
 }
 
 #[test]
@@ -21,7 +27,9 @@ fn energy_is_conserved_during_passive_swing() {
     let p = x[3] + model.step_length(&model.lift(&x));
     let mut energies = Vec::new();
     let mut record = |r: &StepRecord<State>| energies.push(model.energy(&r.y1, p));
-    let outcome = w.return_map().step_observed(&x, &Controls::zeros(), Some(&mut record));
+    let outcome = w
+        .return_map()
+        .step_observed(&x, &Controls::zeros(), Some(&mut record));
     assert!(outcome.impact().is_some());
     let e0 = model.energy(&w.gait().x_plus, p);
     let drift = energies.iter().map(|e| (e - e0).abs()).fold(0.0, f64::max) / e0.abs();
@@ -55,13 +63,20 @@ fn momentum_after(model: &CompassGait, q_minus: &State, q_after: &State, o: [f64
 fn angular_momentum_about_landing_toe_is_conserved_by_the_plastic_strike() {
     let w = walker(Params::default().slope, tight());
     let model = w.model();
-    for dx in [Section::zeros(), Section::new(0.02, -0.1, 0.3, 0.0), Section::new(-0.03, 0.2, -0.4, 0.0)] {
+    for dx in [
+        Section::zeros(),
+        Section::new(0.02, -0.1, 0.3, 0.0),
+        Section::new(-0.03, 0.2, -0.4, 0.0),
+    ] {
         let q_minus = model.lift(&(w.gait().section + dx));
         let q_plus = model.reset(&q_minus, &Controls::zeros());
         let toe = model.swing_toe(&q_minus);
         let before = model.angular_momentum_about(&q_minus, toe);
         let after = momentum_after(model, &q_minus, &q_plus, toe);
-        assert!((before - after).abs() < 1e-12 * before.abs(), "{before} vs {after}");
+        assert!(
+            (before - after).abs() < 1e-12 * before.abs(),
+            "{before} vs {after}"
+        );
         // ... and kinetic energy is lost (plastic).
         assert!(model.kinetic_energy(&q_plus) < model.kinetic_energy(&q_minus));
     }
@@ -75,7 +90,13 @@ fn the_strike_agrees_with_drakes_floating_base_reset() {
     let Params { m, mh, l, b, .. } = *model.params();
     let a = l - b;
     let q = model.lift(&(w.gait().section + Section::new(0.01, 0.1, -0.2, 0.0)));
-    let (cst, csw, sst, ssw, c) = (q[0].cos(), q[1].cos(), q[0].sin(), q[1].sin(), (q[1] - q[0]).cos());
+    let (cst, csw, sst, ssw, c) = (
+        q[0].cos(),
+        q[1].cos(),
+        q[0].sin(),
+        q[1].sin(),
+        (q[1] - q[0]).cos(),
+    );
     let k = m * a + m * l + mh * l;
     #[rustfmt::skip]
     let mm = Matrix4::new(
@@ -87,7 +108,8 @@ fn the_strike_agrees_with_drakes_floating_base_reset() {
     let j = SMatrix::<f64, 2, 4>::new(1.0, 0.0, l * cst, -l * csw, 0.0, 1.0, -l * sst, l * ssw);
     let m_inv = mm.try_inverse().unwrap();
     let v_pre = Vector4::new(0.0, 0.0, q[2], q[3]);
-    let v_post = v_pre - m_inv * j.transpose() * (j * m_inv * j.transpose()).try_inverse().unwrap() * j * v_pre;
+    let v_post = v_pre
+        - m_inv * j.transpose() * (j * m_inv * j.transpose()).try_inverse().unwrap() * j * v_pre;
     let q_plus = model.reset(&q, &Controls::zeros());
     assert!((q_plus[2] - v_post[3]).abs() < 1e-12 && (q_plus[3] - v_post[2]).abs() < 1e-12);
     assert_eq!((q_plus[0], q_plus[1]), (q[1], q[0]));
@@ -107,9 +129,13 @@ fn rear_toe_impulse_changes_momentum_about_landing_toe_by_exactly_its_moment() {
     let hip = [l * plain[0].sin(), l * plain[0].cos()];
     let trail_toe = [hip[0] - l * e[0], hip[1] - l * e[1]];
     let moment = trail_toe[0] * (iota * e[1]) - trail_toe[1] * (iota * e[0]);
-    let dl = model.angular_momentum_about(&pushed, [0.0, 0.0]) - model.angular_momentum_about(&plain, [0.0, 0.0]);
+    let dl = model.angular_momentum_about(&pushed, [0.0, 0.0])
+        - model.angular_momentum_about(&plain, [0.0, 0.0]);
     assert!((dl - moment).abs() < 1e-12, "ΔL = {dl}, moment = {moment}");
-    assert!(model.kinetic_energy(&pushed) > model.kinetic_energy(&plain), "push-off adds energy");
+    assert!(
+        model.kinetic_energy(&pushed) > model.kinetic_energy(&plain),
+        "push-off adds energy"
+    );
 }
 
 #[test]
@@ -138,13 +164,17 @@ fn front_toe_impulse_changes_momentum_about_stance_toe_by_exactly_its_moment() {
         with[3] += -m12 * r / det;
         with
     };
-    let dl = model.angular_momentum_about(&dv, [0.0, 0.0]) - model.angular_momentum_about(&q_minus, [0.0, 0.0]);
+    let dl = model.angular_momentum_about(&dv, [0.0, 0.0])
+        - model.angular_momentum_about(&q_minus, [0.0, 0.0]);
     assert!((dl - moment).abs() < 1e-12, "ΔL = {dl}, moment = {moment}");
     // The model's reset applies the same impulse: strike of (q⁻ + Δ) = reset with ι1.
     let via_reset = model.reset(&q_minus, &Controls::from([iota, 0.0, 0.0, 0.0, 0.0, 0.0]));
     let via_manual = model.reset(&dv, &Controls::zeros());
     assert!((via_reset - via_manual).amax() < 1e-12);
-    assert!(model.kinetic_energy(&via_reset) < model.kinetic_energy(&model.reset(&q_minus, &Controls::zeros())));
+    assert!(
+        model.kinetic_energy(&via_reset)
+            < model.kinetic_energy(&model.reset(&q_minus, &Controls::zeros()))
+    );
 }
 
 #[test]
@@ -153,9 +183,19 @@ fn the_guard_cannot_fire_right_after_an_impact() {
     let model = w.model();
     let q_plus = w.gait().x_plus;
     let strike_branch = 2.0 * model.params().slope - q_plus[0] - q_plus[1];
-    assert!(strike_branch.abs() < 1e-12, "the strike branch is zero at the impact");
-    assert!(model.guard(&q_plus) > 0.1, "but the witness is positive: the legs have not passed");
-    let step = *w.step(&w.gait().section, &Controls::zeros()).unwrap().impact().unwrap();
+    assert!(
+        strike_branch.abs() < 1e-12,
+        "the strike branch is zero at the impact"
+    );
+    assert!(
+        model.guard(&q_plus) > 0.1,
+        "but the witness is positive: the legs have not passed"
+    );
+    let step = *w
+        .step(&w.gait().section, &Controls::zeros())
+        .unwrap()
+        .impact()
+        .unwrap();
     assert!(step.time > 0.5, "the step ran its full swing");
 }
 
@@ -173,10 +213,15 @@ fn mid_stance_foot_scuff_is_ignored() {
         let h = toe[1] * slope.cos() + toe[0] * slope.sin();
         lowest = lowest.min(h);
     };
-    let outcome = w.return_map().step_observed(&w.gait().section, &Controls::zeros(), Some(&mut record));
+    let outcome =
+        w.return_map()
+            .step_observed(&w.gait().section, &Controls::zeros(), Some(&mut record));
     assert!(lowest < -1e-4, "the toe scuffs (lowest height {lowest})");
     let step = outcome.impact().expect("a regular strike after the scuff");
-    assert!(step.q_minus[0] > step.q_minus[1], "legs have passed at the strike");
+    assert!(
+        step.q_minus[0] > step.q_minus[1],
+        "legs have passed at the strike"
+    );
 }
 
 #[test]
@@ -193,17 +238,33 @@ fn a_backward_step_is_never_a_strike() {
     let mut last_t = 0.0;
     let mut record = |r: &StepRecord<State>| {
         let phi = |q: &State| 2.0 * slope - q[0] - q[1];
-        if phi(&r.y0) > 0.0 && phi(&r.y1) <= 0.0 && r.y1[1] > r.y1[0] && backward_crossing.is_none() {
+        if phi(&r.y0) > 0.0 && phi(&r.y1) <= 0.0 && r.y1[1] > r.y1[0] && backward_crossing.is_none()
+        {
             backward_crossing = Some(r.t1);
         }
         last_t = r.t1;
     };
-    let ended = w.return_map().swing(&w.gait().section, 0.0, &q_start, &Controls::zeros(), f64::INFINITY, Some(&mut record));
-    let Swinging::Ended(outcome) = ended else { panic!("not paused") };
+    let ended = w.return_map().swing(
+        &w.gait().section,
+        0.0,
+        &q_start,
+        &Controls::zeros(),
+        f64::INFINITY,
+        Some(&mut record),
+    );
+    let Swinging::Ended(outcome) = ended else {
+        panic!("not paused")
+    };
     let t_back = backward_crossing.expect("the swing toe reaches the ramp behind the stance toe");
-    assert!(last_t > t_back + 1e-3, "integration went on past the backward crossing");
+    assert!(
+        last_t > t_back + 1e-3,
+        "integration went on past the backward crossing"
+    );
     if let StepOutcome::Impact(step) = outcome {
-        assert!(step.q_minus[0] > step.q_minus[1], "an accepted strike has the legs passed");
+        assert!(
+            step.q_minus[0] > step.q_minus[1],
+            "an accepted strike has the legs passed"
+        );
     }
 }
 
@@ -235,7 +296,13 @@ fn a_walker_thrown_forwards_with_its_swing_leg_back_falls_on_its_hip() {
 
 #[test]
 fn no_touchdown_within_the_time_limit_is_reported_as_such() {
-    let w = walker(Params::default().slope, Settings { t_max: 0.2, ..tight() });
+    let w = walker(
+        Params::default().slope,
+        Settings {
+            t_max: 0.2,
+            ..tight()
+        },
+    );
     match w.step(&w.gait().section, &Controls::zeros()).unwrap() {
         StepOutcome::NoImpact { time, .. } => assert!((time - 0.2).abs() < 1e-12),
         other => panic!("expected no touchdown, got {other:?}"),
@@ -245,18 +312,34 @@ fn no_touchdown_within_the_time_limit_is_reported_as_such() {
 #[test]
 fn touchdown_time_is_located_to_1e_12_seconds() {
     let w = walker(Params::default().slope, tight());
-    let step = *w.step(&w.gait().section, &Controls::zeros()).unwrap().impact().unwrap();
+    let step = *w
+        .step(&w.gait().section, &Controls::zeros())
+        .unwrap()
+        .impact()
+        .unwrap();
     let slope = w.model().params().slope;
     let phi = 2.0 * slope - step.q_minus[0] - step.q_minus[1];
     let rate = -(step.q_minus[2] + step.q_minus[3]);
     // |Δt| ≈ |φ / φ̇| at the located event.
-    assert!((phi / rate).abs() < 1e-12, "guard residual in time {:e} s", phi / rate);
+    assert!(
+        (phi / rate).abs() < 1e-12,
+        "guard residual in time {:e} s",
+        phi / rate
+    );
 }
 
 #[test]
 fn a_steeper_slope_has_its_own_passive_gait() {
     let bounds = ControlBounds::default();
-    let steeper = stepwise::gait::Walker::new(Params { slope: 0.07, ..Params::default() }, bounds, tight()).unwrap();
+    let steeper = stepwise::gait::Walker::new(
+        Params {
+            slope: 0.07,
+            ..Params::default()
+        },
+        bounds,
+        tight(),
+    )
+    .unwrap();
     let g = steeper.gait();
     assert!(g.residual < 1e-10 && g.step_length > 0.5);
     assert!(g.eigenvalues.iter().all(|l| l.norm() < 1.0));

@@ -35,12 +35,23 @@ fn passive_gait_is_a_stable_fixed_point_to_1e_10_at_both_slopes() {
         let fp = &case["fixed_point"];
         let x_minus: State = vector(&fp["x_minus"]);
         let x_plus: State = vector(&fp["x_plus"]);
-        assert!((g.x_minus - x_minus).amax() < 1e-10, "slope {slope}: x_minus {}", (g.x_minus - x_minus).amax());
+        assert!(
+            (g.x_minus - x_minus).amax() < 1e-10,
+            "slope {slope}: x_minus {}",
+            (g.x_minus - x_minus).amax()
+        );
         assert!((g.x_plus - x_plus).amax() < 1e-10, "slope {slope}: x_plus");
-        assert!((g.period - fp["period"].as_f64().unwrap()).abs() < 1e-10, "slope {slope}: period");
+        assert!(
+            (g.period - fp["period"].as_f64().unwrap()).abs() < 1e-10,
+            "slope {slope}: period"
+        );
         assert!((g.step_length - fp["step_length"].as_f64().unwrap()).abs() < 1e-10);
         // A fixed point of our own map, to 1e-10.
-        let step = *w.step(&g.section, &Controls::zeros()).unwrap().impact().unwrap();
+        let step = *w
+            .step(&g.section, &Controls::zeros())
+            .unwrap()
+            .impact()
+            .unwrap();
         assert!((step.x_next.fixed_rows::<3>(0) - g.section.fixed_rows::<3>(0)).amax() < 1e-10);
         // Stable, and the same eigenvalues as the independent integration.
         let mut theirs: Vec<(f64, f64)> = fp["eigenvalues"]
@@ -52,7 +63,10 @@ fn passive_gait_is_a_stable_fixed_point_to_1e_10_at_both_slopes() {
         theirs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
         for (ours, (re, im)) in g.eigenvalues.iter().zip(theirs) {
             assert!(ours.norm() < 1.0, "unstable eigenvalue {ours}");
-            assert!((ours.re - re).abs() < 1e-8 && (ours.im - im).abs() < 1e-8, "{ours} vs {re}+{im}i");
+            assert!(
+                (ours.re - re).abs() < 1e-8 && (ours.im - im).abs() < 1e-8,
+                "{ours} vs {re}+{im}i"
+            );
         }
     }
 }
@@ -67,9 +81,19 @@ fn one_step_matches_the_independent_integration_to_1e_10() {
             let u: Controls = vector(&point["u"]);
             let step = *w.step(&x, &u).unwrap().impact().expect("a touchdown");
             let x_next: Section = vector(&point["x_next"]);
-            assert!((step.x_next - x_next).amax() < 1e-10, "{}: {:e}", point["label"], (step.x_next - x_next).amax());
+            assert!(
+                (step.x_next - x_next).amax() < 1e-10,
+                "{}: {:e}",
+                point["label"],
+                (step.x_next - x_next).amax()
+            );
             let t = point["step_time"].as_f64().unwrap();
-            assert!((step.time - t).abs() < 1e-10, "{}: touchdown time off by {:e}", point["label"], step.time - t);
+            assert!(
+                (step.time - t).abs() < 1e-10,
+                "{}: touchdown time off by {:e}",
+                point["label"],
+                step.time - t
+            );
         }
     }
 }
@@ -113,8 +137,16 @@ fn fast_setting_is_accurate_to_1e_7() {
     let case = &data["cases"][0];
     let w = walker(case["slope"].as_f64().unwrap(), Settings::fast());
     for point in case["jacobians"].as_array().unwrap() {
-        let step = *w.step(&vector(&point["x"]), &vector(&point["u"])).unwrap().impact().unwrap();
+        let step = *w
+            .step(&vector(&point["x"]), &vector(&point["u"]))
+            .unwrap()
+            .impact()
+            .unwrap();
         let x_next: Section = vector(&point["x_next"]);
-        assert!((step.x_next - x_next).amax() < 1e-7, "{:e}", (step.x_next - x_next).amax());
+        assert!(
+            (step.x_next - x_next).amax() < 1e-7,
+            "{:e}",
+            (step.x_next - x_next).amax()
+        );
     }
 }

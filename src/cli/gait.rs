@@ -26,8 +26,15 @@ pub struct ModelArgs {
 
 impl ModelArgs {
     fn walker(&self) -> Result<Walker, String> {
-        let params = Params { slope: self.slope.unwrap_or(Params::default().slope), ..Params::default() };
-        let settings = if self.fast { Settings::fast() } else { Settings::accurate() };
+        let params = Params {
+            slope: self.slope.unwrap_or(Params::default().slope),
+            ..Params::default()
+        };
+        let settings = if self.fast {
+            Settings::fast()
+        } else {
+            Settings::accurate()
+        };
         Walker::new(params, ControlBounds::default(), settings).map_err(|e| e.to_string())
     }
 }
@@ -56,7 +63,10 @@ impl PointArgs {
             Some(text) => Controls::from_column_slice(&parse_list("--controls", text, 6)?),
             None => Controls::zeros(),
         };
-        walker.model().check_controls(&u).map_err(|e| e.to_string())?;
+        walker
+            .model()
+            .check_controls(&u)
+            .map_err(|e| e.to_string())?;
         Ok((x, u))
     }
 }
@@ -65,7 +75,10 @@ impl PointArgs {
 fn parse_list(flag: &str, text: &str, n: usize) -> Result<Vec<f64>, String> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
     if parts.len() != n {
-        return Err(format!("{flag} '{text}': expected {n} comma-separated numbers, found {}", parts.len()));
+        return Err(format!(
+            "{flag} '{text}': expected {n} comma-separated numbers, found {}",
+            parts.len()
+        ));
     }
     parts
         .iter()
@@ -77,7 +90,10 @@ fn parse_list(flag: &str, text: &str, n: usize) -> Result<Vec<f64>, String> {
 }
 
 fn print_json(value: &Value) -> Result<(), String> {
-    println!("{}", serde_json::to_string_pretty(value).map_err(|e| e.to_string())?);
+    println!(
+        "{}",
+        serde_json::to_string_pretty(value).map_err(|e| e.to_string())?
+    );
     Ok(())
 }
 
@@ -107,12 +123,30 @@ pub fn fixed_point(args: FixedPointArgs) -> Result<(), String> {
             "eigenvalues": complex_pairs(g),
         }));
     }
-    let v = |s: &[f64]| s.iter().map(|x| format!("{x:+.10}")).collect::<Vec<_>>().join(", ");
+    let v = |s: &[f64]| {
+        s.iter()
+            .map(|x| format!("{x:+.10}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     println!("passive gait on slope {:.6} rad", g.slope);
-    println!("  q just before impact  [θst, θsw, θ̇st, θ̇sw] = [{}]", v(g.x_minus.as_slice()));
-    println!("  q just after impact                       = [{}]", v(g.x_plus.as_slice()));
-    println!("  period {:.10} s, step length {:.10} m", g.period, g.step_length);
-    let eig: Vec<String> = g.eigenvalues.iter().map(|c| format!("{:+.6}{:+.6}i (|λ| = {:.6})", c.re, c.im, c.norm())).collect();
+    println!(
+        "  q just before impact  [θst, θsw, θ̇st, θ̇sw] = [{}]",
+        v(g.x_minus.as_slice())
+    );
+    println!(
+        "  q just after impact                       = [{}]",
+        v(g.x_plus.as_slice())
+    );
+    println!(
+        "  period {:.10} s, step length {:.10} m",
+        g.period, g.step_length
+    );
+    let eig: Vec<String> = g
+        .eigenvalues
+        .iter()
+        .map(|c| format!("{:+.6}{:+.6}i (|λ| = {:.6})", c.re, c.im, c.norm()))
+        .collect();
     println!("  return-map eigenvalues: {}", eig.join(", "));
     println!("  fixed-point residual {:.1e}", g.residual);
     Ok(())
@@ -135,12 +169,20 @@ pub fn step(args: StepArgs) -> Result<(), String> {
     let outcome = walker.step(&x, &u).map_err(|e| e.to_string())?;
     let (x_next, q_minus, time, step_length) = match &outcome {
         StepOutcome::Impact(s) => (
-            Some(s.x_next.fixed_rows::<3>(0).iter().copied().collect::<Vec<_>>()),
+            Some(
+                s.x_next
+                    .fixed_rows::<3>(0)
+                    .iter()
+                    .copied()
+                    .collect::<Vec<_>>(),
+            ),
             s.q_minus,
             s.time,
             Some(walker.model().step_length(&s.q_minus)),
         ),
-        StepOutcome::Fell { time, q, .. } | StepOutcome::NoImpact { time, q } => (None, *q, *time, None),
+        StepOutcome::Fell { time, q, .. } | StepOutcome::NoImpact { time, q } => {
+            (None, *q, *time, None)
+        }
     };
     if args.json {
         return print_json(&json!({
@@ -153,8 +195,14 @@ pub fn step(args: StepArgs) -> Result<(), String> {
     }
     println!("outcome: {}", outcome.label());
     match x_next {
-        Some(xn) => println!("x_next [θst, θ̇st, θ̇sw] = [{:+.10}, {:+.10}, {:+.10}]", xn[0], xn[1], xn[2]),
-        None => println!("state at the end [θst, θsw, θ̇st, θ̇sw] = {:?}", q_minus.as_slice()),
+        Some(xn) => println!(
+            "x_next [θst, θ̇st, θ̇sw] = [{:+.10}, {:+.10}, {:+.10}]",
+            xn[0], xn[1], xn[2]
+        ),
+        None => println!(
+            "state at the end [θst, θsw, θ̇st, θ̇sw] = {:?}",
+            q_minus.as_slice()
+        ),
     }
     println!("time {time:.10} s");
     if let Some(l) = step_length {
@@ -186,19 +234,35 @@ pub fn simulate_cmd(args: SimulateArgs) -> Result<(), String> {
     let sim = simulate(&walker, &x, &u, args.steps, args.dt).map_err(|e| e.to_string())?;
     let trajectory = csv_bytes(&sim.samples).map_err(|e| e.to_string())?;
     let steps = csv_bytes(&sim.steps).map_err(|e| e.to_string())?;
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     for (name, bytes) in [("trajectory.csv", &trajectory), ("steps.csv", &steps)] {
         let path = args.out.join(name);
         write_atomic(&path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
-    println!("{:>4} {:>10} {:>9} {:>12} {:>12} {:>12} {:>9} {:>9}  outcome", "step", "t_end", "period", "θst", "θ̇st", "θ̇sw", "length", "foothold");
+    println!(
+        "{:>4} {:>10} {:>9} {:>12} {:>12} {:>12} {:>9} {:>9}  outcome",
+        "step", "t_end", "period", "θst", "θ̇st", "θ̇sw", "length", "foothold"
+    );
     for r in &sim.steps {
         println!(
             "{:>4} {:>10.5} {:>9.5} {:>12.8} {:>12.8} {:>12.8} {:>9.5} {:>9.5}  {}",
-            r.step, r.t_end, r.period, r.theta_st, r.dtheta_st, r.dtheta_sw, r.step_length, r.foothold, r.outcome
+            r.step,
+            r.t_end,
+            r.period,
+            r.theta_st,
+            r.dtheta_st,
+            r.dtheta_sw,
+            r.step_length,
+            r.foothold,
+            r.outcome
         );
     }
-    println!("wrote {} samples to {}", sim.samples.len(), args.out.join("trajectory.csv").display());
+    println!(
+        "wrote {} samples to {}",
+        sim.samples.len(),
+        args.out.join("trajectory.csv").display()
+    );
     Ok(())
 }
 
@@ -228,19 +292,35 @@ pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
     let methods: Vec<Linearizer> = if args.method == "all" || args.bench {
         Linearizer::ALL.to_vec()
     } else {
-        vec![Linearizer::from_name(&args.method)
-            .ok_or_else(|| format!("--method '{}': expected analytic, forward, central, dual or all", args.method))?]
+        vec![Linearizer::from_name(&args.method).ok_or_else(|| {
+            format!(
+                "--method '{}': expected analytic, forward, central, dual or all",
+                args.method
+            )
+        })?]
     };
     let mut results: Vec<(Linearizer, Jacobians<4, 6>)> = Vec::new();
     for &m in &methods {
         let (outcome, jac) = walker.linearize(m, &x, &u).map_err(|e| e.to_string())?;
-        let jac = jac.ok_or_else(|| format!("no Jacobian at this point: the step ends in '{}'", outcome.label()))?;
+        let jac = jac.ok_or_else(|| {
+            format!(
+                "no Jacobian at this point: the step ends in '{}'",
+                outcome.label()
+            )
+        })?;
         results.push((m, jac));
     }
     let disagreement = (results.len() > 1).then(|| {
-        results[1..].iter().map(|(m, j)| (m.name(), relative_disagreement(&results[0].1, j))).collect::<Vec<_>>()
+        results[1..]
+            .iter()
+            .map(|(m, j)| (m.name(), relative_disagreement(&results[0].1, j)))
+            .collect::<Vec<_>>()
     });
-    let timings = if args.bench { Some(bench_methods(&walker, &x, &u, args.repeat.max(1))?) } else { None };
+    let timings = if args.bench {
+        Some(bench_methods(&walker, &x, &u, args.repeat.max(1))?)
+    } else {
+        None
+    };
     if args.json {
         let mut obj = serde_json::Map::new();
         for (m, j) in &results {
@@ -249,7 +329,8 @@ pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
         if let Some(d) = &disagreement {
             let worst = d.iter().map(|(_, v)| *v).fold(0.0, f64::max);
             obj.insert("max_disagreement".into(), json!(worst));
-            let per_method: serde_json::Map<String, Value> = d.iter().map(|(n, v)| (n.to_string(), json!(v))).collect();
+            let per_method: serde_json::Map<String, Value> =
+                d.iter().map(|(n, v)| (n.to_string(), json!(v))).collect();
             obj.insert("disagreement_vs_analytic".into(), Value::Object(per_method));
         }
         if let Some(t) = &timings {
@@ -260,7 +341,11 @@ pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
     for (m, j) in &results {
         println!("{} — A = ∂P/∂x (rows/cols θst, θ̇st, θ̇sw, p):", m.name());
         print_matrix(&rows(&j.a));
-        println!("{} — B = ∂P/∂u (cols {}):", m.name(), CONTROL_NAMES.join(", "));
+        println!(
+            "{} — B = ∂P/∂u (cols {}):",
+            m.name(),
+            CONTROL_NAMES.join(", ")
+        );
         print_matrix(&rows(&j.b));
     }
     if let Some(d) = &disagreement {
@@ -275,12 +360,20 @@ pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
 }
 
 fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
-    (0..R).map(|i| (0..C).map(|j| m[(i, j)]).collect()).collect()
+    (0..R)
+        .map(|i| (0..C).map(|j| m[(i, j)]).collect())
+        .collect()
 }
 
 fn print_matrix(rows: &[Vec<f64>]) {
     for r in rows {
-        println!("  [{}]", r.iter().map(|v| format!("{v:+.9e}")).collect::<Vec<_>>().join(", "));
+        println!(
+            "  [{}]",
+            r.iter()
+                .map(|v| format!("{v:+.9e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
 }
 
@@ -292,7 +385,10 @@ struct Timings {
 
 impl Timings {
     fn analytic(&self) -> f64 {
-        self.methods.iter().find(|(m, _)| *m == Linearizer::Analytic).map_or(f64::NAN, |(_, t)| *t)
+        self.methods
+            .iter()
+            .find(|(m, _)| *m == Linearizer::Analytic)
+            .map_or(f64::NAN, |(_, t)| *t)
     }
 
     fn to_json(&self) -> Value {
@@ -309,7 +405,10 @@ impl Timings {
     fn print(&self) {
         let a = self.analytic();
         println!("timing (median over repeated calls, one run):");
-        println!("  {:<10} {:>12} {:>18}", "method", "median", "ratio to analytic");
+        println!(
+            "  {:<10} {:>12} {:>18}",
+            "method", "median", "ratio to analytic"
+        );
         for (m, t) in &self.methods {
             println!("  {:<10} {:>9.1} µs {:>18.2}", m.name(), t * 1e6, t / a);
         }
@@ -318,7 +417,12 @@ impl Timings {
     }
 }
 
-fn bench_methods(walker: &Walker, x: &Section, u: &Controls, repeat: usize) -> Result<Timings, String> {
+fn bench_methods(
+    walker: &Walker,
+    x: &Section,
+    u: &Controls,
+    repeat: usize,
+) -> Result<Timings, String> {
     let mut samples: Vec<Vec<f64>> = vec![Vec::with_capacity(repeat); Linearizer::ALL.len() + 1];
     // Interleave the methods so a change in machine load hits all of them alike.
     for _ in 0..repeat {
@@ -336,6 +440,10 @@ fn bench_methods(walker: &Walker, x: &Section, u: &Controls, repeat: usize) -> R
         v[v.len() / 2]
     };
     let step_s = median(&mut samples[0]);
-    let methods = Linearizer::ALL.iter().enumerate().map(|(i, &m)| (m, median(&mut samples[i + 1]))).collect();
+    let methods = Linearizer::ALL
+        .iter()
+        .enumerate()
+        .map(|(i, &m)| (m, median(&mut samples[i + 1])))
+        .collect();
     Ok(Timings { step_s, methods })
 }

@@ -80,7 +80,11 @@ impl Params {
             if value.is_finite() && value > 0.0 {
                 Ok(())
             } else {
-                Err(Error::InvalidParameter { field, value, reason: "must be a finite number > 0" })
+                Err(Error::InvalidParameter {
+                    field,
+                    value,
+                    reason: "must be a finite number > 0",
+                })
             }
         };
         positive("m", self.m)?;
@@ -121,7 +125,11 @@ pub struct ControlBounds {
 
 impl Default for ControlBounds {
     fn default() -> Self {
-        ControlBounds { impulse_max: 3.0, kp_max: 100.0, kd_max: 20.0 }
+        ControlBounds {
+            impulse_max: 3.0,
+            kp_max: 100.0,
+            kd_max: 20.0,
+        }
     }
 }
 
@@ -133,7 +141,11 @@ impl ControlBounds {
             ("kd_max", self.kd_max),
         ] {
             if !(value.is_finite() && value >= 0.0) {
-                return Err(Error::InvalidParameter { field, value, reason: "must be a finite number ≥ 0" });
+                return Err(Error::InvalidParameter {
+                    field,
+                    value,
+                    reason: "must be a finite number ≥ 0",
+                });
             }
         }
         Ok(())
@@ -141,7 +153,14 @@ impl ControlBounds {
 
     /// `(lower, upper)`.
     pub fn vectors(&self) -> (Controls, Controls) {
-        let lower = Controls::from([0.0, 0.0, -self.kp_max, -self.kp_max, -self.kd_max, -self.kd_max]);
+        let lower = Controls::from([
+            0.0,
+            0.0,
+            -self.kp_max,
+            -self.kp_max,
+            -self.kd_max,
+            -self.kd_max,
+        ]);
         let upper = Controls::from([
             self.impulse_max,
             self.impulse_max,
@@ -156,7 +175,10 @@ impl ControlBounds {
 
 /// `[[0, I], [acc_q]] · s` for a second-order system.
 #[inline]
-fn propagate_sensitivity<const C: usize>(acc_q: &SMatrix<f64, 2, 4>, s: &SMatrix<f64, 4, C>) -> SMatrix<f64, 4, C> {
+fn propagate_sensitivity<const C: usize>(
+    acc_q: &SMatrix<f64, 2, 4>,
+    s: &SMatrix<f64, 4, C>,
+) -> SMatrix<f64, 4, C> {
     let mut ds = SMatrix::<f64, 4, C>::zeros();
     ds.fixed_rows_mut::<2>(0).copy_from(&s.fixed_rows::<2>(2));
     ds.fixed_rows_mut::<2>(2).copy_from(&(acc_q * s));
@@ -186,7 +208,12 @@ impl CompassGait {
     pub fn new(params: Params, bounds: ControlBounds) -> Result<Self, Error> {
         params.validate()?;
         bounds.validate()?;
-        Ok(CompassGait { params, bounds, reference: Reference::zero(), breakpoints: [f64::INFINITY] })
+        Ok(CompassGait {
+            params,
+            bounds,
+            reference: Reference::zero(),
+            breakpoints: [f64::INFINITY],
+        })
     }
 
     /// The same walker with the PD reference `qᵈ(t)`.
@@ -230,7 +257,12 @@ impl CompassGait {
         let a = self.params.a();
         let c = (q[0] - q[1]).cos();
         let m12 = c * (-m * l * b);
-        Matrix2::new(T::from(mh * l * l + m * (l * l + a * a)), m12, m12, T::from(m * b * b))
+        Matrix2::new(
+            T::from(mh * l * l + m * (l * l + a * a)),
+            m12,
+            m12,
+            T::from(m * b * b),
+        )
     }
 
     /// `M⁻¹ r` for the swing mass matrix, in closed form.
@@ -247,7 +279,10 @@ impl CompassGait {
     #[inline]
     fn hip_torque<T: Real>(&self, t: T, q: &SVector<T, 4>, u: &SVector<T, 6>) -> T {
         let qd = self.reference.eval(t);
-        -(u[2] * (q[0] - qd[0]) + u[3] * (q[1] - qd[1]) + u[4] * (q[2] - qd[2]) + u[5] * (q[3] - qd[3]))
+        -(u[2] * (q[0] - qd[0])
+            + u[3] * (q[1] - qd[1])
+            + u[4] * (q[2] - qd[2])
+            + u[5] * (q[3] - qd[3]))
     }
 
     /// Accelerations `q̈ = M⁻¹ (Bτ − bias)`, with `sin`/`cos` of the leg
@@ -287,10 +322,14 @@ impl CompassGait {
         let (m11, m12, m22) = (mh * l * l + m * (l * l + a * a), -mlb * c, m * b * b);
         let inv_det = 1.0 / (m11 * m22 - m12 * m12);
         let m_inv = Matrix2::new(m22, -m12, -m12, m11) * inv_det;
-        let r = Vector2::new(-tau + mlb * s * q[3] * q[3] + g1 * s_st, tau - mlb * s * q[2] * q[2] - g2 * s_sw);
+        let r = Vector2::new(
+            -tau + mlb * s * q[3] * q[3] + g1 * s_st,
+            tau - mlb * s * q[2] * q[2] - g2 * s_sw,
+        );
         let acc = m_inv * r;
         // r = [−τ, τ] + (τ-free part); ∂τ/∂q = −[kp1, kp2, kd1, kd2].
-        let mut r_q = SMatrix::<f64, 2, 4>::from_fn(|i, j| if i == 0 { u[2 + j] } else { -u[2 + j] });
+        let mut r_q =
+            SMatrix::<f64, 2, 4>::from_fn(|i, j| if i == 0 { u[2 + j] } else { -u[2 + j] });
         // ∂M/∂θst = mlb s [[0, 1], [1, 0]] = −∂M/∂θsw.
         let (m_acc0, m_acc1) = (mlb * s * acc[1], mlb * s * acc[0]);
         r_q[(0, 0)] += mlb * c * q[3] * q[3] + g1 * c_st - m_acc0;
@@ -311,13 +350,21 @@ impl CompassGait {
     pub fn kinetic_energy(&self, q: &State) -> f64 {
         let Params { m, mh, l, b, .. } = self.params;
         let a = self.params.a();
-        0.5 * (mh * l * l + m * a * a) * q[2] * q[2] + 0.5 * m * (l * l * q[2] * q[2] + b * b * q[3] * q[3])
+        0.5 * (mh * l * l + m * a * a) * q[2] * q[2]
+            + 0.5 * m * (l * l * q[2] * q[2] + b * b * q[3] * q[3])
             - m * l * b * q[2] * q[3] * (q[1] - q[0]).cos()
     }
 
     /// Potential energy [J] with the stance toe at ramp position `p` [m].
     pub fn potential_energy(&self, q: &State, p: f64) -> f64 {
-        let Params { m, mh, l, b, g, slope } = self.params;
+        let Params {
+            m,
+            mh,
+            l,
+            b,
+            g,
+            slope,
+        } = self.params;
         let a = self.params.a();
         let y_toe = -p * slope.sin();
         let y_hip = y_toe + l * q[0].cos();
@@ -351,7 +398,11 @@ impl CompassGait {
         [
             (m, [a * est[0], a * est[1]], [a * dst[0], a * dst[1]]),
             (mh, hip, v_hip),
-            (m, [hip[0] - b * esw[0], hip[1] - b * esw[1]], [v_hip[0] - b * dsw[0], v_hip[1] - b * dsw[1]]),
+            (
+                m,
+                [hip[0] - b * esw[0], hip[1] - b * esw[1]],
+                [v_hip[0] - b * dsw[0], v_hip[1] - b * dsw[1]],
+            ),
         ]
     }
 
@@ -457,7 +508,12 @@ impl HybridModel<4, 4, 6> for CompassGait {
         Vector4::new(q[2], q[3], acc[0], acc[1])
     }
 
-    fn flow_jacobians(&self, t: f64, q: &State, u: &Controls) -> (State, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>) {
+    fn flow_jacobians(
+        &self,
+        t: f64,
+        q: &State,
+        u: &Controls,
+    ) -> (State, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>) {
         let p = self.accel_partials(t, q, u);
         let mut f_q = SMatrix::<f64, 4, 4>::zeros();
         f_q[(0, 2)] = 1.0;
@@ -498,14 +554,22 @@ impl HybridModel<4, 4, 6> for CompassGait {
     fn guard<T: Real>(&self, q: &SVector<T, 4>) -> T {
         let strike = -q[0] - q[1] + 2.0 * self.params.slope;
         let passing = q[1] - q[0];
-        if strike.re() >= passing.re() { strike } else { passing }
+        if strike.re() >= passing.re() {
+            strike
+        } else {
+            passing
+        }
     }
 
     #[inline]
     fn guard_rate<T: Real>(&self, q: &SVector<T, 4>, q_dot: &SVector<T, 4>) -> T {
         let strike = -q[0] - q[1] + 2.0 * self.params.slope;
         let passing = q[1] - q[0];
-        if strike.re() >= passing.re() { -q_dot[0] - q_dot[1] } else { q_dot[1] - q_dot[0] }
+        if strike.re() >= passing.re() {
+            -q_dot[0] - q_dot[1]
+        } else {
+            q_dot[1] - q_dot[0]
+        }
     }
 
     fn guard_gradient(&self, q: &State) -> State {
@@ -545,7 +609,11 @@ impl HybridModel<4, 4, 6> for CompassGait {
         self.toe_impulse(&q, u[1])
     }
 
-    fn reset_jacobians(&self, q_minus: &State, u: &Controls) -> (SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>) {
+    fn reset_jacobians(
+        &self,
+        q_minus: &State,
+        u: &Controls,
+    ) -> (SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>) {
         // The reset is closed-form algebra; forward-mode AD of it is exact
         // (to round-off) and cheaper to keep right than a hand expansion of
         // the nested 2×2 solves.
@@ -559,7 +627,9 @@ impl HybridModel<4, 4, 6> for CompassGait {
         let mut m_q = SMatrix::<f64, 4, 4>::zeros();
         let mut m_u = SMatrix::<f64, 4, 6>::zeros();
         for i in 0..4 {
-            let d = q_plus[i].eps.unwrap_generic(nalgebra::Const::<6>, nalgebra::U1);
+            let d = q_plus[i]
+                .eps
+                .unwrap_generic(nalgebra::Const::<6>, nalgebra::U1);
             for j in 0..4 {
                 m_q[(i, j)] = d[j];
             }
@@ -586,10 +656,19 @@ impl HybridModel<4, 4, 6> for CompassGait {
     #[inline]
     fn project<T: Real>(&self, q_next: &SVector<T, 4>, x: &SVector<T, 4>) -> SVector<T, 4> {
         let q_minus = self.lift(x);
-        Vector4::new(q_next[0], q_next[2], q_next[3], x[3] + self.step_length(&q_minus))
+        Vector4::new(
+            q_next[0],
+            q_next[2],
+            q_next[3],
+            x[3] + self.step_length(&q_minus),
+        )
     }
 
-    fn project_jacobians(&self, _q_next: &State, x: &Section) -> (SMatrix<f64, 4, 4>, SMatrix<f64, 4, 4>) {
+    fn project_jacobians(
+        &self,
+        _q_next: &State,
+        x: &Section,
+    ) -> (SMatrix<f64, 4, 4>, SMatrix<f64, 4, 4>) {
         let d_q = SMatrix::<f64, 4, 4>::from_row_slice(&[
             1.0, 0.0, 0.0, 0.0, //
             0.0, 0.0, 1.0, 0.0, //

@@ -9,7 +9,8 @@ use stepwise::integrate::Settings;
 use stepwise::models::compass_gait::{ControlBounds, Params};
 
 pub fn reference() -> Value {
-    serde_json::from_str(include_str!("../data/compass_gait_reference.json")).expect("reference JSON")
+    serde_json::from_str(include_str!("../data/compass_gait_reference.json"))
+        .expect("reference JSON")
 }
 
 pub fn vector<const N: usize>(v: &Value) -> SVector<f64, N> {
@@ -24,5 +25,13 @@ pub fn matrix<const R: usize, const C: usize>(v: &Value) -> SMatrix<f64, R, C> {
 }
 
 pub fn walker(slope: f64, settings: Settings) -> Walker {
-    Walker::new(Params { slope, ..Params::default() }, ControlBounds::default(), settings).expect("walker")
+    Walker::new(
+        Params {
+            slope,
+            ..Params::default()
+        },
+        ControlBounds::default(),
+        settings,
+    )
+    .expect("walker")
 }
