@@ -16,6 +16,26 @@
 //!
 //! See `ARCHITECTURE.md` for the data flow and `docs/model.md` for the
 //! derivation of the model and of the linearisation.
+//!
+//! ```
+//! use stepwise::gait::Walker;
+//! use stepwise::linearize::Linearizer;
+//! use stepwise::models::compass_gait::Controls;
+//!
+//! // Drake's compass gait on a 3° slope, tracking its own passive gait.
+//! let walker = Walker::default_walker()?;
+//! let gait = walker.gait();
+//! assert!((gait.period - 0.7343).abs() < 1e-3);
+//! assert!(gait.eigenvalues.iter().all(|l| l.norm() < 1.0)); // stable
+//!
+//! // One step from the fixed point with a small push-off, and its Jacobians.
+//! let u = Controls::from([0.0, 0.2, 0.0, 0.0, 0.0, 0.0]);
+//! let (outcome, jacobians) = walker.linearize(Linearizer::Analytic, &gait.section, &u)?;
+//! let step = outcome.impact().expect("a regular touchdown");
+//! let b = jacobians.expect("Jacobians of a regular step").b;
+//! assert!(step.time > 0.0 && b[(1, 1)] != 0.0); // push-off changes the next stance rate
+//! # Ok::<(), stepwise::Error>(())
+//! ```
 
 pub mod cost;
 pub mod error;
