@@ -1,0 +1,226 @@
+//! Our Dormand–Prince 5(4) against `differential-equations` (DOP853, DOPRI5)
+//! on one passive and one controlled step of the default walker, checked
+//! against the independent scipy reference. The claims of
+//! `docs/integrator.md` are asserted here. Print the table with
+//! `cargo test --release --test integrator_crate -- --nocapture work_precision`.
+
+mod integrator_common;
+
+use integrator_common::{Case, Events, Method, TOLERANCES, Touchdown, cases, crate_counted, crate_step, ours_counted};
+use stepwise::hybrid::HybridModel;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use stepwise::gait::Walker;
+
+struct CountingAlloc;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAlloc = CountingAlloc;
+
+fn allocations_in(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.with(|c| c.get());
+    f();
+    ALLOCATIONS.with(|c| c.get()) - before
+}
+
+fn walker() -> Walker {
+    Walker::default_walker().expect("default walker")
+}
+
+/// All three integrators on one case at one tolerance.
+/// Ours and the crate's two methods with our event location (the fair
+/// comparison of the integrators).
+fn run(walker: &Walker, case: &Case, tol: f64) -> [(&'static str, Touchdown); 3] {
+    [
+        ("ours", ours_counted(walker, case, tol)),
+        ("dop853", crate_counted(walker, case, Method::Dop853, Events::Illinois, tol)),
+        ("dopri5", crate_counted(walker, case, Method::Dopri5, Events::Illinois, tol)),
+    ]
+}
+
+#[test]
+fn work_precision() {
+    let walker = walker();
+    println!("our fixed point − reference's: {:.1e}", integrator_common::fixed_point_offset(&walker));
+    println!("| case | tol | integrator | RHS evals | state error | time error [s] |");
+    println!("|---|---|---|---:|---:|---:|");
+    for case in cases(&walker) {
+        for tol in TOLERANCES {
+            let shipped = Method::ALL.map(|m| {
+                let name = if m == Method::Dop853 { "dop853 (crate events)" } else { "dopri5 (crate events)" };
+                (name, crate_counted(&walker, &case, m, Events::Crate, tol))
+            });
+            for (name, td) in run(&walker, &case, tol).into_iter().chain(shipped) {
+                println!(
+                    "| {} | {tol:.0e} | {name} | {} | {:.1e} | {:.1e} |",
+                    case.name,
+                    td.rhs,
+                    td.state_error(&case),
+                    td.time_error(&case)
+                );
+            }
+        }
+    }
+}
+
+/// At rtol = atol = 1e-12 ours and DOPRI5 (with a bracket-keeping event
+/// location) reach the reference to 1e-9 in the touchdown state and time on
+/// both steps; DOP853 only on the passive one (see
+/// `dop853_dense_output_is_off_at_the_controlled_touchdown`).
+#[test]
+fn reach_the_reference_at_1e12() {
+    let walker = walker();
+    for case in cases(&walker) {
+        for (name, td) in run(&walker, &case, 1e-12) {
+            let (state, time) = (td.state_error(&case), td.time_error(&case));
+            assert!(time < 1e-9, "{} {name}: time {time:.1e}", case.name);
+            if name == "dop853" && case.name == "controlled" {
+                assert!(state > 1e-8, "DOP853's controlled touchdown state improved: {state:.1e}");
+            } else {
+                assert!(state < 1e-9, "{} {name}: state {state:.1e}", case.name);
+            }
+        }
+    }
+}
+
+/// Ours and DOPRI5 meet the tolerance at every tolerance of the comparison:
+/// touchdown state and time errors below 100 × tol.
+#[test]
+fn errors_scale_with_the_tolerance() {
+    let walker = walker();
+    for case in cases(&walker) {
+        for tol in TOLERANCES {
+            for (name, td) in run(&walker, &case, tol).into_iter().filter(|(n, _)| *n != "dop853") {
+                let err = td.state_error(&case).max(td.time_error(&case));
+                assert!(err < 100.0 * tol, "{} {name} at {tol:.0e}: {err:.1e}", case.name);
+            }
+        }
+    }
+}
+
+/// At equal tolerance DOP853 needs fewer RHS evaluations than ours from
+/// 1e-8 down (about 0.4× at 1e-12), and DOPRI5 about as many as ours
+/// (within 20 %): the same method, a slightly different controller.
+#[test]
+fn rhs_evaluation_counts() {
+    let walker = walker();
+    for case in cases(&walker) {
+        for tol in [1e-8, 1e-10, 1e-12] {
+            let [(_, ours), (_, dop853), (_, dopri5)] = run(&walker, &case, tol);
+            assert!(dop853.rhs < ours.rhs, "{} {tol:.0e}", case.name);
+            let ratio = dopri5.rhs as f64 / ours.rhs as f64;
+            assert!((0.8..1.2).contains(&ratio), "{} {tol:.0e}: dopri5/ours = {ratio:.2}", case.name);
+        }
+        let [(_, ours), (_, dop853), _] = run(&walker, &case, 1e-12);
+        assert!((dop853.rhs as f64) < 0.5 * ours.rhs as f64, "{}", case.name);
+    }
+}
+
+/// The crate's own event detection (`Event` + Brent–Dekker in
+/// `solout/event.rs`) stops before the root: on the controlled step the
+/// touchdown time is off by > 1e-7 s at every tolerance (up to 5e-4 s),
+/// while the same steps with a bracket-keeping root finder are right.
+#[test]
+fn crate_event_location_stops_early() {
+    let walker = walker();
+    let [_, controlled] = cases(&walker);
+    for tol in TOLERANCES {
+        for method in Method::ALL {
+            let shipped = crate_counted(&walker, &controlled, method, Events::Crate, tol);
+            assert!(shipped.time_error(&controlled) > 1e-7, "{} at {tol:.0e}", method.name());
+        }
+    }
+}
+
+/// The same defect on the simplest problem: ẏ = 1 (integrated exactly) and
+/// a smooth monotone event function with its root at t = r.
+#[test]
+fn crate_event_location_stops_early_on_a_clock() {
+    use differential_equations::prelude::*;
+    struct Clock;
+    impl ODE<f64, f64> for Clock {
+        fn diff(&self, _t: f64, _y: &f64, dydt: &mut f64) {
+            *dydt = 1.0;
+        }
+    }
+    struct RootAt(f64);
+    impl Event<f64, f64> for RootAt {
+        fn config(&self) -> EventConfig {
+            EventConfig::new(CrossingDirection::Negative, Some(1))
+        }
+        fn event(&self, _t: f64, y: &f64) -> f64 {
+            let d = self.0 - y;
+            d.tanh() + 0.3 * d * d.abs()
+        }
+    }
+    for root in [0.3, 0.7, 1.3, 2.2] {
+        let event = RootAt(root);
+        let method = ExplicitRungeKutta::dop853().rtol(1e-12).atol(1e-12);
+        let solution = IVP::ode(&Clock, 0.0, 3.0, 0.0).event(&event).method(method).solve().expect("solve");
+        let t = *solution.t.last().expect("event");
+        assert!((t - root).abs() > 1e-4, "root {root}: found {t}");
+    }
+}
+
+/// DOP853 on the controlled step: its steps are accurate (integrating to
+/// the located touchdown time lands within 1e-9 of the reference), but its
+/// dense output at that time is off by > 1e-8.
+#[test]
+fn dop853_dense_output_is_off_at_the_controlled_touchdown() {
+    use differential_equations::prelude::*;
+    let walker = walker();
+    let model = walker.model();
+    let [_, case] = cases(&walker);
+    let td = crate_step(model, &case, Method::Dop853, Events::Illinois, 1e-12);
+    let ode = integrator_common::SwingOde { model, u: case.u };
+    let q_plus = model.reset(&model.lift(&case.x), &case.u);
+    let bp = model.breakpoints()[0];
+    let dop853 = || ExplicitRungeKutta::dop853().rtol(1e-12).atol(1e-12);
+    let to_bp = IVP::ode(&ode, 0.0, bp, q_plus).method(dop853()).solve().expect("solve");
+    let y_bp = *to_bp.y.last().expect("end");
+    let direct = IVP::ode(&ode, bp, td.time, y_bp).method(dop853()).solve().expect("solve");
+    let y = direct.y.last().expect("end");
+    let direct_err = (0..3).map(|i| (y[[0, 2, 3][i]] - case.x_next[i]).abs()).fold(0.0, f64::max);
+    assert!(direct_err < 1e-9, "direct {direct_err:.1e}");
+    assert!(td.state_error(&case) > 1e-8, "dense {:.1e}", td.state_error(&case));
+}
+
+/// Allocation per step: ours none; the crate some (its `Solution` vectors
+/// and method set-up), whatever the method.
+#[test]
+fn allocations_per_step() {
+    let walker = walker();
+    let model = walker.model();
+    let fast = walker.with_settings(integrator_common::settings(1e-8)).expect("settings");
+    for case in cases(&walker) {
+        let ours = allocations_in(|| {
+            std::hint::black_box(fast.step(&case.x, &case.u).expect("step"));
+        });
+        assert_eq!(ours, 0, "{}: our step allocated", case.name);
+        for method in Method::ALL {
+            let theirs = allocations_in(|| {
+                std::hint::black_box(crate_step(model, &case, method, Events::Illinois, 1e-8));
+            });
+            println!("{} {}: {theirs} allocations per step", case.name, method.name());
+            assert!(theirs > 0, "{} {}: expected the crate to allocate", case.name, method.name());
+        }
+    }
+}
