@@ -23,7 +23,15 @@ fn bench(c: &mut Criterion) {
             });
             for method in Method::ALL {
                 group.bench_function(format!("{}/{tol:.0e}", method.name()), |b| {
-                    b.iter(|| crate_step(walker.model(), black_box(&case), method, Events::Illinois, tol))
+                    b.iter(|| {
+                        crate_step(
+                            walker.model(),
+                            black_box(&case),
+                            method,
+                            Events::Illinois,
+                            tol,
+                        )
+                    })
                 });
             }
         }

@@ -6,11 +6,13 @@
 
 mod integrator_common;
 
-use integrator_common::{Case, Events, Method, TOLERANCES, Touchdown, cases, crate_counted, crate_step, ours_counted};
-use stepwise::hybrid::HybridModel;
+use integrator_common::{
+    Case, Events, Method, TOLERANCES, Touchdown, cases, crate_counted, crate_step, ours_counted,
+};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use stepwise::gait::Walker;
+use stepwise::hybrid::HybridModel;
 
 struct CountingAlloc;
 
@@ -51,21 +53,34 @@ fn walker() -> Walker {
 fn run(walker: &Walker, case: &Case, tol: f64) -> [(&'static str, Touchdown); 3] {
     [
         ("ours", ours_counted(walker, case, tol)),
-        ("dop853", crate_counted(walker, case, Method::Dop853, Events::Illinois, tol)),
-        ("dopri5", crate_counted(walker, case, Method::Dopri5, Events::Illinois, tol)),
+        (
+            "dop853",
+            crate_counted(walker, case, Method::Dop853, Events::Illinois, tol),
+        ),
+        (
+            "dopri5",
+            crate_counted(walker, case, Method::Dopri5, Events::Illinois, tol),
+        ),
     ]
 }
 
 #[test]
 fn work_precision() {
     let walker = walker();
-    println!("our fixed point − reference's: {:.1e}", integrator_common::fixed_point_offset(&walker));
+    println!(
+        "our fixed point − reference's: {:.1e}",
+        integrator_common::fixed_point_offset(&walker)
+    );
     println!("| case | tol | integrator | RHS evals | state error | time error [s] |");
     println!("|---|---|---|---:|---:|---:|");
     for case in cases(&walker) {
         for tol in TOLERANCES {
             let shipped = Method::ALL.map(|m| {
-                let name = if m == Method::Dop853 { "dop853 (crate events)" } else { "dopri5 (crate events)" };
+                let name = if m == Method::Dop853 {
+                    "dop853 (crate events)"
+                } else {
+                    "dopri5 (crate events)"
+                };
                 (name, crate_counted(&walker, &case, m, Events::Crate, tol))
             });
             for (name, td) in run(&walker, &case, tol).into_iter().chain(shipped) {
@@ -93,7 +108,10 @@ fn reach_the_reference_at_1e12() {
             let (state, time) = (td.state_error(&case), td.time_error(&case));
             assert!(time < 1e-9, "{} {name}: time {time:.1e}", case.name);
             if name == "dop853" && case.name == "controlled" {
-                assert!(state > 1e-8, "DOP853's controlled touchdown state improved: {state:.1e}");
+                assert!(
+                    state > 1e-8,
+                    "DOP853's controlled touchdown state improved: {state:.1e}"
+                );
             } else {
                 assert!(state < 1e-9, "{} {name}: state {state:.1e}", case.name);
             }
@@ -108,9 +126,16 @@ fn errors_scale_with_the_tolerance() {
     let walker = walker();
     for case in cases(&walker) {
         for tol in TOLERANCES {
-            for (name, td) in run(&walker, &case, tol).into_iter().filter(|(n, _)| *n != "dop853") {
+            for (name, td) in run(&walker, &case, tol)
+                .into_iter()
+                .filter(|(n, _)| *n != "dop853")
+            {
                 let err = td.state_error(&case).max(td.time_error(&case));
-                assert!(err < 100.0 * tol, "{} {name} at {tol:.0e}: {err:.1e}", case.name);
+                assert!(
+                    err < 100.0 * tol,
+                    "{} {name} at {tol:.0e}: {err:.1e}",
+                    case.name
+                );
             }
         }
     }
@@ -127,7 +152,11 @@ fn rhs_evaluation_counts() {
             let [(_, ours), (_, dop853), (_, dopri5)] = run(&walker, &case, tol);
             assert!(dop853.rhs < ours.rhs, "{} {tol:.0e}", case.name);
             let ratio = dopri5.rhs as f64 / ours.rhs as f64;
-            assert!((0.8..1.2).contains(&ratio), "{} {tol:.0e}: dopri5/ours = {ratio:.2}", case.name);
+            assert!(
+                (0.8..1.2).contains(&ratio),
+                "{} {tol:.0e}: dopri5/ours = {ratio:.2}",
+                case.name
+            );
         }
         let [(_, ours), (_, dop853), _] = run(&walker, &case, 1e-12);
         assert!((dop853.rhs as f64) < 0.5 * ours.rhs as f64, "{}", case.name);
@@ -145,7 +174,11 @@ fn crate_event_location_stops_early() {
     for tol in TOLERANCES {
         for method in Method::ALL {
             let shipped = crate_counted(&walker, &controlled, method, Events::Crate, tol);
-            assert!(shipped.time_error(&controlled) > 1e-7, "{} at {tol:.0e}", method.name());
+            assert!(
+                shipped.time_error(&controlled) > 1e-7,
+                "{} at {tol:.0e}",
+                method.name()
+            );
         }
     }
 }
@@ -174,7 +207,11 @@ fn crate_event_location_stops_early_on_a_clock() {
     for root in [0.3, 0.7, 1.3, 2.2] {
         let event = RootAt(root);
         let method = ExplicitRungeKutta::dop853().rtol(1e-12).atol(1e-12);
-        let solution = IVP::ode(&Clock, 0.0, 3.0, 0.0).event(&event).method(method).solve().expect("solve");
+        let solution = IVP::ode(&Clock, 0.0, 3.0, 0.0)
+            .event(&event)
+            .method(method)
+            .solve()
+            .expect("solve");
         let t = *solution.t.last().expect("event");
         assert!((t - root).abs() > 1e-4, "root {root}: found {t}");
     }
@@ -194,13 +231,25 @@ fn dop853_dense_output_is_off_at_the_controlled_touchdown() {
     let q_plus = model.reset(&model.lift(&case.x), &case.u);
     let bp = model.breakpoints()[0];
     let dop853 = || ExplicitRungeKutta::dop853().rtol(1e-12).atol(1e-12);
-    let to_bp = IVP::ode(&ode, 0.0, bp, q_plus).method(dop853()).solve().expect("solve");
+    let to_bp = IVP::ode(&ode, 0.0, bp, q_plus)
+        .method(dop853())
+        .solve()
+        .expect("solve");
     let y_bp = *to_bp.y.last().expect("end");
-    let direct = IVP::ode(&ode, bp, td.time, y_bp).method(dop853()).solve().expect("solve");
+    let direct = IVP::ode(&ode, bp, td.time, y_bp)
+        .method(dop853())
+        .solve()
+        .expect("solve");
     let y = direct.y.last().expect("end");
-    let direct_err = (0..3).map(|i| (y[[0, 2, 3][i]] - case.x_next[i]).abs()).fold(0.0, f64::max);
+    let direct_err = (0..3)
+        .map(|i| (y[[0, 2, 3][i]] - case.x_next[i]).abs())
+        .fold(0.0, f64::max);
     assert!(direct_err < 1e-9, "direct {direct_err:.1e}");
-    assert!(td.state_error(&case) > 1e-8, "dense {:.1e}", td.state_error(&case));
+    assert!(
+        td.state_error(&case) > 1e-8,
+        "dense {:.1e}",
+        td.state_error(&case)
+    );
 }
 
 /// Allocation per step: ours none; the crate some (its `Solution` vectors
@@ -209,7 +258,9 @@ fn dop853_dense_output_is_off_at_the_controlled_touchdown() {
 fn allocations_per_step() {
     let walker = walker();
     let model = walker.model();
-    let fast = walker.with_settings(integrator_common::settings(1e-8)).expect("settings");
+    let fast = walker
+        .with_settings(integrator_common::settings(1e-8))
+        .expect("settings");
     for case in cases(&walker) {
         let ours = allocations_in(|| {
             std::hint::black_box(fast.step(&case.x, &case.u).expect("step"));
@@ -219,8 +270,17 @@ fn allocations_per_step() {
             let theirs = allocations_in(|| {
                 std::hint::black_box(crate_step(model, &case, method, Events::Illinois, 1e-8));
             });
-            println!("{} {}: {theirs} allocations per step", case.name, method.name());
-            assert!(theirs > 0, "{} {}: expected the crate to allocate", case.name, method.name());
+            println!(
+                "{} {}: {theirs} allocations per step",
+                case.name,
+                method.name()
+            );
+            assert!(
+                theirs > 0,
+                "{} {}: expected the crate to allocate",
+                case.name,
+                method.name()
+            );
         }
     }
 }

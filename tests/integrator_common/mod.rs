@@ -12,11 +12,13 @@
 
 #![allow(dead_code)]
 
-use differential_equations::ode::ODE;
-use differential_equations::prelude::{ExplicitRungeKutta, IVP, Status};
 use differential_equations::control::ControlFlag;
 use differential_equations::interpolate::Interpolation;
-use differential_equations::solout::{CrossingDirection, Event, EventConfig, EventWrappedSolout, Solout};
+use differential_equations::ode::ODE;
+use differential_equations::prelude::{ExplicitRungeKutta, IVP, Status};
+use differential_equations::solout::{
+    CrossingDirection, Event, EventConfig, EventWrappedSolout, Solout,
+};
 use differential_equations::solution::Solution;
 use nalgebra::{SMatrix, SVector};
 use serde_json::Value;
@@ -46,13 +48,20 @@ pub struct Case {
 }
 
 fn read_reference() -> Value {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/compass_gait_reference.json"))
-        .expect("tests/data/compass_gait_reference.json");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/compass_gait_reference.json"
+    ))
+    .expect("tests/data/compass_gait_reference.json");
     serde_json::from_str(&text).expect("reference JSON")
 }
 
 fn floats(v: &Value) -> Vec<f64> {
-    v.as_array().expect("array").iter().map(|e| e.as_f64().expect("number")).collect()
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|e| e.as_f64().expect("number"))
+        .collect()
 }
 
 /// The passive step from the fixed point and the controlled step
@@ -82,7 +91,10 @@ pub fn cases(walker: &Walker) -> [Case; 2] {
     assert_eq!(jac["label"], "perturbed_A");
     let x = Section::from_column_slice(&floats(&jac["x"]));
     let ours = walker.gait().section + Section::new(0.01, -0.03, 0.05, 0.0);
-    assert!((x - ours).amax() < 1e-10, "the reference's controlled x is x* + [0.01, −0.03, 0.05, 0]");
+    assert!(
+        (x - ours).amax() < 1e-10,
+        "the reference's controlled x is x* + [0.01, −0.03, 0.05, 0]"
+    );
     let u = Controls::from([0.3, 0.2, 8.0, -4.0, 1.5, 0.5]);
     assert_eq!(floats(&jac["u"]), u.as_slice());
     let xn = floats(&jac["x_next"]);
@@ -105,7 +117,11 @@ pub fn fixed_point_offset(walker: &Walker) -> f64 {
 
 /// Our settings at one tolerance.
 pub fn settings(tol: f64) -> Settings {
-    Settings { rtol: tol, atol: tol, ..Settings::accurate() }
+    Settings {
+        rtol: tol,
+        atol: tol,
+        ..Settings::accurate()
+    }
 }
 
 /// A touchdown: the section state's rows 0–2, the time and the cost.
@@ -120,7 +136,9 @@ pub struct Touchdown {
 impl Touchdown {
     /// Largest absolute error of `[θst, θ̇st, θ̇sw]` at touchdown.
     pub fn state_error(&self, case: &Case) -> f64 {
-        (0..3).map(|i| (self.x_next[i] - case.x_next[i]).abs()).fold(0.0, f64::max)
+        (0..3)
+            .map(|i| (self.x_next[i] - case.x_next[i]).abs())
+            .fold(0.0, f64::max)
     }
     /// Absolute error of the touchdown time [s].
     pub fn time_error(&self, case: &Case) -> f64 {
@@ -136,7 +154,10 @@ pub struct Counting<'a> {
 
 impl<'a> Counting<'a> {
     pub fn new(inner: &'a CompassGait) -> Self {
-        Counting { inner, flows: AtomicUsize::new(0) }
+        Counting {
+            inner,
+            flows: AtomicUsize::new(0),
+        }
     }
     pub fn take(&self) -> usize {
         self.flows.swap(0, Ordering::Relaxed)
@@ -154,7 +175,12 @@ impl HybridModel<4, 4, 6> for Counting<'_> {
         self.flows.fetch_add(1, Ordering::Relaxed);
         self.inner.flow(t, q, u)
     }
-    fn flow_jacobians(&self, t: f64, q: &State, u: &Controls) -> (State, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>) {
+    fn flow_jacobians(
+        &self,
+        t: f64,
+        q: &State,
+        u: &Controls,
+    ) -> (State, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>) {
         self.inner.flow_jacobians(t, q, u)
     }
     fn guard<T: Real>(&self, q: &SVector<T, 4>) -> T {
@@ -178,7 +204,11 @@ impl HybridModel<4, 4, 6> for Counting<'_> {
     fn reset<T: Real>(&self, q_minus: &SVector<T, 4>, u: &SVector<T, 6>) -> SVector<T, 4> {
         self.inner.reset(q_minus, u)
     }
-    fn reset_jacobians(&self, q_minus: &State, u: &Controls) -> (SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>) {
+    fn reset_jacobians(
+        &self,
+        q_minus: &State,
+        u: &Controls,
+    ) -> (SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>) {
         self.inner.reset_jacobians(q_minus, u)
     }
     fn lift<T: Real>(&self, x: &SVector<T, 4>) -> SVector<T, 4> {
@@ -190,19 +220,33 @@ impl HybridModel<4, 4, 6> for Counting<'_> {
     fn project<T: Real>(&self, q_next: &SVector<T, 4>, x: &SVector<T, 4>) -> SVector<T, 4> {
         self.inner.project(q_next, x)
     }
-    fn project_jacobians(&self, q_next: &State, x: &Section) -> (SMatrix<f64, 4, 4>, SMatrix<f64, 4, 4>) {
+    fn project_jacobians(
+        &self,
+        q_next: &State,
+        x: &Section,
+    ) -> (SMatrix<f64, 4, 4>, SMatrix<f64, 4, 4>) {
         self.inner.project_jacobians(q_next, x)
     }
 }
 
 fn touchdown_of(outcome: StepOutcome<4, 4>, rhs: usize) -> Touchdown {
-    let step = outcome.impact().unwrap_or_else(|| panic!("no touchdown: {}", outcome.label()));
-    Touchdown { x_next: [step.x_next[0], step.x_next[1], step.x_next[2]], time: step.time, rhs }
+    let step = outcome
+        .impact()
+        .unwrap_or_else(|| panic!("no touchdown: {}", outcome.label()));
+    Touchdown {
+        x_next: [step.x_next[0], step.x_next[1], step.x_next[2]],
+        time: step.time,
+        rhs,
+    }
 }
 
 /// Our integrator: `walker.with_settings(..).step(..)`.
 pub fn ours(walker: &Walker, case: &Case, tol: f64) -> StepOutcome<4, 4> {
-    walker.with_settings(settings(tol)).expect("settings").step(&case.x, &case.u).expect("step")
+    walker
+        .with_settings(settings(tol))
+        .expect("settings")
+        .step(&case.x, &case.u)
+        .expect("step")
 }
 
 /// Our integrator through the same return map, counting RHS evaluations.
@@ -211,7 +255,10 @@ pub fn ours_counted(walker: &Walker, case: &Case, tol: f64) -> Touchdown {
     let outcome = ReturnMap::new(&counting, settings(tol)).step(&case.x, &case.u);
     let counted = touchdown_of(outcome, counting.take());
     // The wrapper changes nothing but the count.
-    assert_eq!(Some(outcome.impact()), Some(ours(walker, case, tol).impact()));
+    assert_eq!(
+        Some(outcome.impact()),
+        Some(ours(walker, case, tol).impact())
+    );
     counted
 }
 
@@ -333,7 +380,9 @@ impl<M: HybridModel<4, 4, 6>> Solout<f64, State> for IllinoisTouchdown<'_, M> {
                 if !(tc > a && tc < b) {
                     tc = 0.5 * (a + b);
                 }
-                let fc = self.model.guard(&interpolator.interpolate(tc).expect("interpolate"));
+                let fc = self
+                    .model
+                    .guard(&interpolator.interpolate(tc).expect("interpolate"));
                 if fc == 0.0 || b - a <= 1e-15 * (1.0 + tc.abs()) {
                     break;
                 }
@@ -365,8 +414,12 @@ impl<M: HybridModel<4, 4, 6>> Solout<f64, State> for IllinoisTouchdown<'_, M> {
 macro_rules! solve {
     ($problem:expr, $method:expr, $tol:expr) => {
         match $method {
-            Method::Dop853 => $problem.method(ExplicitRungeKutta::dop853().rtol($tol).atol($tol)).solve(),
-            Method::Dopri5 => $problem.method(ExplicitRungeKutta::dopri5().rtol($tol).atol($tol)).solve(),
+            Method::Dop853 => $problem
+                .method(ExplicitRungeKutta::dop853().rtol($tol).atol($tol))
+                .solve(),
+            Method::Dopri5 => $problem
+                .method(ExplicitRungeKutta::dopri5().rtol($tol).atol($tol))
+                .solve(),
         }
         .expect("crate solve")
     };
@@ -375,12 +428,23 @@ macro_rules! solve {
 /// One step with the crate: the same impact, flow, guard and projection,
 /// one `solve` per smooth piece between breakpoints. Returns the touchdown
 /// and the crate's own count of function evaluations.
-pub fn crate_step<M: HybridModel<4, 4, 6>>(model: &M, case: &Case, method: Method, events: Events, tol: f64) -> Touchdown {
+pub fn crate_step<M: HybridModel<4, 4, 6>>(
+    model: &M,
+    case: &Case,
+    method: Method,
+    events: Events,
+    tol: f64,
+) -> Touchdown {
     let q_plus = model.reset(&model.lift(&case.x), &case.u);
     let ode = SwingOde { model, u: case.u };
     let guard = Guard { model };
     // Allocation-free, so the allocation count is the crate's own.
-    let bounds = model.breakpoints().iter().copied().filter(|&b| b > 0.0 && b < T_MAX).chain(std::iter::once(T_MAX));
+    let bounds = model
+        .breakpoints()
+        .iter()
+        .copied()
+        .filter(|&b| b > 0.0 && b < T_MAX)
+        .chain(std::iter::once(T_MAX));
     let (mut t0, mut y0, mut rhs) = (0.0, q_plus, 0);
     for tf in bounds {
         // Both solouts record only the end of the piece and the event point
@@ -391,24 +455,44 @@ pub fn crate_step<M: HybridModel<4, 4, 6>>(model: &M, case: &Case, method: Metho
                 solve!(IVP::ode(&ode, t0, tf, y0).solout(solout), method, tol)
             }
             Events::Illinois => {
-                let solout = IllinoisTouchdown { model, tf, g_prev: None };
+                let solout = IllinoisTouchdown {
+                    model,
+                    tf,
+                    g_prev: None,
+                };
                 solve!(IVP::ode(&ode, t0, tf, y0).solout(solout), method, tol)
             }
         };
         rhs += solution.evals.function;
         if let Status::Interrupted = solution.status {
-            let (t, y) = (*solution.t.last().expect("t"), *solution.y.last().expect("y"));
+            let (t, y) = (
+                *solution.t.last().expect("t"),
+                *solution.y.last().expect("y"),
+            );
             let x_next = model.project(&y, &case.x);
-            return Touchdown { x_next: [x_next[0], x_next[1], x_next[2]], time: t, rhs };
+            return Touchdown {
+                x_next: [x_next[0], x_next[1], x_next[2]],
+                time: t,
+                rhs,
+            };
         }
         // Not interrupted: the solver reached `tf`; continue from its end.
-        (t0, y0) = (*solution.t.last().expect("t"), *solution.y.last().expect("y"));
+        (t0, y0) = (
+            *solution.t.last().expect("t"),
+            *solution.y.last().expect("y"),
+        );
     }
     panic!("{}: no touchdown before {T_MAX} s", method.name());
 }
 
 /// The crate's step on the counting wrapper: its own count and ours agree.
-pub fn crate_counted(walker: &Walker, case: &Case, method: Method, events: Events, tol: f64) -> Touchdown {
+pub fn crate_counted(
+    walker: &Walker,
+    case: &Case,
+    method: Method,
+    events: Events,
+    tol: f64,
+) -> Touchdown {
     let counting = Counting::new(walker.model());
     let td = crate_step(&counting, case, method, events, tol);
     let flows = counting.take();
