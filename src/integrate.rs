@@ -48,7 +48,7 @@ impl Default for Settings {
 }
 
 impl Settings {
-    /// Next section state to ~1e-10 (measured in `tests/integrator.rs`).
+    /// Next section state to ~1e-10 (checked in `tests/reference.rs`).
     pub fn accurate() -> Self {
         Settings {
             rtol: 1e-12,
@@ -59,7 +59,7 @@ impl Settings {
         }
     }
 
-    /// Next section state to ~1e-7, several times cheaper: for the planner.
+    /// Next section state to ~1e-7 (checked in `tests/reference.rs`), several times cheaper: for the planner.
     pub fn fast() -> Self {
         Settings {
             rtol: 1e-8,
