@@ -29,7 +29,7 @@ impl<T: DualNum<Primitive = f64> + Copy + Send + Sync> Real for T {}
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FallReason {
-    /// The hip went below the ground (stance leg past horizontal).
+    /// The hip went below the ramp (stance leg past parallel to the ramp).
     HipBelowGround,
     /// The stance leg rotated backwards behind the vertical: gravity pulls it
     /// further back and the walker cannot vault over its stance toe.
