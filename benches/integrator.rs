@@ -1,4 +1,4 @@
-//! Time per step: our Dormand–Prince 5(4) (`Walker::step`) against
+//! Time per step: our Dormand–Prince 5(4) and 8(5,3) (`Walker::step`) against
 //! `differential-equations` DOP853 and DOPRI5 (with a bracket-keeping event
 //! location on its dense output), on the passive and the controlled step of
 //! `tests/integrator_crate.rs`, at rtol = atol ∈ {1e-6, 1e-8, 1e-10, 1e-12}.
@@ -8,7 +8,7 @@
 mod integrator_common;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use integrator_common::{Events, Method, TOLERANCES, cases, crate_step, settings};
+use integrator_common::{Events, Method, OURS, TOLERANCES, cases, crate_step, settings};
 use std::hint::black_box;
 use stepwise::gait::Walker;
 
@@ -17,10 +17,13 @@ fn bench(c: &mut Criterion) {
     for case in cases(&walker) {
         let mut group = c.benchmark_group(format!("integrator/{}", case.name));
         for tol in TOLERANCES {
-            let ours = walker.with_settings(settings(tol)).expect("settings");
-            group.bench_function(format!("ours/{tol:.0e}"), |b| {
-                b.iter(|| ours.step(black_box(&case.x), black_box(&case.u)))
-            });
+            for (name, ours) in OURS {
+                let ours = walker.with_settings(settings(tol, ours)).expect("settings");
+                let name = name.replace(' ', "_");
+                group.bench_function(format!("{name}/{tol:.0e}"), |b| {
+                    b.iter(|| ours.step(black_box(&case.x), black_box(&case.u)))
+                });
+            }
             for method in Method::ALL {
                 group.bench_function(format!("{}/{tol:.0e}", method.name()), |b| {
                     b.iter(|| {

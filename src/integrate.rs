@@ -1,13 +1,24 @@
 //! Adaptive explicit Runge–Kutta integration with event location.
 //!
-//! The method is Dormand–Prince 5(4) (Hairer, Nørsett & Wanner, *Solving ODEs
-//! I*, §II.5) with the standard step-size controller. It is written here,
-//! generic over the scalar and over the state, because the linearisers need
-//! three things from one integrator that no crate offers together:
-//! sensitivities integrated on exactly the same steps as the state (error
-//! control on the state only), dual numbers through every stage including a
-//! dual event time, and allocation-free stepping. The measured comparison
-//! with the `differential-equations` crate is in `docs/integrator.md`.
+//! Two embedded pairs, chosen by value ([`Method`]), both with the standard
+//! step-size controller:
+//!
+//! - [`Method::Dopri5`]: Dormand–Prince 5(4) (Hairer, Nørsett & Wanner,
+//!   *Solving ODEs I*, §II.5, Table 5.2), 6 right-hand-side evaluations per
+//!   step (first same as last).
+//! - [`Method::Dop853`]: Dormand–Prince 8(5,3) (same book, §II.10, the
+//!   coefficients of Hairer's `dop853.f`), 12 evaluations per step (the
+//!   last, at the new state, is reused as the next step's first). Its error
+//!   estimate combines the 5th- and the 3rd-order embedded estimators,
+//!   `err = err5² / √(err5² + 0.01·err3²)` (*ibid.*, p. 255 and `dop853.f`).
+//!
+//! It is written here, generic over the scalar and over the state, because
+//! the linearisers need three things from one integrator that no crate
+//! offers together: sensitivities integrated on exactly the same steps as
+//! the state (error control on the state only), dual numbers through every
+//! stage including a dual event time, and allocation-free stepping. The
+//! measured comparison with the `differential-equations` crate and between
+//! the two methods is in `docs/integrator.md`.
 //!
 //! The event (touchdown) is the first downward zero crossing of the guard.
 //! Once a step brackets it, the crossing is located by Newton's method on the
@@ -24,6 +35,20 @@ use crate::hybrid::{FallReason, Real};
 use nalgebra::SVector;
 use num_dual::DualStruct;
 
+/// The Runge–Kutta pair of the integrator.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Dormand–Prince 5(4): 6 RHS evaluations per step.
+    #[default]
+    Dopri5,
+    /// Dormand–Prince 8(5,3): 12 RHS evaluations per step, far fewer steps
+    /// at tight tolerances.
+    Dop853,
+}
+
 /// Integrator settings. Two presets: [`Settings::accurate`] (the default)
 /// and [`Settings::fast`] for the planner.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -39,6 +64,9 @@ pub struct Settings {
     pub max_steps: usize,
     /// Longest swing [s]; past it the step ends with no touchdown. Default 3.0.
     pub t_max: f64,
+    /// The Runge–Kutta pair. Default [`Method::Dopri5`].
+    #[serde(default)]
+    pub method: Method,
 }
 
 impl Default for Settings {
@@ -56,6 +84,7 @@ impl Settings {
             h_max: 0.1,
             max_steps: 100_000,
             t_max: 3.0,
+            method: Method::Dopri5,
         }
     }
 
@@ -67,14 +96,10 @@ impl Settings {
             ..Settings::accurate()
         }
     }
-
-    fn initial_step(&self) -> f64 {
-        (0.2 * self.rtol.max(1e-15).powf(0.2)).min(self.h_max)
-    }
 }
 
 /// A state the integrator can advance: a vector space over a [`Real`] with
-/// an error norm on its primary components.
+/// an error measure on its primary components.
 pub trait OdeState: Copy {
     type T: Real;
     fn zero() -> Self;
@@ -92,18 +117,20 @@ pub trait OdeState: Copy {
         }
         out
     }
-    /// Hairer's scaled RMS norm of the local error estimate `h Σ e_i k_i`,
-    /// taken over the primary components only (sensitivities ride on the
-    /// same steps, so they need not be formed).
-    fn error_norm(
-        k: &[Self; 7],
-        e: &[f64; 7],
+    /// For each of the `R` local error estimates `est = h Σ_j e_rj k_j`,
+    /// Hairer's scaled mean square `(1/n) Σ_i (est_i / sc_i)²` with
+    /// `sc_i = atol + rtol·max(|y0_i|, |y1_i|)`, taken over the `n` primary
+    /// components only (sensitivities ride on the same steps, so they need
+    /// not be formed). The method turns these into its error norm.
+    fn error_mean_squares<const S: usize, const R: usize>(
+        k: &[Self; S],
+        e: &[[f64; S]; R],
         h: f64,
         y0: &Self,
         y1: &Self,
         rtol: f64,
         atol: f64,
-    ) -> f64;
+    ) -> [f64; R];
 }
 
 impl<T: Real, const N: usize> OdeState for SVector<T, N> {
@@ -117,23 +144,24 @@ impl<T: Real, const N: usize> OdeState for SVector<T, N> {
             *yi += a * *xi;
         }
     }
-    fn error_norm(
-        k: &[Self; 7],
-        e: &[f64; 7],
+    fn error_mean_squares<const S: usize, const R: usize>(
+        k: &[Self; S],
+        e: &[[f64; S]; R],
         h: f64,
         y0: &Self,
         y1: &Self,
         rtol: f64,
         atol: f64,
-    ) -> f64 {
-        let sum: f64 = (0..N)
-            .map(|i| {
-                let err: f64 = k.iter().zip(e).map(|(ki, ei)| h * ei * ki[i].re()).sum();
-                let scale = atol + rtol * y0[i].re().abs().max(y1[i].re().abs());
-                (err / scale).powi(2)
-            })
-            .sum();
-        (sum / N as f64).sqrt()
+    ) -> [f64; R] {
+        let mut sums = [0.0; R];
+        for i in 0..N {
+            let scale = atol + rtol * y0[i].re().abs().max(y1[i].re().abs());
+            for (sum, er) in sums.iter_mut().zip(e) {
+                let err: f64 = k.iter().zip(er).map(|(kj, ej)| h * ej * kj[i].re()).sum();
+                *sum += (err / scale).powi(2);
+            }
+        }
+        sums.map(|s| s / N as f64)
     }
 }
 
@@ -184,62 +212,239 @@ pub struct StepRecord<Y> {
     pub f1: Y,
 }
 
-// Dormand–Prince 5(4) tableau.
-const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
-const A: [[f64; 6]; 7] = [
-    [0.0; 6],
-    [0.2, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
-    [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
-    [
-        19372.0 / 6561.0,
-        -25360.0 / 2187.0,
-        64448.0 / 6561.0,
-        -212.0 / 729.0,
-        0.0,
-        0.0,
-    ],
-    [
-        9017.0 / 3168.0,
-        -355.0 / 33.0,
-        46732.0 / 5247.0,
-        49.0 / 176.0,
-        -5103.0 / 18656.0,
-        0.0,
-    ],
-    [
-        35.0 / 384.0,
-        0.0,
-        500.0 / 1113.0,
-        125.0 / 192.0,
-        -2187.0 / 6784.0,
-        11.0 / 84.0,
-    ],
-];
-const E: [f64; 7] = [
-    71.0 / 57600.0,
-    0.0,
-    -71.0 / 16695.0,
-    71.0 / 1920.0,
-    -17253.0 / 339200.0,
-    22.0 / 525.0,
-    -1.0 / 40.0,
-];
+/// An embedded explicit Runge–Kutta pair with `S` stages, the last of which
+/// is `f(t + h, y1)` (reused as the next step's first), and `R` error
+/// estimators.
+trait Pair<const S: usize, const R: usize> {
+    /// Nodes `c`; `C[S − 1] = 1`.
+    const C: [f64; S];
+    /// Stage coefficients `a` (row `s` uses its first `s` entries); the last
+    /// row is the propagating solution's weights `b`, so its stage is
+    /// `y1` itself.
+    const A: [[f64; S]; S];
+    /// Error estimator weights: estimate `r` is `h Σ_j E[r][j] k_j`.
+    const E: [[f64; S]; R];
+    /// Step-size exponent `1/(q + 1)`, `q` the order the error norm scales with.
+    const EXPONENT: f64;
+    /// Bounds of the step-size ratio.
+    const FAC_MIN: f64;
+    const FAC_MAX: f64;
+    /// The error norm from the estimators' scaled mean squares.
+    fn norm(mean_squares: [f64; R]) -> f64;
+}
 
-/// One Dormand–Prince step from `(t, y)` with `k[0] = f(t, y)` given:
-/// fills the other stage slopes `k` (`k[6] = f(t + h, y1)`) and returns `y1`.
+/// Dormand–Prince 5(4) (Hairer, Nørsett & Wanner, Table II.5.2).
+struct Dopri5;
+
+impl Pair<7, 1> for Dopri5 {
+    const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
+    const A: [[f64; 7]; 7] = [
+        [0.0; 7],
+        [0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0, 0.0],
+        [
+            19372.0 / 6561.0,
+            -25360.0 / 2187.0,
+            64448.0 / 6561.0,
+            -212.0 / 729.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [
+            9017.0 / 3168.0,
+            -355.0 / 33.0,
+            46732.0 / 5247.0,
+            49.0 / 176.0,
+            -5103.0 / 18656.0,
+            0.0,
+            0.0,
+        ],
+        [
+            35.0 / 384.0,
+            0.0,
+            500.0 / 1113.0,
+            125.0 / 192.0,
+            -2187.0 / 6784.0,
+            11.0 / 84.0,
+            0.0,
+        ],
+    ];
+    const E: [[f64; 7]; 1] = [[
+        71.0 / 57600.0,
+        0.0,
+        -71.0 / 16695.0,
+        71.0 / 1920.0,
+        -17253.0 / 339200.0,
+        22.0 / 525.0,
+        -1.0 / 40.0,
+    ]];
+    const EXPONENT: f64 = 0.2;
+    const FAC_MIN: f64 = 0.2;
+    const FAC_MAX: f64 = 10.0;
+    #[inline]
+    fn norm([ms]: [f64; 1]) -> f64 {
+        ms.sqrt()
+    }
+}
+
+/// Dormand–Prince 8(5,3) (Hairer, Nørsett & Wanner, §II.10; coefficients
+/// as published in Hairer's `dop853.f`). Stages 1–12 and the weights `b`;
+/// stage 13 is `f(t + h, y1)`. The dense-output stages 14–16 are not needed.
+struct Dop853;
+
+const B853: [f64; 13] = [
+    5.429_373_411_656_876_223_805_357_663_63e-2,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    4.450_312_892_752_408_881_441_139_505_66,
+    1.891_517_899_314_500_383_042_815_990_44,
+    -5.801_203_960_010_584_781_467_211_422_7,
+    3.111_643_669_578_198_944_089_160_623_7e-1,
+    -1.521_609_496_625_160_785_561_788_068_05e-1,
+    2.013_654_008_040_303_483_747_765_375_01e-1,
+    4.471_061_572_777_259_051_768_855_690_43e-2,
+    0.0,
+];
+// The 3rd-order embedded solution's weights (`bhh` in `dop853.f`).
+const BHH1: f64 = 0.244_094_488_188_976_377_952_755_905_512;
+const BHH2: f64 = 0.733_846_688_281_611_857_341_361_741_547;
+const BHH3: f64 = 0.220_588_235_294_117_647_058_823_529_412e-1;
+
+impl Pair<13, 2> for Dop853 {
+    const C: [f64; 13] = [
+        0.0,
+        0.526_001_519_587_677_318_785_587_544_488e-1,
+        0.789_002_279_381_515_978_178_381_316_732e-1,
+        0.118_350_341_907_227_396_726_757_197_510,
+        0.281_649_658_092_772_603_273_242_802_490,
+        1.0 / 3.0,
+        0.25,
+        4.0 / 13.0,
+        127.0 / 195.0,
+        0.6,
+        6.0 / 7.0,
+        1.0,
+        1.0,
+    ];
+    const A: [[f64; 13]; 13] = {
+        let mut a = [[0.0; 13]; 13];
+        a[1][0] = 5.260_015_195_876_773_187_855_875_444_88e-2;
+        a[2][0] = 1.972_505_698_453_789_945_445_953_291_83e-2;
+        a[2][1] = 5.917_517_095_361_369_836_337_859_875_49e-2;
+        a[3][0] = 2.958_758_547_680_684_918_168_929_937_75e-2;
+        a[3][2] = 8.876_275_643_042_054_754_506_789_813_24e-2;
+        a[4][0] = 2.413_651_341_592_666_855_023_697_986_65e-1;
+        a[4][2] = -8.845_494_793_282_860_853_448_649_627_17e-1;
+        a[4][3] = 9.248_340_032_617_920_031_157_379_665_43e-1;
+        a[5][0] = 3.703_703_703_703_703_703_703_703_703_7e-2;
+        a[5][3] = 1.708_286_087_294_738_712_796_044_821_73e-1;
+        a[5][4] = 1.254_676_875_668_224_250_166_918_141_23e-1;
+        a[6][0] = 3.710_937_5e-2;
+        a[6][3] = 1.702_522_110_195_440_393_149_780_602_72e-1;
+        a[6][4] = 6.021_653_898_045_596_068_502_193_972_83e-2;
+        a[6][5] = -1.757_812_5e-2;
+        a[7][0] = 3.709_200_011_850_479_271_087_793_198_36e-2;
+        a[7][3] = 1.703_839_257_122_399_938_102_140_547_05e-1;
+        a[7][4] = 1.072_620_304_463_732_846_518_091_991_68e-1;
+        a[7][5] = -1.531_943_774_862_440_175_279_361_582_36e-2;
+        a[7][6] = 8.273_789_163_814_022_887_584_737_660_02e-3;
+        a[8][0] = 6.241_109_587_160_757_171_144_295_778_12e-1;
+        a[8][3] = -3.360_892_629_446_941_294_068_571_098_25;
+        a[8][4] = -8.682_193_468_417_260_068_181_898_914_53e-1;
+        a[8][5] = 2.759_209_969_944_670_830_494_156_007_97e1;
+        a[8][6] = 2.015_406_755_047_789_340_861_867_889_79e1;
+        a[8][7] = -4.348_988_418_106_995_884_773_662_551_44e1;
+        a[9][0] = 4.776_625_364_382_643_658_904_339_085_27e-1;
+        a[9][3] = -2.488_114_619_971_667_641_926_425_864_68;
+        a[9][4] = -5.902_908_268_368_429_963_714_464_757_43e-1;
+        a[9][5] = 2.123_005_144_818_119_423_472_889_498_97e1;
+        a[9][6] = 1.527_923_363_288_242_358_325_969_229_38e1;
+        a[9][7] = -3.328_821_096_898_486_291_944_532_655_87e1;
+        a[9][8] = -2.033_120_170_850_862_613_582_229_285_93e-2;
+        a[10][0] = -9.371_424_300_859_873_257_170_402_165_8e-1;
+        a[10][3] = 5.186_372_428_844_063_708_300_238_532_09;
+        a[10][4] = 1.091_437_348_996_729_578_185_002_546_54;
+        a[10][5] = -8.149_787_010_746_926_125_139_972_673_57;
+        a[10][6] = -1.852_006_565_999_695_986_415_661_807_01e1;
+        a[10][7] = 2.273_948_709_935_050_428_189_700_567_34e1;
+        a[10][8] = 2.493_605_552_679_652_389_870_893_967_62;
+        a[10][9] = -3.046_764_471_898_219_500_382_366_902_2;
+        a[11][0] = 2.273_310_147_516_538_207_923_597_684_49;
+        a[11][3] = -1.053_449_546_673_725_019_840_666_898_79e1;
+        a[11][4] = -2.000_872_058_224_862_499_096_757_184_44;
+        a[11][5] = -1.795_893_186_311_879_891_727_659_505_34e1;
+        a[11][6] = 2.794_888_452_941_996_005_084_998_088_37e1;
+        a[11][7] = -2.858_998_277_135_023_694_740_655_086_74;
+        a[11][8] = -8.872_856_933_530_629_544_335_492_892_58;
+        a[11][9] = 1.236_056_717_579_430_306_472_662_015_28e1;
+        a[11][10] = 6.433_927_460_157_635_303_559_704_840_46e-1;
+        a[12] = B853;
+        a
+    };
+    const E: [[f64; 13]; 2] = [
+        // 5th order: b − b̂ (`er` in `dop853.f`).
+        [
+            0.131_200_449_941_948_807_325_010_299_6e-1,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            -0.122_515_644_637_620_444_072_056_975_3e1,
+            -0.495_758_949_657_250_191_521_407_995_2,
+            0.166_437_718_245_498_653_696_153_041_5e1,
+            -0.350_328_848_749_973_681_688_648_729_0,
+            0.334_179_118_713_017_479_029_731_884_1,
+            0.819_232_064_851_157_124_657_074_261_3e-1,
+            -0.223_553_078_638_862_952_588_442_784_5e-1,
+            0.0,
+        ],
+        // 3rd order: b − b̂h (`bhh` on stages 1, 9 and 12).
+        [
+            B853[0] - BHH1,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            B853[5],
+            B853[6],
+            B853[7],
+            B853[8] - BHH2,
+            B853[9],
+            B853[10],
+            B853[11] - BHH3,
+            0.0,
+        ],
+    ];
+    // err5²/√(err5² + 0.01 err3²) behaves like h⁸ (Hairer's `expo1 = 1/8`).
+    const EXPONENT: f64 = 0.125;
+    // Hairer's defaults (`fac1 = 0.333`, `fac2 = 6`).
+    const FAC_MIN: f64 = 1.0 / 3.0;
+    const FAC_MAX: f64 = 6.0;
+    #[inline]
+    fn norm([ms5, ms3]: [f64; 2]) -> f64 {
+        let den = ms5 + 0.01 * ms3;
+        if den > 0.0 { ms5 / den.sqrt() } else { ms5.sqrt() }
+    }
+}
+
+/// One step from `(t, y)` with `k[0] = f(t, y)` given: fills the other
+/// stage slopes `k` (`k[S − 1] = f(t + h, y1)`) and returns `y1`.
 #[inline]
-fn rk_step<P: Problem>(
+fn rk_step<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     p: &P,
     t: <P::Y as OdeState>::T,
     y: &P::Y,
-    k: &mut [P::Y; 7],
+    k: &mut [P::Y; S],
     h: <P::Y as OdeState>::T,
 ) -> P::Y {
     let mut ys = *y;
-    for s in 1..7 {
-        ys = P::Y::combine(y, h, &A[s][..s], &k[..s]);
-        k[s] = p.rhs(t + h * C[s], &ys);
+    for s in 1..S {
+        ys = P::Y::combine(y, h, &M::A[s][..s], &k[..s]);
+        k[s] = p.rhs(t + h * M::C[s], &ys);
     }
     // The last stage is evaluated at y1 itself (FSAL).
     ys
@@ -264,14 +469,28 @@ pub fn integrate_span<P: Problem>(
     y0: P::Y,
     t_pause: f64,
     settings: &Settings,
+    observer: Observer<'_, P::Y>,
+) -> Ending<P::Y> {
+    match settings.method {
+        Method::Dopri5 => span::<P, Dopri5, 7, 1>(p, t0, y0, t_pause, settings, observer),
+        Method::Dop853 => span::<P, Dop853, 13, 2>(p, t0, y0, t_pause, settings, observer),
+    }
+}
+
+fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
+    p: &P,
+    t0: f64,
+    y0: P::Y,
+    t_pause: f64,
+    settings: &Settings,
     mut observer: Observer<'_, P::Y>,
 ) -> Ending<P::Y> {
-    type S<P> = <<P as Problem>::Y as OdeState>::T;
-    let real = |v: f64| S::<P>::from(v);
+    type T<P> = <<P as Problem>::Y as OdeState>::T;
+    let real = |v: f64| T::<P>::from(v);
     let mut t = t0;
     let mut y = y0;
-    let mut k = [p.rhs(real(t), &y); 7];
-    let mut h = settings.initial_step();
+    let mut k = [p.rhs(real(t), &y); S];
+    let mut h = (0.2 * settings.rtol.max(1e-15).powf(M::EXPONENT)).min(settings.h_max);
     let mut g_prev = p.guard(&y).re();
     let mut steps = 0;
     let mut rejected_last = false;
@@ -290,12 +509,20 @@ pub fn integrate_span<P: Problem>(
             .min(next_break - t)
             .min(settings.t_max - t)
             .min(settings.h_max);
-        let y1 = rk_step(p, real(t), &y, &mut k, real(h_try));
-        let err = P::Y::error_norm(&k, &E, h_try, &y, &y1, settings.rtol, settings.atol);
+        let y1 = rk_step::<P, M, S, R>(p, real(t), &y, &mut k, real(h_try));
+        let err = M::norm(P::Y::error_mean_squares(
+            &k,
+            &M::E,
+            h_try,
+            &y,
+            &y1,
+            settings.rtol,
+            settings.atol,
+        ));
         let fac = if err == 0.0 {
-            10.0
+            M::FAC_MAX
         } else {
-            (0.9 * err.powf(-0.2)).clamp(0.2, 10.0)
+            (0.9 * err.powf(-M::EXPONENT)).clamp(M::FAC_MIN, M::FAC_MAX)
         };
         if err.is_nan() || err > 1.0 {
             h = h_try * fac.min(1.0);
@@ -309,7 +536,7 @@ pub fn integrate_span<P: Problem>(
         let t1 = t + h_try;
         let g1 = p.guard(&y1).re();
         if g_prev > 0.0 && g1 <= 0.0 {
-            let (tc, yc, fc) = locate_event(p, t, &y, &k[0], h_try, g_prev, g1);
+            let (tc, yc, fc) = locate_event::<P, M, S, R>(p, t, &y, &k[0], h_try, g_prev, g1);
             if let Some(obs) = observer.as_mut() {
                 obs(&StepRecord {
                     t0: t,
@@ -334,7 +561,7 @@ pub fn integrate_span<P: Problem>(
                 f0: k[0],
                 t1,
                 y1,
-                f1: k[6],
+                f1: k[S - 1],
             });
         }
         if let Some(reason) = p.check(&y1) {
@@ -346,7 +573,7 @@ pub fn integrate_span<P: Problem>(
         }
         t = t1;
         y = y1;
-        k[0] = k[6];
+        k[0] = k[S - 1];
         g_prev = g1;
         h = h_try * if rejected_last { fac.min(1.0) } else { fac };
         rejected_last = false;
@@ -356,7 +583,7 @@ pub fn integrate_span<P: Problem>(
 
 /// Newton on the length `hc` of a re-taken step from `(t, y)` so that the
 /// guard vanishes at its end; `(g0, g1)` bracket the root on `[0, h]`.
-fn locate_event<P: Problem>(
+fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     p: &P,
     t: f64,
     y: &P::Y,
@@ -365,20 +592,21 @@ fn locate_event<P: Problem>(
     g0: f64,
     g1: f64,
 ) -> (<P::Y as OdeState>::T, P::Y, P::Y) {
-    type S<P> = <<P as Problem>::Y as OdeState>::T;
-    let real = |v: f64| S::<P>::from(v);
-    let mut k = [*k1; 7];
+    type T<P> = <<P as Problem>::Y as OdeState>::T;
+    let real = |v: f64| T::<P>::from(v);
+    let step = |k: &mut [P::Y; S], hc| rk_step::<P, M, S, R>(p, real(t), y, k, hc);
+    let mut k = [*k1; S];
     let (mut lo, mut hi) = (0.0, h);
     let mut hc = h * g0 / (g0 - g1);
     for _ in 0..50 {
-        let yc = rk_step(p, real(t), y, &mut k, real(hc));
+        let yc = step(&mut k, real(hc));
         let g = p.guard(&yc).re();
         if g > 0.0 {
             lo = hc
         } else {
             hi = hc
         }
-        let rate = p.guard_rate(&yc, &k[6]).re();
+        let rate = p.guard_rate(&yc, &k[S - 1]).re();
         let mut next = hc - g / rate;
         if !(next > lo && next < hi && next.is_finite()) {
             next = 0.5 * (lo + hi);
@@ -391,8 +619,32 @@ fn locate_event<P: Problem>(
     }
     // Final update in the state's own arithmetic: for dual numbers this
     // carries dt_c = −(∇φ·S)/(∇φ·ẏ) (implicit function theorem).
-    let yc = rk_step(p, real(t), y, &mut k, real(hc));
-    let hd = real(hc) - p.guard(&yc) / p.guard_rate(&yc, &k[6]);
-    let yc = rk_step(p, real(t), y, &mut k, hd);
-    (hd + t, yc, k[6])
+    let yc = step(&mut k, real(hc));
+    let hd = real(hc) - p.guard(&yc) / p.guard_rate(&yc, &k[S - 1]);
+    let yc = step(&mut k, hd);
+    (hd + t, yc, k[S - 1])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Row sums of `a` equal the nodes, and every estimator's weights sum
+    /// to zero (both solutions are consistent): catches a mistyped digit.
+    fn check<M: Pair<S, R>, const S: usize, const R: usize>() {
+        for s in 0..S {
+            let sum: f64 = M::A[s][..s].iter().sum();
+            assert!((sum - M::C[s]).abs() < 1e-14, "row {s}: {sum} vs {}", M::C[s]);
+        }
+        for (r, e) in M::E.iter().enumerate() {
+            let sum: f64 = e.iter().sum();
+            assert!(sum.abs() < 1e-14, "estimator {r}: {sum}");
+        }
+    }
+
+    #[test]
+    fn tableaus_are_consistent() {
+        check::<Dopri5, 7, 1>();
+        check::<Dop853, 13, 2>();
+    }
 }

@@ -84,17 +84,17 @@ impl<const NQ: usize, const NX: usize, const NU: usize> OdeState for Sensitivity
         axpy_slice(self.s_x.as_mut_slice(), a, x.s_x.as_slice());
         axpy_slice(self.s_u.as_mut_slice(), a, x.s_u.as_slice());
     }
-    fn error_norm(
-        k: &[Self; 7],
-        e: &[f64; 7],
+    fn error_mean_squares<const S: usize, const R: usize>(
+        k: &[Self; S],
+        e: &[[f64; S]; R],
         h: f64,
         y0: &Self,
         y1: &Self,
         rtol: f64,
         atol: f64,
-    ) -> f64 {
-        let kq = k.map(|ki| ki.q);
-        <SVector<f64, NQ> as OdeState>::error_norm(&kq, e, h, &y0.q, &y1.q, rtol, atol)
+    ) -> [f64; R] {
+        let kq: [SVector<f64, NQ>; S] = std::array::from_fn(|j| k[j].q);
+        <SVector<f64, NQ> as OdeState>::error_mean_squares(&kq, e, h, &y0.q, &y1.q, rtol, atol)
     }
 }
 

@@ -1,13 +1,14 @@
-//! Our Dormand–Prince 5(4) against `differential-equations` (DOP853, DOPRI5)
-//! on one passive and one controlled step of the default walker, checked
-//! against the independent scipy reference. The claims of
+//! Our Dormand–Prince 5(4) and 8(5,3) against `differential-equations`
+//! (DOP853, DOPRI5) on one passive and one controlled step of the default
+//! walker, checked against the independent scipy reference. The claims of
 //! `docs/integrator.md` are asserted here. Print the table with
 //! `cargo test --release --test integrator_crate -- --nocapture work_precision`.
 
 mod integrator_common;
 
 use integrator_common::{
-    Case, Events, Method, TOLERANCES, Touchdown, cases, crate_counted, crate_step, ours_counted,
+    Case, Events, Method, OURS, TOLERANCES, Touchdown, cases, crate_counted, crate_step,
+    ours_counted,
 };
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -47,12 +48,14 @@ fn walker() -> Walker {
     Walker::default_walker().expect("default walker")
 }
 
-/// All three integrators on one case at one tolerance.
-/// Ours and the crate's two methods with our event location (the fair
-/// comparison of the integrators).
-fn run(walker: &Walker, case: &Case, tol: f64) -> [(&'static str, Touchdown); 3] {
+/// All four integrators on one case at one tolerance: our two methods and
+/// the crate's two with our event location (the fair comparison of the
+/// integrators).
+fn run(walker: &Walker, case: &Case, tol: f64) -> [(&'static str, Touchdown); 4] {
+    let [(dp5, m5), (dp8, m8)] = OURS;
     [
-        ("ours", ours_counted(walker, case, tol)),
+        (dp5, ours_counted(walker, case, tol, m5)),
+        (dp8, ours_counted(walker, case, tol, m8)),
         (
             "dop853",
             crate_counted(walker, case, Method::Dop853, Events::Illinois, tol),
@@ -96,9 +99,10 @@ fn work_precision() {
     }
 }
 
-/// At rtol = atol = 1e-12 ours and DOPRI5 (with a bracket-keeping event
-/// location) reach the reference to 1e-9 in the touchdown state and time on
-/// both steps; DOP853 only on the passive one (see
+/// At rtol = atol = 1e-12 our two methods and the crate's DOPRI5 (with a
+/// bracket-keeping event location) reach the reference to 1e-9 in the
+/// touchdown state and time on both steps; the crate's DOP853 only on the
+/// passive one (see
 /// `dop853_dense_output_is_off_at_the_controlled_touchdown`).
 #[test]
 fn reach_the_reference_at_1e12() {
@@ -119,8 +123,9 @@ fn reach_the_reference_at_1e12() {
     }
 }
 
-/// Ours and DOPRI5 meet the tolerance at every tolerance of the comparison:
-/// touchdown state and time errors below 100 × tol.
+/// Our two methods and the crate's DOPRI5 meet the tolerance at every
+/// tolerance of the comparison: touchdown state and time errors below
+/// 100 × tol.
 #[test]
 fn errors_scale_with_the_tolerance() {
     let walker = walker();
@@ -141,16 +146,18 @@ fn errors_scale_with_the_tolerance() {
     }
 }
 
-/// At equal tolerance DOP853 needs fewer RHS evaluations than ours from
-/// 1e-8 down (about 0.4× at 1e-12), and DOPRI5 about as many as ours
-/// (within 20 %): the same method, a slightly different controller.
+/// At equal tolerance DOP853, the crate's and ours, needs fewer RHS
+/// evaluations than our DP5(4) from 1e-8 down (under 0.5× at 1e-12), and
+/// the crate's DOPRI5 about as many as ours (within 20 %): the same method,
+/// a slightly different controller.
 #[test]
 fn rhs_evaluation_counts() {
     let walker = walker();
     for case in cases(&walker) {
         for tol in [1e-8, 1e-10, 1e-12] {
-            let [(_, ours), (_, dop853), (_, dopri5)] = run(&walker, &case, tol);
+            let [(_, ours), (_, ours8), (_, dop853), (_, dopri5)] = run(&walker, &case, tol);
             assert!(dop853.rhs < ours.rhs, "{} {tol:.0e}", case.name);
+            assert!(ours8.rhs < ours.rhs, "{} {tol:.0e}", case.name);
             let ratio = dopri5.rhs as f64 / ours.rhs as f64;
             assert!(
                 (0.8..1.2).contains(&ratio),
@@ -158,8 +165,9 @@ fn rhs_evaluation_counts() {
                 case.name
             );
         }
-        let [(_, ours), (_, dop853), _] = run(&walker, &case, 1e-12);
+        let [(_, ours), (_, ours8), (_, dop853), _] = run(&walker, &case, 1e-12);
         assert!((dop853.rhs as f64) < 0.5 * ours.rhs as f64, "{}", case.name);
+        assert!((ours8.rhs as f64) < 0.5 * ours.rhs as f64, "{}", case.name);
     }
 }
 
@@ -252,20 +260,22 @@ fn dop853_dense_output_is_off_at_the_controlled_touchdown() {
     );
 }
 
-/// Allocation per step: ours none; the crate some (its `Solution` vectors
-/// and method set-up), whatever the method.
+/// Allocation per step: ours none, with either method; the crate some (its
+/// `Solution` vectors and method set-up), whatever the method.
 #[test]
 fn allocations_per_step() {
     let walker = walker();
     let model = walker.model();
-    let fast = walker
-        .with_settings(integrator_common::settings(1e-8))
-        .expect("settings");
     for case in cases(&walker) {
-        let ours = allocations_in(|| {
-            std::hint::black_box(fast.step(&case.x, &case.u).expect("step"));
-        });
-        assert_eq!(ours, 0, "{}: our step allocated", case.name);
+        for (name, method) in OURS {
+            let fast = walker
+                .with_settings(integrator_common::settings(1e-8, method))
+                .expect("settings");
+            let ours = allocations_in(|| {
+                std::hint::black_box(fast.step(&case.x, &case.u).expect("step"));
+            });
+            assert_eq!(ours, 0, "{}: {name} allocated", case.name);
+        }
         for method in Method::ALL {
             let theirs = allocations_in(|| {
                 std::hint::black_box(crate_step(model, &case, method, Events::Illinois, 1e-8));

@@ -25,7 +25,7 @@ use serde_json::Value;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use stepwise::gait::Walker;
 use stepwise::hybrid::{FallReason, HybridModel, Real};
-use stepwise::integrate::Settings;
+use stepwise::integrate::{self, Settings};
 use stepwise::models::compass_gait::{CompassGait, Controls, Section, State};
 use stepwise::return_map::{ReturnMap, StepOutcome};
 
@@ -115,11 +115,18 @@ pub fn fixed_point_offset(walker: &Walker) -> f64 {
     (walker.gait().section - section).amax()
 }
 
-/// Our settings at one tolerance.
-pub fn settings(tol: f64) -> Settings {
+/// Our two methods, as named in the tables.
+pub const OURS: [(&str, integrate::Method); 2] = [
+    ("ours DP5(4)", integrate::Method::Dopri5),
+    ("ours DOP853", integrate::Method::Dop853),
+];
+
+/// Our settings at one tolerance with one of our methods.
+pub fn settings(tol: f64, method: integrate::Method) -> Settings {
     Settings {
         rtol: tol,
         atol: tol,
+        method,
         ..Settings::accurate()
     }
 }
@@ -241,23 +248,33 @@ fn touchdown_of(outcome: StepOutcome<4, 4>, rhs: usize) -> Touchdown {
 }
 
 /// Our integrator: `walker.with_settings(..).step(..)`.
-pub fn ours(walker: &Walker, case: &Case, tol: f64) -> StepOutcome<4, 4> {
+pub fn ours(
+    walker: &Walker,
+    case: &Case,
+    tol: f64,
+    method: integrate::Method,
+) -> StepOutcome<4, 4> {
     walker
-        .with_settings(settings(tol))
+        .with_settings(settings(tol, method))
         .expect("settings")
         .step(&case.x, &case.u)
         .expect("step")
 }
 
 /// Our integrator through the same return map, counting RHS evaluations.
-pub fn ours_counted(walker: &Walker, case: &Case, tol: f64) -> Touchdown {
+pub fn ours_counted(
+    walker: &Walker,
+    case: &Case,
+    tol: f64,
+    method: integrate::Method,
+) -> Touchdown {
     let counting = Counting::new(walker.model());
-    let outcome = ReturnMap::new(&counting, settings(tol)).step(&case.x, &case.u);
+    let outcome = ReturnMap::new(&counting, settings(tol, method)).step(&case.x, &case.u);
     let counted = touchdown_of(outcome, counting.take());
     // The wrapper changes nothing but the count.
     assert_eq!(
         Some(outcome.impact()),
-        Some(ours(walker, case, tol).impact())
+        Some(ours(walker, case, tol, method).impact())
     );
     counted
 }
