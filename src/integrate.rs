@@ -64,7 +64,9 @@ pub struct Settings {
     pub max_steps: usize,
     /// Longest swing [s]; past it the step ends with no touchdown. Default 3.0.
     pub t_max: f64,
-    /// The Runge–Kutta pair. Default [`Method::Dopri5`].
+    /// The Runge–Kutta pair. Default (and when absent from a serialised
+    /// `Settings`) [`Method::Dopri5`]; [`Settings::fast`] uses
+    /// [`Method::Dop853`].
     #[serde(default)]
     pub method: Method,
 }
@@ -76,7 +78,11 @@ impl Default for Settings {
 }
 
 impl Settings {
-    /// Next section state to ~1e-10 (checked in `tests/reference.rs`).
+    /// Next section state to ~1e-10 (checked in `tests/reference.rs`), with
+    /// [`Method::Dopri5`]. DOP853 would take half the work here, but on
+    /// controlled steps its error stalls at 1e-10 to 4e-10 whatever the
+    /// tolerance, because the PD reference is only C¹ at its knots
+    /// (`docs/integrator.md`).
     pub fn accurate() -> Self {
         Settings {
             rtol: 1e-12,
@@ -88,11 +94,15 @@ impl Settings {
         }
     }
 
-    /// Next section state to ~1e-7 (checked in `tests/reference.rs`), several times cheaper: for the planner.
+    /// Next section state to ~1e-7 (checked in `tests/reference.rs`), several
+    /// times cheaper: for the planner. [`Method::Dop853`] at rtol = atol =
+    /// 1e-7: 10–25 % less work than DOPRI5 at 1e-8, and more accurate
+    /// (≤ 1e-8 measured; `docs/integrator.md`).
     pub fn fast() -> Self {
         Settings {
-            rtol: 1e-8,
-            atol: 1e-8,
+            rtol: 1e-7,
+            atol: 1e-7,
+            method: Method::Dop853,
             ..Settings::accurate()
         }
     }

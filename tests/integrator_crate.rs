@@ -125,16 +125,16 @@ fn reach_the_reference_at_1e12() {
 
 /// Our two methods and the crate's DOPRI5 meet the tolerance at every
 /// tolerance of the comparison: touchdown state and time errors below
-/// 100 × tol.
+/// 100 × tol. Except our DOP853 on the controlled step at 1e-12, whose
+/// error stalls near 1e-10 (`our_dop853_stalls_at_the_reference_knots`).
 #[test]
 fn errors_scale_with_the_tolerance() {
     let walker = walker();
     for case in cases(&walker) {
         for tol in TOLERANCES {
-            for (name, td) in run(&walker, &case, tol)
-                .into_iter()
-                .filter(|(n, _)| *n != "dop853")
-            {
+            for (name, td) in run(&walker, &case, tol).into_iter().filter(|(n, _)| {
+                *n != "dop853" && !(*n == OURS[1].0 && case.name == "controlled" && tol < 1e-10)
+            }) {
                 let err = td.state_error(&case).max(td.time_error(&case));
                 assert!(
                     err < 100.0 * tol,
@@ -146,8 +146,9 @@ fn errors_scale_with_the_tolerance() {
     }
 }
 
-/// At equal tolerance DOP853, the crate's and ours, needs fewer RHS
-/// evaluations than our DP5(4) from 1e-8 down (under 0.5× at 1e-12), and
+/// At equal tolerance the crate's DOP853 needs fewer RHS evaluations than
+/// our DP5(4) from 1e-8 down (under 0.5× at 1e-12), our DOP853 from 1e-10
+/// down (about as many at 1e-8, where its steps are capped by `h_max`), and
 /// the crate's DOPRI5 about as many as ours (within 20 %): the same method,
 /// a slightly different controller.
 #[test]
@@ -157,7 +158,12 @@ fn rhs_evaluation_counts() {
         for tol in [1e-8, 1e-10, 1e-12] {
             let [(_, ours), (_, ours8), (_, dop853), (_, dopri5)] = run(&walker, &case, tol);
             assert!(dop853.rhs < ours.rhs, "{} {tol:.0e}", case.name);
-            assert!(ours8.rhs < ours.rhs, "{} {tol:.0e}", case.name);
+            let ratio8 = ours8.rhs as f64 / ours.rhs as f64;
+            assert!(
+                ratio8 < if tol < 1e-9 { 0.8 } else { 1.1 },
+                "{} {tol:.0e}: our dop853/dp5 = {ratio8:.2}",
+                case.name
+            );
             let ratio = dopri5.rhs as f64 / ours.rhs as f64;
             assert!(
                 (0.8..1.2).contains(&ratio),
@@ -258,6 +264,87 @@ fn dop853_dense_output_is_off_at_the_controlled_touchdown() {
         "dense {:.1e}",
         td.state_error(&case)
     );
+}
+
+/// The swing with the PD reference's Hermite knots as breakpoints (as
+/// `HybridModel::breakpoints` would list them), so that no step straddles a
+/// knot.
+struct Knotted<'a> {
+    model: &'a stepwise::models::compass_gait::CompassGait,
+    u: stepwise::models::compass_gait::Controls,
+    knots: Vec<f64>,
+}
+
+impl stepwise::integrate::Problem for Knotted<'_> {
+    type Y = stepwise::models::compass_gait::State;
+    fn rhs(&self, t: f64, y: &Self::Y) -> Self::Y {
+        self.model.flow(t, y, &self.u)
+    }
+    fn guard(&self, y: &Self::Y) -> f64 {
+        self.model.guard(y)
+    }
+    fn guard_rate(&self, y: &Self::Y, y_dot: &Self::Y) -> f64 {
+        self.model.guard_rate(y, y_dot)
+    }
+    fn check(&self, _y: &Self::Y) -> Option<stepwise::hybrid::FallReason> {
+        None
+    }
+    fn breakpoints(&self) -> &[f64] {
+        &self.knots
+    }
+}
+
+/// Our DOP853 on the controlled step: its error does not go below ~1e-10
+/// as the tolerance tightens (DP5(4) reaches the 4e-11 floor of the
+/// comparison). The cause is the PD reference, a cubic Hermite interpolant:
+/// the right-hand side is only C¹ in t at its 256 knots, DOP853's steps
+/// (~0.02 s) straddle several knots each, and its error estimate does not
+/// see that error. With the knots as breakpoints the same integrator lands
+/// on the floor at every tolerance. On the passive step (no PD torque) it
+/// is 10× more accurate than DP5(4) at 1e-12.
+#[test]
+fn our_dop853_stalls_at_the_reference_knots() {
+    use stepwise::integrate::{self, Ending, Method, Settings};
+    let walker = walker();
+    let [passive, controlled] = cases(&walker);
+    let model = walker.model();
+    let mut stalled = 0.0f64;
+    for tol in [1e-11, 1e-12, 1e-13] {
+        let dp8 = ours_counted(&walker, &controlled, tol, Method::Dop853);
+        stalled = stalled.max(dp8.state_error(&controlled));
+    }
+    assert!(stalled > 1e-10, "our DOP853 on the controlled step: {stalled:.1e}");
+    let dp5 = ours_counted(&walker, &controlled, 1e-12, Method::Dopri5);
+    assert!(dp5.state_error(&controlled) < 5e-11);
+    let duration = model.reference().duration();
+    let n = stepwise::gait::REFERENCE_INTERVALS;
+    let knotted = Knotted {
+        model,
+        u: controlled.u,
+        knots: (1..=n).map(|i| i as f64 * duration / n as f64).collect(),
+    };
+    for tol in [1e-11, 1e-12, 1e-13] {
+        let settings = Settings {
+            rtol: tol,
+            atol: tol,
+            method: Method::Dop853,
+            ..Settings::accurate()
+        };
+        let q_plus = model.reset(&model.lift(&controlled.x), &controlled.u);
+        let Ending::Event { t, y, .. } = integrate::integrate(&knotted, q_plus, &settings, None)
+        else {
+            panic!("no touchdown")
+        };
+        let x = model.project(&y, &controlled.x);
+        let err = (0..3)
+            .map(|i| (x[i] - controlled.x_next[i]).abs())
+            .fold(0.0, f64::max);
+        assert!(err < 5e-11, "knots as breakpoints at {tol:.0e}: {err:.1e}");
+        assert!((t - controlled.time).abs() < 1e-12);
+    }
+    let dp8 = ours_counted(&walker, &passive, 1e-12, Method::Dop853);
+    let dp5 = ours_counted(&walker, &passive, 1e-12, Method::Dopri5);
+    assert!(dp8.state_error(&passive) < 0.1 * dp5.state_error(&passive));
 }
 
 /// Allocation per step: ours none, with either method; the crate some (its
