@@ -304,6 +304,9 @@ impl Pair<7, 1> for Dopri5 {
 /// stage 13 is `f(t + h, y1)`. The dense-output stages 14–16 are not needed.
 struct Dop853;
 
+// The coefficients are `dop853.f`'s 30-digit values, kept verbatim so that
+// they can be compared with the source digit by digit.
+#[allow(clippy::excessive_precision)]
 const B853: [f64; 13] = [
     5.429_373_411_656_876_223_805_357_663_63e-2,
     0.0,
@@ -320,10 +323,14 @@ const B853: [f64; 13] = [
     0.0,
 ];
 // The 3rd-order embedded solution's weights (`bhh` in `dop853.f`).
+#[allow(clippy::excessive_precision)]
 const BHH1: f64 = 0.244_094_488_188_976_377_952_755_905_512;
+#[allow(clippy::excessive_precision)]
 const BHH2: f64 = 0.733_846_688_281_611_857_341_361_741_547;
+#[allow(clippy::excessive_precision)]
 const BHH3: f64 = 0.220_588_235_294_117_647_058_823_529_412e-1;
 
+#[allow(clippy::excessive_precision)]
 impl Pair<13, 2> for Dop853 {
     const C: [f64; 13] = [
         0.0,
@@ -437,7 +444,11 @@ impl Pair<13, 2> for Dop853 {
     #[inline]
     fn norm([ms5, ms3]: [f64; 2]) -> f64 {
         let den = ms5 + 0.01 * ms3;
-        if den > 0.0 { ms5 / den.sqrt() } else { ms5.sqrt() }
+        if den > 0.0 {
+            ms5 / den.sqrt()
+        } else {
+            ms5.sqrt()
+        }
     }
 }
 
@@ -515,10 +526,13 @@ fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
             .chain(std::iter::once(t_pause))
             .filter(|&b| b > t + 1e-14)
             .fold(f64::INFINITY, f64::min);
-        let h_try = h
-            .min(next_break - t)
-            .min(settings.t_max - t)
-            .min(settings.h_max);
+        let (to_break, to_end) = (next_break - t, settings.t_max - t);
+        let mut h_try = h.min(to_end).min(settings.h_max);
+        // A step ending within 1e-14 of the next breakpoint or the pause
+        // ends on it: it would be taken as passed and stepped across.
+        if h_try >= to_break - 1e-14 {
+            h_try = to_break;
+        }
         let y1 = rk_step::<P, M, S, R>(p, real(t), &y, &mut k, real(h_try));
         let err = M::norm(P::Y::error_mean_squares(
             &k,
@@ -543,7 +557,15 @@ fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
             continue;
         }
         steps += 1;
-        let t1 = t + h_try;
+        // A step cut at a breakpoint, the pause or `t_max` ends exactly
+        // there (`t + h_try` may miss it by an ulp and step across later).
+        let t1 = if h_try == to_break {
+            next_break
+        } else if h_try == to_end {
+            settings.t_max
+        } else {
+            t + h_try
+        };
         let g1 = p.guard(&y1).re();
         if g_prev > 0.0 && g1 <= 0.0 {
             let (tc, yc, fc) = locate_event::<P, M, S, R>(p, t, &y, &k[0], h_try, g_prev, g1);
@@ -644,7 +666,11 @@ mod tests {
     fn check<M: Pair<S, R>, const S: usize, const R: usize>() {
         for s in 0..S {
             let sum: f64 = M::A[s][..s].iter().sum();
-            assert!((sum - M::C[s]).abs() < 1e-14, "row {s}: {sum} vs {}", M::C[s]);
+            assert!(
+                (sum - M::C[s]).abs() < 1e-14,
+                "row {s}: {sum} vs {}",
+                M::C[s]
+            );
         }
         for (r, e) in M::E.iter().enumerate() {
             let sum: f64 = e.iter().sum();

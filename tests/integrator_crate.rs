@@ -313,7 +313,10 @@ fn our_dop853_stalls_at_the_reference_knots() {
         let dp8 = ours_counted(&walker, &controlled, tol, Method::Dop853);
         stalled = stalled.max(dp8.state_error(&controlled));
     }
-    assert!(stalled > 1e-10, "our DOP853 on the controlled step: {stalled:.1e}");
+    assert!(
+        stalled > 1e-10,
+        "our DOP853 on the controlled step: {stalled:.1e}"
+    );
     let dp5 = ours_counted(&walker, &controlled, 1e-12, Method::Dopri5);
     assert!(dp5.state_error(&controlled) < 5e-11);
     let duration = model.reference().duration();
