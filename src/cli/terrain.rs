@@ -6,7 +6,7 @@ use clap::{Args, Subcommand, ValueEnum};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use stepwise::terrain::{
-    Figure, ImageFormat, LocalModelKind, LocalModelSettings, TerrainMap, TerrainSpec,
+    Figure, LocalModelKind, LocalModelSettings, TerrainMap, TerrainSpec, image_format,
 };
 
 /// Terrain cost maps: draw them, generate them.
@@ -131,7 +131,7 @@ fn load_map(path: &Path, at_step: Option<usize>) -> Result<TerrainMap, String> {
 }
 
 fn show(a: ShowArgs) -> Result<(), String> {
-    let format = ImageFormat::from_path(&a.out).map_err(|e| e.to_string())?;
+    let format = image_format(&a.out).map_err(|e| e.to_string())?;
     let map = load_map(&a.map, a.at_step)?;
     let model = match a.model {
         ModelArg::Paper => LocalModelKind::PaperEq14 { psi: a.psi },

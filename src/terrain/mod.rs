@@ -51,7 +51,7 @@ pub use generate::{
 };
 pub use local::{FitInfo, LocalModelKind, LocalModelSettings, LocalQuadratic, SparseFallback};
 pub use map::TerrainMap;
-pub use plot::{Figure, ImageFormat};
+pub use plot::{Figure, ImageFormat, image_format};
 pub use window::{MapUpdate, PerceptionWindow, TerrainTimeline, Visible};
 
 use thiserror::Error;

@@ -15,43 +15,25 @@ use super::map::TerrainMap;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
-use std::sync::OnceLock;
 
 /// Most cloud points drawn; denser clouds are drawn with an even stride.
 const MAX_DRAWN_POINTS: usize = 2500;
 /// Samples of the interpolant curve.
 const CURVE_SAMPLES: usize = 2000;
 
-/// Output format of a figure.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ImageFormat {
-    /// Scalable vector graphics.
-    Svg,
-    /// 8-bit RGB PNG.
-    Png,
-}
+pub use crate::plot::ImageFormat;
 
-impl ImageFormat {
-    /// From the file extension (`.svg` or `.png`, any case).
-    pub fn from_path(path: &Path) -> Result<ImageFormat, TerrainError> {
-        let ext = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(|e| e.to_ascii_lowercase());
-        match ext.as_deref() {
-            Some("svg") => Ok(ImageFormat::Svg),
-            Some("png") => Ok(ImageFormat::Png),
-            _ => Err(TerrainError::Parse {
-                at: "--out".into(),
-                message: format!(
-                    "{} must end in .svg or .png",
-                    path.file_name()
-                        .map(|n| n.to_string_lossy().into_owned())
-                        .unwrap_or_default()
-                ),
-            }),
-        }
-    }
+/// The format from `--out`'s extension, or an error naming it.
+pub fn image_format(path: &Path) -> Result<ImageFormat, TerrainError> {
+    ImageFormat::from_extension(path).ok_or_else(|| TerrainError::Parse {
+        at: "--out".into(),
+        message: format!(
+            "{} must end in .svg or .png",
+            path.file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        ),
+    })
 }
 
 /// A Fig. 5-style plot of a map.
@@ -89,7 +71,6 @@ impl<'a> Figure<'a> {
 
     /// Render to the bytes of the given format.
     pub fn render(&self, format: ImageFormat) -> Result<Vec<u8>, TerrainError> {
-        register_font()?;
         let (w, h) = self.size;
         if !(100..=8000).contains(&w) || !(100..=8000).contains(&h) {
             return Err(TerrainError::param(
@@ -98,38 +79,12 @@ impl<'a> Figure<'a> {
                 "each side must be 100..=8000 px",
             ));
         }
-        let plot_err = |message: String| TerrainError::Plot { message };
-        match format {
-            ImageFormat::Svg => {
-                let mut svg = String::new();
-                {
-                    let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
-                    self.draw(&root).map_err(plot_err)?;
-                    root.present().map_err(|e| plot_err(e.to_string()))?;
-                }
-                Ok(svg.into_bytes())
-            }
-            ImageFormat::Png => {
-                let mut rgb = vec![0u8; w as usize * h as usize * 3];
-                {
-                    let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-                    self.draw(&root).map_err(plot_err)?;
-                    root.present().map_err(|e| plot_err(e.to_string()))?;
-                }
-                let mut out = Vec::new();
-                let mut enc = png::Encoder::new(&mut out, w, h);
-                enc.set_color(png::ColorType::Rgb);
-                enc.set_depth(png::BitDepth::Eight);
-                let mut writer = enc.write_header().map_err(|e| plot_err(e.to_string()))?;
-                writer
-                    .write_image_data(&rgb)
-                    .map_err(|e| plot_err(e.to_string()))?;
-                writer.finish().map_err(|e| plot_err(e.to_string()))?;
-                Ok(out)
-            }
-        }
+        crate::plot::render(self, format, self.size)
+            .map_err(|message| TerrainError::Plot { message })
     }
+}
 
+impl crate::plot::Draw for Figure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         root.fill(&WHITE).map_err(e)?;
@@ -279,21 +234,5 @@ impl<'a> Figure<'a> {
             .draw()
             .map_err(e)?;
         Ok(())
-    }
-}
-
-/// Register DejaVu Sans as plotters' "sans-serif" once per process.
-fn register_font() -> Result<(), TerrainError> {
-    static DONE: OnceLock<bool> = OnceLock::new();
-    let ok = *DONE.get_or_init(|| {
-        plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
-            .is_ok()
-    });
-    if ok {
-        Ok(())
-    } else {
-        Err(TerrainError::Plot {
-            message: "the embedded DejaVu Sans font could not be loaded".into(),
-        })
     }
 }
