@@ -46,6 +46,7 @@ pub mod integrate;
 pub mod linearize;
 pub mod models;
 pub mod output;
+pub mod paper;
 pub mod plot;
 pub mod reference;
 pub mod report;

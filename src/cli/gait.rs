@@ -4,12 +4,12 @@
 use clap::Args;
 use serde_json::{Value, json};
 use std::path::PathBuf;
-use std::time::Instant;
 use stepwise::gait::{PassiveGait, Walker};
 use stepwise::integrate::Settings;
 use stepwise::linearize::{Linearizer, relative_disagreement};
 use stepwise::models::compass_gait::{CONTROL_NAMES, ControlBounds, Controls, Params, Section};
 use stepwise::output::{csv_bytes, write_atomic};
+use stepwise::paper::{Timings, time_linearisers};
 use stepwise::return_map::{Jacobians, StepOutcome};
 use stepwise::simulate::simulate;
 
@@ -317,7 +317,7 @@ pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
             .collect::<Vec<_>>()
     });
     let timings = if args.bench {
-        Some(bench_methods(&walker, &x, &u, args.repeat.max(1))?)
+        Some(time_linearisers(&walker, &x, &u, args.repeat).map_err(|e| e.to_string())?)
     } else {
         None
     };
@@ -334,7 +334,7 @@ pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
             obj.insert("disagreement_vs_analytic".into(), Value::Object(per_method));
         }
         if let Some(t) = &timings {
-            obj.insert("timings".into(), t.to_json());
+            obj.insert("timings".into(), timings_json(t));
         }
         return print_json(&Value::Object(obj));
     }
@@ -354,7 +354,7 @@ pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
         }
     }
     if let Some(t) = &timings {
-        t.print();
+        print_timings(t);
     }
     Ok(())
 }
@@ -377,73 +377,27 @@ fn print_matrix(rows: &[Vec<f64>]) {
     }
 }
 
-/// Median wall time of each method, measured in one run, interleaved.
-struct Timings {
-    step_s: f64,
-    methods: Vec<(Linearizer, f64)>,
+fn timings_json(t: &Timings) -> Value {
+    let a = t.of(Linearizer::Analytic);
+    json!({
+        "step_median_s": t.step_s,
+        "analytic_over_step": a / t.step_s,
+        "methods": t.methods.iter().map(|(m, s)| json!({
+            "method": m.name(), "median_s": s, "ratio_to_analytic": s / a,
+        })).collect::<Vec<_>>(),
+    })
 }
 
-impl Timings {
-    fn analytic(&self) -> f64 {
-        self.methods
-            .iter()
-            .find(|(m, _)| *m == Linearizer::Analytic)
-            .map_or(f64::NAN, |(_, t)| *t)
+fn print_timings(t: &Timings) {
+    let a = t.of(Linearizer::Analytic);
+    println!("timing (median over repeated calls, one run):");
+    println!(
+        "  {:<10} {:>12} {:>18}",
+        "method", "median", "ratio to analytic"
+    );
+    for (m, s) in &t.methods {
+        println!("  {:<10} {:>9.1} µs {:>18.2}", m.name(), s * 1e6, s / a);
     }
-
-    fn to_json(&self) -> Value {
-        let a = self.analytic();
-        json!({
-            "step_median_s": self.step_s,
-            "analytic_over_step": a / self.step_s,
-            "methods": self.methods.iter().map(|(m, t)| json!({
-                "method": m.name(), "median_s": t, "ratio_to_analytic": t / a,
-            })).collect::<Vec<_>>(),
-        })
-    }
-
-    fn print(&self) {
-        let a = self.analytic();
-        println!("timing (median over repeated calls, one run):");
-        println!(
-            "  {:<10} {:>12} {:>18}",
-            "method", "median", "ratio to analytic"
-        );
-        for (m, t) in &self.methods {
-            println!("  {:<10} {:>9.1} µs {:>18.2}", m.name(), t * 1e6, t / a);
-        }
-        println!("  {:<10} {:>9.1} µs", "one step", self.step_s * 1e6);
-        println!("  analytic / one plain step = {:.2}", a / self.step_s);
-    }
-}
-
-fn bench_methods(
-    walker: &Walker,
-    x: &Section,
-    u: &Controls,
-    repeat: usize,
-) -> Result<Timings, String> {
-    let mut samples: Vec<Vec<f64>> = vec![Vec::with_capacity(repeat); Linearizer::ALL.len() + 1];
-    // Interleave the methods so a change in machine load hits all of them alike.
-    for _ in 0..repeat {
-        let start = Instant::now();
-        std::hint::black_box(walker.step(x, u).map_err(|e| e.to_string())?);
-        samples[0].push(start.elapsed().as_secs_f64());
-        for (i, &m) in Linearizer::ALL.iter().enumerate() {
-            let start = Instant::now();
-            std::hint::black_box(walker.linearize(m, x, u).map_err(|e| e.to_string())?);
-            samples[i + 1].push(start.elapsed().as_secs_f64());
-        }
-    }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    let step_s = median(&mut samples[0]);
-    let methods = Linearizer::ALL
-        .iter()
-        .enumerate()
-        .map(|(i, &m)| (m, median(&mut samples[i + 1])))
-        .collect();
-    Ok(Timings { step_s, methods })
+    println!("  {:<10} {:>9.1} µs", "one step", t.step_s * 1e6);
+    println!("  analytic / one plain step = {:.2}", a / t.step_s);
 }

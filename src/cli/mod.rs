@@ -2,6 +2,7 @@
 //! turns an error into one line on stderr and a non-zero exit code.
 
 mod gait;
+mod paper;
 mod terrain;
 
 use clap::{Parser, Subcommand};
@@ -28,6 +29,8 @@ enum Command {
     Simulate(gait::SimulateArgs),
     /// Jacobians (A, B) of the return map by one or all four linearisers; --bench times them.
     Linearize(gait::LinearizeArgs),
+    /// Regenerate the paper's experiments (Table I, Fig. 5, 7, 8) as figures and a Markdown summary.
+    Paper(paper::PaperArgs),
     /// Terrain cost maps: draw (`show`) and generate (`generate`).
     Terrain(terrain::TerrainArgs),
 }
@@ -39,6 +42,7 @@ pub fn run() -> ExitCode {
         Command::Step(args) => gait::step(args),
         Command::Simulate(args) => gait::simulate_cmd(args),
         Command::Linearize(args) => gait::linearize(args),
+        Command::Paper(args) => paper::run(args),
         Command::Terrain(args) => terrain::run(args),
     };
     match result {
