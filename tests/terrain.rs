@@ -1044,7 +1044,7 @@ fn settings_and_window_read_from_toml_with_defaults() {
     assert_eq!(s.model, LocalModelKind::PaperEq14 { psi: 2.0 });
     assert_eq!(
         (s.fit_fraction, s.nominal_step, s.min_points),
-        (0.25, 0.38, 3)
+        (0.25, 0.535, 3)
     );
     let s: LocalModelSettings =
         toml::from_str("model = { kind = \"clamped_expansion\" }\nsparse = \"error\"\n").unwrap();

@@ -58,7 +58,7 @@ struct ShowArgs {
     #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     psi: f64,
     /// Nominal step length [m].
-    #[arg(long, default_value_t = 0.38, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 0.535, allow_hyphen_values = true)]
     step_length: f64,
     /// Fit half-width as a fraction of the nominal step length.
     #[arg(long, default_value_t = 0.2, allow_hyphen_values = true)]

@@ -106,8 +106,8 @@ pub enum SparseFallback {
 pub struct LocalModelSettings {
     /// Model kind. Default `PaperEq14 { psi: 1.0 }`.
     pub model: LocalModelKind,
-    /// Nominal step length (ground distance) [m]. Default 0.38, the passive
-    /// compass-gait step.
+    /// Nominal step length (ground distance) [m]. Default 0.535, the passive
+    /// compass-gait step on a 3° slope (0.5354 m).
     pub nominal_step: f64,
     /// Fit half-width as a fraction of `nominal_step` [–]. Default 0.2
     /// (paper: ±20 %).
@@ -130,7 +130,7 @@ impl Default for LocalModelSettings {
     fn default() -> Self {
         LocalModelSettings {
             model: LocalModelKind::default(),
-            nominal_step: 0.38,
+            nominal_step: 0.535,
             fit_fraction: 0.2,
             min_curvature: 2.0,
             min_points: 3,

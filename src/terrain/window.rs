@@ -24,8 +24,8 @@ use std::path::Path;
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PerceptionWindow {
-    /// Distance seen ahead of the current foothold [m]. Default 4.0
-    /// (ten nominal steps of ≈ 0.38 m, plus a fit half-width).
+    /// Distance seen ahead of the current foothold [m]. Default 6.0
+    /// (ten nominal steps of ≈ 0.535 m, plus a fit half-width).
     pub look_ahead: f64,
     /// Distance seen behind the current foothold [m]. Default 0.0.
     pub look_behind: f64,
@@ -34,7 +34,7 @@ pub struct PerceptionWindow {
 impl Default for PerceptionWindow {
     fn default() -> Self {
         PerceptionWindow {
-            look_ahead: 4.0,
+            look_ahead: 6.0,
             look_behind: 0.0,
         }
     }
