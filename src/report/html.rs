@@ -3,8 +3,7 @@
 //! `<script type="application/json" id="report-data">`.
 
 use super::{ReportData, ReportError};
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 const TEMPLATE: &str = include_str!("assets/report.html");
 const STYLE: &str = include_str!("assets/report.css");
@@ -45,32 +44,10 @@ pub fn render_html(data: &ReportData) -> Result<String, ReportError> {
 pub fn write_html(data: &ReportData, path: impl AsRef<Path>) -> Result<(), ReportError> {
     let path = path.as_ref();
     let page = render_html(data)?;
-    let io_err = |source| ReportError::Io {
+    crate::output::write_atomic(path, page.as_bytes()).map_err(|source| ReportError::Io {
         path: path.to_path_buf(),
         source,
-    };
-    let file_name = path.file_name().ok_or_else(|| {
-        io_err(std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            "the path names no file",
-        ))
-    })?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(file_name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
-    let tmp: PathBuf = path.with_file_name(tmp_name);
-    let result = (|| {
-        let mut file = std::fs::File::create(&tmp)?;
-        file.write_all(page.as_bytes())?;
-        file.sync_all()?;
-        drop(file);
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(source) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io_err(source));
-    }
-    Ok(())
+    })
 }
 
 /// Makes serialised JSON safe to place between `<script>` and `</script>`.
