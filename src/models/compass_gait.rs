@@ -346,6 +346,21 @@ impl CompassGait {
         }
     }
 
+    /// Is the strike branch `2γ − θst − θsw` the active one of the witness
+    /// (rather than the legs-passing branch `θsw − θst`)?
+    #[inline]
+    fn strike_branch<T: Real>(&self, q: &SVector<T, 4>) -> bool {
+        2.0 * self.params.slope - q[0].re() - q[1].re() >= q[1].re() - q[0].re()
+    }
+
+    /// Gradient of the active branch of the witness (both are linear in the angles).
+    #[inline]
+    fn witness_gradient<T: Real>(&self, q: &SVector<T, 4>) -> SVector<T, 4> {
+        let (one, zero) = (T::from(1.0), T::from(0.0));
+        let sw = if self.strike_branch(q) { -one } else { one };
+        Vector4::new(-one, sw, zero, zero)
+    }
+
     /// Kinetic energy [J].
     pub fn kinetic_energy(&self, q: &State) -> f64 {
         let Params { m, mh, l, b, .. } = self.params;
@@ -552,32 +567,21 @@ impl HybridModel<4, 4, 6> for CompassGait {
     /// ignored), and a touchdown behind the stance toe is never a strike.
     #[inline]
     fn guard<T: Real>(&self, q: &SVector<T, 4>) -> T {
-        let strike = -q[0] - q[1] + 2.0 * self.params.slope;
-        let passing = q[1] - q[0];
-        if strike.re() >= passing.re() {
-            strike
-        } else {
-            passing
-        }
+        self.witness_gradient(q).dot(q)
+            + if self.strike_branch(q) {
+                2.0 * self.params.slope
+            } else {
+                0.0
+            }
     }
 
     #[inline]
     fn guard_rate<T: Real>(&self, q: &SVector<T, 4>, q_dot: &SVector<T, 4>) -> T {
-        let strike = -q[0] - q[1] + 2.0 * self.params.slope;
-        let passing = q[1] - q[0];
-        if strike.re() >= passing.re() {
-            -q_dot[0] - q_dot[1]
-        } else {
-            q_dot[1] - q_dot[0]
-        }
+        self.witness_gradient(q).dot(q_dot)
     }
 
     fn guard_gradient(&self, q: &State) -> State {
-        if 2.0 * self.params.slope - q[0] - q[1] >= q[1] - q[0] {
-            Vector4::new(-1.0, -1.0, 0.0, 0.0)
-        } else {
-            Vector4::new(-1.0, 1.0, 0.0, 0.0)
-        }
+        self.witness_gradient(q)
     }
 
     fn breakpoints(&self) -> &[f64] {
@@ -598,9 +602,7 @@ impl HybridModel<4, 4, 6> for CompassGait {
     }
 
     fn check_touchdown(&self, q_minus: &State) -> Option<FallReason> {
-        let strike = 2.0 * self.params.slope - q_minus[0] - q_minus[1];
-        let passing = q_minus[1] - q_minus[0];
-        (passing > strike).then_some(FallReason::StrikeAtMidStance)
+        (!self.strike_branch(q_minus)).then_some(FallReason::StrikeAtMidStance)
     }
 
     fn reset<T: Real>(&self, q_minus: &SVector<T, 4>, u: &SVector<T, 6>) -> SVector<T, 4> {
