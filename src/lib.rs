@@ -25,9 +25,13 @@ pub mod ilqr;
 pub mod integrate;
 pub mod linearize;
 pub mod models;
+pub mod mpc;
+pub mod planner;
 pub mod reference;
 pub mod report;
 pub mod return_map;
+pub mod scenario;
+pub mod baseline;
 pub mod terrain;
 
 pub use error::Error;

@@ -1,0 +1,257 @@
+//! Baselines for `stepwise walk --compare`: the hierarchical "footholds
+//! first, then motion, then control" pipeline the paper argues against
+//! ([`FootholdsFirst`]), and the passive walker (`u = 0`, in
+//! [`crate::mpc::ControllerKind::Passive`]).
+//!
+//! ## Footholds first (a fair representative of the hierarchical pipeline)
+//!
+//! Replanned at every touchdown, with the same perception (the same
+//! [`crate::mpc::Ground::view`]) and the same horizon `N` as the unified
+//! controller:
+//!
+//! 1. **Foothold search** (discrete, dynamics-blind): choose the next `N`
+//!    step lengths `L_1 … L_N` from a grid
+//!    `[step_min_fraction, step_max_fraction] × L*` (`L*` the passive step
+//!    length [m], spacing `step_spacing` [m]) by dynamic programming over
+//!    (foothold position on the grid, last step length), minimising
+//!    `Σ_k w_terrain c(f_k) + w_nominal (L_k − L*)² + w_change (L_k − L_{k−1})²`
+//!    with `f_k = f_{k−1} + L_k` and `L_0` the step being taken. The two
+//!    quadratic terms stand in for "what the robot can do": stay near its
+//!    natural stride and change it gradually.
+//! 2. **Tracking** (a fixed controller): the next touchdown's stance angle
+//!    sets the next step length, `L = 2 l sin(θst⁻ − γ)`, so the target is
+//!    `θst* = γ + asin(L_1 / 2l)` with the passive gait's rates. One step of
+//!    the linearisation at the passive gait, `δx⁺ = A δx + B u`, gives the
+//!    constrained one-step LQR (deadbeat when feasible)
+//!    `min_u ½ ‖W (A δx + B u − δx*)‖² + ½ uᵀ R u`, `u` in the bounds, solved
+//!    by the same box QP as the planner. `A`, `B`, `W`, `R` are computed once:
+//!    the controller's gains never change. At the passive gait the PD gains
+//!    have no first-order effect (`∂P/∂k = 0` on the reference), so the
+//!    tracker acts through the two toe impulses.
+//!
+//! Symbols: `f_k` footholds [m], `L_k` step lengths [m], `c` terrain cost,
+//! `W = diag(q_theta, q_rate, q_rate, 0)`, `R` the unified cost's effort
+//! weights.
+
+use crate::cost::FootholdCost;
+use crate::error::Error;
+use crate::gait::Walker;
+use crate::hybrid::HybridModel;
+use crate::ilqr::{BoxQpSettings, solve_box_qp};
+use crate::linearize::Linearizer;
+use crate::models::compass_gait::{CompassGait, Controls, Section};
+use crate::mpc::{Decision, MpcSettings};
+use nalgebra::{SMatrix, SVector};
+
+/// Settings of the footholds-first baseline. Defaults in `Default`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FootholdsFirstSettings {
+    /// Shortest candidate step, as a fraction of the passive step. Default 0.8.
+    pub step_min_fraction: f64,
+    /// Longest candidate step, as a fraction of the passive step. Default 1.2
+    /// (the paper's ±20 % fit region).
+    pub step_max_fraction: f64,
+    /// Grid spacing of footholds and step lengths [m]. Default 0.01.
+    pub step_spacing: f64,
+    /// Weight on `(L − L*)²` [1/m²]. Default 10.
+    pub w_nominal: f64,
+    /// Weight on `(L_k − L_{k−1})²` [1/m²]. Default 50.
+    pub w_change: f64,
+    /// Tracking weight on the next stance angle [1/rad²]. Default 1000.
+    pub q_theta: f64,
+    /// Tracking weight on the next rates [s²/rad²]. Default 1.
+    pub q_rate: f64,
+}
+
+impl Default for FootholdsFirstSettings {
+    fn default() -> Self {
+        FootholdsFirstSettings {
+            step_min_fraction: 0.8,
+            step_max_fraction: 1.2,
+            step_spacing: 0.01,
+            w_nominal: 10.0,
+            w_change: 50.0,
+            q_theta: 1000.0,
+            q_rate: 1.0,
+        }
+    }
+}
+
+impl FootholdsFirstSettings {
+    /// Check ranges.
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |field, value: f64, reason| Err(Error::InvalidParameter { field, value, reason });
+        if !(self.step_min_fraction > 0.0 && self.step_min_fraction <= 1.0) {
+            return bad("step_min_fraction", self.step_min_fraction, "must be in (0, 1]");
+        }
+        if !(self.step_max_fraction >= 1.0 && self.step_max_fraction <= 2.0) {
+            return bad("step_max_fraction", self.step_max_fraction, "must be in [1, 2]");
+        }
+        if !(self.step_spacing >= 1e-3 && self.step_spacing <= 0.1) {
+            return bad("step_spacing", self.step_spacing, "must be in [0.001, 0.1] m");
+        }
+        for (field, v) in [
+            ("w_nominal", self.w_nominal),
+            ("w_change", self.w_change),
+            ("q_theta", self.q_theta),
+            ("q_rate", self.q_rate),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(field, v, "must be finite and >= 0");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The footholds-first controller.
+#[derive(Clone, Debug)]
+pub struct FootholdsFirst {
+    settings: FootholdsFirstSettings,
+    model: CompassGait,
+    horizon: usize,
+    w_terrain: f64,
+    x_ref: Section,
+    step_passive: f64,
+    a: SMatrix<f64, 4, 4>,
+    b: SMatrix<f64, 4, 6>,
+    w: SMatrix<f64, 4, 4>,
+    h: SMatrix<f64, 6, 6>,
+    lower: Controls,
+    upper: Controls,
+}
+
+impl FootholdsFirst {
+    /// Linearise the walker at its passive gait (analytic, accurate) and
+    /// set up the fixed tracking QP.
+    pub fn new(walker: &Walker, mpc: &MpcSettings, settings: &FootholdsFirstSettings) -> Result<FootholdsFirst, Error> {
+        settings.validate()?;
+        let gait = walker.gait();
+        let (_, jac) = walker.linearize(Linearizer::Analytic, &gait.section, &Controls::zeros())?;
+        let jac = jac.ok_or_else(|| Error::Numerical {
+            what: "footholds-first tracker",
+            reason: "no linearisation at the passive gait".into(),
+        })?;
+        let c = &mpc.cost;
+        let r = SMatrix::<f64, 6, 6>::from_diagonal(&SVector::from([
+            c.r_impulse,
+            c.r_impulse,
+            c.r_kp,
+            c.r_kp,
+            c.r_kd,
+            c.r_kd,
+        ]));
+        let w = SMatrix::<f64, 4, 4>::from_diagonal(&SVector::from([
+            settings.q_theta,
+            settings.q_rate,
+            settings.q_rate,
+            0.0,
+        ]));
+        let h = jac.b.transpose() * w * jac.b + r;
+        let (lower, upper) = walker.model().bounds().vectors();
+        Ok(FootholdsFirst {
+            settings: *settings,
+            model: walker.model().clone(),
+            horizon: mpc.horizon,
+            w_terrain: c.w_terrain,
+            x_ref: gait.section,
+            step_passive: gait.step_length,
+            a: jac.a,
+            b: jac.b,
+            w,
+            h: (h + h.transpose()) * 0.5,
+            lower,
+            upper,
+        })
+    }
+
+    /// Footholds `f_0 … f_N` (the first is the current stance toe) chosen by
+    /// the discrete search on `view`, from the measured state `x`.
+    pub fn search<F: FootholdCost>(&self, x: &Section, view: &F) -> Vec<f64> {
+        let s = &self.settings;
+        let l_prev = self.model.step_length(&self.model.lift(x));
+        let f0 = x[3] + l_prev;
+        let d = s.step_spacing;
+        let m_min = (s.step_min_fraction * self.step_passive / d).round().max(1.0) as usize;
+        let m_max = ((s.step_max_fraction * self.step_passive / d).round() as usize).max(m_min);
+        let nl = m_max - m_min + 1;
+        let len = |j: usize| (m_min + j) as f64 * d;
+        let n = self.horizon;
+        let np = n * m_max + 1;
+        let stage = |p: usize, l: f64, l_before: f64| {
+            self.w_terrain * view.cost(f0 + p as f64 * d)
+                + s.w_nominal * (l - self.step_passive).powi(2)
+                + s.w_change * (l - l_before).powi(2)
+        };
+        // value[k][p * nl + j]: best cost of reaching foothold index p after
+        // k + 1 steps with last length index j; back[k][..]: the previous j.
+        let mut value = vec![vec![f64::INFINITY; np * nl]; n];
+        let mut back = vec![vec![usize::MAX; np * nl]; n];
+        for j in 0..nl {
+            let p = m_min + j;
+            value[0][p * nl + j] = stage(p, len(j), l_prev);
+        }
+        for k in 1..n {
+            let (done, rest) = value.split_at_mut(k);
+            let (prev, cur) = (&done[k - 1], &mut rest[0]);
+            for p in 0..np {
+                for j in 0..nl {
+                    let v = prev[p * nl + j];
+                    if !v.is_finite() {
+                        continue;
+                    }
+                    for j2 in 0..nl {
+                        let p2 = p + m_min + j2;
+                        if p2 >= np {
+                            break;
+                        }
+                        let total = v + stage(p2, len(j2), len(j));
+                        let slot = p2 * nl + j2;
+                        if total < cur[slot] {
+                            cur[slot] = total;
+                            back[k][slot] = j;
+                        }
+                    }
+                }
+            }
+        }
+        let last = &value[n - 1];
+        let mut best = (0..np * nl).min_by(|&a, &b| last[a].total_cmp(&last[b])).unwrap_or(0);
+        let mut lengths = vec![0.0; n];
+        for k in (0..n).rev() {
+            let (p, j) = (best / nl, best % nl);
+            lengths[k] = len(j);
+            if k > 0 {
+                let jp = back[k][best];
+                best = (p - m_min - j) * nl + jp.min(nl - 1);
+            }
+        }
+        let mut footholds = Vec::with_capacity(n + 1);
+        footholds.push(f0);
+        for l in lengths {
+            footholds.push(footholds.last().copied().unwrap_or(f0) + l);
+        }
+        footholds
+    }
+
+    /// Search the footholds on `view`, then track the first one.
+    pub fn decide<F: FootholdCost>(&mut self, x: &Section, view: &F) -> Decision {
+        let footholds = self.search(x, view);
+        let l_target = footholds[1] - footholds[0];
+        let l = self.model.params().l;
+        let gamma = self.model.params().slope;
+        let theta_target = gamma + (l_target / (2.0 * l)).clamp(-1.0, 1.0).asin();
+        let mut dx = x - self.x_ref;
+        dx[3] = 0.0;
+        let mut target = SVector::<f64, 4>::zeros();
+        target[0] = theta_target - self.x_ref[0];
+        let g = self.b.transpose() * self.w * (self.a * dx - target);
+        let u = match solve_box_qp(&self.h, &g, &self.lower, &self.upper, &Controls::zeros(), &BoxQpSettings::default()) {
+            Ok(qp) => qp.x,
+            Err(_) => Controls::zeros(),
+        };
+        let u = u.zip_zip_map(&self.lower, &self.upper, |v, lo, hi| v.max(lo).min(hi));
+        Decision { u, u_planned: u, footholds, replan: None }
+    }
+}

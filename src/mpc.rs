@@ -1,0 +1,847 @@
+//! Model-predictive control over footsteps (paper §III-C, last paragraph):
+//! at every touchdown measure the state, warm-start from the shifted plan,
+//! replan `N` steps with iLQR, apply `u₀ + K₀ (x − x₀*)` clamped to the
+//! bounds, simulate one step of the plant (which may differ from the model
+//! and be disturbed), repeat.
+//!
+//! Symbols and units:
+//! - `x = [θst⁻, θ̇st⁻, θ̇sw⁻, p]` section state just before a touchdown
+//!   [rad, rad/s, rad/s, m]; `x_ref` the passive gait's section state;
+//!   `q = [θst, θsw, θ̇st, θ̇sw]` the full state.
+//! - `u = [ι1, ι2, kp1, kp2, kd1, kd2]` [N·s, N·s, N·m/rad, N·m/rad,
+//!   N·m·s/rad, N·m·s/rad]; `k_fb` (`K₀`) the first feedback gain of the plan.
+//! - step `n` is the swing from touchdown `n` (state `x_n`) to touchdown
+//!   `n + 1`; its stance toe, the **foothold of step n**, is
+//!   `x_{n+1}[3] = x_n[3] + step_length(q⁻(x_n))` [m] along the ramp.
+//! - `t` time since the start of the walk [s]; a push acts at `time` [s]
+//!   after the impact that starts its step.
+//!
+//! What the plant may do to the walker ([`Disturbances`]): a hip push
+//! ([`Push`], impulse [N·s]), a stance-toe slip ([`Slip`], [m]), sensor noise
+//! ([`SensorNoise`], seeded ChaCha8, Gaussian by Box–Muller) and terrain the
+//! planner learns late (a [`Ground`] whose [`Ground::view`] depends on the
+//! step). Parameter mismatch: the [`Plant`] has its own parameters and the
+//! planner's PD reference.
+//!
+//! A fall of the plant ends the walk and is reported in [`Walk::outcome`];
+//! it is never an error.
+//!
+//! Allocation: the iLQR solver is set up once per walk and a replan does not
+//! allocate (`tests/no_alloc.rs`, `tests/mpc.rs`). The loop itself allocates
+//! outside the replan: the step log, trajectory samples, the recorded plan
+//! and iteration history (one `Vec` each per step), the integrator records
+//! of a plant step (a buffer reused across steps), and whatever
+//! [`Ground::view`] builds (the terrain adapter builds the windowed map of
+//! the step).
+
+use crate::baseline::{FootholdsFirst, FootholdsFirstSettings};
+use crate::cost::{FootholdCost, WalkingCost, WalkingCostSettings};
+use crate::error::Error;
+use crate::gait::Walker;
+use crate::hybrid::HybridModel;
+use crate::ilqr::{Iteration, Settings as SolverSettings, Solver, Status, Tail};
+use crate::integrate::{Settings, StepRecord};
+use crate::models::compass_gait::{CompassGait, ControlBounds, Controls, Params, Section, State};
+use crate::planner::{PlannerSettings, WalkerDynamics};
+use crate::report::TerrainProfile;
+use crate::return_map::{ReturnMap, StepOutcome, Swinging};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::{Rng, SeedableRng};
+use std::time::Instant;
+
+/// What the walker stands on: the true cost of a foothold, and what the
+/// planner knows of it at each step.
+pub trait Ground {
+    /// The planner's view at one step (a foothold cost with local models).
+    type View<'a>: FootholdCost
+    where
+        Self: 'a;
+    /// True cost `c(s)` of a foothold at `s` [m] (every late update included:
+    /// the obstacle is there, the planner just has not seen it).
+    fn cost(&self, s: f64) -> f64;
+    /// What the planner knows at MPC step `step` with its stance foot at
+    /// `foothold` [m] (perception window, updates known so far).
+    fn view(&self, step: usize, foothold: f64) -> Self::View<'_>;
+    /// Steps at which the planner learns something new, with a label (for
+    /// the report's "obstacle" markers). Default none.
+    fn reveals(&self) -> Vec<(usize, String)> {
+        Vec::new()
+    }
+    /// The true cost sampled along the ramp, for the report. Default empty.
+    fn profile(&self) -> TerrainProfile {
+        TerrainProfile::default()
+    }
+}
+
+/// A ground known completely from the start, given by one foothold cost.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Static<F>(pub F);
+
+impl<F: FootholdCost> Ground for Static<F> {
+    type View<'a>
+        = &'a F
+    where
+        F: 'a;
+    fn cost(&self, s: f64) -> f64 {
+        self.0.cost(s)
+    }
+    fn view(&self, _step: usize, _foothold: f64) -> &F {
+        &self.0
+    }
+    fn profile(&self) -> TerrainProfile {
+        let s: Vec<f64> = (0..=2000).map(|i| i as f64 * 0.01).collect();
+        let cost = s.iter().map(|&s| self.0.cost(s)).collect();
+        TerrainProfile { s, cost }
+    }
+}
+
+/// Where the replan starts from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanFrom {
+    /// The measured state at the touchdown (the paper: replace `x₁ → x₀`,
+    /// replan). Then `x₀* = x` and the feedback term `K₀ (x − x₀*)` is zero.
+    #[default]
+    Measured,
+    /// The state predicted one step earlier by the planner's model from the
+    /// previous measurement and the applied control, as a real-time
+    /// controller that plans during the swing would; `K₀ (x − x₀*)` then
+    /// corrects for what the prediction missed.
+    Predicted,
+}
+
+/// Settings of the receding-horizon loop. Defaults in [`MpcSettings::default`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MpcSettings {
+    /// Look-ahead `N` [steps]. Default 10 (paper).
+    pub horizon: usize,
+    /// Steps to walk. Default 30.
+    pub steps: usize,
+    /// How the shifted plan's last control is filled. Default [`Tail::Zero`]
+    /// (passive: the final cost asks for the passive gait anyway).
+    pub tail: Tail,
+    /// Where the replan starts. Default [`PlanFrom::Measured`].
+    pub plan_from: PlanFrom,
+    /// iLQR settings. Default [`SolverSettings::default`].
+    pub solver: SolverSettings,
+    /// Planner model accuracy and lineariser. Default fast + analytic.
+    pub planner: PlannerSettings,
+    /// Cost weights. Default [`WalkingCostSettings::default`].
+    pub cost: WalkingCostSettings,
+    /// Trajectory sampling rate [Hz] (plus the exact frames at every impact).
+    /// Default 60.
+    pub frame_rate: f64,
+    /// A step counts as recovered from a push when its deviation from the
+    /// passive gait (max over `θst, θ̇st, θ̇sw` [rad, rad/s]) is at most this.
+    /// Default 0.02.
+    pub recovery_tolerance: f64,
+}
+
+impl Default for MpcSettings {
+    fn default() -> Self {
+        MpcSettings {
+            horizon: 10,
+            steps: 30,
+            tail: Tail::Zero,
+            plan_from: PlanFrom::Measured,
+            solver: SolverSettings::default(),
+            planner: PlannerSettings::default(),
+            cost: WalkingCostSettings::default(),
+            frame_rate: 60.0,
+            recovery_tolerance: 0.02,
+        }
+    }
+}
+
+/// Longest walk accepted [steps].
+pub const MAX_STEPS: usize = 100_000;
+
+impl MpcSettings {
+    /// Check ranges. The error names the field and value.
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |field, value: f64, reason| Err(Error::InvalidParameter { field, value, reason });
+        if self.horizon == 0 {
+            return bad("horizon", 0.0, "must be at least 1 step");
+        }
+        if self.horizon > crate::ilqr::MAX_HORIZON {
+            return bad("horizon", self.horizon as f64, "exceeds the maximum of 1000 steps");
+        }
+        if self.steps == 0 || self.steps > MAX_STEPS {
+            return bad("steps", self.steps as f64, "must be in 1..=100000");
+        }
+        if !(self.frame_rate.is_finite() && self.frame_rate > 0.0 && self.frame_rate <= 10_000.0) {
+            return bad("frame_rate", self.frame_rate, "must be in (0, 10000] Hz");
+        }
+        if !(self.recovery_tolerance.is_finite() && self.recovery_tolerance > 0.0) {
+            return bad("recovery_tolerance", self.recovery_tolerance, "must be finite and > 0");
+        }
+        self.solver.validate()?;
+        self.cost.validate()?;
+        Ok(())
+    }
+}
+
+/// A push on the hip.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Push {
+    /// Step during which it acts.
+    pub step: usize,
+    /// Time after the impact that starts the step [s], ≥ 0.
+    pub time: f64,
+    /// Horizontal impulse [N·s], positive forward (downhill).
+    pub impulse: f64,
+    /// Vertical impulse [N·s], positive up. Default 0.
+    #[serde(default)]
+    pub vertical: f64,
+}
+
+/// The stance toe slips: the foothold of step `step` is displaced.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Slip {
+    /// Step whose stance toe slips (just after its touchdown).
+    pub step: usize,
+    /// Displacement along the ramp [m], positive forward.
+    pub distance: f64,
+}
+
+/// Gaussian measurement noise on the section state, seeded.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorNoise {
+    /// Seed of the ChaCha8 generator.
+    pub seed: u64,
+    /// Standard deviations of `[θst, θ̇st, θ̇sw, p]` [rad, rad/s, rad/s, m], ≥ 0.
+    pub std: [f64; 4],
+}
+
+/// What happens to the plant that the planner does not expect.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Disturbances {
+    pub pushes: Vec<Push>,
+    pub slips: Vec<Slip>,
+    pub noise: Option<SensorNoise>,
+}
+
+impl Disturbances {
+    /// Check ranges; the field is named with its index.
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |field, value: f64, reason| Err(Error::InvalidParameter { field, value, reason });
+        for p in &self.pushes {
+            if !(p.time.is_finite() && p.time >= 0.0) {
+                return bad("push.time", p.time, "must be finite and >= 0");
+            }
+            if !p.impulse.is_finite() || !p.vertical.is_finite() {
+                return bad("push.impulse", p.impulse, "must be finite");
+            }
+        }
+        for s in &self.slips {
+            if !s.distance.is_finite() {
+                return bad("slip.distance", s.distance, "must be finite");
+            }
+        }
+        if let Some(n) = &self.noise
+            && let Some(&v) = n.std.iter().find(|v| !(v.is_finite() && **v >= 0.0))
+        {
+            return bad("noise.std", v, "must be finite and >= 0");
+        }
+        Ok(())
+    }
+}
+
+/// The simulated robot: its own parameters (mismatch), the planner's PD
+/// reference (the controller's), accurate integration.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    model: CompassGait,
+    settings: Settings,
+}
+
+/// One simulated plant step.
+#[derive(Clone, Debug)]
+pub struct PlantStep {
+    /// How it ended (a fall is a value).
+    pub outcome: StepOutcome<4, 4>,
+    /// Full state just after the impact that started the step.
+    pub q_plus: State,
+    /// Time after the impact at which a push was applied [s], if one was.
+    pub push_time: Option<f64>,
+    /// `∫ τ² dt` over the swing [N²·m²·s] (Simpson on every integrator step).
+    pub torque_sq: f64,
+}
+
+impl Plant {
+    /// A plant with parameters `params` tracking the PD reference of
+    /// `controller` (the planner's walker), integrated with `settings`.
+    pub fn new(params: Params, bounds: ControlBounds, controller: &Walker, settings: Settings) -> Result<Plant, Error> {
+        let model = CompassGait::new(params, bounds)?.with_reference(controller.model().reference().clone());
+        // Reuse the walker's validation of integrator settings.
+        controller.with_settings(settings)?;
+        Ok(Plant { model, settings })
+    }
+
+    /// The plant's model.
+    pub fn model(&self) -> &CompassGait {
+        &self.model
+    }
+
+    fn map(&self) -> ReturnMap<'_, CompassGait> {
+        ReturnMap::new(&self.model, self.settings)
+    }
+
+    /// Hip torque of the PD law at `(t, q)` [N·m].
+    fn torque(&self, t: f64, q: &State, u: &Controls) -> f64 {
+        let d = q - self.model.reference().eval(t);
+        -(u[2] * d[0] + u[3] * d[1] + u[4] * d[2] + u[5] * d[3])
+    }
+
+    /// One step from `x` with `u`, a push if given; every accepted
+    /// integrator step is pushed to `records` (cleared first).
+    pub fn step(&self, x: &Section, u: &Controls, push: Option<&Push>, records: &mut Vec<StepRecord<State>>) -> PlantStep {
+        records.clear();
+        let q_plus = self.model.reset(&self.model.lift(x), u);
+        let map = self.map();
+        let mut observe = |r: &StepRecord<State>| records.push(*r);
+        let t_pause = push.map_or(f64::INFINITY, |p| p.time);
+        let mut push_time = None;
+        let outcome = match map.swing::<4, 4, 6>(x, 0.0, &q_plus, u, t_pause, Some(&mut observe)) {
+            Swinging::Ended(o) => o,
+            Swinging::Paused { time, q } => {
+                let p = push.map_or([0.0, 0.0], |p| [p.impulse, p.vertical]);
+                let q_pushed = self.model.hip_impulse(&q, p);
+                push_time = Some(time);
+                match map.swing::<4, 4, 6>(x, time, &q_pushed, u, f64::INFINITY, Some(&mut observe)) {
+                    Swinging::Ended(o) => o,
+                    Swinging::Paused { time, q } => StepOutcome::NoImpact { time, q },
+                }
+            }
+        };
+        let outcome = match outcome {
+            StepOutcome::Impact(mut s) => {
+                s.q_plus = q_plus;
+                StepOutcome::Impact(s)
+            }
+            o => o,
+        };
+        let torque_sq = records
+            .iter()
+            .map(|r| {
+                let h = r.t1 - r.t0;
+                let ym = hermite(r, 0.5);
+                let f = |t: f64, y: &State| self.torque(t, y, u).powi(2);
+                h / 6.0 * (f(r.t0, &r.y0) + 4.0 * f(r.t0 + 0.5 * h, &ym) + f(r.t1, &r.y1))
+            })
+            .sum();
+        PlantStep { outcome, q_plus, push_time, torque_sq }
+    }
+}
+
+/// Cubic Hermite interpolation on one integrator step at fraction `s ∈ [0, 1]`.
+fn hermite(r: &StepRecord<State>, s: f64) -> State {
+    let h = r.t1 - r.t0;
+    let (s2, s3) = (s * s, s * s * s);
+    let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
+    let h10 = s3 - 2.0 * s2 + s;
+    let h01 = -2.0 * s3 + 3.0 * s2;
+    let h11 = s3 - s2;
+    r.y0 * h00 + r.f0 * (h10 * h) + r.y1 * h01 + r.f1 * (h11 * h)
+}
+
+/// One sample of the continuous trajectory.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// Time since the start of the walk [s].
+    pub t: f64,
+    /// Step being taken.
+    pub step: usize,
+    /// Stance toe along the ramp [m].
+    pub stance_toe: f64,
+    /// Full state `[θst, θsw, θ̇st, θ̇sw]`.
+    pub q: State,
+}
+
+/// A replan: how the solve went.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Replan {
+    pub status: Status,
+    pub iterations: usize,
+    /// Planned total cost and its terrain part (planner's view).
+    pub cost: f64,
+    pub terrain_cost: f64,
+    /// The solver's iteration history (its `time_s` is wall time).
+    pub history: Vec<Iteration>,
+    /// The warm start fell from the measured state and the plan was
+    /// recomputed from `u = 0`.
+    pub cold_restart: bool,
+    /// Wall time of the replan [s]. Not deterministic.
+    pub time_s: f64,
+}
+
+/// What a controller decided at a touchdown.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Decision {
+    /// Applied control (within bounds).
+    pub u: Controls,
+    /// The plan's `u₀` before feedback.
+    pub u_planned: Controls,
+    /// Predicted footholds of steps `n, n+1, …` (the first is already fixed
+    /// by the state).
+    pub footholds: Vec<f64>,
+    pub replan: Option<Replan>,
+}
+
+/// The controllers compared by `stepwise walk --compare`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ControllerKind {
+    /// The paper's: iLQR over footsteps chooses footholds, motion and gains
+    /// together, replanned every step.
+    Unified,
+    /// `u = 0`.
+    Passive,
+    /// Footholds by a discrete search, then a fixed tracking controller
+    /// ([`crate::baseline`]).
+    FootholdsFirst(FootholdsFirstSettings),
+}
+
+impl ControllerKind {
+    /// `unified`, `passive`, `footholds-first`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ControllerKind::Unified => "unified",
+            ControllerKind::Passive => "passive",
+            ControllerKind::FootholdsFirst(_) => "footholds-first",
+        }
+    }
+}
+
+/// The unified MPC controller: one solver, set up once.
+pub struct Unified {
+    solver: Solver<4, 6>,
+    dynamics: WalkerDynamics,
+    x_ref: Section,
+    cost: WalkingCostSettings,
+    tail: Tail,
+    plan_from: PlanFrom,
+    cold: bool,
+    predicted: Option<Section>,
+    guess: Vec<Controls>,
+}
+
+impl Unified {
+    pub fn new(walker: &Walker, settings: &MpcSettings) -> Result<Unified, Error> {
+        Ok(Unified {
+            solver: Solver::new(settings.horizon, settings.solver)?,
+            dynamics: WalkerDynamics::new(walker, &settings.planner)?,
+            x_ref: walker.gait().section,
+            cost: settings.cost,
+            tail: settings.tail,
+            plan_from: settings.plan_from,
+            cold: true,
+            predicted: None,
+            guess: vec![Controls::zeros(); settings.horizon],
+        })
+    }
+
+    /// The solver (its last plan).
+    pub fn solver(&self) -> &Solver<4, 6> {
+        &self.solver
+    }
+
+    /// Replan from `x` (measured) on `view` and return the control to apply.
+    pub fn decide<F: FootholdCost>(&mut self, x: &Section, view: F) -> Result<Decision, Error> {
+        let cost = WalkingCost::new(self.x_ref, view, self.cost)?;
+        let x_plan = match (self.plan_from, self.predicted) {
+            (PlanFrom::Predicted, Some(p)) => p,
+            _ => *x,
+        };
+        let start = Instant::now();
+        let mut cold_restart = false;
+        let mut status = if self.cold {
+            self.solver.solve(&x_plan, &self.guess, &self.dynamics, &cost)?.status
+        } else {
+            self.solver.shift(self.tail);
+            self.solver.solve_warm(&x_plan, &self.dynamics, &cost)?.status
+        };
+        if status == Status::InitialRolloutFailed && !self.cold {
+            cold_restart = true;
+            status = self.solver.solve(&x_plan, &self.guess, &self.dynamics, &cost)?.status;
+        }
+        let time_s = start.elapsed().as_secs_f64();
+        let (lower, upper) = self.dynamics.walker().model().bounds().vectors();
+        let sol = self.solver.solution();
+        let failed = status == Status::InitialRolloutFailed;
+        self.cold = failed;
+        let (u_planned, u) = if failed {
+            (Controls::zeros(), Controls::zeros())
+        } else {
+            let u0 = sol.us[0];
+            (u0, (u0 + sol.k_fb[0] * (x - sol.xs[0])).zip_zip_map(&lower, &upper, |v, l, h| v.max(l).min(h)))
+        };
+        self.predicted = if self.plan_from == PlanFrom::Predicted {
+            crate::ilqr::Dynamics::step(&self.dynamics, x, &u)
+        } else {
+            None
+        };
+        let footholds = if failed { Vec::new() } else { sol.xs[1..].iter().map(|x| x[3]).collect() };
+        Ok(Decision {
+            u,
+            u_planned,
+            footholds,
+            replan: Some(Replan {
+                status,
+                iterations: sol.iterations,
+                cost: sol.cost,
+                terrain_cost: sol.terrain_cost,
+                history: sol.history.clone(),
+                cold_restart,
+                time_s,
+            }),
+        })
+    }
+}
+
+enum Controller {
+    Unified(Box<Unified>),
+    Passive,
+    FootholdsFirst(Box<FootholdsFirst>),
+}
+
+/// Everything a walk needs besides the ground and the controller.
+#[derive(Clone, Debug)]
+pub struct WalkSetup {
+    /// The planner's walker (model, passive gait, PD reference).
+    pub walker: Walker,
+    /// The simulated robot.
+    pub plant: Plant,
+    /// Initial section state (true).
+    pub x0: Section,
+    pub settings: MpcSettings,
+    pub disturbances: Disturbances,
+}
+
+impl WalkSetup {
+    /// The default walker as both model and plant (accurate), from its
+    /// passive gait with the first foothold at `s = 0`, no disturbances.
+    pub fn passive_start(settings: MpcSettings) -> Result<WalkSetup, Error> {
+        let walker = Walker::default_walker()?;
+        let plant = Plant::new(*walker.model().params(), *walker.model().bounds(), &walker, Settings::accurate())?;
+        let x0 = start_state(&walker, 0.0);
+        Ok(WalkSetup { walker, plant, x0, settings, disturbances: Disturbances::default() })
+    }
+}
+
+/// The passive gait's section state whose step-0 foothold lies at `s` [m].
+pub fn start_state(walker: &Walker, first_foothold: f64) -> Section {
+    let mut x = walker.gait().section;
+    x[3] = first_foothold - walker.gait().step_length;
+    x
+}
+
+/// How a walk ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum WalkOutcome {
+    /// Every step taken.
+    Completed { steps: usize },
+    /// The plant fell during step `step`, `time` [s] after the start of the walk.
+    Fell { step: usize, time: f64, reason: String },
+}
+
+impl WalkOutcome {
+    /// One line for tables and the report.
+    pub fn describe(&self) -> String {
+        match self {
+            WalkOutcome::Completed { steps } => format!("walked {steps} steps"),
+            WalkOutcome::Fell { step, time, reason } => format!("fell at step {step} (t = {time:.3} s): {reason}"),
+        }
+    }
+}
+
+/// The log of one step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepLog {
+    pub step: usize,
+    /// Start of the step (its impact) [s].
+    pub t_start: f64,
+    /// Duration [s] (up to the fall for a falling step).
+    pub duration: f64,
+    /// True state at the touchdown starting the step (after any slip).
+    pub x: Section,
+    /// What the controller measured.
+    pub x_measured: Section,
+    pub u: Controls,
+    pub u_planned: Controls,
+    /// Stance toe of this step [m].
+    pub foothold: f64,
+    /// True terrain cost there.
+    pub foothold_cost: f64,
+    /// Plant energy at the touchdown [J] (`q⁻`, stance toe `x[3]`).
+    pub energy: f64,
+    /// Energy minus the passive gait's at the same foothold [J].
+    pub energy_deviation: f64,
+    /// max over `θst, θ̇st, θ̇sw` of `|x − x_ref|` [rad, rad/s].
+    pub deviation: f64,
+    /// `∫ τ² dt` [N²·m²·s].
+    pub torque_sq: f64,
+    /// The outcome label: `impact`, `fell: …`, `no_impact`.
+    pub outcome: String,
+    pub replan: Option<Replan>,
+}
+
+/// Everything a walk produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Walk {
+    pub controller: String,
+    pub outcome: WalkOutcome,
+    pub steps: Vec<StepLog>,
+    pub samples: Vec<Sample>,
+    /// Each step's predicted footholds, `(step, footholds of steps step, step+1, …)`.
+    pub plans: Vec<(usize, Vec<f64>)>,
+    /// Disturbances that acted (for the report).
+    pub disturbances: Vec<crate::report::Disturbance>,
+    /// State after the last completed step.
+    pub x_final: Section,
+    /// The passive gait's section state (the reference of the deviations).
+    pub x_ref: Section,
+}
+
+/// Aggregates for the comparison table.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct WalkSummary {
+    pub controller: String,
+    pub outcome: String,
+    pub fell: bool,
+    /// Steps completed before the end or the fall.
+    pub steps_walked: usize,
+    pub total_foothold_cost: f64,
+    pub worst_foothold_cost: f64,
+    /// `Σ (ι1 + ι2)` [N·s].
+    pub impulse_total: f64,
+    /// `Σ ∫ τ² dt` [N²·m²·s].
+    pub torque_sq_total: f64,
+    /// `Σ ½ uᵀ R u` with the scenario's effort weights.
+    pub effort_cost: f64,
+    /// Steps after the (first) push until the deviation from the passive gait
+    /// is within the recovery tolerance; `None` when there was no push or no
+    /// recovery.
+    pub recovery_steps: Option<usize>,
+    pub max_deviation: f64,
+    pub mean_iterations: Option<f64>,
+    pub replans_not_converged: usize,
+}
+
+impl Walk {
+    /// Deviation of the state after the last step from the passive gait;
+    /// infinite after a fall.
+    pub fn final_deviation(&self) -> f64 {
+        match self.outcome {
+            WalkOutcome::Completed { .. } => deviation(&self.x_final, &self.x_ref),
+            WalkOutcome::Fell { .. } => f64::INFINITY,
+        }
+    }
+
+    /// The comparison numbers.
+    pub fn summary(&self, settings: &MpcSettings, disturbances: &Disturbances) -> WalkSummary {
+        let completed: Vec<&StepLog> = self.steps.iter().filter(|s| s.outcome == "impact").collect();
+        let c = &settings.cost;
+        let effort = |u: &Controls| {
+            0.5 * (c.r_impulse * (u[0] * u[0] + u[1] * u[1])
+                + c.r_kp * (u[2] * u[2] + u[3] * u[3])
+                + c.r_kd * (u[4] * u[4] + u[5] * u[5]))
+        };
+        let first_push = disturbances.pushes.iter().map(|p| p.step).min();
+        // Deviation at touchdown n + 1 is the state after step n.
+        let recovery_steps = first_push.and_then(|k| {
+            self.steps
+                .iter()
+                .skip(k + 1)
+                .map(|s| (s.step, s.deviation))
+                .chain(std::iter::once((self.steps.len(), self.final_deviation())))
+                .find(|&(_, d)| d <= settings.recovery_tolerance)
+                .map(|(n, _)| n - k)
+        });
+        let replans: Vec<&Replan> = self.steps.iter().filter_map(|s| s.replan.as_ref()).collect();
+        WalkSummary {
+            controller: self.controller.clone(),
+            outcome: self.outcome.describe(),
+            fell: matches!(self.outcome, WalkOutcome::Fell { .. }),
+            steps_walked: completed.len(),
+            total_foothold_cost: self.steps.iter().map(|s| s.foothold_cost).sum(),
+            worst_foothold_cost: self.steps.iter().map(|s| s.foothold_cost).fold(0.0, f64::max),
+            impulse_total: self.steps.iter().map(|s| s.u[0] + s.u[1]).sum(),
+            torque_sq_total: self.steps.iter().map(|s| s.torque_sq).sum(),
+            effort_cost: self.steps.iter().map(|s| effort(&s.u)).sum(),
+            recovery_steps,
+            max_deviation: self.steps.iter().map(|s| s.deviation).fold(0.0, f64::max),
+            mean_iterations: (!replans.is_empty())
+                .then(|| replans.iter().map(|r| r.iterations as f64).sum::<f64>() / replans.len() as f64),
+            replans_not_converged: replans.iter().filter(|r| r.status != Status::Converged).count(),
+        }
+    }
+}
+
+/// max over `θst, θ̇st, θ̇sw` of `|x − x_ref|`.
+pub fn deviation(x: &Section, x_ref: &Section) -> f64 {
+    (0..3).map(|i| (x[i] - x_ref[i]).abs()).fold(0.0, f64::max)
+}
+
+/// Box–Muller standard normal from two uniforms in (0, 1].
+fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
+    let uniform = |rng: &mut ChaCha8Rng| ((rng.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64;
+    let (u1, u2) = (uniform(rng), uniform(rng));
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// Walk `setup.settings.steps` steps on `ground` with `controller`.
+/// `Err` only for an invalid setup; a fall is [`WalkOutcome::Fell`].
+/// `progress` is called after every step with the step's log.
+pub fn walk<G: Ground>(
+    setup: &WalkSetup,
+    ground: &G,
+    kind: &ControllerKind,
+    progress: &mut dyn FnMut(&StepLog),
+) -> Result<Walk, Error> {
+    let s = &setup.settings;
+    s.validate()?;
+    setup.disturbances.validate()?;
+    let d = &setup.disturbances;
+    let mut controller = match kind {
+        ControllerKind::Unified => Controller::Unified(Box::new(Unified::new(&setup.walker, s)?)),
+        ControllerKind::Passive => Controller::Passive,
+        ControllerKind::FootholdsFirst(fs) => {
+            Controller::FootholdsFirst(Box::new(FootholdsFirst::new(&setup.walker, s, fs)?))
+        }
+    };
+    let plant = &setup.plant;
+    let model = plant.model();
+    let x_ref = setup.walker.gait().section;
+    let mut rng = d.noise.map(|n| ChaCha8Rng::seed_from_u64(n.seed));
+    let mut records = Vec::with_capacity(4096);
+    let reveals = ground.reveals();
+    let mut walk = Walk {
+        controller: kind.name().to_string(),
+        outcome: WalkOutcome::Completed { steps: s.steps },
+        steps: Vec::with_capacity(s.steps),
+        samples: Vec::new(),
+        plans: Vec::with_capacity(s.steps),
+        disturbances: Vec::new(),
+        x_final: setup.x0,
+        x_ref,
+    };
+    let dt_frame = 1.0 / s.frame_rate;
+    let mut x = setup.x0;
+    let mut t = 0.0;
+    for n in 0..s.steps {
+        for slip in d.slips.iter().filter(|sl| sl.step == n) {
+            x[3] += slip.distance;
+            walk.disturbances.push(crate::report::Disturbance {
+                step: n,
+                t,
+                kind: "slip".into(),
+                magnitude: slip.distance,
+                label: format!("slip {:+.3} m", slip.distance),
+            });
+        }
+        for (_, label) in reveals.iter().filter(|(k, _)| *k == n) {
+            walk.disturbances.push(crate::report::Disturbance {
+                step: n,
+                t,
+                kind: "obstacle".into(),
+                magnitude: 1.0,
+                label: label.clone(),
+            });
+        }
+        let mut x_meas = x;
+        if let (Some(rng), Some(noise)) = (rng.as_mut(), d.noise.as_ref()) {
+            for i in 0..4 {
+                x_meas[i] += noise.std[i] * standard_normal(rng);
+            }
+        }
+        let foothold_meas = x_meas[3] + model.step_length(&model.lift(&x_meas));
+        let decision = match &mut controller {
+            Controller::Unified(c) => c.decide(&x_meas, ground.view(n, foothold_meas))?,
+            Controller::Passive => Decision {
+                u: Controls::zeros(),
+                u_planned: Controls::zeros(),
+                footholds: Vec::new(),
+                replan: None,
+            },
+            Controller::FootholdsFirst(c) => c.decide(&x_meas, &ground.view(n, foothold_meas)),
+        };
+        if !decision.footholds.is_empty() {
+            walk.plans.push((n, decision.footholds.clone()));
+        }
+        let u = decision.u;
+        let push = d.pushes.iter().find(|p| p.step == n);
+        let ps = plant.step(&x, &u, push, &mut records);
+        if let (Some(p), Some(tp)) = (push, ps.push_time) {
+            walk.disturbances.push(crate::report::Disturbance {
+                step: n,
+                t: t + tp,
+                kind: "push".into(),
+                magnitude: p.impulse,
+                label: format!("push {:+.2} N·s", p.impulse),
+            });
+        }
+        let foothold = x[3] + model.step_length(&model.lift(&x));
+        let q_minus = model.lift(&x);
+        let energy = model.energy(&q_minus, x[3]);
+        let mut x_ref_here = x_ref;
+        x_ref_here[3] = x[3];
+        let energy_ref = model.energy(&model.lift(&x_ref_here), x[3]);
+        // Samples: the exact post-impact frame, the fixed-rate grid, the exact end.
+        walk.samples.push(Sample { t, step: n, stance_toe: foothold, q: ps.q_plus });
+        let mut next_grid = ((t / dt_frame).floor() + 1.0) * dt_frame;
+        for r in &records {
+            while next_grid < t + r.t1 {
+                let local = next_grid - t;
+                if local > r.t0 {
+                    let sfrac = ((local - r.t0) / (r.t1 - r.t0)).clamp(0.0, 1.0);
+                    walk.samples.push(Sample { t: next_grid, step: n, stance_toe: foothold, q: hermite(r, sfrac) });
+                }
+                next_grid += dt_frame;
+            }
+        }
+        let (duration, end_q) = match &ps.outcome {
+            StepOutcome::Impact(st) => (st.time, st.q_minus),
+            StepOutcome::Fell { time, q, .. } | StepOutcome::NoImpact { time, q } => (*time, *q),
+        };
+        walk.samples.push(Sample { t: t + duration, step: n, stance_toe: foothold, q: end_q });
+        let log = StepLog {
+            step: n,
+            t_start: t,
+            duration,
+            x,
+            x_measured: x_meas,
+            u,
+            u_planned: decision.u_planned,
+            foothold,
+            foothold_cost: ground.cost(foothold),
+            energy,
+            energy_deviation: energy - energy_ref,
+            deviation: deviation(&x, &x_ref),
+            torque_sq: ps.torque_sq,
+            outcome: ps.outcome.label(),
+            replan: decision.replan,
+        };
+        progress(&log);
+        walk.steps.push(log);
+        match ps.outcome {
+            StepOutcome::Impact(st) => {
+                x = st.x_next;
+                t += st.time;
+                walk.x_final = x;
+            }
+            StepOutcome::Fell { reason, time, .. } => {
+                walk.outcome = WalkOutcome::Fell { step: n, time: t + time, reason: reason.describe().to_string() };
+                break;
+            }
+            StepOutcome::NoImpact { time, .. } => {
+                walk.outcome =
+                    WalkOutcome::Fell { step: n, time: t + time, reason: "no touchdown within the time limit".into() };
+                break;
+            }
+        }
+    }
+    Ok(walk)
+}
