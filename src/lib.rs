@@ -27,11 +27,13 @@ pub mod linearize;
 pub mod models;
 pub mod mpc;
 pub mod planner;
+pub mod output;
 pub mod reference;
 pub mod report;
 pub mod return_map;
 pub mod scenario;
 pub mod baseline;
+pub mod simulate;
 pub mod terrain;
 
 pub use error::Error;
