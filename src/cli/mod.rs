@@ -3,6 +3,7 @@
 
 mod gait;
 mod terrain;
+mod walk;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -30,6 +31,8 @@ enum Command {
     Linearize(gait::LinearizeArgs),
     /// Terrain cost maps: draw (`show`) and generate (`generate`).
     Terrain(terrain::TerrainArgs),
+    /// Walk a scenario with the unified MPC (and, with --compare, the baselines).
+    Walk(walk::WalkArgs),
 }
 
 pub fn run() -> ExitCode {
@@ -40,6 +43,7 @@ pub fn run() -> ExitCode {
         Command::Simulate(args) => gait::simulate_cmd(args),
         Command::Linearize(args) => gait::linearize(args),
         Command::Terrain(args) => terrain::run(args),
+        Command::Walk(args) => walk::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
