@@ -4,6 +4,7 @@
 mod gait;
 mod terrain;
 mod walk;
+mod plan;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -33,6 +34,8 @@ enum Command {
     Terrain(terrain::TerrainArgs),
     /// Walk a scenario with the unified MPC (and, with --compare, the baselines).
     Walk(walk::WalkArgs),
+    /// One open-loop plan (the paper's 10-step experiment, Fig. 7-8).
+    Plan(plan::PlanArgs),
 }
 
 pub fn run() -> ExitCode {
@@ -44,6 +47,7 @@ pub fn run() -> ExitCode {
         Command::Linearize(args) => gait::linearize(args),
         Command::Terrain(args) => terrain::run(args),
         Command::Walk(args) => walk::run(args),
+        Command::Plan(args) => plan::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
