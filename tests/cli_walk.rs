@@ -1,0 +1,108 @@
+//! `stepwise walk` and `stepwise plan` end to end: outputs, determinism,
+//! errors that write nothing, falls in the summary.
+
+use std::path::Path;
+use std::process::Command;
+
+const BYTE_COMPARED: [&str; 6] =
+    ["steps.csv", "trajectory.csv", "plans.csv", "iterations.csv", "summary.json", "report.html"];
+
+fn stepwise(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_stepwise")).args(args).output().unwrap()
+}
+
+/// The default scenario shortened to `steps`, with sensor noise, written to `dir`.
+fn short_scenario(dir: &Path, steps: usize, extra: &str) -> String {
+    let text = stepwise::scenario::DEFAULT.replace("steps = 30", &format!("steps = {steps}"));
+    let text = format!("{text}\n[noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n{extra}");
+    let path = dir.join("short.toml");
+    std::fs::write(&path, text).unwrap();
+    path.display().to_string()
+}
+
+#[test]
+fn walk_writes_every_file_and_the_same_scenario_gives_the_same_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_scenario(tmp.path(), 8, "");
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    for out in [&a, &b] {
+        let o = stepwise(&["walk", "--scenario", &scenario, "--out", out.to_str().unwrap(), "--quiet", "--compare"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    for name in BYTE_COMPARED {
+        let (x, y) = (std::fs::read(a.join(name)).unwrap(), std::fs::read(b.join(name)).unwrap());
+        assert!(!x.is_empty(), "{name} is empty");
+        assert!(x == y, "{name} differs between two runs of the same scenario");
+    }
+    // Timings are the one non-deterministic file; they exist but are not compared.
+    assert!(a.join("timings.csv").exists());
+    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap();
+    let runs = summary["runs"].as_array().unwrap();
+    let names: Vec<&str> = runs.iter().map(|r| r["controller"].as_str().unwrap()).collect();
+    assert_eq!(names, ["unified", "footholds-first", "passive"]);
+    let steps = std::fs::read_to_string(a.join("steps.csv")).unwrap();
+    assert_eq!(steps.lines().count(), 1 + 3 * 8);
+    // No temporary files left behind.
+    for entry in std::fs::read_dir(&a).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        assert!(!name.ends_with(".tmp"), "left over {name}");
+    }
+}
+
+#[test]
+fn a_bad_scenario_fails_naming_file_line_and_key_and_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("bad.toml");
+    std::fs::write(&path, "[walk]\nsteps = 5\nhorizon = 0\n").unwrap();
+    let out = tmp.path().join("out");
+    let o = stepwise(&["walk", "--scenario", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("bad.toml line 3: walk.horizon = 0"), "{err}");
+    assert!(!out.exists(), "nothing may be written on error");
+}
+
+#[test]
+fn a_missing_terrain_file_fails_and_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("s.toml");
+    std::fs::write(&path, "[terrain]\ncsv = \"missing.csv\"\n").unwrap();
+    let out = tmp.path().join("out");
+    let o = stepwise(&["walk", "--scenario", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing.csv"));
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_plant_fall_is_reported_in_the_summary_not_a_crash() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = stepwise::scenario::DEFAULT
+        .replace("steps = 30", "steps = 6")
+        .replace("step = 6\ntime = 0.25", "step = 2\ntime = 0.25")
+        .replace("impulse = 2.0", "impulse = -40.0");
+    let path = tmp.path().join("fall.toml");
+    std::fs::write(&path, text).unwrap();
+    let out = tmp.path().join("out");
+    let o = stepwise(&["walk", "--scenario", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let run = &summary["runs"][0];
+    assert_eq!(run["fell"], true);
+    assert_eq!(run["steps_walked"], 2);
+    assert!(run["outcome"].as_str().unwrap().starts_with("fell at step 2"));
+    assert!(out.join("report.html").exists());
+}
+
+#[test]
+fn plan_writes_the_paper_experiment() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("plan");
+    let o = stepwise(&["plan", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let plan: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("plan.json")).unwrap()).unwrap();
+    assert!(plan["optimised_terrain_cost"].as_f64().unwrap() < 0.5 * plan["nominal_terrain_cost"].as_f64().unwrap());
+    for name in ["footholds.csv", "iterations.csv", "steps.csv"] {
+        assert!(std::fs::read(out.join(name)).unwrap().len() > 10);
+    }
+}

@@ -1,0 +1,85 @@
+//! Scenario files: the embedded ones build; bad ones are errors naming the
+//! file, the line and the key.
+
+use std::path::Path;
+use stepwise::scenario::{Scenario, ScenarioError};
+
+fn parse(text: &str) -> Result<Scenario, ScenarioError> {
+    Scenario::from_str(text, "bad.toml", Path::new("."))
+}
+
+fn message(text: &str) -> String {
+    parse(text).map(|_| ()).unwrap_err().to_string()
+}
+
+#[test]
+fn embedded_default_and_paper_scenarios_build() {
+    let d = Scenario::default_scenario().unwrap();
+    assert_eq!(d.setup.settings.steps, 30);
+    assert_eq!(d.setup.settings.horizon, 10);
+    assert_eq!(d.setup.disturbances.pushes.len(), 1);
+    assert!((d.setup.walker.model().params().slope - 3f64.to_radians()).abs() < 1e-15);
+    let step = d.setup.walker.gait().step_length;
+    // Bad patches lie on passive footholds (foothold n at n · step).
+    for n in [4.0, 9.0, 14.0, 22.0] {
+        assert!(stepwise::mpc::Ground::cost(&d.ground, n * step) > 2.9, "patch on passive foothold {n}");
+    }
+    assert_eq!(stepwise::mpc::Ground::reveals(&d.ground).len(), 1, "one late obstacle");
+    let p = Scenario::paper().unwrap();
+    assert_eq!(p.setup.settings.horizon, 10);
+}
+
+#[test]
+fn an_unknown_key_names_file_line_and_key() {
+    let m = message("[walk]\nsteps = 5\nhorizn = 3\n");
+    assert!(m.starts_with("bad.toml line 3: horizn"), "{m}");
+    assert!(m.contains("unknown field"), "{m}");
+    let m = message("seed = 1\nbogus = 2\n");
+    assert!(m.starts_with("bad.toml line 2: bogus"), "{m}");
+}
+
+#[test]
+fn a_wrong_type_names_the_line_and_key() {
+    let m = message("[walk]\n\nhorizon = \"ten\"\n");
+    assert!(m.starts_with("bad.toml line 3: horizon"), "{m}");
+}
+
+#[test]
+fn horizon_zero_or_absurd_is_a_clear_error() {
+    let m = message("[walk]\nsteps = 5\nhorizon = 0\n");
+    assert_eq!(m, "bad.toml line 3: walk.horizon = 0: must be at least 1 step");
+    let m = message("[walk]\nhorizon = 5000\n");
+    assert!(m.starts_with("bad.toml line 2: walk.horizon = 5000: absurd"), "{m}");
+}
+
+#[test]
+fn out_of_range_values_name_their_key_and_line() {
+    let m = message("[[pushes]]\nstep = 1\ntime = 0.1\nimpulse = 1.0\n\n[[pushes]]\nstep = 2\ntime = -1.0\nimpulse = 1.0\n");
+    assert!(m.starts_with("bad.toml line 8: pushes[1].time = -1"), "{m}");
+    let m = message("[model]\nslope = -0.1\n");
+    assert!(m.starts_with("bad.toml line 2: model.slope = -0.1"), "{m}");
+    let m = message("[cost]\nw_terrain = -1.0\n");
+    assert!(m.starts_with("bad.toml line 2: cost.w_terrain = -1"), "{m}");
+    let m = message("[walk]\nsteps = 0\n");
+    assert!(m.starts_with("bad.toml line 2: walk.steps = 0"), "{m}");
+}
+
+#[test]
+fn a_missing_terrain_file_is_a_clear_error() {
+    let m = message("[terrain]\ncsv = \"no/such/terrain.csv\"\n");
+    assert!(m.contains("terrain") && m.contains("no/such/terrain.csv"), "{m}");
+}
+
+#[test]
+fn a_missing_scenario_file_names_it() {
+    let err = Scenario::load(Path::new("no/such/scenario.toml")).unwrap_err();
+    assert!(err.to_string().starts_with("no/such/scenario.toml: "), "{err}");
+}
+
+#[test]
+fn plant_mismatch_and_noise_are_read() {
+    let sc = parse("seed = 9\n[plant]\nmh = 10.5\n[noise]\nstd = [0.001, 0.0, 0.0, 0.0]\n").unwrap();
+    assert_eq!(sc.setup.plant.model().params().mh, 10.5);
+    assert_eq!(sc.setup.walker.model().params().mh, 10.0);
+    assert_eq!(sc.setup.disturbances.noise.unwrap().seed, 9);
+}
