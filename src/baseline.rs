@@ -81,15 +81,33 @@ impl Default for FootholdsFirstSettings {
 impl FootholdsFirstSettings {
     /// Check ranges.
     pub fn validate(&self) -> Result<(), Error> {
-        let bad = |field, value: f64, reason| Err(Error::InvalidParameter { field, value, reason });
+        let bad = |field, value: f64, reason| {
+            Err(Error::InvalidParameter {
+                field,
+                value,
+                reason,
+            })
+        };
         if !(self.step_min_fraction > 0.0 && self.step_min_fraction <= 1.0) {
-            return bad("step_min_fraction", self.step_min_fraction, "must be in (0, 1]");
+            return bad(
+                "step_min_fraction",
+                self.step_min_fraction,
+                "must be in (0, 1]",
+            );
         }
         if !(self.step_max_fraction >= 1.0 && self.step_max_fraction <= 2.0) {
-            return bad("step_max_fraction", self.step_max_fraction, "must be in [1, 2]");
+            return bad(
+                "step_max_fraction",
+                self.step_max_fraction,
+                "must be in [1, 2]",
+            );
         }
         if !(self.step_spacing >= 1e-3 && self.step_spacing <= 0.1) {
-            return bad("step_spacing", self.step_spacing, "must be in [0.001, 0.1] m");
+            return bad(
+                "step_spacing",
+                self.step_spacing,
+                "must be in [0.001, 0.1] m",
+            );
         }
         for (field, v) in [
             ("w_nominal", self.w_nominal),
@@ -125,7 +143,11 @@ pub struct FootholdsFirst {
 impl FootholdsFirst {
     /// Linearise the walker at its passive gait (analytic, accurate) and
     /// set up the fixed tracking QP.
-    pub fn new(walker: &Walker, mpc: &MpcSettings, settings: &FootholdsFirstSettings) -> Result<FootholdsFirst, Error> {
+    pub fn new(
+        walker: &Walker,
+        mpc: &MpcSettings,
+        settings: &FootholdsFirstSettings,
+    ) -> Result<FootholdsFirst, Error> {
         settings.validate()?;
         let gait = walker.gait();
         let (_, jac) = walker.linearize(Linearizer::Analytic, &gait.section, &Controls::zeros())?;
@@ -173,7 +195,9 @@ impl FootholdsFirst {
         let l_prev = self.model.step_length(&self.model.lift(x));
         let f0 = x[3] + l_prev;
         let d = s.step_spacing;
-        let m_min = (s.step_min_fraction * self.step_passive / d).round().max(1.0) as usize;
+        let m_min = (s.step_min_fraction * self.step_passive / d)
+            .round()
+            .max(1.0) as usize;
         let m_max = ((s.step_max_fraction * self.step_passive / d).round() as usize).max(m_min);
         let nl = m_max - m_min + 1;
         let len = |j: usize| (m_min + j) as f64 * d;
@@ -217,7 +241,9 @@ impl FootholdsFirst {
             }
         }
         let last = &value[n - 1];
-        let mut best = (0..np * nl).min_by(|&a, &b| last[a].total_cmp(&last[b])).unwrap_or(0);
+        let mut best = (0..np * nl)
+            .min_by(|&a, &b| last[a].total_cmp(&last[b]))
+            .unwrap_or(0);
         let mut lengths = vec![0.0; n];
         for k in (0..n).rev() {
             let (p, j) = (best / nl, best % nl);
@@ -247,11 +273,23 @@ impl FootholdsFirst {
         let mut target = SVector::<f64, 4>::zeros();
         target[0] = theta_target - self.x_ref[0];
         let g = self.b.transpose() * self.w * (self.a * dx - target);
-        let u = match solve_box_qp(&self.h, &g, &self.lower, &self.upper, &Controls::zeros(), &BoxQpSettings::default()) {
+        let u = match solve_box_qp(
+            &self.h,
+            &g,
+            &self.lower,
+            &self.upper,
+            &Controls::zeros(),
+            &BoxQpSettings::default(),
+        ) {
             Ok(qp) => qp.x,
             Err(_) => Controls::zeros(),
         };
         let u = u.zip_zip_map(&self.lower, &self.upper, |v, lo, hi| v.max(lo).min(hi));
-        Decision { u, u_planned: u, footholds, replan: None }
+        Decision {
+            u,
+            u_planned: u,
+            footholds,
+            replan: None,
+        }
     }
 }

@@ -45,7 +45,9 @@ use crate::models::compass_gait::{CompassGait, ControlBounds, Controls, Params, 
 use crate::planner::{PlannerSettings, WalkerDynamics};
 use crate::report::TerrainProfile;
 use crate::return_map::{ReturnMap, StepOutcome, Swinging};
-use crate::terrain::{LocalModelSettings, LocalQuadratic, PerceptionWindow, TerrainMap, TerrainTimeline};
+use crate::terrain::{
+    LocalModelSettings, LocalQuadratic, PerceptionWindow, TerrainMap, TerrainTimeline,
+};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use std::time::Instant;
@@ -160,12 +162,22 @@ pub const MAX_STEPS: usize = 100_000;
 impl MpcSettings {
     /// Check ranges. The error names the field and value.
     pub fn validate(&self) -> Result<(), Error> {
-        let bad = |field, value: f64, reason| Err(Error::InvalidParameter { field, value, reason });
+        let bad = |field, value: f64, reason| {
+            Err(Error::InvalidParameter {
+                field,
+                value,
+                reason,
+            })
+        };
         if self.horizon == 0 {
             return bad("horizon", 0.0, "must be at least 1 step");
         }
         if self.horizon > crate::ilqr::MAX_HORIZON {
-            return bad("horizon", self.horizon as f64, "exceeds the maximum of 1000 steps");
+            return bad(
+                "horizon",
+                self.horizon as f64,
+                "exceeds the maximum of 1000 steps",
+            );
         }
         if self.steps == 0 || self.steps > MAX_STEPS {
             return bad("steps", self.steps as f64, "must be in 1..=100000");
@@ -174,7 +186,11 @@ impl MpcSettings {
             return bad("frame_rate", self.frame_rate, "must be in (0, 10000] Hz");
         }
         if !(self.recovery_tolerance.is_finite() && self.recovery_tolerance > 0.0) {
-            return bad("recovery_tolerance", self.recovery_tolerance, "must be finite and > 0");
+            return bad(
+                "recovery_tolerance",
+                self.recovery_tolerance,
+                "must be finite and > 0",
+            );
         }
         self.solver.validate()?;
         self.cost.validate()?;
@@ -228,7 +244,13 @@ pub struct Disturbances {
 impl Disturbances {
     /// Check ranges; the field is named with its index.
     pub fn validate(&self) -> Result<(), Error> {
-        let bad = |field, value: f64, reason| Err(Error::InvalidParameter { field, value, reason });
+        let bad = |field, value: f64, reason| {
+            Err(Error::InvalidParameter {
+                field,
+                value,
+                reason,
+            })
+        };
         for p in &self.pushes {
             if !(p.time.is_finite() && p.time >= 0.0) {
                 return bad("push.time", p.time, "must be finite and >= 0");
@@ -275,8 +297,14 @@ pub struct PlantStep {
 impl Plant {
     /// A plant with parameters `params` tracking the PD reference of
     /// `controller` (the planner's walker), integrated with `settings`.
-    pub fn new(params: Params, bounds: ControlBounds, controller: &Walker, settings: Settings) -> Result<Plant, Error> {
-        let model = CompassGait::new(params, bounds)?.with_reference(controller.model().reference().clone());
+    pub fn new(
+        params: Params,
+        bounds: ControlBounds,
+        controller: &Walker,
+        settings: Settings,
+    ) -> Result<Plant, Error> {
+        let model = CompassGait::new(params, bounds)?
+            .with_reference(controller.model().reference().clone());
         // Reuse the walker's validation of integrator settings.
         controller.with_settings(settings)?;
         Ok(Plant { model, settings })
@@ -299,7 +327,13 @@ impl Plant {
 
     /// One step from `x` with `u`, a push if given; every accepted
     /// integrator step is pushed to `records` (cleared first).
-    pub fn step(&self, x: &Section, u: &Controls, push: Option<&Push>, records: &mut Vec<StepRecord<State>>) -> PlantStep {
+    pub fn step(
+        &self,
+        x: &Section,
+        u: &Controls,
+        push: Option<&Push>,
+        records: &mut Vec<StepRecord<State>>,
+    ) -> PlantStep {
         records.clear();
         let q_plus = self.model.reset(&self.model.lift(x), u);
         let map = self.map();
@@ -312,7 +346,8 @@ impl Plant {
                 let p = push.map_or([0.0, 0.0], |p| [p.impulse, p.vertical]);
                 let q_pushed = self.model.hip_impulse(&q, p);
                 push_time = Some(time);
-                match map.swing::<4, 4, 6>(x, time, &q_pushed, u, f64::INFINITY, Some(&mut observe)) {
+                match map.swing::<4, 4, 6>(x, time, &q_pushed, u, f64::INFINITY, Some(&mut observe))
+                {
                     Swinging::Ended(o) => o,
                     Swinging::Paused { time, q } => StepOutcome::NoImpact { time, q },
                 }
@@ -334,7 +369,12 @@ impl Plant {
                 h / 6.0 * (f(r.t0, &r.y0) + 4.0 * f(r.t0 + 0.5 * h, &ym) + f(r.t1, &r.y1))
             })
             .sum();
-        PlantStep { outcome, q_plus, push_time, torque_sq }
+        PlantStep {
+            outcome,
+            q_plus,
+            push_time,
+            torque_sq,
+        }
     }
 }
 
@@ -459,14 +499,21 @@ impl Unified {
         let start = Instant::now();
         let mut cold_restart = false;
         let mut status = if self.cold {
-            self.solver.solve(&x_plan, &self.guess, &self.dynamics, &cost)?.status
+            self.solver
+                .solve(&x_plan, &self.guess, &self.dynamics, &cost)?
+                .status
         } else {
             self.solver.shift(self.tail);
-            self.solver.solve_warm(&x_plan, &self.dynamics, &cost)?.status
+            self.solver
+                .solve_warm(&x_plan, &self.dynamics, &cost)?
+                .status
         };
         if status == Status::InitialRolloutFailed && !self.cold {
             cold_restart = true;
-            status = self.solver.solve(&x_plan, &self.guess, &self.dynamics, &cost)?.status;
+            status = self
+                .solver
+                .solve(&x_plan, &self.guess, &self.dynamics, &cost)?
+                .status;
         }
         let time_s = start.elapsed().as_secs_f64();
         let (lower, upper) = self.dynamics.walker().model().bounds().vectors();
@@ -477,14 +524,22 @@ impl Unified {
             (Controls::zeros(), Controls::zeros())
         } else {
             let u0 = sol.us[0];
-            (u0, (u0 + sol.k_fb[0] * (x - sol.xs[0])).zip_zip_map(&lower, &upper, |v, l, h| v.max(l).min(h)))
+            (
+                u0,
+                (u0 + sol.k_fb[0] * (x - sol.xs[0]))
+                    .zip_zip_map(&lower, &upper, |v, l, h| v.max(l).min(h)),
+            )
         };
         self.predicted = if self.plan_from == PlanFrom::Predicted {
             crate::ilqr::Dynamics::step(&self.dynamics, x, &u)
         } else {
             None
         };
-        let footholds = if failed { Vec::new() } else { sol.xs[1..].iter().map(|x| x[3]).collect() };
+        let footholds = if failed {
+            Vec::new()
+        } else {
+            sol.xs[1..].iter().map(|x| x[3]).collect()
+        };
         Ok(Decision {
             u,
             u_planned,
@@ -526,9 +581,20 @@ impl WalkSetup {
     /// passive gait with the first foothold at `s = 0`, no disturbances.
     pub fn passive_start(settings: MpcSettings) -> Result<WalkSetup, Error> {
         let walker = Walker::default_walker()?;
-        let plant = Plant::new(*walker.model().params(), *walker.model().bounds(), &walker, Settings::accurate())?;
+        let plant = Plant::new(
+            *walker.model().params(),
+            *walker.model().bounds(),
+            &walker,
+            Settings::accurate(),
+        )?;
         let x0 = start_state(&walker, 0.0);
-        Ok(WalkSetup { walker, plant, x0, settings, disturbances: Disturbances::default() })
+        Ok(WalkSetup {
+            walker,
+            plant,
+            x0,
+            settings,
+            disturbances: Disturbances::default(),
+        })
     }
 }
 
@@ -545,7 +611,11 @@ pub enum WalkOutcome {
     /// Every step taken.
     Completed { steps: usize },
     /// The plant fell during step `step`, `time` [s] after the start of the walk.
-    Fell { step: usize, time: f64, reason: String },
+    Fell {
+        step: usize,
+        time: f64,
+        reason: String,
+    },
 }
 
 impl WalkOutcome {
@@ -553,7 +623,9 @@ impl WalkOutcome {
     pub fn describe(&self) -> String {
         match self {
             WalkOutcome::Completed { steps } => format!("walked {steps} steps"),
-            WalkOutcome::Fell { step, time, reason } => format!("fell at step {step} (t = {time:.3} s): {reason}"),
+            WalkOutcome::Fell { step, time, reason } => {
+                format!("fell at step {step} (t = {time:.3} s): {reason}")
+            }
         }
     }
 }
@@ -643,7 +715,11 @@ impl Walk {
 
     /// The comparison numbers.
     pub fn summary(&self, settings: &MpcSettings, disturbances: &Disturbances) -> WalkSummary {
-        let completed: Vec<&StepLog> = self.steps.iter().filter(|s| s.outcome == "impact").collect();
+        let completed: Vec<&StepLog> = self
+            .steps
+            .iter()
+            .filter(|s| s.outcome == "impact")
+            .collect();
         let c = &settings.cost;
         let effort = |u: &Controls| {
             0.5 * (c.r_impulse * (u[0] * u[0] + u[1] * u[1])
@@ -661,22 +737,34 @@ impl Walk {
                 .find(|&(_, d)| d <= settings.recovery_tolerance)
                 .map(|(n, _)| n - k)
         });
-        let replans: Vec<&Replan> = self.steps.iter().filter_map(|s| s.replan.as_ref()).collect();
+        let replans: Vec<&Replan> = self
+            .steps
+            .iter()
+            .filter_map(|s| s.replan.as_ref())
+            .collect();
         WalkSummary {
             controller: self.controller.clone(),
             outcome: self.outcome.describe(),
             fell: matches!(self.outcome, WalkOutcome::Fell { .. }),
             steps_walked: completed.len(),
             total_foothold_cost: self.steps.iter().map(|s| s.foothold_cost).sum(),
-            worst_foothold_cost: self.steps.iter().map(|s| s.foothold_cost).fold(0.0, f64::max),
+            worst_foothold_cost: self
+                .steps
+                .iter()
+                .map(|s| s.foothold_cost)
+                .fold(0.0, f64::max),
             impulse_total: self.steps.iter().map(|s| s.u[0] + s.u[1]).sum(),
             torque_sq_total: self.steps.iter().map(|s| s.torque_sq).sum(),
             effort_cost: self.steps.iter().map(|s| effort(&s.u)).sum(),
             recovery_steps,
             max_deviation: self.steps.iter().map(|s| s.deviation).fold(0.0, f64::max),
-            mean_iterations: (!replans.is_empty())
-                .then(|| replans.iter().map(|r| r.iterations as f64).sum::<f64>() / replans.len() as f64),
-            replans_not_converged: replans.iter().filter(|r| r.status != Status::Converged).count(),
+            mean_iterations: (!replans.is_empty()).then(|| {
+                replans.iter().map(|r| r.iterations as f64).sum::<f64>() / replans.len() as f64
+            }),
+            replans_not_converged: replans
+                .iter()
+                .filter(|r| r.status != Status::Converged)
+                .count(),
         }
     }
 }
@@ -688,7 +776,8 @@ pub fn deviation(x: &Section, x_ref: &Section) -> f64 {
 
 /// Box–Muller standard normal from two uniforms in (0, 1].
 fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
-    let uniform = |rng: &mut ChaCha8Rng| ((rng.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64;
+    let uniform =
+        |rng: &mut ChaCha8Rng| ((rng.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64;
     let (u1, u2) = (uniform(rng), uniform(rng));
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
@@ -791,14 +880,24 @@ pub fn walk<G: Ground>(
         x_ref_here[3] = x[3];
         let energy_ref = model.energy(&model.lift(&x_ref_here), x[3]);
         // Samples: the exact post-impact frame, the fixed-rate grid, the exact end.
-        walk.samples.push(Sample { t, step: n, stance_toe: foothold, q: ps.q_plus });
+        walk.samples.push(Sample {
+            t,
+            step: n,
+            stance_toe: foothold,
+            q: ps.q_plus,
+        });
         let mut next_grid = ((t / dt_frame).floor() + 1.0) * dt_frame;
         for r in &records {
             while next_grid < t + r.t1 {
                 let local = next_grid - t;
                 if local > r.t0 {
                     let sfrac = ((local - r.t0) / (r.t1 - r.t0)).clamp(0.0, 1.0);
-                    walk.samples.push(Sample { t: next_grid, step: n, stance_toe: foothold, q: hermite(r, sfrac) });
+                    walk.samples.push(Sample {
+                        t: next_grid,
+                        step: n,
+                        stance_toe: foothold,
+                        q: hermite(r, sfrac),
+                    });
                 }
                 next_grid += dt_frame;
             }
@@ -807,7 +906,12 @@ pub fn walk<G: Ground>(
             StepOutcome::Impact(st) => (st.time, st.q_minus),
             StepOutcome::Fell { time, q, .. } | StepOutcome::NoImpact { time, q } => (*time, *q),
         };
-        walk.samples.push(Sample { t: t + duration, step: n, stance_toe: foothold, q: end_q });
+        walk.samples.push(Sample {
+            t: t + duration,
+            step: n,
+            stance_toe: foothold,
+            q: end_q,
+        });
         let log = StepLog {
             step: n,
             t_start: t,
@@ -834,12 +938,19 @@ pub fn walk<G: Ground>(
                 walk.x_final = x;
             }
             StepOutcome::Fell { reason, time, .. } => {
-                walk.outcome = WalkOutcome::Fell { step: n, time: t + time, reason: reason.describe().to_string() };
+                walk.outcome = WalkOutcome::Fell {
+                    step: n,
+                    time: t + time,
+                    reason: reason.describe().to_string(),
+                };
                 break;
             }
             StepOutcome::NoImpact { time, .. } => {
-                walk.outcome =
-                    WalkOutcome::Fell { step: n, time: t + time, reason: "no touchdown within the time limit".into() };
+                walk.outcome = WalkOutcome::Fell {
+                    step: n,
+                    time: t + time,
+                    reason: "no touchdown within the time limit".into(),
+                };
                 break;
             }
         }
@@ -871,8 +982,16 @@ impl TerrainGround {
         if let Some(w) = &window {
             w.validate()?;
         }
-        let reveals = timeline.update_steps().map(|k| (k, format!("terrain update known at step {k}"))).collect();
-        Ok(TerrainGround { timeline, window, local, reveals })
+        let reveals = timeline
+            .update_steps()
+            .map(|k| (k, format!("terrain update known at step {k}")))
+            .collect();
+        Ok(TerrainGround {
+            timeline,
+            window,
+            local,
+            reveals,
+        })
     }
 
     /// The true map (every update applied).
@@ -912,14 +1031,24 @@ impl FootholdCost for TerrainView<'_> {
     /// expansion with the curvature floored at `min_curvature`.
     fn local(&self, p0: f64) -> LocalQuadratic {
         let Some((m, s)) = self.parts() else {
-            return LocalQuadratic { p0, value: 0.0, slope: 0.0, curvature: 0.0 };
+            return LocalQuadratic {
+                p0,
+                value: 0.0,
+                slope: 0.0,
+                curvature: 0.0,
+            };
         };
         let value = m.cost(p0);
         match m.local_model(p0, s) {
             Ok(q) => LocalQuadratic { value, ..q },
             Err(_) => {
                 let (c, c1, c2) = m.derivatives(p0);
-                LocalQuadratic { p0, value: c, slope: c1, curvature: c2.max(s.min_curvature) }
+                LocalQuadratic {
+                    p0,
+                    value: c,
+                    slope: c1,
+                    curvature: c2.max(s.min_curvature),
+                }
             }
         }
     }
@@ -993,20 +1122,33 @@ pub fn open_loop_plan<G: Ground>(setup: &WalkSetup, ground: &G) -> Result<OpenLo
     let full = solver.solve(&x0, &guess, &dynamics, &cost)?.clone();
     let time_s = start.elapsed().as_secs_f64();
     if full.status == Status::InitialRolloutFailed {
-        return Err(Error::Numerical { what: "open-loop plan", reason: "the passive walker falls from x0".into() });
+        return Err(Error::Numerical {
+            what: "open-loop plan",
+            reason: "the passive walker falls from x0".into(),
+        });
     }
     let mut nominal = vec![x0];
     for _ in 0..s.horizon {
         let last = nominal[nominal.len() - 1];
-        let next = crate::ilqr::Dynamics::step(&dynamics, &last, &Controls::zeros()).ok_or_else(|| {
-            Error::Numerical { what: "open-loop plan", reason: "the passive nominal rollout falls".into() }
-        })?;
+        let next =
+            crate::ilqr::Dynamics::step(&dynamics, &last, &Controls::zeros()).ok_or_else(|| {
+                Error::Numerical {
+                    what: "open-loop plan",
+                    reason: "the passive nominal rollout falls".into(),
+                }
+            })?;
         nominal.push(next);
     }
     let mut states = vec![nominal];
     let mut controls = vec![guess.clone()];
     for k in 1..=full.iterations {
-        let mut capped = Solver::new(s.horizon, SolverSettings { max_iterations: k, ..s.solver })?;
+        let mut capped = Solver::new(
+            s.horizon,
+            SolverSettings {
+                max_iterations: k,
+                ..s.solver
+            },
+        )?;
         let sol = capped.solve(&x0, &guess, &dynamics, &cost)?;
         states.push(sol.xs.clone());
         controls.push(sol.us.clone());
@@ -1014,7 +1156,11 @@ pub fn open_loop_plan<G: Ground>(setup: &WalkSetup, ground: &G) -> Result<OpenLo
     let last = &states[states.len() - 1];
     let settled = states
         .iter()
-        .position(|xs| xs.iter().zip(last).all(|(a, b)| (a[3] - b[3]).abs() <= 1e-3))
+        .position(|xs| {
+            xs.iter()
+                .zip(last)
+                .all(|(a, b)| (a[3] - b[3]).abs() <= 1e-3)
+        })
         .unwrap_or(states.len() - 1);
     Ok(OpenLoopPlan {
         states,

@@ -33,7 +33,10 @@ pub struct PlannerSettings {
 
 impl Default for PlannerSettings {
     fn default() -> Self {
-        PlannerSettings { integrator: Settings::fast(), linearizer: Linearizer::Analytic }
+        PlannerSettings {
+            integrator: Settings::fast(),
+            linearizer: Linearizer::Analytic,
+        }
     }
 }
 
@@ -52,7 +55,12 @@ impl WalkerDynamics {
     pub fn new(walker: &Walker, settings: &PlannerSettings) -> Result<WalkerDynamics, Error> {
         let walker = walker.with_settings(settings.integrator)?;
         let (lower, upper) = walker.model().bounds().vectors();
-        Ok(WalkerDynamics { walker, linearizer: settings.linearizer, lower, upper })
+        Ok(WalkerDynamics {
+            walker,
+            linearizer: settings.linearizer,
+            lower,
+            upper,
+        })
     }
 
     /// The walker (planner accuracy).
@@ -71,14 +79,26 @@ impl Dynamics<4, 6> for WalkerDynamics {
         if !x.iter().chain(u.iter()).all(|v| v.is_finite()) {
             return None;
         }
-        self.walker.return_map().step::<4, 4, 6>(x, u).impact().map(|s| s.x_next)
+        self.walker
+            .return_map()
+            .step::<4, 4, 6>(x, u)
+            .impact()
+            .map(|s| s.x_next)
     }
 
-    fn linearize(&self, x: &Section, u: &Controls) -> Option<(Section, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>)> {
+    fn linearize(
+        &self,
+        x: &Section,
+        u: &Controls,
+    ) -> Option<(Section, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>)> {
         if !x.iter().chain(u.iter()).all(|v| v.is_finite()) {
             return None;
         }
-        let (outcome, jac) = self.walker.return_map().linearize::<4, 4, 6, 10>(self.linearizer, x, u).ok()?;
+        let (outcome, jac) = self
+            .walker
+            .return_map()
+            .linearize::<4, 4, 6, 10>(self.linearizer, x, u)
+            .ok()?;
         let step = outcome.impact()?;
         let jac = jac?;
         Some((step.x_next, jac.a, jac.b))

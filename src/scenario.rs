@@ -19,7 +19,9 @@ use crate::ilqr::{Settings as SolverSettings, Tail};
 use crate::integrate::Settings;
 use crate::linearize::Linearizer;
 use crate::models::compass_gait::{ControlBounds, Params};
-use crate::mpc::{Disturbances, MpcSettings, PlanFrom, Plant, Push, SensorNoise, Slip, TerrainGround, WalkSetup};
+use crate::mpc::{
+    Disturbances, MpcSettings, PlanFrom, Plant, Push, SensorNoise, Slip, TerrainGround, WalkSetup,
+};
 use crate::planner::PlannerSettings;
 use crate::terrain::{LocalModelSettings, PerceptionWindow, TerrainError, TerrainSpec};
 use serde::Deserialize;
@@ -40,10 +42,21 @@ pub enum ScenarioError {
     Io { file: String, message: String },
     /// TOML syntax, an unknown key, a wrong type, a missing key.
     #[error("{file}{}{}: {message}", line.map(|l| format!(" line {l}")).unwrap_or_default(), key.as_ref().map(|k| format!(": {k}")).unwrap_or_default())]
-    Parse { file: String, line: Option<usize>, key: Option<String>, message: String },
+    Parse {
+        file: String,
+        line: Option<usize>,
+        key: Option<String>,
+        message: String,
+    },
     /// A value outside its range.
     #[error("{file}{}: {key} = {value}: {reason}", line.map(|l| format!(" line {l}")).unwrap_or_default())]
-    Invalid { file: String, line: Option<usize>, key: String, value: String, reason: String },
+    Invalid {
+        file: String,
+        line: Option<usize>,
+        key: String,
+        value: String,
+        reason: String,
+    },
     /// The terrain could not be built (missing CSV file, bad feature …).
     #[error("{file}: terrain: {source}")]
     Terrain { file: String, source: TerrainError },
@@ -104,7 +117,10 @@ pub struct StartSpec {
 
 impl Default for StartSpec {
     fn default() -> Self {
-        StartSpec { first_foothold: 0.0, offset: [0.0; 3] }
+        StartSpec {
+            first_foothold: 0.0,
+            offset: [0.0; 3],
+        }
     }
 }
 
@@ -121,7 +137,10 @@ pub struct PlannerSpec {
 impl Default for PlannerSpec {
     fn default() -> Self {
         let p = PlannerSettings::default();
-        PlannerSpec { linearizer: p.linearizer, integrator: p.integrator }
+        PlannerSpec {
+            linearizer: p.linearizer,
+            integrator: p.integrator,
+        }
     }
 }
 
@@ -297,7 +316,10 @@ fn line_of(text: &str, at: usize) -> usize {
 fn key_at(text: &str, at: usize) -> (usize, Option<String>) {
     let line = line_of(text, at);
     let src = text.lines().nth(line - 1).unwrap_or("");
-    let key = src.split_once('=').map(|(k, _)| k.trim().trim_matches('"').to_string()).filter(|k| !k.is_empty());
+    let key = src
+        .split_once('=')
+        .map(|(k, _)| k.trim().trim_matches('"').to_string())
+        .filter(|k| !k.is_empty());
     (line, key)
 }
 
@@ -309,7 +331,10 @@ pub fn locate(text: &str, key: &str) -> Option<usize> {
         None => (String::new(), key),
     };
     let (table_name, index) = match table.split_once('[') {
-        Some((name, rest)) => (name.to_string(), rest.trim_end_matches(']').parse::<usize>().ok()),
+        Some((name, rest)) => (
+            name.to_string(),
+            rest.trim_end_matches(']').parse::<usize>().ok(),
+        ),
         None => (table.clone(), None),
     };
     let mut current = String::new();
@@ -330,7 +355,9 @@ pub fn locate(text: &str, key: &str) -> Option<usize> {
             current_index = None;
             continue;
         }
-        let Some((k, _)) = line.split_once('=') else { continue };
+        let Some((k, _)) = line.split_once('=') else {
+            continue;
+        };
         let k = k.trim().trim_matches('"');
         let in_table = current == table_name && (index.is_none() || index == current_index);
         if in_table && k == leaf {
@@ -361,9 +388,14 @@ impl Scenario {
     /// Read and build a scenario file.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
         let file = path.display().to_string();
-        let text =
-            std::fs::read_to_string(path).map_err(|e| ScenarioError::Io { file: file.clone(), message: e.to_string() })?;
-        let dir = path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+            file: file.clone(),
+            message: e.to_string(),
+        })?;
+        let dir = path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."));
         Scenario::from_str(&text, &file, &dir)
     }
 
@@ -378,7 +410,12 @@ impl Scenario {
                 }
                 None => (None, None),
             };
-            ScenarioError::Parse { file: file.into(), line, key, message: e.message().trim().replace('\n', " ") }
+            ScenarioError::Parse {
+                file: file.into(),
+                line,
+                key,
+                message: e.message().trim().replace('\n', " "),
+            }
         })?;
         let invalid = |key: &str, value: String, reason: &str| ScenarioError::Invalid {
             file: file.into(),
@@ -389,21 +426,44 @@ impl Scenario {
         };
         // Named keys for library errors that carry a field name.
         let from_error = |table: &str, e: Error| match e {
-            Error::InvalidParameter { field, value, reason } => {
-                let key = if table.is_empty() { field.to_string() } else { format!("{table}.{field}") };
+            Error::InvalidParameter {
+                field,
+                value,
+                reason,
+            } => {
+                let key = if table.is_empty() {
+                    field.to_string()
+                } else {
+                    format!("{table}.{field}")
+                };
                 invalid(&key, value.to_string(), reason)
             }
-            other => ScenarioError::Model { file: file.into(), source: other },
+            other => ScenarioError::Model {
+                file: file.into(),
+                source: other,
+            },
         };
         let w = &spec.walk;
         if w.horizon == 0 {
-            return Err(invalid("walk.horizon", "0".into(), "must be at least 1 step"));
+            return Err(invalid(
+                "walk.horizon",
+                "0".into(),
+                "must be at least 1 step",
+            ));
         }
         if w.horizon > 100 {
-            return Err(invalid("walk.horizon", w.horizon.to_string(), "absurd: at most 100 steps of look-ahead"));
+            return Err(invalid(
+                "walk.horizon",
+                w.horizon.to_string(),
+                "absurd: at most 100 steps of look-ahead",
+            ));
         }
         if w.steps == 0 || w.steps > 10_000 {
-            return Err(invalid("walk.steps", w.steps.to_string(), "must be in 1..=10000"));
+            return Err(invalid(
+                "walk.steps",
+                w.steps.to_string(),
+                "must be in 1..=10000",
+            ));
         }
         spec.model.validate().map_err(|e| from_error("model", e))?;
         let cost = WalkingCostSettings {
@@ -429,7 +489,9 @@ impl Scenario {
             step_min: sv.step_min,
             ..SolverSettings::default()
         };
-        solver.validate().map_err(|e| from_error("solver", e.into()))?;
+        solver
+            .validate()
+            .map_err(|e| from_error("solver", e.into()))?;
         let settings = MpcSettings {
             horizon: w.horizon,
             steps: w.steps,
@@ -439,7 +501,10 @@ impl Scenario {
             },
             plan_from: w.plan_from,
             solver,
-            planner: PlannerSettings { integrator: spec.planner.integrator, linearizer: spec.planner.linearizer },
+            planner: PlannerSettings {
+                integrator: spec.planner.integrator,
+                linearizer: spec.planner.linearizer,
+            },
             cost,
             frame_rate: w.frame_rate,
             recovery_tolerance: w.recovery_tolerance,
@@ -447,33 +512,66 @@ impl Scenario {
         settings.validate().map_err(|e| from_error("walk", e))?;
         for (i, p) in spec.pushes.iter().enumerate() {
             if !(p.time.is_finite() && (0.0..=3.0).contains(&p.time)) {
-                return Err(invalid(&format!("pushes[{i}].time"), p.time.to_string(), "must be in [0, 3] s"));
+                return Err(invalid(
+                    &format!("pushes[{i}].time"),
+                    p.time.to_string(),
+                    "must be in [0, 3] s",
+                ));
             }
             if !(p.impulse.is_finite() && p.impulse.abs() <= 1000.0) {
-                return Err(invalid(&format!("pushes[{i}].impulse"), p.impulse.to_string(), "must be within ±1000 N·s"));
+                return Err(invalid(
+                    &format!("pushes[{i}].impulse"),
+                    p.impulse.to_string(),
+                    "must be within ±1000 N·s",
+                ));
             }
             if !(p.vertical.is_finite() && p.vertical.abs() <= 1000.0) {
-                return Err(invalid(&format!("pushes[{i}].vertical"), p.vertical.to_string(), "must be within ±1000 N·s"));
+                return Err(invalid(
+                    &format!("pushes[{i}].vertical"),
+                    p.vertical.to_string(),
+                    "must be within ±1000 N·s",
+                ));
             }
         }
         for (i, s) in spec.slips.iter().enumerate() {
             if !(s.distance.is_finite() && s.distance.abs() <= 1.0) {
-                return Err(invalid(&format!("slips[{i}].distance"), s.distance.to_string(), "must be within ±1 m"));
+                return Err(invalid(
+                    &format!("slips[{i}].distance"),
+                    s.distance.to_string(),
+                    "must be within ±1 m",
+                ));
             }
         }
         if let Some(n) = &spec.noise
-            && let Some(v) = n.std.iter().find(|v| !(v.is_finite() && **v >= 0.0 && **v <= 1.0))
+            && let Some(v) = n
+                .std
+                .iter()
+                .find(|v| !(v.is_finite() && **v >= 0.0 && **v <= 1.0))
         {
-            return Err(invalid("noise.std", v.to_string(), "each must be in [0, 1]"));
+            return Err(invalid(
+                "noise.std",
+                v.to_string(),
+                "each must be in [0, 1]",
+            ));
         }
         if let Some(p) = &spec.perception {
-            p.validate().map_err(|e| ScenarioError::Terrain { file: file.into(), source: e })?;
+            p.validate().map_err(|e| ScenarioError::Terrain {
+                file: file.into(),
+                source: e,
+            })?;
         }
-        spec.baselines.footholds_first.validate().map_err(|e| from_error("baselines.footholds_first", e))?;
+        spec.baselines
+            .footholds_first
+            .validate()
+            .map_err(|e| from_error("baselines.footholds_first", e))?;
 
         // Build: walker (passive gait), plant, terrain.
-        let walker = Walker::new(spec.model, spec.bounds, Settings::accurate())
-            .map_err(|e| ScenarioError::Model { file: file.into(), source: e })?;
+        let walker = Walker::new(spec.model, spec.bounds, Settings::accurate()).map_err(|e| {
+            ScenarioError::Model {
+                file: file.into(),
+                source: e,
+            }
+        })?;
         let ps = &spec.plant;
         let m = spec.model;
         let plant_params = Params {
@@ -484,41 +582,88 @@ impl Scenario {
             g: ps.g.unwrap_or(m.g),
             slope: ps.slope.unwrap_or(m.slope),
         };
-        plant_params.validate().map_err(|e| from_error("plant", e))?;
-        let plant = Plant::new(plant_params, spec.bounds, &walker, ps.integrator.unwrap_or_else(Settings::accurate))
-            .map_err(|e| from_error("plant.integrator", e))?;
+        plant_params
+            .validate()
+            .map_err(|e| from_error("plant", e))?;
+        let plant = Plant::new(
+            plant_params,
+            spec.bounds,
+            &walker,
+            ps.integrator.unwrap_or_else(Settings::accurate),
+        )
+        .map_err(|e| from_error("plant.integrator", e))?;
         let lm = spec.local_model.clone();
         let d = LocalModelSettings::default();
         let local = LocalModelSettings {
             model: lm.as_ref().and_then(|l| l.model).unwrap_or(d.model),
-            nominal_step: lm.as_ref().and_then(|l| l.nominal_step).unwrap_or(walker.gait().step_length),
-            fit_fraction: lm.as_ref().and_then(|l| l.fit_fraction).unwrap_or(d.fit_fraction),
-            min_curvature: lm.as_ref().and_then(|l| l.min_curvature).unwrap_or(d.min_curvature),
-            min_points: lm.as_ref().and_then(|l| l.min_points).unwrap_or(d.min_points),
-            max_points: lm.as_ref().and_then(|l| l.max_points).unwrap_or(d.max_points),
+            nominal_step: lm
+                .as_ref()
+                .and_then(|l| l.nominal_step)
+                .unwrap_or(walker.gait().step_length),
+            fit_fraction: lm
+                .as_ref()
+                .and_then(|l| l.fit_fraction)
+                .unwrap_or(d.fit_fraction),
+            min_curvature: lm
+                .as_ref()
+                .and_then(|l| l.min_curvature)
+                .unwrap_or(d.min_curvature),
+            min_points: lm
+                .as_ref()
+                .and_then(|l| l.min_points)
+                .unwrap_or(d.min_points),
+            max_points: lm
+                .as_ref()
+                .and_then(|l| l.max_points)
+                .unwrap_or(d.max_points),
             sparse: d.sparse,
         };
-        local.validate().map_err(|e| ScenarioError::Terrain { file: file.into(), source: e })?;
-        let timeline =
-            spec.terrain.timeline(base_dir).map_err(|e| ScenarioError::Terrain { file: file.into(), source: e })?;
-        let ground = TerrainGround::new(timeline, spec.perception, local)
-            .map_err(|e| ScenarioError::Model { file: file.into(), source: e })?;
+        local.validate().map_err(|e| ScenarioError::Terrain {
+            file: file.into(),
+            source: e,
+        })?;
+        let timeline = spec
+            .terrain
+            .timeline(base_dir)
+            .map_err(|e| ScenarioError::Terrain {
+                file: file.into(),
+                source: e,
+            })?;
+        let ground = TerrainGround::new(timeline, spec.perception, local).map_err(|e| {
+            ScenarioError::Model {
+                file: file.into(),
+                source: e,
+            }
+        })?;
         let mut x0 = crate::mpc::start_state(&walker, spec.start.first_foothold);
         for i in 0..3 {
             x0[i] += spec.start.offset[i];
         }
         if !x0.iter().all(|v| v.is_finite()) {
-            return Err(invalid("start.offset", format!("{:?}", spec.start.offset), "must be finite"));
+            return Err(invalid(
+                "start.offset",
+                format!("{:?}", spec.start.offset),
+                "must be finite",
+            ));
         }
         let disturbances = Disturbances {
             pushes: spec.pushes.clone(),
             slips: spec.slips.clone(),
-            noise: spec.noise.as_ref().map(|n| SensorNoise { seed: spec.seed, std: n.std }),
+            noise: spec.noise.as_ref().map(|n| SensorNoise {
+                seed: spec.seed,
+                std: n.std,
+            }),
         };
         let footholds_first = spec.baselines.footholds_first;
         Ok(Scenario {
             file: file.into(),
-            setup: WalkSetup { walker, plant, x0, settings, disturbances },
+            setup: WalkSetup {
+                walker,
+                plant,
+                x0,
+                settings,
+                disturbances,
+            },
             ground,
             footholds_first,
             spec,

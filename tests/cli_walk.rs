@@ -4,11 +4,20 @@
 use std::path::Path;
 use std::process::Command;
 
-const BYTE_COMPARED: [&str; 6] =
-    ["steps.csv", "trajectory.csv", "plans.csv", "iterations.csv", "summary.json", "report.html"];
+const BYTE_COMPARED: [&str; 6] = [
+    "steps.csv",
+    "trajectory.csv",
+    "plans.csv",
+    "iterations.csv",
+    "summary.json",
+    "report.html",
+];
 
 fn stepwise(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_stepwise")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_stepwise"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 /// The default scenario shortened to `steps`, with sensor noise, written to `dir`.
@@ -26,19 +35,37 @@ fn walk_writes_every_file_and_the_same_scenario_gives_the_same_bytes() {
     let scenario = short_scenario(tmp.path(), 8, "");
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     for out in [&a, &b] {
-        let o = stepwise(&["walk", "--scenario", &scenario, "--out", out.to_str().unwrap(), "--quiet", "--compare"]);
+        let o = stepwise(&[
+            "walk",
+            "--scenario",
+            &scenario,
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--compare",
+        ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
     for name in BYTE_COMPARED {
-        let (x, y) = (std::fs::read(a.join(name)).unwrap(), std::fs::read(b.join(name)).unwrap());
+        let (x, y) = (
+            std::fs::read(a.join(name)).unwrap(),
+            std::fs::read(b.join(name)).unwrap(),
+        );
         assert!(!x.is_empty(), "{name} is empty");
-        assert!(x == y, "{name} differs between two runs of the same scenario");
+        assert!(
+            x == y,
+            "{name} differs between two runs of the same scenario"
+        );
     }
     // Timings are the one non-deterministic file; they exist but are not compared.
     assert!(a.join("timings.csv").exists());
-    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap();
     let runs = summary["runs"].as_array().unwrap();
-    let names: Vec<&str> = runs.iter().map(|r| r["controller"].as_str().unwrap()).collect();
+    let names: Vec<&str> = runs
+        .iter()
+        .map(|r| r["controller"].as_str().unwrap())
+        .collect();
     assert_eq!(names, ["unified", "footholds-first", "passive"]);
     let steps = std::fs::read_to_string(a.join("steps.csv")).unwrap();
     assert_eq!(steps.lines().count(), 1 + 3 * 8);
@@ -55,7 +82,13 @@ fn a_bad_scenario_fails_naming_file_line_and_key_and_writes_nothing() {
     let path = tmp.path().join("bad.toml");
     std::fs::write(&path, "[walk]\nsteps = 5\nhorizon = 0\n").unwrap();
     let out = tmp.path().join("out");
-    let o = stepwise(&["walk", "--scenario", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = stepwise(&[
+        "walk",
+        "--scenario",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("bad.toml line 3: walk.horizon = 0"), "{err}");
@@ -68,7 +101,13 @@ fn a_missing_terrain_file_fails_and_writes_nothing() {
     let path = tmp.path().join("s.toml");
     std::fs::write(&path, "[terrain]\ncsv = \"missing.csv\"\n").unwrap();
     let out = tmp.path().join("out");
-    let o = stepwise(&["walk", "--scenario", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = stepwise(&[
+        "walk",
+        "--scenario",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("missing.csv"));
     assert!(!out.exists());
@@ -84,13 +123,26 @@ fn a_plant_fall_is_reported_in_the_summary_not_a_crash() {
     let path = tmp.path().join("fall.toml");
     std::fs::write(&path, text).unwrap();
     let out = tmp.path().join("out");
-    let o = stepwise(&["walk", "--scenario", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let o = stepwise(&[
+        "walk",
+        "--scenario",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
     let run = &summary["runs"][0];
     assert_eq!(run["fell"], true);
     assert_eq!(run["steps_walked"], 2);
-    assert!(run["outcome"].as_str().unwrap().starts_with("fell at step 2"));
+    assert!(
+        run["outcome"]
+            .as_str()
+            .unwrap()
+            .starts_with("fell at step 2")
+    );
     assert!(out.join("report.html").exists());
 }
 
@@ -100,8 +152,12 @@ fn plan_writes_the_paper_experiment() {
     let out = tmp.path().join("plan");
     let o = stepwise(&["plan", "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let plan: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("plan.json")).unwrap()).unwrap();
-    assert!(plan["optimised_terrain_cost"].as_f64().unwrap() < 0.5 * plan["nominal_terrain_cost"].as_f64().unwrap());
+    let plan: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("plan.json")).unwrap()).unwrap();
+    assert!(
+        plan["optimised_terrain_cost"].as_f64().unwrap()
+            < 0.5 * plan["nominal_terrain_cost"].as_f64().unwrap()
+    );
     for name in ["footholds.csv", "iterations.csv", "steps.csv"] {
         assert!(std::fs::read(out.join(name)).unwrap().len() > 10);
     }

@@ -9,8 +9,8 @@ use stepwise::cost::{Flat, GaussianBump, WalkingCost, WalkingCostSettings};
 use stepwise::ilqr::{Solver, Status, Tail};
 use stepwise::models::compass_gait::Params;
 use stepwise::mpc::{
-    ControllerKind, Ground, MpcSettings, Plant, Push, SensorNoise, Slip, Static, Walk, WalkOutcome, WalkSetup,
-    deviation, open_loop_plan, walk,
+    ControllerKind, Ground, MpcSettings, Plant, Push, SensorNoise, Slip, Static, Walk, WalkOutcome,
+    WalkSetup, deviation, open_loop_plan, walk,
 };
 use stepwise::planner::WalkerDynamics;
 use stepwise::scenario::Scenario;
@@ -43,7 +43,10 @@ fn allocations() -> usize {
 }
 
 fn short(steps: usize) -> MpcSettings {
-    MpcSettings { steps, ..MpcSettings::default() }
+    MpcSettings {
+        steps,
+        ..MpcSettings::default()
+    }
 }
 
 fn run<G: Ground>(setup: &WalkSetup, ground: &G, kind: &ControllerKind) -> Walk {
@@ -75,28 +78,49 @@ fn flat_zero_cost_terrain_without_disturbance_stays_passive() {
     let w = run(&setup, &Static(Flat), &ControllerKind::Unified);
     assert_eq!(w.outcome, WalkOutcome::Completed { steps: 6 });
     for s in &w.steps {
-        assert!(s.u.amax() < 1e-6, "step {}: u = {}", s.step, s.u.transpose());
-        assert!(s.deviation < 1e-6, "step {}: deviation {}", s.step, s.deviation);
+        assert!(
+            s.u.amax() < 1e-6,
+            "step {}: u = {}",
+            s.step,
+            s.u.transpose()
+        );
+        assert!(
+            s.deviation < 1e-6,
+            "step {}: deviation {}",
+            s.step,
+            s.deviation
+        );
         assert_eq!(s.replan.as_ref().unwrap().status, Status::Converged);
     }
     assert!(w.final_deviation() < 1e-6);
 }
 
 #[test]
-fn cost_patch_on_the_passive_fourth_foothold_moves_it_out_and_the_gait_is_passive_again_by_step_10() {
+fn cost_patch_on_the_passive_fourth_foothold_moves_it_out_and_the_gait_is_passive_again_by_step_10()
+{
     // The paper's experiment (scenarios/paper.toml): a Gaussian patch (height 3, width 0.08 m) on
     // the passive 4th foothold, paper eq. 14 local models, w_terrain = 10, N = 10. (At the top of
     // the patch the exact expansion has zero slope: eq. 14's sign(ζ)·h slope is what pushes.)
     let sc = Scenario::paper().unwrap();
     let setup = &sc.setup;
     let step = setup.walker.gait().step_length;
-    let patch = GaussianBump { height: 3.0, center: 4.0 * step, width: 0.08 };
-    assert!((patch.center - 2.1416).abs() < 1e-3, "the scenario's patch is where this test expects it");
+    let patch = GaussianBump {
+        height: 3.0,
+        center: 4.0 * step,
+        width: 0.08,
+    };
+    assert!(
+        (patch.center - 2.1416).abs() < 1e-3,
+        "the scenario's patch is where this test expects it"
+    );
     let plan = open_loop_plan(setup, &sc.ground).unwrap();
     let nominal = &plan.states[0];
     let best = plan.states.last().unwrap();
     // xs[n][3] is the stance toe of step n − 1; foothold 0 is at s = 0, so foothold 4 is xs[5][3].
-    assert!((nominal[5][3] - patch.center).abs() < 1e-3, "the passive 4th foothold is on the patch");
+    assert!(
+        (nominal[5][3] - patch.center).abs() < 1e-3,
+        "the passive 4th foothold is on the patch"
+    );
     assert!(
         (best[5][3] - patch.center).abs() > 1.5 * patch.width,
         "4th foothold {} still within 1.5 widths of the patch at {}",
@@ -106,7 +130,11 @@ fn cost_patch_on_the_passive_fourth_foothold_moves_it_out_and_the_gait_is_passiv
     assert!(patch.height * (-0.5f64 * 1.5 * 1.5).exp() > sc.ground.cost(best[5][3]));
     // Passive again at the end of the horizon (step 10): within 1e-2 rad, rad/s.
     let x_ref = setup.walker.gait().section;
-    assert!(deviation(&best[10], &x_ref) < 1e-2, "final deviation {}", deviation(&best[10], &x_ref));
+    assert!(
+        deviation(&best[10], &x_ref) < 1e-2,
+        "final deviation {}",
+        deviation(&best[10], &x_ref)
+    );
     // Cost never increases across iterations.
     for pair in plan.history.windows(2) {
         assert!(pair[1].cost <= pair[0].cost);
@@ -116,20 +144,34 @@ fn cost_patch_on_the_passive_fourth_foothold_moves_it_out_and_the_gait_is_passiv
 #[test]
 fn mpc_is_deterministic_for_a_seed_and_the_seed_matters() {
     let mut sc = default_short(8);
-    sc.setup.disturbances.noise = Some(SensorNoise { seed: 3, std: [1e-3, 1e-3, 1e-3, 1e-3] });
+    sc.setup.disturbances.noise = Some(SensorNoise {
+        seed: 3,
+        std: [1e-3, 1e-3, 1e-3, 1e-3],
+    });
     let a = without_times(run(&sc.setup, &sc.ground, &ControllerKind::Unified));
     let b = without_times(run(&sc.setup, &sc.ground, &ControllerKind::Unified));
     assert_eq!(a, b);
-    sc.setup.disturbances.noise = Some(SensorNoise { seed: 4, std: [1e-3, 1e-3, 1e-3, 1e-3] });
+    sc.setup.disturbances.noise = Some(SensorNoise {
+        seed: 4,
+        std: [1e-3, 1e-3, 1e-3, 1e-3],
+    });
     let c = without_times(run(&sc.setup, &sc.ground, &ControllerKind::Unified));
     assert_ne!(a.steps[0].x_measured, c.steps[0].x_measured);
-    assert_eq!(a.steps[0].x, c.steps[0].x, "noise is on the measurement only");
+    assert_eq!(
+        a.steps[0].x, c.steps[0].x,
+        "noise is on the measurement only"
+    );
 }
 
 #[test]
 fn applied_controls_stay_within_bounds_for_every_controller() {
     let mut sc = default_short(12);
-    sc.setup.disturbances.pushes = vec![Push { step: 3, time: 0.2, impulse: 6.0, vertical: 0.0 }];
+    sc.setup.disturbances.pushes = vec![Push {
+        step: 3,
+        time: 0.2,
+        impulse: 6.0,
+        vertical: 0.0,
+    }];
     let (lower, upper) = sc.setup.walker.model().bounds().vectors();
     for kind in [
         ControllerKind::Unified,
@@ -139,7 +181,13 @@ fn applied_controls_stay_within_bounds_for_every_controller() {
         let w = run(&sc.setup, &sc.ground, &kind);
         for s in &w.steps {
             for i in 0..6 {
-                assert!(s.u[i] >= lower[i] && s.u[i] <= upper[i], "{} step {} u[{i}] = {}", w.controller, s.step, s.u[i]);
+                assert!(
+                    s.u[i] >= lower[i] && s.u[i] <= upper[i],
+                    "{} step {} u[{i}] = {}",
+                    w.controller,
+                    s.step,
+                    s.u[i]
+                );
             }
         }
     }
@@ -148,22 +196,41 @@ fn applied_controls_stay_within_bounds_for_every_controller() {
 #[test]
 fn a_plant_fall_ends_the_walk_and_is_reported_not_a_panic() {
     let mut sc = default_short(10);
-    sc.setup.disturbances.pushes = vec![Push { step: 2, time: 0.2, impulse: -40.0, vertical: 0.0 }];
+    sc.setup.disturbances.pushes = vec![Push {
+        step: 2,
+        time: 0.2,
+        impulse: -40.0,
+        vertical: 0.0,
+    }];
     let w = run(&sc.setup, &sc.ground, &ControllerKind::Unified);
-    let WalkOutcome::Fell { step, .. } = &w.outcome else { panic!("expected a fall, got {:?}", w.outcome) };
+    let WalkOutcome::Fell { step, .. } = &w.outcome else {
+        panic!("expected a fall, got {:?}", w.outcome)
+    };
     assert_eq!(*step, 2);
     assert_eq!(w.steps.len(), 3);
     let summary = w.summary(&sc.setup.settings, &sc.setup.disturbances);
     assert!(summary.fell);
     assert_eq!(summary.steps_walked, 2);
-    assert!(summary.outcome.starts_with("fell at step 2"), "{}", summary.outcome);
+    assert!(
+        summary.outcome.starts_with("fell at step 2"),
+        "{}",
+        summary.outcome
+    );
 }
 
 #[test]
 fn disturbances_act_where_and_when_they_are_given() {
     let mut sc = default_short(6);
-    sc.setup.disturbances.pushes = vec![Push { step: 2, time: 0.3, impulse: 1.0, vertical: 0.0 }];
-    sc.setup.disturbances.slips = vec![Slip { step: 4, distance: 0.05 }];
+    sc.setup.disturbances.pushes = vec![Push {
+        step: 2,
+        time: 0.3,
+        impulse: 1.0,
+        vertical: 0.0,
+    }];
+    sc.setup.disturbances.slips = vec![Slip {
+        step: 4,
+        distance: 0.05,
+    }];
     let w = run(&sc.setup, &sc.ground, &ControllerKind::Passive);
     let push = w.disturbances.iter().find(|d| d.kind == "push").unwrap();
     assert!((push.t - (w.steps[2].t_start + 0.3)).abs() < 1e-12);
@@ -189,9 +256,17 @@ fn disturbances_act_where_and_when_they_are_given() {
 fn a_mismatched_plant_is_still_walked_by_the_unified_controller() {
     let mut sc = default_short(10);
     let walker = sc.setup.walker.clone();
-    let params = Params { mh: 10.3, ..*walker.model().params() };
-    sc.setup.plant = Plant::new(params, *walker.model().bounds(), &walker, stepwise::integrate::Settings::accurate())
-        .unwrap();
+    let params = Params {
+        mh: 10.3,
+        ..*walker.model().params()
+    };
+    sc.setup.plant = Plant::new(
+        params,
+        *walker.model().bounds(),
+        &walker,
+        stepwise::integrate::Settings::accurate(),
+    )
+    .unwrap();
     let w = run(&sc.setup, &sc.ground, &ControllerKind::Unified);
     assert_eq!(w.outcome, WalkOutcome::Completed { steps: 10 });
 }
@@ -202,10 +277,14 @@ fn a_warm_replan_on_the_real_walker_and_terrain_does_not_allocate() {
     let s = &sc.setup.settings;
     let dynamics = WalkerDynamics::new(&sc.setup.walker, &s.planner).unwrap();
     let view = sc.ground.view(0, 0.0);
-    let cost = WalkingCost::new(sc.setup.walker.gait().section, &view, WalkingCostSettings {
-        w_terrain: 10.0,
-        ..s.cost
-    })
+    let cost = WalkingCost::new(
+        sc.setup.walker.gait().section,
+        &view,
+        WalkingCostSettings {
+            w_terrain: 10.0,
+            ..s.cost
+        },
+    )
     .unwrap();
     let mut solver = Solver::<4, 6>::new(s.horizon, s.solver).unwrap();
     let guess = vec![nalgebra::SVector::<f64, 6>::zeros(); s.horizon];
@@ -231,7 +310,11 @@ fn a_warm_replan_on_the_real_walker_and_terrain_does_not_allocate() {
 
 #[test]
 fn invalid_loop_settings_are_errors_naming_the_field() {
-    let setup = WalkSetup::passive_start(MpcSettings { horizon: 0, ..short(3) }).unwrap();
+    let setup = WalkSetup::passive_start(MpcSettings {
+        horizon: 0,
+        ..short(3)
+    })
+    .unwrap();
     let err = walk(&setup, &Static(Flat), &ControllerKind::Unified, &mut |_| {}).unwrap_err();
     assert!(err.to_string().contains("horizon"), "{err}");
 }

@@ -22,9 +22,16 @@ fn embedded_default_and_paper_scenarios_build() {
     let step = d.setup.walker.gait().step_length;
     // Bad patches lie on passive footholds (foothold n at n · step).
     for n in [4.0, 9.0, 14.0, 22.0] {
-        assert!(stepwise::mpc::Ground::cost(&d.ground, n * step) > 2.9, "patch on passive foothold {n}");
+        assert!(
+            stepwise::mpc::Ground::cost(&d.ground, n * step) > 2.9,
+            "patch on passive foothold {n}"
+        );
     }
-    assert_eq!(stepwise::mpc::Ground::reveals(&d.ground).len(), 1, "one late obstacle");
+    assert_eq!(
+        stepwise::mpc::Ground::reveals(&d.ground).len(),
+        1,
+        "one late obstacle"
+    );
     let p = Scenario::paper().unwrap();
     assert_eq!(p.setup.settings.horizon, 10);
 }
@@ -47,14 +54,22 @@ fn a_wrong_type_names_the_line_and_key() {
 #[test]
 fn horizon_zero_or_absurd_is_a_clear_error() {
     let m = message("[walk]\nsteps = 5\nhorizon = 0\n");
-    assert_eq!(m, "bad.toml line 3: walk.horizon = 0: must be at least 1 step");
+    assert_eq!(
+        m,
+        "bad.toml line 3: walk.horizon = 0: must be at least 1 step"
+    );
     let m = message("[walk]\nhorizon = 5000\n");
-    assert!(m.starts_with("bad.toml line 2: walk.horizon = 5000: absurd"), "{m}");
+    assert!(
+        m.starts_with("bad.toml line 2: walk.horizon = 5000: absurd"),
+        "{m}"
+    );
 }
 
 #[test]
 fn out_of_range_values_name_their_key_and_line() {
-    let m = message("[[pushes]]\nstep = 1\ntime = 0.1\nimpulse = 1.0\n\n[[pushes]]\nstep = 2\ntime = -1.0\nimpulse = 1.0\n");
+    let m = message(
+        "[[pushes]]\nstep = 1\ntime = 0.1\nimpulse = 1.0\n\n[[pushes]]\nstep = 2\ntime = -1.0\nimpulse = 1.0\n",
+    );
     assert!(m.starts_with("bad.toml line 8: pushes[1].time = -1"), "{m}");
     let m = message("[model]\nslope = -0.1\n");
     assert!(m.starts_with("bad.toml line 2: model.slope = -0.1"), "{m}");
@@ -67,18 +82,25 @@ fn out_of_range_values_name_their_key_and_line() {
 #[test]
 fn a_missing_terrain_file_is_a_clear_error() {
     let m = message("[terrain]\ncsv = \"no/such/terrain.csv\"\n");
-    assert!(m.contains("terrain") && m.contains("no/such/terrain.csv"), "{m}");
+    assert!(
+        m.contains("terrain") && m.contains("no/such/terrain.csv"),
+        "{m}"
+    );
 }
 
 #[test]
 fn a_missing_scenario_file_names_it() {
     let err = Scenario::load(Path::new("no/such/scenario.toml")).unwrap_err();
-    assert!(err.to_string().starts_with("no/such/scenario.toml: "), "{err}");
+    assert!(
+        err.to_string().starts_with("no/such/scenario.toml: "),
+        "{err}"
+    );
 }
 
 #[test]
 fn plant_mismatch_and_noise_are_read() {
-    let sc = parse("seed = 9\n[plant]\nmh = 10.5\n[noise]\nstd = [0.001, 0.0, 0.0, 0.0]\n").unwrap();
+    let sc =
+        parse("seed = 9\n[plant]\nmh = 10.5\n[noise]\nstd = [0.001, 0.0, 0.0, 0.0]\n").unwrap();
     assert_eq!(sc.setup.plant.model().params().mh, 10.5);
     assert_eq!(sc.setup.walker.model().params().mh, 10.0);
     assert_eq!(sc.setup.disturbances.noise.unwrap().seed, 9);

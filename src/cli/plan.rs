@@ -81,7 +81,12 @@ pub fn run(args: PlanArgs) -> Result<(), String> {
     let mut feet = Vec::new();
     for (k, xs) in plan.states.iter().enumerate() {
         for (n, x) in xs.iter().enumerate().skip(1) {
-            feet.push(FootRow { iteration: k, step: n, foothold: x[3], terrain_cost: sc.ground.cost(x[3]) });
+            feet.push(FootRow {
+                iteration: k,
+                step: n,
+                foothold: x[3],
+                terrain_cost: sc.ground.cost(x[3]),
+            });
         }
     }
     let iters: Vec<IterRow> = plan
@@ -100,7 +105,11 @@ pub fn run(args: PlanArgs) -> Result<(), String> {
     let nominal = &plan.states[0];
     let best = &plan.states[plan.states.len() - 1];
     let us = &plan.controls[plan.controls.len() - 1];
-    let max_dev = best.iter().map(|x| deviation(x, &x_ref)).fold(0.0, f64::max).max(1e-300);
+    let max_dev = best
+        .iter()
+        .map(|x| deviation(x, &x_ref))
+        .fold(0.0, f64::max)
+        .max(1e-300);
     let energy = |x: &stepwise::models::compass_gait::Section| model.energy(&model.lift(x), x[3]);
     let steps: Vec<StepRow> = best
         .iter()
@@ -147,7 +156,10 @@ pub fn run(args: PlanArgs) -> Result<(), String> {
     .map_err(|e| e.to_string())?;
     let files = [
         ("footholds.csv", csv_bytes(feet).map_err(|e| e.to_string())?),
-        ("iterations.csv", csv_bytes(iters).map_err(|e| e.to_string())?),
+        (
+            "iterations.csv",
+            csv_bytes(iters).map_err(|e| e.to_string())?,
+        ),
         ("steps.csv", csv_bytes(steps).map_err(|e| e.to_string())?),
         ("plan.json", json),
     ];
@@ -158,9 +170,18 @@ pub fn run(args: PlanArgs) -> Result<(), String> {
     }
     println!("{:>4} {:>10} {:>10} {:>10}", "it", "cost", "terrain", "α");
     for (i, it) in plan.history.iter().enumerate() {
-        println!("{:>4} {:>10.5} {:>10.5} {:>10.4}", i + 1, it.cost, it.terrain_cost, it.step_size);
+        println!(
+            "{:>4} {:>10.5} {:>10.5} {:>10.4}",
+            i + 1,
+            it.cost,
+            it.terrain_cost,
+            it.step_size
+        );
     }
-    println!("{:>4} {:>10} {:>10} {:>10} {:>10}", "step", "nominal", "optimised", "c(nom)", "c(opt)");
+    println!(
+        "{:>4} {:>10} {:>10} {:>10} {:>10}",
+        "step", "nominal", "optimised", "c(nom)", "c(opt)"
+    );
     for n in 1..best.len() {
         println!(
             "{:>4} {:>10.4} {:>10.4} {:>10.4} {:>10.4}",
@@ -179,6 +200,9 @@ pub fn run(args: PlanArgs) -> Result<(), String> {
         plan.time_s * 1e3,
         deviation(&best[best.len() - 1], &x_ref)
     );
-    println!("wrote {}/{{footholds,iterations,steps}}.csv, plan.json", args.out.display());
+    println!(
+        "wrote {}/{{footholds,iterations,steps}}.csv, plan.json",
+        args.out.display()
+    );
     Ok(())
 }

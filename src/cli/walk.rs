@@ -115,7 +115,10 @@ struct TimingRow<'a> {
 }
 
 fn status_name(s: &StepLog) -> String {
-    s.replan.as_ref().map(|r| format!("{:?}", r.status)).unwrap_or_default()
+    s.replan
+        .as_ref()
+        .map(|r| format!("{:?}", r.status))
+        .unwrap_or_default()
 }
 
 fn step_rows<'a>(w: &'a Walk) -> impl Iterator<Item = StepRow<'a>> {
@@ -161,13 +164,40 @@ pub fn run_data(w: &Walk, summary: &WalkSummary) -> RunData {
     let mut frames: Vec<Frame> = w
         .samples
         .iter()
-        .map(|s| Frame { t: s.t, step: s.step, stance_toe_s: s.stance_toe, theta_st: s.q[0], theta_sw: s.q[1] })
+        .map(|s| Frame {
+            t: s.t,
+            step: s.step,
+            stance_toe_s: s.stance_toe,
+            theta_st: s.q[0],
+            theta_sw: s.q[1],
+        })
         .collect();
     if frames.is_empty() {
-        frames.push(Frame { t: 0.0, step: 0, stance_toe_s: 0.0, theta_st: 0.0, theta_sw: 0.0 });
+        frames.push(Frame {
+            t: 0.0,
+            step: 0,
+            stance_toe_s: 0.0,
+            theta_st: 0.0,
+            theta_sw: 0.0,
+        });
     }
-    let footholds = w.steps.iter().map(|s| Foothold { step: s.step, s: s.foothold, cost: s.foothold_cost }).collect();
-    let plans = w.plans.iter().map(|(n, f)| Plan { step: *n, footholds: f.iter().skip(1).copied().collect() }).collect();
+    let footholds = w
+        .steps
+        .iter()
+        .map(|s| Foothold {
+            step: s.step,
+            s: s.foothold,
+            cost: s.foothold_cost,
+        })
+        .collect();
+    let plans = w
+        .plans
+        .iter()
+        .map(|(n, f)| Plan {
+            step: *n,
+            footholds: f.iter().skip(1).copied().collect(),
+        })
+        .collect();
     let xs: Vec<f64> = w.steps.iter().map(|s| s.step as f64).collect();
     let series = |name: &str, unit: &str, f: &dyn Fn(&StepLog) -> f64| Series {
         name: name.into(),
@@ -179,12 +209,30 @@ pub fn run_data(w: &Walk, summary: &WalkSummary) -> RunData {
     let mut summary_rows = vec![
         ("outcome".to_string(), summary.outcome.clone()),
         ("steps walked".into(), summary.steps_walked.to_string()),
-        ("total foothold cost".into(), fmt(summary.total_foothold_cost)),
-        ("worst foothold cost".into(), fmt(summary.worst_foothold_cost)),
-        ("toe impulses Σ(ι1+ι2) [N·s]".into(), fmt(summary.impulse_total)),
-        ("hip effort Σ∫τ² dt [N²m²s]".into(), fmt(summary.torque_sq_total)),
-        ("recovery steps after push".into(), summary.recovery_steps.map_or("—".into(), |r| r.to_string())),
-        ("max deviation [rad, rad/s]".into(), fmt(summary.max_deviation)),
+        (
+            "total foothold cost".into(),
+            fmt(summary.total_foothold_cost),
+        ),
+        (
+            "worst foothold cost".into(),
+            fmt(summary.worst_foothold_cost),
+        ),
+        (
+            "toe impulses Σ(ι1+ι2) [N·s]".into(),
+            fmt(summary.impulse_total),
+        ),
+        (
+            "hip effort Σ∫τ² dt [N²m²s]".into(),
+            fmt(summary.torque_sq_total),
+        ),
+        (
+            "recovery steps after push".into(),
+            summary.recovery_steps.map_or("—".into(), |r| r.to_string()),
+        ),
+        (
+            "max deviation [rad, rad/s]".into(),
+            fmt(summary.max_deviation),
+        ),
     ];
     if let Some(m) = summary.mean_iterations {
         summary_rows.push(("mean iLQR iterations".into(), format!("{m:.2}")));
@@ -261,8 +309,10 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
         bar.finish_and_clear();
         walks.push(w);
     }
-    let summaries: Vec<WalkSummary> =
-        walks.iter().map(|w| w.summary(&sc.setup.settings, &sc.setup.disturbances)).collect();
+    let summaries: Vec<WalkSummary> = walks
+        .iter()
+        .map(|w| w.summary(&sc.setup.settings, &sc.setup.disturbances))
+        .collect();
 
     // Everything in memory first.
     let steps_csv = csv_bytes(walks.iter().flat_map(step_rows)).map_err(e)?;
@@ -281,25 +331,35 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
     .map_err(e)?;
     let plans_csv = csv_bytes(walks.iter().flat_map(|w| {
         w.plans.iter().flat_map(move |(n, f)| {
-            f.iter().enumerate().map(move |(k, &foothold)| PlanRow { controller: &w.controller, step: *n, k, foothold })
-        })
-    }))
-    .map_err(e)?;
-    let iter_csv = csv_bytes(walks.iter().filter(|w| w.controller == "unified").flat_map(|w| {
-        w.steps.iter().flat_map(|s| {
-            s.replan.iter().flat_map(move |r| {
-                r.history.iter().enumerate().map(move |(i, it)| IterRow {
-                    step: s.step,
-                    iteration: i + 1,
-                    cost: it.cost,
-                    terrain_cost: it.terrain_cost,
-                    step_size: it.step_size,
-                    mu: it.mu,
-                    expected_reduction: it.expected_reduction,
-                })
+            f.iter().enumerate().map(move |(k, &foothold)| PlanRow {
+                controller: &w.controller,
+                step: *n,
+                k,
+                foothold,
             })
         })
     }))
+    .map_err(e)?;
+    let iter_csv = csv_bytes(
+        walks
+            .iter()
+            .filter(|w| w.controller == "unified")
+            .flat_map(|w| {
+                w.steps.iter().flat_map(|s| {
+                    s.replan.iter().flat_map(move |r| {
+                        r.history.iter().enumerate().map(move |(i, it)| IterRow {
+                            step: s.step,
+                            iteration: i + 1,
+                            cost: it.cost,
+                            terrain_cost: it.terrain_cost,
+                            step_size: it.step_size,
+                            mu: it.mu,
+                            expected_reduction: it.expected_reduction,
+                        })
+                    })
+                })
+            }),
+    )
     .map_err(e)?;
     let timing_csv = csv_bytes(walks.iter().flat_map(|w| {
         w.steps.iter().filter_map(move |s| {
@@ -332,7 +392,11 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
             leg_mass_from_hip_m: params.b,
         },
         terrain: stepwise::mpc::Ground::profile(&sc.ground),
-        runs: walks.iter().zip(&summaries).map(|(w, s)| run_data(w, s)).collect(),
+        runs: walks
+            .iter()
+            .zip(&summaries)
+            .map(|(w, s)| run_data(w, s))
+            .collect(),
     };
     let html = report::render_html(&data).map_err(e)?;
 
@@ -350,7 +414,10 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
     write("report.html", html.as_bytes())?;
 
     print_summary(&summaries);
-    println!("wrote {}/{{steps,trajectory,plans,iterations,timings}}.csv, summary.json, report.html", args.out.display());
+    println!(
+        "wrote {}/{{steps,trajectory,plans,iterations,timings}}.csv, summary.json, report.html",
+        args.out.display()
+    );
     Ok(())
 }
 
