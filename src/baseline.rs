@@ -264,7 +264,17 @@ impl FootholdsFirst {
     /// Search the footholds on `view`, then track the first one.
     pub fn decide<F: FootholdCost>(&mut self, x: &Section, view: &F) -> Decision {
         let footholds = self.search(x, view);
-        let l_target = footholds[1] - footholds[0];
+        let u = self.track(x, footholds[1] - footholds[0]);
+        Decision {
+            u,
+            u_planned: u,
+            footholds,
+            replan: None,
+        }
+    }
+
+    /// The fixed tracker's control from `x` for a next step of `l_target` [m].
+    pub fn track(&self, x: &Section, l_target: f64) -> Controls {
         let l = self.model.params().l;
         let gamma = self.model.params().slope;
         let theta_target = gamma + (l_target / (2.0 * l)).clamp(-1.0, 1.0).asin();
@@ -284,12 +294,11 @@ impl FootholdsFirst {
             Ok(qp) => qp.x,
             Err(_) => Controls::zeros(),
         };
-        let u = u.zip_zip_map(&self.lower, &self.upper, |v, lo, hi| v.max(lo).min(hi));
-        Decision {
-            u,
-            u_planned: u,
-            footholds,
-            replan: None,
-        }
+        u.zip_zip_map(&self.lower, &self.upper, |v, lo, hi| v.max(lo).min(hi))
+    }
+
+    /// The passive step length [m].
+    pub fn passive_step(&self) -> f64 {
+        self.step_passive
     }
 }

@@ -467,6 +467,9 @@ pub struct Unified {
     cold: bool,
     predicted: Option<Section>,
     guess: Vec<Controls>,
+    /// Recovery guesses when even `u = 0` falls: the footholds-first tracker
+    /// aiming at the passive step.
+    tracker: FootholdsFirst,
 }
 
 impl Unified {
@@ -481,6 +484,7 @@ impl Unified {
             cold: true,
             predicted: None,
             guess: vec![Controls::zeros(); settings.horizon],
+            tracker: FootholdsFirst::new(walker, settings, &FootholdsFirstSettings::default())?,
         })
     }
 
@@ -515,13 +519,35 @@ impl Unified {
                 .solve(&x_plan, &self.guess, &self.dynamics, &cost)?
                 .status;
         }
+        let mut recovery_guess = None;
+        if status == Status::InitialRolloutFailed {
+            // Even the passive guess falls (after a push): start from the tracker's rollout
+            // through the planner's model (u = 0 past a predicted fall).
+            cold_restart = true;
+            let mut guess = self.guess.clone();
+            let mut xk = x_plan;
+            for g in guess.iter_mut() {
+                *g = self.tracker.track(&xk, self.tracker.passive_step());
+                match crate::ilqr::Dynamics::step(&self.dynamics, &xk, g) {
+                    Some(next) => xk = next,
+                    None => break,
+                }
+            }
+            status = self
+                .solver
+                .solve(&x_plan, &guess, &self.dynamics, &cost)?
+                .status;
+            recovery_guess = Some(guess[0]);
+        }
         let time_s = start.elapsed().as_secs_f64();
         let (lower, upper) = self.dynamics.walker().model().bounds().vectors();
         let sol = self.solver.solution();
         let failed = status == Status::InitialRolloutFailed;
         self.cold = failed;
         let (u_planned, u) = if failed {
-            (Controls::zeros(), Controls::zeros())
+            // No feasible plan: apply the tracker's control.
+            let u = recovery_guess.unwrap_or_else(Controls::zeros);
+            (u, u)
         } else {
             let u0 = sol.us[0];
             (
