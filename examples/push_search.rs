@@ -18,12 +18,18 @@ fn main() -> Result<(), String> {
     }
     .map_err(|e| e.to_string())?;
     let grid: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0.25);
-    let base = sc.setup.disturbances.pushes.first().copied().unwrap_or(Push {
-        step: 6,
-        time: 0.25,
-        impulse: 1.0,
-        vertical: 0.0,
-    });
+    let base = sc
+        .setup
+        .disturbances
+        .pushes
+        .first()
+        .copied()
+        .unwrap_or(Push {
+            step: 6,
+            time: 0.25,
+            impulse: 1.0,
+            vertical: 0.0,
+        });
     println!(
         "push at step {} t = {} s after impact; grid {grid} N·s; {} steps",
         base.step, base.time, sc.setup.settings.steps
@@ -40,7 +46,10 @@ fn main() -> Result<(), String> {
             loop {
                 let magnitude = k as f64 * grid;
                 let mut setup = sc.setup.clone();
-                setup.disturbances.pushes = vec![Push { impulse: sign * magnitude, ..base }];
+                setup.disturbances.pushes = vec![Push {
+                    impulse: sign * magnitude,
+                    ..base
+                }];
                 let w = walk(&setup, &sc.ground, kind, &mut |_| {}).map_err(|e| e.to_string())?;
                 if !matches!(w.outcome, WalkOutcome::Completed { .. }) {
                     break;

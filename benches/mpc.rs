@@ -1,0 +1,65 @@
+//! MPC on the real walker (analytic lineariser, planner integrator rtol 1e-8):
+//! a cold 10-step plan of the paper's experiment, a warm replan from the
+//! shifted plan, and one whole MPC step of the default scenario (replan +
+//! plant step at rtol 1e-12 + logging). Run: `cargo bench --bench mpc`.
+
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
+use nalgebra::SVector;
+use stepwise::cost::WalkingCost;
+use stepwise::ilqr::{Solver, Tail};
+use stepwise::mpc::{ControllerKind, Ground, walk};
+use stepwise::planner::WalkerDynamics;
+use stepwise::scenario::Scenario;
+
+fn bench(c: &mut Criterion) {
+    let sc = Scenario::paper().unwrap();
+    let s = &sc.setup.settings;
+    let dynamics = WalkerDynamics::new(&sc.setup.walker, &s.planner).unwrap();
+    let view = sc.ground.view(0, 0.0);
+    let cost = WalkingCost::new(sc.setup.walker.gait().section, &view, s.cost).unwrap();
+    let x0 = sc.setup.x0;
+    let guess = vec![SVector::<f64, 6>::zeros(); s.horizon];
+    let mut solver = Solver::<4, 6>::new(s.horizon, s.solver).unwrap();
+
+    c.bench_function("mpc cold 10-step plan (paper experiment)", |b| {
+        b.iter(|| std::hint::black_box(solver.solve(&x0, &guess, &dynamics, &cost).unwrap().cost))
+    });
+
+    // Warm: the converged plan shifted by one step, replanned from its own x1 (nothing new).
+    solver.solve(&x0, &guess, &dynamics, &cost).unwrap();
+    let x1 = solver.solution().xs[1];
+    let mut shifted = solver.clone();
+    shifted.shift(Tail::Zero);
+    c.bench_function("mpc warm 10-step replan (shifted, same terrain)", |b| {
+        b.iter_batched_ref(
+            || shifted.clone(),
+            |s| std::hint::black_box(s.solve_warm(&x1, &dynamics, &cost).unwrap().cost),
+            BatchSize::SmallInput,
+        )
+    });
+
+    // One MPC step: per-step cost of a 10-step walk of the default scenario.
+    let mut d = Scenario::default_scenario().unwrap();
+    d.setup.settings.steps = 10;
+    d.setup.disturbances = Default::default();
+    let mut group = c.benchmark_group("mpc walk");
+    group.sample_size(10);
+    group.bench_function(
+        "10 MPC steps on the real walker (default scenario, no push)",
+        |b| {
+            b.iter(|| {
+                std::hint::black_box(
+                    walk(&d.setup, &d.ground, &ControllerKind::Unified, &mut |_| {}).unwrap(),
+                )
+            })
+        },
+    );
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots().measurement_time(std::time::Duration::from_secs(4)).warm_up_time(std::time::Duration::from_secs(1));
+    targets = bench
+}
+criterion_main!(benches);
