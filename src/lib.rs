@@ -45,12 +45,16 @@ pub mod ilqr;
 pub mod integrate;
 pub mod linearize;
 pub mod models;
+pub mod mpc;
+pub mod planner;
 pub mod output;
 pub mod paper;
 pub mod plot;
 pub mod reference;
 pub mod report;
 pub mod return_map;
+pub mod scenario;
+pub mod baseline;
 pub mod simulate;
 pub mod terrain;
 

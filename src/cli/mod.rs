@@ -4,6 +4,8 @@
 mod gait;
 mod paper;
 mod terrain;
+mod walk;
+mod plan;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -33,6 +35,10 @@ enum Command {
     Paper(paper::PaperArgs),
     /// Terrain cost maps: draw (`show`) and generate (`generate`).
     Terrain(terrain::TerrainArgs),
+    /// Walk a scenario with the unified MPC (and, with --compare, the baselines).
+    Walk(walk::WalkArgs),
+    /// One open-loop plan (the paper's 10-step experiment, Fig. 7-8).
+    Plan(plan::PlanArgs),
 }
 
 pub fn run() -> ExitCode {
@@ -44,6 +50,8 @@ pub fn run() -> ExitCode {
         Command::Linearize(args) => gait::linearize(args),
         Command::Paper(args) => paper::run(args),
         Command::Terrain(args) => terrain::run(args),
+        Command::Walk(args) => walk::run(args),
+        Command::Plan(args) => plan::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
