@@ -1020,6 +1020,11 @@ impl TerrainGround {
         })
     }
 
+    /// The local-model settings the planner's view uses.
+    pub fn local_settings(&self) -> &LocalModelSettings {
+        &self.local
+    }
+
     /// The true map (every update applied).
     pub fn truth(&self) -> &TerrainMap {
         self.timeline.at_step(usize::MAX)

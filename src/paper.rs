@@ -230,3 +230,319 @@ impl TableI {
         out
     }
 }
+
+// ---------------------------------------------------------------------------
+// Fig. 7–8: one open-loop plan over the paper's 10 steps.
+
+use crate::mpc::{Ground, OpenLoopPlan, deviation, open_loop_plan};
+use crate::plot::{LineChart, Series};
+use crate::scenario::Scenario;
+
+/// A foothold of the plan after one iteration (iteration 0 = passive nominal).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FootRow {
+    pub iteration: usize,
+    pub step: usize,
+    /// Stance-toe position along the ramp [m].
+    pub foothold: f64,
+    /// True terrain cost there.
+    pub terrain_cost: f64,
+}
+
+/// One iteration of the solve.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct IterRow {
+    pub iteration: usize,
+    pub cost: f64,
+    pub terrain_cost: f64,
+    pub step_size: f64,
+    pub mu: f64,
+    pub expected_reduction: f64,
+}
+
+/// One step of the final plan beside the passive nominal.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StepRow {
+    pub step: usize,
+    pub nominal_theta_st: f64,
+    pub nominal_dtheta_st: f64,
+    pub nominal_dtheta_sw: f64,
+    pub nominal_foothold: f64,
+    pub theta_st: f64,
+    pub dtheta_st: f64,
+    pub dtheta_sw: f64,
+    pub foothold: f64,
+    pub i1: Option<f64>,
+    pub i2: Option<f64>,
+    pub kp1: Option<f64>,
+    pub kp2: Option<f64>,
+    pub kd1: Option<f64>,
+    pub kd2: Option<f64>,
+    /// Weighted distance from the passive gait's section state.
+    pub deviation: f64,
+    /// `deviation` over its largest value along the plan (Fig. 8b).
+    pub deviation_scaled: f64,
+    /// Kinetic energy just before the touchdown [J].
+    pub kinetic_energy: f64,
+    /// Total mechanical energy just before the touchdown [J] and its
+    /// deviation from the passive nominal's at the same step (Fig. 8c).
+    pub energy: f64,
+    pub energy_nominal: f64,
+    pub energy_deviation: f64,
+}
+
+/// The data behind Fig. 7 and 8.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlanExperiment {
+    pub plan: OpenLoopPlan,
+    pub footholds: Vec<FootRow>,
+    pub iterations: Vec<IterRow>,
+    pub steps: Vec<StepRow>,
+    /// Sum of the true terrain cost over the footholds, nominal and optimised.
+    pub nominal_terrain_cost: f64,
+    pub optimised_terrain_cost: f64,
+    /// Deviation from the passive gait at the end of the horizon.
+    pub final_deviation: f64,
+}
+
+/// Plan the scenario open-loop and tabulate what Fig. 7–8 show.
+pub fn plan_experiment(sc: &Scenario) -> Result<PlanExperiment, Error> {
+    let plan = open_loop_plan(&sc.setup, &sc.ground)?;
+    let model = sc.setup.walker.model();
+    let x_ref = sc.setup.walker.gait().section;
+    let cost = |p: f64| sc.ground.cost(p);
+    let footholds = plan
+        .states
+        .iter()
+        .enumerate()
+        .flat_map(|(k, xs)| {
+            xs.iter().enumerate().skip(1).map(move |(n, x)| FootRow {
+                iteration: k,
+                step: n,
+                foothold: x[3],
+                terrain_cost: cost(x[3]),
+            })
+        })
+        .collect();
+    let iterations = plan
+        .history
+        .iter()
+        .enumerate()
+        .map(|(i, it)| IterRow {
+            iteration: i + 1,
+            cost: it.cost,
+            terrain_cost: it.terrain_cost,
+            step_size: it.step_size,
+            mu: it.mu,
+            expected_reduction: it.expected_reduction,
+        })
+        .collect();
+    let nominal = &plan.states[0];
+    let best = &plan.states[plan.states.len() - 1];
+    let us = &plan.controls[plan.controls.len() - 1];
+    let max_dev = best
+        .iter()
+        .map(|x| deviation(x, &x_ref))
+        .fold(0.0, f64::max)
+        .max(f64::MIN_POSITIVE);
+    let energy = |x: &Section| model.energy(&crate::hybrid::HybridModel::lift(model, x), x[3]);
+    let kinetic = |x: &Section| model.kinetic_energy(&crate::hybrid::HybridModel::lift(model, x));
+    let steps = best
+        .iter()
+        .zip(nominal)
+        .enumerate()
+        .map(|(n, (x, xn))| {
+            let u = us.get(n);
+            StepRow {
+                step: n,
+                nominal_theta_st: xn[0],
+                nominal_dtheta_st: xn[1],
+                nominal_dtheta_sw: xn[2],
+                nominal_foothold: xn[3],
+                theta_st: x[0],
+                dtheta_st: x[1],
+                dtheta_sw: x[2],
+                foothold: x[3],
+                i1: u.map(|u| u[0]),
+                i2: u.map(|u| u[1]),
+                kp1: u.map(|u| u[2]),
+                kp2: u.map(|u| u[3]),
+                kd1: u.map(|u| u[4]),
+                kd2: u.map(|u| u[5]),
+                deviation: deviation(x, &x_ref),
+                deviation_scaled: deviation(x, &x_ref) / max_dev,
+                kinetic_energy: kinetic(x),
+                energy: energy(x),
+                energy_nominal: energy(xn),
+                energy_deviation: energy(x) - energy(xn),
+            }
+        })
+        .collect();
+    let total = |xs: &[Section]| xs.iter().skip(1).map(|x| cost(x[3])).sum::<f64>();
+    Ok(PlanExperiment {
+        nominal_terrain_cost: total(nominal),
+        optimised_terrain_cost: total(best),
+        final_deviation: deviation(&best[best.len() - 1], &x_ref),
+        plan,
+        footholds,
+        iterations,
+        steps,
+    })
+}
+
+impl PlanExperiment {
+    /// Footholds of iteration `k`.
+    pub fn footholds_of(&self, k: usize) -> Vec<&FootRow> {
+        self.footholds.iter().filter(|f| f.iteration == k).collect()
+    }
+
+    /// Fig. 7: the terrain cost along the ground with the nominal and the
+    /// optimised footholds after each iteration.
+    pub fn fig7(&self, sc: &Scenario) -> LineChart {
+        let (lo, hi) = self
+            .footholds
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), f| {
+                (a.min(f.foothold), b.max(f.foothold))
+            });
+        let (lo, hi) = (lo - 0.3, hi + 0.3);
+        let terrain = (0..=800)
+            .map(|i| lo + (hi - lo) * i as f64 / 800.0)
+            .map(|s| (s, sc.ground.cost(s)))
+            .collect();
+        let mut series = vec![Series {
+            name: "terrain cost c(s)".into(),
+            points: terrain,
+            markers: false,
+            line: true,
+        }];
+        let last = self.plan.states.len() - 1;
+        for k in 0..=last {
+            let name = match k {
+                0 => "nominal (passive) footholds".to_string(),
+                k if k == last => format!("optimised, iteration {k}"),
+                k => format!("iteration {k}"),
+            };
+            if k == 0 || k == last || k <= 4 {
+                let points = self
+                    .footholds_of(k)
+                    .iter()
+                    .map(|f| (f.foothold, f.terrain_cost))
+                    .collect();
+                series.push(Series {
+                    name,
+                    points,
+                    markers: true,
+                    line: false,
+                });
+            }
+        }
+        LineChart {
+            title: "Fig. 7 — footholds over the terrain cost, per iLQR iteration".into(),
+            x_label: "s: distance along the ramp [m]".into(),
+            y_label: "terrain cost".into(),
+            series,
+            log_y: false,
+        }
+    }
+
+    /// Fig. 8a: each foothold's true cost after every iteration, and the total.
+    pub fn fig8a(&self) -> LineChart {
+        let last = self.plan.states.len() - 1;
+        let horizon = self.steps.len() - 1;
+        let mut series: Vec<Series> = (1..=horizon)
+            .filter(|&n| {
+                self.footholds
+                    .iter()
+                    .any(|f| f.step == n && f.terrain_cost > 1e-3)
+            })
+            .map(|n| Series {
+                name: format!("foothold {n}"),
+                points: (0..=last)
+                    .filter_map(|k| {
+                        self.footholds
+                            .iter()
+                            .find(|f| f.iteration == k && f.step == n)
+                    })
+                    .map(|f| (f.iteration as f64, f.terrain_cost))
+                    .collect(),
+                markers: true,
+                line: true,
+            })
+            .collect();
+        series.push(Series {
+            name: "total over the footholds".into(),
+            points: (0..=last)
+                .map(|k| {
+                    (
+                        k as f64,
+                        self.footholds_of(k).iter().map(|f| f.terrain_cost).sum(),
+                    )
+                })
+                .collect(),
+            markers: true,
+            line: true,
+        });
+        LineChart {
+            title: "Fig. 8a — foothold cost per iteration".into(),
+            x_label: "iLQR iteration".into(),
+            y_label: "true terrain cost".into(),
+            series,
+            log_y: false,
+        }
+    }
+
+    /// Fig. 8b: deviation from the passive gait per step, scaled by its maximum.
+    pub fn fig8b(&self) -> LineChart {
+        LineChart {
+            title: "Fig. 8b — state deviation from the passive gait".into(),
+            x_label: "step".into(),
+            y_label: "deviation / max deviation".into(),
+            series: vec![Series {
+                name: "optimised plan".into(),
+                points: self
+                    .steps
+                    .iter()
+                    .map(|s| (s.step as f64, s.deviation_scaled))
+                    .collect(),
+                markers: true,
+                line: true,
+            }],
+            log_y: false,
+        }
+    }
+
+    /// Fig. 8c: energy deviation from the passive nominal per step.
+    pub fn fig8c(&self) -> LineChart {
+        let nominal_ke: Vec<f64> = self.steps.iter().map(|s| s.kinetic_energy).collect();
+        let ke0 = nominal_ke.first().copied().unwrap_or(0.0);
+        LineChart {
+            title: "Fig. 8c — energy deviation from the passive nominal".into(),
+            x_label: "step".into(),
+            y_label: "energy deviation [J]".into(),
+            series: vec![
+                Series {
+                    name: "total energy − nominal".into(),
+                    points: self
+                        .steps
+                        .iter()
+                        .map(|s| (s.step as f64, s.energy_deviation))
+                        .collect(),
+                    markers: true,
+                    line: true,
+                },
+                Series {
+                    name: "kinetic energy − its value at step 0".into(),
+                    points: self
+                        .steps
+                        .iter()
+                        .map(|s| (s.step as f64, s.kinetic_energy - ke0))
+                        .collect(),
+                    markers: true,
+                    line: true,
+                },
+            ],
+            log_y: false,
+        }
+    }
+}

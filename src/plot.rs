@@ -92,8 +92,10 @@ pub fn render(
 pub struct Series {
     pub name: String,
     pub points: Vec<(f64, f64)>,
-    /// Draw markers at the points as well as the line.
+    /// Draw markers at the points.
     pub markers: bool,
+    /// Join the points with a line.
+    pub line: bool,
 }
 
 /// A plain line chart: title, axis labels, several series.
@@ -181,13 +183,19 @@ impl Draw for LineChart {
         for (i, s) in self.series.iter().enumerate() {
             let color = PALETTE[i % PALETTE.len()];
             let pts: Vec<(f64, f64)> = s.points.iter().map(|&(x, y)| (x, map_y(y))).collect();
-            chart
-                .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
-                .map_err(e)?
-                .label(s.name.clone())
-                .legend(move |(x, y)| {
+            let line = if s.line { pts.clone() } else { Vec::new() };
+            let drawn = chart
+                .draw_series(LineSeries::new(line, color.stroke_width(2)))
+                .map_err(e)?;
+            if s.line {
+                drawn.label(s.name.clone()).legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
                 });
+            } else {
+                drawn
+                    .label(s.name.clone())
+                    .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+            }
             if s.markers {
                 chart
                     .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
