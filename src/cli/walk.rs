@@ -207,7 +207,6 @@ pub fn run_data(w: &Walk, summary: &WalkSummary) -> RunData {
     };
     let fmt = |v: f64| format!("{v:.4}");
     let mut summary_rows = vec![
-        ("outcome".to_string(), summary.outcome.clone()),
         ("steps walked".into(), summary.steps_walked.to_string()),
         (
             "total foothold cost".into(),
