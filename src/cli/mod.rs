@@ -2,7 +2,10 @@
 //! turns an error into one line on stderr and a non-zero exit code.
 
 mod gait;
+mod paper;
+mod plan;
 mod terrain;
+mod walk;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -28,8 +31,14 @@ enum Command {
     Simulate(gait::SimulateArgs),
     /// Jacobians (A, B) of the return map by one or all four linearisers; --bench times them.
     Linearize(gait::LinearizeArgs),
+    /// Regenerate the paper's experiments (Table I, Fig. 5, 7, 8) as figures and a Markdown summary.
+    Paper(paper::PaperArgs),
     /// Terrain cost maps: draw (`show`) and generate (`generate`).
     Terrain(terrain::TerrainArgs),
+    /// Walk a scenario with the unified MPC (and, with --compare, the baselines).
+    Walk(walk::WalkArgs),
+    /// One open-loop plan (the paper's 10-step experiment, Fig. 7-8).
+    Plan(plan::PlanArgs),
 }
 
 pub fn run() -> ExitCode {
@@ -39,7 +48,10 @@ pub fn run() -> ExitCode {
         Command::Step(args) => gait::step(args),
         Command::Simulate(args) => gait::simulate_cmd(args),
         Command::Linearize(args) => gait::linearize(args),
+        Command::Paper(args) => paper::run(args),
         Command::Terrain(args) => terrain::run(args),
+        Command::Walk(args) => walk::run(args),
+        Command::Plan(args) => plan::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

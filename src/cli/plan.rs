@@ -1,0 +1,104 @@
+//! `stepwise plan`: one open-loop plan of the paper's 10-step experiment
+//! (Fig. 7–8) or of any scenario: nominal vs optimised footholds after every
+//! iteration, cost per iteration, deviation and energy per step.
+//!
+//! Outputs in `--out` (default `out/plan/`), written atomically after
+//! everything is computed: `footholds.csv` (iteration, step, foothold, true
+//! terrain cost; iteration 0 = passive nominal), `iterations.csv`,
+//! `steps.csv` (nominal and optimised state, controls, deviation, energy per
+//! step), `plan.json` (status, iterations, footholds settled after; no
+//! timings, so the bytes are reproducible).
+
+use clap::Args;
+use std::path::PathBuf;
+use stepwise::mpc::Ground;
+use stepwise::output::{csv_bytes, write_atomic};
+use stepwise::paper::plan_experiment;
+use stepwise::scenario::Scenario;
+
+#[derive(Args)]
+pub struct PlanArgs {
+    /// Scenario TOML file. Default: the embedded paper experiment.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "out/plan")]
+    out: PathBuf,
+}
+
+pub fn run(args: PlanArgs) -> Result<(), String> {
+    let sc = match &args.scenario {
+        Some(p) => Scenario::load(p),
+        None => Scenario::paper(),
+    }
+    .map_err(|e| e.to_string())?;
+    let ex = plan_experiment(&sc).map_err(|e| e.to_string())?;
+    let plan = &ex.plan;
+    let json = serde_json::to_vec_pretty(&serde_json::json!({
+        "scenario": sc.spec.name,
+        "file": sc.file,
+        "horizon": sc.setup.settings.horizon,
+        "status": format!("{:?}", plan.status),
+        "iterations": plan.iterations,
+        "footholds_settled_after": plan.footholds_settled_after,
+        "nominal_terrain_cost": ex.nominal_terrain_cost,
+        "optimised_terrain_cost": ex.optimised_terrain_cost,
+        "final_deviation": ex.final_deviation,
+        "cost": plan.history.last().map(|h| h.cost),
+    }))
+    .map_err(|e| e.to_string())?;
+    let files = [
+        (
+            "footholds.csv",
+            csv_bytes(&ex.footholds).map_err(|e| e.to_string())?,
+        ),
+        (
+            "iterations.csv",
+            csv_bytes(&ex.iterations).map_err(|e| e.to_string())?,
+        ),
+        (
+            "steps.csv",
+            csv_bytes(&ex.steps).map_err(|e| e.to_string())?,
+        ),
+        ("plan.json", json),
+    ];
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    for (name, bytes) in &files {
+        let path = args.out.join(name);
+        write_atomic(&path, bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    println!("{:>4} {:>10} {:>10} {:>10}", "it", "cost", "terrain", "α");
+    for it in &ex.iterations {
+        println!(
+            "{:>4} {:>10.5} {:>10.5} {:>10.4}",
+            it.iteration, it.cost, it.terrain_cost, it.step_size
+        );
+    }
+    println!(
+        "{:>4} {:>10} {:>10} {:>10} {:>10}",
+        "step", "nominal", "optimised", "c(nom)", "c(opt)"
+    );
+    for s in ex.steps.iter().skip(1) {
+        println!(
+            "{:>4} {:>10.4} {:>10.4} {:>10.4} {:>10.4}",
+            s.step,
+            s.nominal_foothold,
+            s.foothold,
+            sc.ground.cost(s.nominal_foothold),
+            sc.ground.cost(s.foothold)
+        );
+    }
+    println!(
+        "status {:?} after {} iterations (footholds settled after {}), {:.2} ms; final deviation {:.2e}",
+        plan.status,
+        plan.iterations,
+        plan.footholds_settled_after,
+        plan.time_s * 1e3,
+        ex.final_deviation
+    );
+    println!(
+        "wrote {}/{{footholds,iterations,steps}}.csv, plan.json",
+        args.out.display()
+    );
+    Ok(())
+}
