@@ -117,7 +117,7 @@ pub trait OdeState: Copy {
     fn axpy(&mut self, a: Self::T, x: &Self);
     /// `y + h Σ_j a_j k_j` (a Runge–Kutta stage). Override with a fused
     /// loop where it matters: it is the integrator's inner loop.
-    #[inline]
+    #[inline(always)]
     fn combine(y: &Self, h: Self::T, a: &[f64], k: &[Self]) -> Self {
         let mut out = *y;
         for (aj, kj) in a.iter().zip(k) {
