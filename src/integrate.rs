@@ -678,6 +678,18 @@ mod tests {
         }
     }
 
+    /// `method` is optional in serialised settings (DOPRI5 when absent) and
+    /// named in snake case.
+    #[test]
+    fn method_deserialises_by_name_and_defaults_to_dopri5() {
+        let old = r#"{"rtol": 1e-8, "atol": 1e-8, "h_max": 0.1, "max_steps": 10, "t_max": 3.0}"#;
+        let s: Settings = serde_json::from_str(old).unwrap();
+        assert_eq!(s.method, Method::Dopri5);
+        let s: Settings = serde_json::from_str(r#"{"method": "dop853"}"#).unwrap();
+        assert_eq!(s.method, Method::Dop853);
+        assert_eq!(s.rtol, Settings::accurate().rtol);
+    }
+
     #[test]
     fn tableaus_are_consistent() {
         check::<Dopri5, 7, 1>();
