@@ -37,6 +37,7 @@
 //! # Ok::<(), stepwise::Error>(())
 //! ```
 
+pub mod baseline;
 pub mod cost;
 pub mod error;
 pub mod gait;
@@ -46,15 +47,14 @@ pub mod integrate;
 pub mod linearize;
 pub mod models;
 pub mod mpc;
-pub mod planner;
 pub mod output;
 pub mod paper;
+pub mod planner;
 pub mod plot;
 pub mod reference;
 pub mod report;
 pub mod return_map;
 pub mod scenario;
-pub mod baseline;
 pub mod simulate;
 pub mod terrain;
 

@@ -17,9 +17,38 @@ use crate::error::Error;
 use crate::gait::Walker;
 use crate::ilqr::Dynamics;
 use crate::integrate::Settings;
+use crate::integrate::StepRecord;
 use crate::linearize::Linearizer;
+use crate::models::compass_gait::State;
 use crate::models::compass_gait::{Controls, Section};
 use nalgebra::SMatrix;
+
+/// Samples per accepted integrator step for the clearance check (cubic
+/// Hermite dense output): at the fast setting an accepted step moves the
+/// witness by ≲ 0.06 rad, so 16 samples resolve it to ≲ 0.004 rad.
+const CLEARANCE_SAMPLES: usize = 16;
+
+/// Does the swing on `r` (cubic Hermite between its ends) come within
+/// `margin` of a mid-stance strike? Drake's witness is `max(a, b)`,
+/// `a = 2γ − θst − θsw` (toe height, the strike branch), `b = θsw − θst`
+/// (the legs' crossing). While `b > a`, a zero of the witness is a strike at
+/// mid-stance; `b < margin` there is a step the planner must not rely on:
+/// it falls in the plant (accurate integration) although the planner's
+/// fast integrator may step over the brief dip of the witness.
+fn grazes(r: &StepRecord<State>, slope: f64, margin: f64) -> bool {
+    let h = r.t1 - r.t0;
+    (0..=CLEARANCE_SAMPLES).any(|i| {
+        let s = i as f64 / CLEARANCE_SAMPLES as f64;
+        let (s2, s3) = (s * s, s * s * s);
+        let q = r.y0 * (2.0 * s3 - 3.0 * s2 + 1.0)
+            + r.f0 * (h * (s3 - 2.0 * s2 + s))
+            + r.y1 * (-2.0 * s3 + 3.0 * s2)
+            + r.f1 * (h * (s3 - s2));
+        let a = 2.0 * slope - q[0] - q[1];
+        let b = q[1] - q[0];
+        b > a && b < margin
+    })
+}
 
 /// How the planner simulates and linearises one step.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -29,6 +58,12 @@ pub struct PlannerSettings {
     pub integrator: Settings,
     /// How `A` and `B` are computed. Default [`Linearizer::Analytic`].
     pub linearizer: Linearizer,
+    /// Smallest mid-stance clearance the planner accepts [rad]: a planned
+    /// step whose mid-stance witness `θsw − θst` (while it is the active
+    /// branch of Drake's guard, i.e. before the swing toe is ahead of the
+    /// stance toe's mirror) comes within this of zero is treated as a fall.
+    /// Default 0.01 (the passive gait has 0.089). See [`WalkerDynamics`].
+    pub clearance_margin: f64,
 }
 
 impl Default for PlannerSettings {
@@ -36,6 +71,7 @@ impl Default for PlannerSettings {
         PlannerSettings {
             integrator: Settings::fast(),
             linearizer: Linearizer::Analytic,
+            clearance_margin: 0.01,
         }
     }
 }
@@ -45,6 +81,7 @@ impl Default for PlannerSettings {
 pub struct WalkerDynamics {
     walker: Walker,
     linearizer: Linearizer,
+    clearance_margin: f64,
     lower: Controls,
     upper: Controls,
 }
@@ -53,11 +90,20 @@ impl WalkerDynamics {
     /// The walker with the planner's integrator settings. `Err` for invalid
     /// integrator settings.
     pub fn new(walker: &Walker, settings: &PlannerSettings) -> Result<WalkerDynamics, Error> {
+        let m = settings.clearance_margin;
+        if !(m.is_finite() && m >= 0.0) {
+            return Err(Error::InvalidParameter {
+                field: "clearance_margin",
+                value: m,
+                reason: "must be finite and >= 0",
+            });
+        }
         let walker = walker.with_settings(settings.integrator)?;
         let (lower, upper) = walker.model().bounds().vectors();
         Ok(WalkerDynamics {
             walker,
             linearizer: settings.linearizer,
+            clearance_margin: m,
             lower,
             upper,
         })
@@ -79,11 +125,20 @@ impl Dynamics<4, 6> for WalkerDynamics {
         if !x.iter().chain(u.iter()).all(|v| v.is_finite()) {
             return None;
         }
-        self.walker
+        let slope = self.walker.model().params().slope;
+        let margin = self.clearance_margin;
+        let mut grazed = false;
+        let mut observe = |r: &StepRecord<State>| {
+            grazed = grazed || grazes(r, slope, margin);
+        };
+        let outcome = self
+            .walker
             .return_map()
-            .step::<4, 4, 6>(x, u)
-            .impact()
-            .map(|s| s.x_next)
+            .step_observed::<4, 4, 6>(x, u, Some(&mut observe));
+        if grazed {
+            return None;
+        }
+        outcome.impact().map(|s| s.x_next)
     }
 
     fn linearize(

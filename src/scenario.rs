@@ -132,6 +132,8 @@ pub struct PlannerSpec {
     pub linearizer: Linearizer,
     /// Planner integrator. Default rtol = atol = 1e-8.
     pub integrator: Settings,
+    /// Smallest mid-stance clearance of a planned step [rad]. Default 0.01.
+    pub clearance_margin: f64,
 }
 
 impl Default for PlannerSpec {
@@ -140,6 +142,7 @@ impl Default for PlannerSpec {
         PlannerSpec {
             linearizer: p.linearizer,
             integrator: p.integrator,
+            clearance_margin: p.clearance_margin,
         }
     }
 }
@@ -458,6 +461,14 @@ impl Scenario {
                 "absurd: at most 100 steps of look-ahead",
             ));
         }
+        let m = spec.planner.clearance_margin;
+        if !(m.is_finite() && (0.0..=0.5).contains(&m)) {
+            return Err(invalid(
+                "planner.clearance_margin",
+                m.to_string(),
+                "must be in [0, 0.5] rad",
+            ));
+        }
         if w.steps == 0 || w.steps > 10_000 {
             return Err(invalid(
                 "walk.steps",
@@ -504,6 +515,7 @@ impl Scenario {
             planner: PlannerSettings {
                 integrator: spec.planner.integrator,
                 linearizer: spec.planner.linearizer,
+                clearance_margin: spec.planner.clearance_margin,
             },
             cost,
             frame_rate: w.frame_rate,

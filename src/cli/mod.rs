@@ -3,9 +3,9 @@
 
 mod gait;
 mod paper;
+mod plan;
 mod terrain;
 mod walk;
-mod plan;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
