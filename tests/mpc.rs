@@ -318,3 +318,72 @@ fn invalid_loop_settings_are_errors_naming_the_field() {
     let err = walk(&setup, &Static(Flat), &ControllerKind::Unified, &mut |_| {}).unwrap_err();
     assert!(err.to_string().contains("horizon"), "{err}");
 }
+
+/// A step the MPC once planned on the default scenario with exact terrain slopes: the
+/// planner's fast integrator stepped over the brief dip of the mid-stance witness (min 5.6e-4
+/// at an accepted step's end) and predicted a touchdown; the plant (rtol 1e-12) struck the
+/// ground at mid-stance. With the clearance margin the planner rejects it.
+#[test]
+fn the_planner_rejects_a_step_that_grazes_the_ground_at_mid_stance() {
+    use stepwise::hybrid::FallReason;
+    use stepwise::ilqr::Dynamics;
+    use stepwise::integrate::Settings;
+    use stepwise::planner::PlannerSettings;
+    use stepwise::return_map::StepOutcome;
+    let x = nalgebra::SVector::<f64, 4>::from([
+        0.26721772260186916,
+        1.264180034061102,
+        0.9239238508353401,
+        1.6185262301413366,
+    ]);
+    let u = nalgebra::SVector::<f64, 6>::from([
+        0.003426372147853033,
+        0.06896404418296108,
+        0.7272331451615885,
+        0.09643829131473744,
+        1.2216236663123896,
+        5.7414294675039335,
+    ]);
+    let walker = stepwise::gait::Walker::default_walker().unwrap();
+    let accurate = walker.with_settings(Settings::accurate()).unwrap();
+    assert!(matches!(
+        accurate.return_map().step::<4, 4, 6>(&x, &u),
+        StepOutcome::Fell {
+            reason: FallReason::StrikeAtMidStance,
+            ..
+        }
+    ));
+    let fast = walker.with_settings(Settings::fast()).unwrap();
+    assert!(fast.return_map().step::<4, 4, 6>(&x, &u).impact().is_some());
+    let planner = WalkerDynamics::new(&walker, &PlannerSettings::default()).unwrap();
+    assert!(planner.step(&x, &u).is_none());
+    // The passive gait (mid-stance clearance 0.089 rad) is unaffected.
+    let x_passive = walker.gait().section;
+    let next = planner
+        .step(&x_passive, &nalgebra::SVector::zeros())
+        .unwrap();
+    assert!((next - x_passive).iter().take(3).all(|d| d.abs() < 1e-6));
+    // Out-of-range margins are errors naming the field.
+    let bad = PlannerSettings {
+        clearance_margin: -1.0,
+        ..PlannerSettings::default()
+    };
+    assert!(WalkerDynamics::new(&walker, &bad).is_err());
+}
+
+/// The default scenario's replans converge or stop in few iterations: the μ climb is bounded
+/// by the scale of `q_uu` (mu_min 1e-3 … mu_max 1e4), not by 15 orders of magnitude.
+#[test]
+fn the_default_scenario_replans_in_at_most_nine_iterations_on_average() {
+    let sc = Scenario::default_scenario().unwrap();
+    let w = run(&sc.setup, &sc.ground, &ControllerKind::Unified);
+    assert!(
+        matches!(w.outcome, WalkOutcome::Completed { .. }),
+        "{:?}",
+        w.outcome
+    );
+    let replans: Vec<_> = w.steps.iter().filter_map(|s| s.replan.as_ref()).collect();
+    let mean = replans.iter().map(|r| r.iterations as f64).sum::<f64>() / replans.len() as f64;
+    assert!(mean <= 9.0, "mean iterations {mean}");
+    assert!(replans.iter().all(|r| r.iterations <= 25));
+}
