@@ -129,9 +129,11 @@ pub struct Settings {
     /// Initial regularisation μ. Default 0.0: a pure Newton step first, so a linear–quadratic
     /// problem is solved in one iteration.
     pub mu_init: f64,
-    /// Smallest nonzero μ; a decrease below it sets μ = 0. Default 1e-6.
+    /// Smallest nonzero μ; a decrease below it sets μ = 0. Default 1e-3 (a tenth of the walker's
+    /// smallest control weight; smaller damping changes no step, see `docs/planner.md`).
     pub mu_min: f64,
-    /// Largest μ; exceeding it ends the solve (`BackwardPassFailed` / `LineSearchFailed`). Default 1e10.
+    /// Largest μ; exceeding it ends the solve (`BackwardPassFailed` / `LineSearchFailed`). Default 1e4
+    /// (beyond it a step is below the planner's cost noise).
     pub mu_max: f64,
     /// Δ₀ > 1 of the schedule: on increase `Δ ← max(Δ₀, Δ·Δ₀)`, `μ ← max(μ_min, μ·Δ)`; on
     /// decrease `Δ ← min(1/Δ₀, Δ/Δ₀)`, `μ ← μ·Δ` (0 below μ_min). Default 1.6.
