@@ -54,7 +54,7 @@ fn grazes(r: &StepRecord<State>, slope: f64, margin: f64) -> bool {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlannerSettings {
     /// Integrator settings of the planner's model. Default [`Settings::fast`]
-    /// (rtol = atol = 1e-8: next section state to ~1e-7).
+    /// (DOP853 at rtol = atol = 1e-7: next section state to ~1e-8).
     pub integrator: Settings,
     /// How `A` and `B` are computed. Default [`Linearizer::Analytic`].
     pub linearizer: Linearizer,

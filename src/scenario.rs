@@ -130,7 +130,7 @@ impl Default for StartSpec {
 pub struct PlannerSpec {
     /// `"analytic"`, `"forward_difference"`, `"central_difference"`, `"dual"`. Default analytic.
     pub linearizer: Linearizer,
-    /// Planner integrator. Default rtol = atol = 1e-8.
+    /// Planner integrator. Default [`Settings::fast`] (DOP853, rtol = atol = 1e-7).
     pub integrator: Settings,
     /// Smallest mid-stance clearance of a planned step [rad]. Default 0.01.
     pub clearance_margin: f64,
