@@ -1,4 +1,4 @@
-//! MPC on the real walker (analytic lineariser, planner integrator rtol 1e-8):
+//! MPC on the real walker (analytic lineariser, planner integrator DOP853 at rtol 1e-7):
 //! a cold 10-step plan of the paper's experiment, a warm replan from the
 //! shifted plan, and one whole MPC step of the default scenario (replan +
 //! plant step at rtol 1e-12 + logging). Run: `cargo bench --bench mpc`.
@@ -37,6 +37,35 @@ fn bench(c: &mut Criterion) {
             BatchSize::SmallInput,
         )
     });
+
+    // The same warm replan with the default scenario's real-time budget
+    // (3 iterations per replan).
+    let budget = Scenario::default_scenario()
+        .unwrap()
+        .setup
+        .settings
+        .solver
+        .max_iterations;
+    let mut capped = Solver::<4, 6>::new(
+        s.horizon,
+        stepwise::ilqr::Settings {
+            max_iterations: budget,
+            ..s.solver
+        },
+    )
+    .unwrap();
+    capped.solve(&x0, &guess, &dynamics, &cost).unwrap();
+    capped.shift(Tail::Zero);
+    c.bench_function(
+        "mpc warm 10-step replan, real-time budget of the default scenario",
+        |b| {
+            b.iter_batched_ref(
+                || capped.clone(),
+                |s| std::hint::black_box(s.solve_warm(&x1, &dynamics, &cost).unwrap().cost),
+                BatchSize::SmallInput,
+            )
+        },
+    );
 
     // One MPC step: per-step cost of a 10-step walk of the default scenario.
     let mut d = Scenario::default_scenario().unwrap();
