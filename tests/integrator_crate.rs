@@ -10,39 +10,11 @@ use integrator_common::{
     Case, Events, Method, OURS, TOLERANCES, Touchdown, cases, crate_counted, crate_step,
     ours_counted,
 };
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use stepwise::gait::Walker;
 use stepwise::hybrid::HybridModel;
 
-struct CountingAlloc;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for CountingAlloc {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: CountingAlloc = CountingAlloc;
-
-fn allocations_in(f: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.with(|c| c.get());
-    f();
-    ALLOCATIONS.with(|c| c.get()) - before
-}
+mod counting_alloc;
+use counting_alloc::allocations_in;
 
 fn walker() -> Walker {
     Walker::default_walker().expect("default walker")

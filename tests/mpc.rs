@@ -2,9 +2,6 @@
 //! the paper's foothold experiment, determinism, bounds, falls as outcomes,
 //! disturbances, and no allocation inside a replan.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use stepwise::cost::{Flat, GaussianBump, WalkingCost, WalkingCostSettings};
 use stepwise::ilqr::{Solver, Status, Tail};
 use stepwise::models::compass_gait::Params;
@@ -15,32 +12,8 @@ use stepwise::mpc::{
 use stepwise::planner::WalkerDynamics;
 use stepwise::scenario::Scenario;
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(|c| c.get())
-}
+mod counting_alloc;
+use counting_alloc::allocations;
 
 fn short(steps: usize) -> MpcSettings {
     MpcSettings {
