@@ -37,6 +37,10 @@
 //! # Ok::<(), stepwise::Error>(())
 //! ```
 
+// Units are written in brackets in the docs ([m], [s], [N·s]); rustdoc
+// would take them for links.
+#![allow(rustdoc::broken_intra_doc_links)]
+
 pub mod baseline;
 pub mod cost;
 pub mod error;
