@@ -180,10 +180,11 @@ impl Problem for Sampler<'_> {
     }
 }
 
-/// Number of Hermite intervals of the PD reference over one period.
+/// Number of quintic Hermite intervals of the PD reference over one period.
 pub const REFERENCE_INTERVALS: usize = 256;
 
-/// Sample the passive swing of `gait` into a Hermite reference.
+/// Sample the passive swing of `gait` (state, q̇ and q̈) into a quintic
+/// Hermite reference.
 fn passive_reference(model: &CompassGait, gait: &PassiveGait, settings: &Settings) -> Reference<4> {
     let dt = gait.period / REFERENCE_INTERVALS as f64;
     let times: Vec<f64> = (1..=REFERENCE_INTERVALS).map(|i| i as f64 * dt).collect();
@@ -204,12 +205,16 @@ fn passive_reference(model: &CompassGait, gait: &PassiveGait, settings: &Setting
     // The last sample is the touchdown state itself.
     q.truncate(REFERENCE_INTERVALS);
     q.push(gait.x_minus);
-    let q_dot = q
+    // q̇ = f(q) and, along the autonomous passive flow, q̈ = F_q(q)·f(q).
+    let (q_dot, q_ddot) = q
         .iter()
         .enumerate()
-        .map(|(i, qi)| model.flow(i as f64 * dt, qi, &Controls::zeros()))
-        .collect();
-    Reference::from_samples(dt, q, q_dot)
+        .map(|(i, qi)| {
+            let (f, f_q, _) = model.flow_jacobians(i as f64 * dt, qi, &Controls::zeros());
+            (f, f_q * f)
+        })
+        .unzip();
+    Reference::from_samples(dt, q, q_dot, q_ddot)
 }
 
 /// A compass gait walker tracking its passive gait: the model the planner

@@ -79,10 +79,9 @@ impl Default for Settings {
 
 impl Settings {
     /// Next section state to ~1e-10 (checked in `tests/reference.rs`), with
-    /// [`Method::Dopri5`]. DOP853 would take half the work here, but on
-    /// controlled steps its error stalls at 1e-10 to 4e-10 whatever the
-    /// tolerance, because the PD reference is only C¹ at its knots
-    /// (`docs/integrator.md`).
+    /// [`Method::Dopri5`]. With the C² PD reference, DOP853 at 1e-13 meets
+    /// the accuracy with half the RHS evaluations, but its longer steps miss
+    /// brief mid-stance strikes that DOPRI5 catches (`docs/integrator.md`).
     pub fn accurate() -> Self {
         Settings {
             rtol: 1e-12,

@@ -321,3 +321,111 @@ fn pause_is_reached_exactly() {
         assert!((y - exact).amax() < 1e-12, "{method:?}");
     }
 }
+
+/// The passive swing of the default walker (`u = 0`), for the PD reference
+/// checks below.
+struct PassiveSwing<'a> {
+    model: &'a stepwise::models::compass_gait::CompassGait,
+}
+
+impl Problem for PassiveSwing<'_> {
+    type Y = Vector4<f64>;
+    fn rhs(&self, t: f64, y: &Self::Y) -> Self::Y {
+        use stepwise::hybrid::HybridModel;
+        self.model
+            .flow(t, y, &stepwise::models::compass_gait::Controls::zeros())
+    }
+    fn guard(&self, _y: &Self::Y) -> f64 {
+        1.0
+    }
+    fn guard_rate(&self, _y: &Self::Y, _y_dot: &Self::Y) -> f64 {
+        0.0
+    }
+    fn check(&self, _y: &Self::Y) -> Option<FallReason> {
+        None
+    }
+    fn breakpoints(&self) -> &[f64] {
+        &[]
+    }
+}
+
+/// The PD reference is C² across its knots: its value, first and second
+/// time derivatives (second-order duals through `Reference::eval`) agree
+/// just left and right of every interior knot (each side's Taylor expansion
+/// carried to the knot; q̈ᵈ to the O(ε·q⃛) the offset ε leaves), and the
+/// second derivative there is the passive flow's `q̈ = F_q(q)·f(q)` at
+/// the sample.
+#[test]
+fn pd_reference_is_c2_at_its_knots() {
+    use num_dual::Dual2_64;
+    use stepwise::hybrid::HybridModel;
+    let walker = stepwise::gait::Walker::default_walker().unwrap();
+    let model = walker.model();
+    let reference = model.reference();
+    let n = stepwise::gait::REFERENCE_INTERVALS;
+    let dt = reference.duration() / n as f64;
+    let eps = 1e-7 * dt;
+    let at = |t: f64| reference.eval(Dual2_64::new(t, 1.0, 0.0));
+    let mut worst = [0.0f64; 3];
+    for i in 1..n {
+        let t = i as f64 * dt;
+        let (left, right) = (at(t - eps), at(t + eps));
+        let q = reference.eval(t);
+        let (f, f_q, _) =
+            model.flow_jacobians(t, &q, &stepwise::models::compass_gait::Controls::zeros());
+        let acc = f_q * f;
+        for k in 0..4 {
+            let scale = 1.0 + acc[k].abs();
+            // Each side's Taylor expansion carried to the knot.
+            let (l, r) = (&left[k], &right[k]);
+            let value = (l.re + eps * l.v1 + 0.5 * eps * eps * l.v2)
+                - (r.re - eps * r.v1 + 0.5 * eps * eps * r.v2);
+            let slope = (l.v1 + eps * l.v2) - (r.v1 - eps * r.v2);
+            worst[0] = worst[0].max(value.abs());
+            worst[1] = worst[1].max(slope.abs() / scale);
+            worst[2] = worst[2].max((l.v2 - r.v2).abs() / scale);
+            worst[2] = worst[2].max((l.v2 - acc[k]).abs() / scale);
+        }
+    }
+    println!(
+        "jumps across knots (value, q̇ᵈ, q̈ᵈ rel.): {:.1e} {:.1e} {:.1e}",
+        worst[0], worst[1], worst[2]
+    );
+    assert!(
+        worst[0] < 1e-13 && worst[1] < 1e-10 && worst[2] < 1e-6,
+        "{worst:?}"
+    );
+}
+
+/// Between its knots the PD reference reproduces the passive gait: at every
+/// interval's midpoint it is within 1e-12 of the passive flow integrated
+/// (DOP853, 1e-14) from the interval's left sample. The 4.9e-13 measured is
+/// the per-interval error of the `accurate` integration that made the
+/// samples (1.8e-14 when they are made with DOP853 at 1e-13), not of the
+/// quintic interpolation.
+#[test]
+fn pd_reference_interpolates_the_passive_gait() {
+    let walker = stepwise::gait::Walker::default_walker().unwrap();
+    let model = walker.model();
+    let reference = model.reference();
+    let n = stepwise::gait::REFERENCE_INTERVALS;
+    let dt = reference.duration() / n as f64;
+    let settings = Settings {
+        rtol: 1e-14,
+        atol: 1e-14,
+        method: Method::Dop853,
+        ..Settings::accurate()
+    };
+    let swing = PassiveSwing { model };
+    let mut worst = 0.0f64;
+    for i in 0..n {
+        let (t0, t1) = (i as f64 * dt, (i as f64 + 0.5) * dt);
+        let ending = integrate::integrate_span(&swing, t0, reference.eval(t0), t1, &settings, None);
+        let Ending::Paused { y, .. } = ending else {
+            panic!("{ending:?}")
+        };
+        worst = worst.max((reference.eval(t1) - y).amax());
+    }
+    println!("midpoint error of the PD reference: {worst:.1e}");
+    assert!(worst < 1e-12, "{worst:.1e}");
+}

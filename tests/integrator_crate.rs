@@ -97,16 +97,18 @@ fn reach_the_reference_at_1e12() {
 
 /// Our two methods and the crate's DOPRI5 meet the tolerance at every
 /// tolerance of the comparison: touchdown state and time errors below
-/// 100 × tol. Except our DOP853 on the controlled step at 1e-12, whose
-/// error stalls near 1e-10 (`our_dop853_stalls_at_the_reference_knots`).
+/// 100 × tol. (Our DOP853 on the controlled step at 1e-12 used to be the
+/// exception, stalling near 1e-10 at the knots of the cubic PD reference;
+/// `our_dop853_no_longer_stalls_at_the_reference_knots`.)
 #[test]
 fn errors_scale_with_the_tolerance() {
     let walker = walker();
     for case in cases(&walker) {
         for tol in TOLERANCES {
-            for (name, td) in run(&walker, &case, tol).into_iter().filter(|(n, _)| {
-                *n != "dop853" && !(*n == OURS[1].0 && case.name == "controlled" && tol < 1e-10)
-            }) {
+            for (name, td) in run(&walker, &case, tol)
+                .into_iter()
+                .filter(|(n, _)| *n != "dop853")
+            {
                 let err = td.state_error(&case).max(td.time_error(&case));
                 assert!(
                     err < 100.0 * tol,
@@ -266,31 +268,34 @@ impl stepwise::integrate::Problem for Knotted<'_> {
     }
 }
 
-/// Our DOP853 on the controlled step: its error does not go below ~1e-10
-/// as the tolerance tightens (DP5(4) reaches the 4e-11 floor of the
-/// comparison). The cause is the PD reference, a cubic Hermite interpolant:
-/// the right-hand side is only C¹ in t at its 256 knots, DOP853's steps
-/// (~0.02 s) straddle several knots each, and its error estimate does not
-/// see that error. With the knots as breakpoints the same integrator lands
-/// on the floor at every tolerance. On the passive step (no PD torque) it
-/// is 10× more accurate than DP5(4) at 1e-12.
+/// Our DOP853 on the controlled step, now that the PD reference is C²
+/// (quintic Hermite): its error falls with the tolerance to 1e-12 and
+/// below, under DP5(4)'s at 1e-12, with under half the RHS evaluations.
+/// With the cubic (C¹) reference it stalled at 1.2e-10–3.6e-10 whatever the
+/// tolerance: its ~0.02 s steps straddle several knots and its error
+/// estimate did not see the error made there. Passing the knots as
+/// breakpoints changes nothing any more. On the passive step (no PD torque)
+/// it is 10× more accurate than DP5(4) at 1e-12.
 #[test]
-fn our_dop853_stalls_at_the_reference_knots() {
+fn our_dop853_no_longer_stalls_at_the_reference_knots() {
     use stepwise::integrate::{self, Ending, Method, Settings};
     let walker = walker();
     let [passive, controlled] = cases(&walker);
     let model = walker.model();
-    let mut stalled = 0.0f64;
-    for tol in [1e-11, 1e-12, 1e-13] {
-        let dp8 = ours_counted(&walker, &controlled, tol, Method::Dop853);
-        stalled = stalled.max(dp8.state_error(&controlled));
-    }
-    assert!(
-        stalled > 1e-10,
-        "our DOP853 on the controlled step: {stalled:.1e}"
-    );
     let dp5 = ours_counted(&walker, &controlled, 1e-12, Method::Dopri5);
-    assert!(dp5.state_error(&controlled) < 5e-11);
+    for (tol, bound) in [(1e-11, 1e-11), (1e-12, 5e-12), (1e-13, 5e-12)] {
+        let dp8 = ours_counted(&walker, &controlled, tol, Method::Dop853);
+        println!(
+            "controlled, ours DOP853 {tol:.0e}: {} RHS, {:.1e} (DP5(4) 1e-12: {} RHS, {:.1e})",
+            dp8.rhs,
+            dp8.state_error(&controlled),
+            dp5.rhs,
+            dp5.state_error(&controlled)
+        );
+        assert!(dp8.state_error(&controlled) < bound, "{tol:.0e}");
+        assert!(2 * dp8.rhs < dp5.rhs, "{tol:.0e}: {} RHS", dp8.rhs);
+    }
+    assert!(dp5.state_error(&controlled) < 1e-11);
     let duration = model.reference().duration();
     let n = stepwise::gait::REFERENCE_INTERVALS;
     let knotted = Knotted {
@@ -314,12 +319,71 @@ fn our_dop853_stalls_at_the_reference_knots() {
         let err = (0..3)
             .map(|i| (x[i] - controlled.x_next[i]).abs())
             .fold(0.0, f64::max);
-        assert!(err < 5e-11, "knots as breakpoints at {tol:.0e}: {err:.1e}");
+        let plain =
+            ours_counted(&walker, &controlled, tol, Method::Dop853).state_error(&controlled);
+        println!("knots as breakpoints at {tol:.0e}: {err:.1e} (without: {plain:.1e})");
+        assert!(err < 1e-11, "knots as breakpoints at {tol:.0e}: {err:.1e}");
         assert!((t - controlled.time).abs() < 1e-12);
     }
     let dp8 = ours_counted(&walker, &passive, 1e-12, Method::Dop853);
     let dp5 = ours_counted(&walker, &passive, 1e-12, Method::Dopri5);
     assert!(dp8.state_error(&passive) < 0.1 * dp5.state_error(&passive));
+}
+
+/// Why `accurate` stays DOPRI5 although DOP853 now meets its accuracy
+/// claims with half the work: fall detection. A mid-stance strike is seen
+/// only if an accepted step ends inside the brief dip of the witness, and
+/// DOP853's ~5× longer steps step over dips that DOPRI5 at 1e-12 catches.
+/// On the grazing step of `tests/mpc.rs` DOP853 at 1e-13 reports a
+/// touchdown; it sees the strike only at 1e-14 or with `h_max` ≤ 0.02,
+/// where it costs as much as DOPRI5 does.
+#[test]
+fn our_dop853_steps_over_a_mid_stance_graze() {
+    use stepwise::hybrid::FallReason;
+    use stepwise::integrate::{Method, Settings};
+    use stepwise::return_map::StepOutcome;
+    let x = nalgebra::SVector::<f64, 4>::from([
+        0.26721772260186916,
+        1.264180034061102,
+        0.9239238508353401,
+        1.6185262301413366,
+    ]);
+    let u = nalgebra::SVector::<f64, 6>::from([
+        0.003426372147853033,
+        0.06896404418296108,
+        0.7272331451615885,
+        0.09643829131473744,
+        1.2216236663123896,
+        5.7414294675039335,
+    ]);
+    let walker = walker();
+    let outcome = |method, tol, h_max| {
+        let settings = Settings {
+            rtol: tol,
+            atol: tol,
+            method,
+            h_max,
+            ..Settings::accurate()
+        };
+        walker
+            .with_settings(settings)
+            .unwrap()
+            .return_map()
+            .step::<4, 4, 6>(&x, &u)
+    };
+    let strike = |o: &StepOutcome<4, 4>| {
+        matches!(
+            o,
+            StepOutcome::Fell {
+                reason: FallReason::StrikeAtMidStance,
+                ..
+            }
+        )
+    };
+    assert!(strike(&outcome(Method::Dopri5, 1e-12, 0.1)));
+    assert!(outcome(Method::Dop853, 1e-13, 0.1).impact().is_some());
+    assert!(strike(&outcome(Method::Dop853, 1e-14, 0.1)));
+    assert!(strike(&outcome(Method::Dop853, 1e-13, 0.02)));
 }
 
 /// Allocation per step: ours none, with either method; the crate some (its
