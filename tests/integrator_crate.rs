@@ -333,7 +333,7 @@ fn our_dop853_no_longer_stalls_at_the_reference_knots() {
 /// Why `accurate` stays DOPRI5 although DOP853 now meets its accuracy
 /// claims with half the work: fall detection. A mid-stance strike is seen
 /// only if an accepted step ends inside the brief dip of the witness, and
-/// DOP853's ~5× longer steps step over dips that DOPRI5 at 1e-12 catches.
+/// DOP853's ~4× longer steps step over dips that DOPRI5 at 1e-12 catches.
 /// On the grazing step of `tests/mpc.rs` DOP853 at 1e-13 reports a
 /// touchdown; it sees the strike only at 1e-14 or with `h_max` ≤ 0.02,
 /// where it costs as much as DOPRI5 does.
