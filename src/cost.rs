@@ -546,6 +546,7 @@ impl<F: FootholdCost> WalkingCost<F> {
     }
 }
 
+/// The sum of the quadratic part and the terrain term (the pair's [`Cost`]).
 impl<F: FootholdCost> Cost<WALKER_NX, WALKER_NU> for WalkingCost<F> {
     fn stage_cost(
         &self,
@@ -553,8 +554,7 @@ impl<F: FootholdCost> Cost<WALKER_NX, WALKER_NU> for WalkingCost<F> {
         x: &SVector<f64, WALKER_NX>,
         u: &SVector<f64, WALKER_NU>,
     ) -> f64 {
-        self.quadratic.stage_cost(n, x, u)
-            + Cost::<WALKER_NX, WALKER_NU>::stage_cost(&self.terrain, n, x, u)
+        self.parts().stage_cost(n, x, u)
     }
     fn stage_expansion(
         &self,
@@ -562,15 +562,13 @@ impl<F: FootholdCost> Cost<WALKER_NX, WALKER_NU> for WalkingCost<F> {
         x: &SVector<f64, WALKER_NX>,
         u: &SVector<f64, WALKER_NU>,
     ) -> StageExpansion<WALKER_NX, WALKER_NU> {
-        self.quadratic.stage_expansion(n, x, u) + self.terrain.stage_expansion(n, x, u)
+        self.parts().stage_expansion(n, x, u)
     }
     fn final_cost(&self, x: &SVector<f64, WALKER_NX>) -> f64 {
-        Cost::<WALKER_NX, WALKER_NU>::final_cost(&self.quadratic, x)
-            + Cost::<WALKER_NX, WALKER_NU>::final_cost(&self.terrain, x)
+        self.parts().final_cost(x)
     }
     fn final_expansion(&self, x: &SVector<f64, WALKER_NX>) -> FinalExpansion<WALKER_NX> {
-        Cost::<WALKER_NX, WALKER_NU>::final_expansion(&self.quadratic, x)
-            + Cost::<WALKER_NX, WALKER_NU>::final_expansion(&self.terrain, x)
+        self.parts().final_expansion(x)
     }
     fn stage_terrain_cost(
         &self,
@@ -578,9 +576,16 @@ impl<F: FootholdCost> Cost<WALKER_NX, WALKER_NU> for WalkingCost<F> {
         x: &SVector<f64, WALKER_NX>,
         u: &SVector<f64, WALKER_NU>,
     ) -> f64 {
-        self.terrain.stage_terrain_cost(n, x, u)
+        self.parts().stage_terrain_cost(n, x, u)
     }
     fn final_terrain_cost(&self, x: &SVector<f64, WALKER_NX>) -> f64 {
-        Cost::<WALKER_NX, WALKER_NU>::final_terrain_cost(&self.terrain, x)
+        self.parts().final_terrain_cost(x)
+    }
+}
+
+impl<F: FootholdCost> WalkingCost<F> {
+    /// The two parts as a pair of costs.
+    fn parts(&self) -> (&QuadraticCost<WALKER_NX, WALKER_NU>, &FootholdTerm<F>) {
+        (&self.quadratic, &self.terrain)
     }
 }

@@ -76,12 +76,12 @@ fn walk_writes_every_file_and_the_same_scenario_gives_the_same_bytes() {
     }
 }
 
-#[test]
-fn a_bad_scenario_fails_naming_file_line_and_key_and_writes_nothing() {
-    let tmp = tempfile::tempdir().unwrap();
-    let path = tmp.path().join("bad.toml");
-    std::fs::write(&path, "[walk]\nsteps = 5\nhorizon = 0\n").unwrap();
-    let out = tmp.path().join("out");
+/// `stepwise walk --scenario <dir>/<name> --out <dir>/out` on a scenario
+/// with the given text; returns the output and the out folder.
+fn walk_scenario(dir: &Path, name: &str, text: &str) -> (std::process::Output, std::path::PathBuf) {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    let out = dir.join("out");
     let o = stepwise(&[
         "walk",
         "--scenario",
@@ -89,6 +89,13 @@ fn a_bad_scenario_fails_naming_file_line_and_key_and_writes_nothing() {
         "--out",
         out.to_str().unwrap(),
     ]);
+    (o, out)
+}
+
+#[test]
+fn a_bad_scenario_fails_naming_file_line_and_key_and_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (o, out) = walk_scenario(tmp.path(), "bad.toml", "[walk]\nsteps = 5\nhorizon = 0\n");
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("bad.toml line 3: walk.horizon = 0"), "{err}");
@@ -98,16 +105,7 @@ fn a_bad_scenario_fails_naming_file_line_and_key_and_writes_nothing() {
 #[test]
 fn a_missing_terrain_file_fails_and_writes_nothing() {
     let tmp = tempfile::tempdir().unwrap();
-    let path = tmp.path().join("s.toml");
-    std::fs::write(&path, "[terrain]\ncsv = \"missing.csv\"\n").unwrap();
-    let out = tmp.path().join("out");
-    let o = stepwise(&[
-        "walk",
-        "--scenario",
-        path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (o, out) = walk_scenario(tmp.path(), "s.toml", "[terrain]\ncsv = \"missing.csv\"\n");
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("missing.csv"));
     assert!(!out.exists());
@@ -120,17 +118,7 @@ fn a_plant_fall_is_reported_in_the_summary_not_a_crash() {
         .replace("steps = 30", "steps = 6")
         .replace("step = 6\ntime = 0.25", "step = 2\ntime = 0.25")
         .replace("impulse = 2.0", "impulse = -40.0");
-    let path = tmp.path().join("fall.toml");
-    std::fs::write(&path, text).unwrap();
-    let out = tmp.path().join("out");
-    let o = stepwise(&[
-        "walk",
-        "--scenario",
-        path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let (o, out) = walk_scenario(tmp.path(), "fall.toml", &text);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();

@@ -13,6 +13,7 @@ use integrator_common::{
 use stepwise::gait::Walker;
 use stepwise::hybrid::HybridModel;
 
+mod common;
 mod counting_alloc;
 use counting_alloc::allocations_in;
 
@@ -342,20 +343,7 @@ fn our_dop853_steps_over_a_mid_stance_graze() {
     use stepwise::hybrid::FallReason;
     use stepwise::integrate::{Method, Settings};
     use stepwise::return_map::StepOutcome;
-    let x = nalgebra::SVector::<f64, 4>::from([
-        0.26721772260186916,
-        1.264180034061102,
-        0.9239238508353401,
-        1.6185262301413366,
-    ]);
-    let u = nalgebra::SVector::<f64, 6>::from([
-        0.003426372147853033,
-        0.06896404418296108,
-        0.7272331451615885,
-        0.09643829131473744,
-        1.2216236663123896,
-        5.7414294675039335,
-    ]);
+    let (x, u) = common::grazing_step();
     let walker = walker();
     let outcome = |method, tol, h_max| {
         let settings = Settings {

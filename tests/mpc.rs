@@ -12,6 +12,7 @@ use stepwise::mpc::{
 use stepwise::planner::WalkerDynamics;
 use stepwise::scenario::Scenario;
 
+mod common;
 mod counting_alloc;
 use counting_alloc::allocations;
 
@@ -303,20 +304,7 @@ fn the_planner_rejects_a_step_that_grazes_the_ground_at_mid_stance() {
     use stepwise::integrate::Settings;
     use stepwise::planner::PlannerSettings;
     use stepwise::return_map::StepOutcome;
-    let x = nalgebra::SVector::<f64, 4>::from([
-        0.26721772260186916,
-        1.264180034061102,
-        0.9239238508353401,
-        1.6185262301413366,
-    ]);
-    let u = nalgebra::SVector::<f64, 6>::from([
-        0.003426372147853033,
-        0.06896404418296108,
-        0.7272331451615885,
-        0.09643829131473744,
-        1.2216236663123896,
-        5.7414294675039335,
-    ]);
+    let (x, u) = common::grazing_step();
     let walker = stepwise::gait::Walker::default_walker().unwrap();
     let accurate = walker.with_settings(Settings::accurate()).unwrap();
     assert!(matches!(

@@ -35,3 +35,24 @@ pub fn walker(slope: f64, settings: Settings) -> Walker {
     )
     .expect("walker")
 }
+
+/// A step recorded in the default walk that grazes the ground at mid-stance:
+/// the planner's fast integrator steps over the brief dip of the witness,
+/// the accurate plant strikes there (section state, controls).
+pub fn grazing_step() -> (SVector<f64, 4>, SVector<f64, 6>) {
+    let x = SVector::<f64, 4>::from([
+        0.26721772260186916,
+        1.264180034061102,
+        0.9239238508353401,
+        1.6185262301413366,
+    ]);
+    let u = SVector::<f64, 6>::from([
+        0.003426372147853033,
+        0.06896404418296108,
+        0.7272331451615885,
+        0.09643829131473744,
+        1.2216236663123896,
+        5.7414294675039335,
+    ]);
+    (x, u)
+}
