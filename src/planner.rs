@@ -28,14 +28,29 @@ use nalgebra::SMatrix;
 /// witness by ≲ 0.06 rad, so 16 samples resolve it to ≲ 0.004 rad.
 const CLEARANCE_SAMPLES: usize = 16;
 
-/// Does the swing on `r` (cubic Hermite between its ends) come within
-/// `margin` of a mid-stance strike? Drake's witness is `max(a, b)`,
-/// `a = 2γ − θst − θsw` (toe height, the strike branch), `b = θsw − θst`
-/// (the legs' crossing). While `b > a`, a zero of the witness is a strike at
-/// mid-stance; `b < margin` there is a step the planner must not rely on:
-/// it falls in the plant (accurate integration) although the planner's
-/// fast integrator may step over the brief dip of the witness.
-fn grazes(r: &StepRecord<State>, slope: f64, margin: f64) -> bool {
+/// The planner's viability margins, checked on the dense output of every
+/// accepted integrator step of a planned swing.
+#[derive(Clone, Copy, Debug)]
+struct Margins {
+    slope: f64,
+    clearance: f64,
+    stance_speed: f64,
+}
+
+/// Does the swing on `r` (cubic Hermite between its ends) come within a
+/// margin of a fall the planner's fast integrator may not resolve the way
+/// the plant's accurate one does?
+///
+/// * Mid-stance strike: Drake's witness is `max(a, b)`, `a = 2γ − θst − θsw`
+///   (toe height, the strike branch), `b = θsw − θst` (the legs' crossing).
+///   While `b > a`, a zero of the witness is a strike at mid-stance;
+///   `b < clearance` there is a step that may fall in the plant although the
+///   fast integrator steps over the brief dip of the witness.
+/// * Falling backwards: behind the vertical (`θst < 0`) the stance leg must
+///   keep rotating forwards; `θ̇st < stance_speed` there is a step that
+///   barely passes the vertical, a cliff in the cost the quadratic model
+///   cannot see and the plant may resolve the other way.
+fn near_fall(r: &StepRecord<State>, m: &Margins) -> bool {
     let h = r.t1 - r.t0;
     (0..=CLEARANCE_SAMPLES).any(|i| {
         let s = i as f64 / CLEARANCE_SAMPLES as f64;
@@ -44,9 +59,9 @@ fn grazes(r: &StepRecord<State>, slope: f64, margin: f64) -> bool {
             + r.f0 * (h * (s3 - 2.0 * s2 + s))
             + r.y1 * (-2.0 * s3 + 3.0 * s2)
             + r.f1 * (h * (s3 - s2));
-        let a = 2.0 * slope - q[0] - q[1];
+        let a = 2.0 * m.slope - q[0] - q[1];
         let b = q[1] - q[0];
-        b > a && b < margin
+        (b > a && b < m.clearance) || (q[0] < 0.0 && q[2] < m.stance_speed)
     })
 }
 
@@ -64,6 +79,11 @@ pub struct PlannerSettings {
     /// stance toe's mirror) comes within this of zero is treated as a fall.
     /// Default 0.01 (the passive gait has 0.089). See [`WalkerDynamics`].
     pub clearance_margin: f64,
+    /// Smallest forward rate of the stance leg behind the vertical the
+    /// planner accepts [rad/s]: a planned step whose stance leg, while
+    /// behind the vertical (`θst < 0`), rotates forwards slower than this is
+    /// treated as a fall. Default 0.2 (the passive gait has 0.417).
+    pub stance_speed_margin: f64,
 }
 
 impl Default for PlannerSettings {
@@ -72,6 +92,7 @@ impl Default for PlannerSettings {
             integrator: Settings::fast(),
             linearizer: Linearizer::Analytic,
             clearance_margin: 0.01,
+            stance_speed_margin: 0.2,
         }
     }
 }
@@ -81,7 +102,7 @@ impl Default for PlannerSettings {
 pub struct WalkerDynamics {
     walker: Walker,
     linearizer: Linearizer,
-    clearance_margin: f64,
+    margins: Margins,
     lower: Controls,
     upper: Controls,
 }
@@ -90,20 +111,29 @@ impl WalkerDynamics {
     /// The walker with the planner's integrator settings. `Err` for invalid
     /// integrator settings.
     pub fn new(walker: &Walker, settings: &PlannerSettings) -> Result<WalkerDynamics, Error> {
-        let m = settings.clearance_margin;
-        if !(m.is_finite() && m >= 0.0) {
-            return Err(Error::InvalidParameter {
-                field: "clearance_margin",
-                value: m,
-                reason: "must be finite and >= 0",
-            });
+        for (field, value) in [
+            ("clearance_margin", settings.clearance_margin),
+            ("stance_speed_margin", settings.stance_speed_margin),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(Error::InvalidParameter {
+                    field,
+                    value,
+                    reason: "must be finite and >= 0",
+                });
+            }
         }
         let walker = walker.with_settings(settings.integrator)?;
         let (lower, upper) = walker.model().bounds().vectors();
+        let slope = walker.model().params().slope;
         Ok(WalkerDynamics {
             walker,
             linearizer: settings.linearizer,
-            clearance_margin: m,
+            margins: Margins {
+                slope,
+                clearance: settings.clearance_margin,
+                stance_speed: settings.stance_speed_margin,
+            },
             lower,
             upper,
         })
@@ -125,11 +155,9 @@ impl Dynamics<4, 6> for WalkerDynamics {
         if !x.iter().chain(u.iter()).all(|v| v.is_finite()) {
             return None;
         }
-        let slope = self.walker.model().params().slope;
-        let margin = self.clearance_margin;
         let mut grazed = false;
         let mut observe = |r: &StepRecord<State>| {
-            grazed = grazed || grazes(r, slope, margin);
+            grazed = grazed || near_fall(r, &self.margins);
         };
         let outcome = self
             .walker

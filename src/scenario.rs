@@ -134,6 +134,9 @@ pub struct PlannerSpec {
     pub integrator: Settings,
     /// Smallest mid-stance clearance of a planned step [rad]. Default 0.01.
     pub clearance_margin: f64,
+    /// Smallest forward rate of a planned stance leg behind the vertical
+    /// [rad/s]. Default 0.2.
+    pub stance_speed_margin: f64,
 }
 
 impl Default for PlannerSpec {
@@ -143,6 +146,7 @@ impl Default for PlannerSpec {
             linearizer: p.linearizer,
             integrator: p.integrator,
             clearance_margin: p.clearance_margin,
+            stance_speed_margin: p.stance_speed_margin,
         }
     }
 }
@@ -461,13 +465,27 @@ impl Scenario {
                 "absurd: at most 100 steps of look-ahead",
             ));
         }
-        let m = spec.planner.clearance_margin;
-        if !(m.is_finite() && (0.0..=0.5).contains(&m)) {
-            return Err(invalid(
+        for (key, value, max, unit) in [
+            (
                 "planner.clearance_margin",
-                m.to_string(),
-                "must be in [0, 0.5] rad",
-            ));
+                spec.planner.clearance_margin,
+                0.5,
+                "rad",
+            ),
+            (
+                "planner.stance_speed_margin",
+                spec.planner.stance_speed_margin,
+                2.0,
+                "rad/s",
+            ),
+        ] {
+            if !(value.is_finite() && (0.0..=max).contains(&value)) {
+                return Err(invalid(
+                    key,
+                    value.to_string(),
+                    &format!("must be in [0, {max}] {unit}"),
+                ));
+            }
         }
         if w.steps == 0 || w.steps > 10_000 {
             return Err(invalid(
@@ -516,6 +534,7 @@ impl Scenario {
                 integrator: spec.planner.integrator,
                 linearizer: spec.planner.linearizer,
                 clearance_margin: spec.planner.clearance_margin,
+                stance_speed_margin: spec.planner.stance_speed_margin,
             },
             cost,
             frame_rate: w.frame_rate,

@@ -387,9 +387,12 @@ fn beyond_the_data_the_cost_is_constant_and_queries_never_panic() {
     assert!(map.cost(f64::NAN).is_nan());
     let one = TerrainMap::from_points([(1.0, 0.3)]).unwrap();
     assert_eq!(one.derivatives(1.0), (0.3, 0.0, 0.0));
-    // A local model far off the map falls back to the constant extension.
+    // A fitted local model far off the map falls back to the constant extension.
     let (q, info) = map
-        .local_model_with_info(50.0, &LocalModelSettings::default())
+        .local_model_with_info(
+            50.0,
+            &LocalModelSettings::with_kind(LocalModelKind::ClampedLeastSquares),
+        )
         .unwrap();
     assert!(info.fallback && q.value == 0.4 && q.slope == 0.0);
 }

@@ -82,9 +82,13 @@ fn one() -> f64 {
     1.0
 }
 
+/// The default is the exact expansion: the planner accepts a step on the
+/// true cost `c(p)`, and only a model with the true slope makes its search
+/// direction a descent direction of that cost (`docs/planner.md`). The
+/// paper's eq. 14 stays available (`scenarios/paper.toml` uses it).
 impl Default for LocalModelKind {
     fn default() -> Self {
-        LocalModelKind::PaperEq14 { psi: 1.0 }
+        LocalModelKind::ClampedExpansion
     }
 }
 
@@ -100,11 +104,12 @@ pub enum SparseFallback {
     Error,
 }
 
-/// Settings of the local foothold model. Defaults follow the paper.
+/// Settings of the local foothold model. Defaults follow the paper, except
+/// the kind (see [`LocalModelKind`]'s default).
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LocalModelSettings {
-    /// Model kind. Default `PaperEq14 { psi: 1.0 }`.
+    /// Model kind. Default [`LocalModelKind::ClampedExpansion`].
     pub model: LocalModelKind,
     /// Nominal step length (ground distance) [m]. Default 0.535, the passive
     /// compass-gait step on a 3° slope (0.5354 m).
