@@ -61,5 +61,6 @@ pub mod return_map;
 pub mod scenario;
 pub mod simulate;
 pub mod terrain;
+pub mod viability;
 
 pub use error::Error;

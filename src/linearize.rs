@@ -64,9 +64,9 @@ impl Linearizer {
 /// The state with its sensitivities, integrated together.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Sensitivity<const NQ: usize, const NX: usize, const NU: usize> {
-    q: SVector<f64, NQ>,
-    s_x: SMatrix<f64, NQ, NX>,
-    s_u: SMatrix<f64, NQ, NU>,
+    pub(crate) q: SVector<f64, NQ>,
+    pub(crate) s_x: SMatrix<f64, NQ, NX>,
+    pub(crate) s_u: SMatrix<f64, NQ, NU>,
 }
 
 impl<const NQ: usize, const NX: usize, const NU: usize> OdeState for Sensitivity<NQ, NX, NU> {
@@ -183,6 +183,22 @@ impl<M> ReturnMap<'_, M> {
     where
         M: HybridModel<NQ, NX, NU>,
     {
+        self.analytic_observed(x, u, None)
+    }
+
+    /// [`Linearizer::Analytic`], reporting every accepted step of the state
+    /// with its sensitivities to `observer` (dense output of `q` and of
+    /// `∂q/∂(x, u)` along the swing).
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn analytic_observed<const NQ: usize, const NX: usize, const NU: usize>(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        observer: integrate::Observer<'_, Sensitivity<NQ, NX, NU>>,
+    ) -> (StepOutcome<NQ, NX>, Option<Jacobians<NX, NU>>)
+    where
+        M: HybridModel<NQ, NX, NU>,
+    {
         let model = self.model;
         let q_minus = model.lift(x);
         let (m_q, m_u) = model.reset_jacobians(&q_minus, u);
@@ -192,7 +208,8 @@ impl<M> ReturnMap<'_, M> {
             s_x: m_q * model.lift_jacobian(x),
             s_u: m_u,
         };
-        let ending = integrate::integrate(&Variational { model, u: *u }, y0, &self.settings, None);
+        let ending =
+            integrate::integrate(&Variational { model, u: *u }, y0, &self.settings, observer);
         let jacobians = match &ending {
             Ending::Event { y, y_dot, .. } => {
                 let grad = model.guard_gradient(&y.q);

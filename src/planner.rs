@@ -13,6 +13,7 @@
 //! touchdown in time) is `None`, which the solver treats as a rejected
 //! rollout. Neither `step` nor `linearize` allocates.
 
+use crate::cost::StageExpansion;
 use crate::error::Error;
 use crate::gait::Walker;
 use crate::ilqr::Dynamics;
@@ -21,49 +22,8 @@ use crate::integrate::StepRecord;
 use crate::linearize::Linearizer;
 use crate::models::compass_gait::State;
 use crate::models::compass_gait::{Controls, Section};
+use crate::viability::{HardMargins, MarginTracker, Penalty, near_fall};
 use nalgebra::SMatrix;
-
-/// Samples per accepted integrator step for the clearance check (cubic
-/// Hermite dense output): at the fast setting an accepted step moves the
-/// witness by ≲ 0.06 rad, so 16 samples resolve it to ≲ 0.004 rad.
-const CLEARANCE_SAMPLES: usize = 16;
-
-/// The planner's viability margins, checked on the dense output of every
-/// accepted integrator step of a planned swing.
-#[derive(Clone, Copy, Debug)]
-struct Margins {
-    slope: f64,
-    clearance: f64,
-    stance_speed: f64,
-}
-
-/// Does the swing on `r` (cubic Hermite between its ends) come within a
-/// margin of a fall the planner's fast integrator may not resolve the way
-/// the plant's accurate one does?
-///
-/// * Mid-stance strike: Drake's witness is `max(a, b)`, `a = 2γ − θst − θsw`
-///   (toe height, the strike branch), `b = θsw − θst` (the legs' crossing).
-///   While `b > a`, a zero of the witness is a strike at mid-stance;
-///   `b < clearance` there is a step that may fall in the plant although the
-///   fast integrator steps over the brief dip of the witness.
-/// * Falling backwards: behind the vertical (`θst < 0`) the stance leg must
-///   keep rotating forwards; `θ̇st < stance_speed` there is a step that
-///   barely passes the vertical, a cliff in the cost the quadratic model
-///   cannot see and the plant may resolve the other way.
-fn near_fall(r: &StepRecord<State>, m: &Margins) -> bool {
-    let h = r.t1 - r.t0;
-    (0..=CLEARANCE_SAMPLES).any(|i| {
-        let s = i as f64 / CLEARANCE_SAMPLES as f64;
-        let (s2, s3) = (s * s, s * s * s);
-        let q = r.y0 * (2.0 * s3 - 3.0 * s2 + 1.0)
-            + r.f0 * (h * (s3 - 2.0 * s2 + s))
-            + r.y1 * (-2.0 * s3 + 3.0 * s2)
-            + r.f1 * (h * (s3 - s2));
-        let a = 2.0 * m.slope - q[0] - q[1];
-        let b = q[1] - q[0];
-        (b > a && b < m.clearance) || (q[0] < 0.0 && q[2] < m.stance_speed)
-    })
-}
 
 /// How the planner simulates and linearises one step.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -84,6 +44,20 @@ pub struct PlannerSettings {
     /// behind the vertical (`θst < 0`), rotates forwards slower than this is
     /// treated as a fall. Default 0.2 (the passive gait has 0.417).
     pub stance_speed_margin: f64,
+    /// Clearance below which the planner starts paying the viability
+    /// penalty [rad] (`crate::viability`: `γ − θst` as the swing leg passes
+    /// the slope normal; passive gait 0.083). Default 0.05; equal to
+    /// `clearance_margin` turns this part off.
+    pub clearance_soft_margin: f64,
+    /// Slowest stance-leg speed behind the vertical below which the planner starts
+    /// paying the viability penalty [rad/s] (passive gait 0.417). Default
+    /// 0.35; equal to `stance_speed_margin` turns this part off.
+    pub stance_speed_soft_margin: f64,
+    /// Weight `w` of the viability penalty `½ w r²`, `r` = how far a margin
+    /// is into its soft zone (1 at the hard margin) [–]. Default 10, a third
+    /// of the terrain cost of a full-height patch in the default scenario;
+    /// 0 turns the penalty off.
+    pub viability_weight: f64,
 }
 
 impl Default for PlannerSettings {
@@ -93,6 +67,9 @@ impl Default for PlannerSettings {
             linearizer: Linearizer::Analytic,
             clearance_margin: 0.01,
             stance_speed_margin: 0.2,
+            clearance_soft_margin: 0.05,
+            stance_speed_soft_margin: 0.35,
+            viability_weight: 10.0,
         }
     }
 }
@@ -102,7 +79,8 @@ impl Default for PlannerSettings {
 pub struct WalkerDynamics {
     walker: Walker,
     linearizer: Linearizer,
-    margins: Margins,
+    margins: HardMargins,
+    penalty: Penalty,
     lower: Controls,
     upper: Controls,
 }
@@ -114,6 +92,7 @@ impl WalkerDynamics {
         for (field, value) in [
             ("clearance_margin", settings.clearance_margin),
             ("stance_speed_margin", settings.stance_speed_margin),
+            ("viability_weight", settings.viability_weight),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(Error::InvalidParameter {
@@ -123,16 +102,44 @@ impl WalkerDynamics {
                 });
             }
         }
+        for (field, value, hard) in [
+            (
+                "clearance_soft_margin",
+                settings.clearance_soft_margin,
+                settings.clearance_margin,
+            ),
+            (
+                "stance_speed_soft_margin",
+                settings.stance_speed_soft_margin,
+                settings.stance_speed_margin,
+            ),
+        ] {
+            if !(value.is_finite() && value >= hard) {
+                return Err(Error::InvalidParameter {
+                    field,
+                    value,
+                    reason: "must be finite and >= its hard margin",
+                });
+            }
+        }
         let walker = walker.with_settings(settings.integrator)?;
         let (lower, upper) = walker.model().bounds().vectors();
         let slope = walker.model().params().slope;
         Ok(WalkerDynamics {
             walker,
             linearizer: settings.linearizer,
-            margins: Margins {
+            margins: HardMargins {
                 slope,
                 clearance: settings.clearance_margin,
                 stance_speed: settings.stance_speed_margin,
+            },
+            penalty: Penalty {
+                weight: settings.viability_weight,
+                clearance: (settings.clearance_margin, settings.clearance_soft_margin),
+                stance_speed: (
+                    settings.stance_speed_margin,
+                    settings.stance_speed_soft_margin,
+                ),
             },
             lower,
             upper,
@@ -150,14 +157,27 @@ impl WalkerDynamics {
     }
 }
 
-impl Dynamics<4, 6> for WalkerDynamics {
-    fn step(&self, x: &Section, u: &Controls) -> Option<Section> {
+impl WalkerDynamics {
+    /// The viability penalty's weights and margins.
+    pub fn penalty(&self) -> &Penalty {
+        &self.penalty
+    }
+
+    /// One planned step with the margins of its swing (values only); `None`
+    /// for a fall or a step within a hard margin of one.
+    pub fn step_with_margins(
+        &self,
+        x: &Section,
+        u: &Controls,
+    ) -> Option<(Section, crate::viability::Margins)> {
         if !x.iter().chain(u.iter()).all(|v| v.is_finite()) {
             return None;
         }
         let mut grazed = false;
+        let mut tracker = MarginTracker::new(self.margins.slope);
         let mut observe = |r: &StepRecord<State>| {
             grazed = grazed || near_fall(r, &self.margins);
+            tracker.observe(r);
         };
         let outcome = self
             .walker
@@ -166,7 +186,44 @@ impl Dynamics<4, 6> for WalkerDynamics {
         if grazed {
             return None;
         }
-        outcome.impact().map(|s| s.x_next)
+        outcome.impact().map(|s| (s.x_next, tracker.margins))
+    }
+
+    /// The margins of the step at `(x, u)` with their gradients (one pass
+    /// with sensitivities, whatever the lineariser), and the step's
+    /// Jacobians when the lineariser is [`Linearizer::Analytic`].
+    #[allow(clippy::type_complexity)]
+    pub fn linearize_with_margins(
+        &self,
+        x: &Section,
+        u: &Controls,
+    ) -> Option<(
+        Section,
+        crate::return_map::Jacobians<4, 6>,
+        crate::viability::Margins,
+    )> {
+        if !x.iter().chain(u.iter()).all(|v| v.is_finite()) {
+            return None;
+        }
+        let mut tracker = MarginTracker::new(self.margins.slope);
+        let mut observe = |r: &StepRecord<_>| tracker.observe_sensitivity(r);
+        let (outcome, jac) =
+            self.walker
+                .return_map()
+                .analytic_observed::<4, 4, 6>(x, u, Some(&mut observe));
+        let step = outcome.impact()?;
+        Some((step.x_next, jac?, tracker.margins))
+    }
+}
+
+impl Dynamics<4, 6> for WalkerDynamics {
+    fn step(&self, x: &Section, u: &Controls) -> Option<Section> {
+        self.step_with_margins(x, u).map(|(x_next, _)| x_next)
+    }
+
+    fn step_with_cost(&self, x: &Section, u: &Controls) -> Option<(Section, f64)> {
+        self.step_with_margins(x, u)
+            .map(|(x_next, m)| (x_next, self.penalty.value(&m)))
     }
 
     fn linearize(
@@ -185,6 +242,25 @@ impl Dynamics<4, 6> for WalkerDynamics {
         let step = outcome.impact()?;
         let jac = jac?;
         Some((step.x_next, jac.a, jac.b))
+    }
+
+    fn linearize_with_cost(
+        &self,
+        x: &Section,
+        u: &Controls,
+    ) -> Option<(
+        Section,
+        SMatrix<f64, 4, 4>,
+        SMatrix<f64, 4, 6>,
+        StageExpansion<4, 6>,
+    )> {
+        let (x_next, jac, margins) = self.linearize_with_margins(x, u)?;
+        let penalty = self.penalty.expansion(&margins);
+        if self.linearizer == Linearizer::Analytic {
+            return Some((x_next, jac.a, jac.b, penalty));
+        }
+        let (x_next, a, b) = self.linearize(x, u)?;
+        Some((x_next, a, b, penalty))
     }
 
     fn control_bounds(&self) -> (Controls, Controls) {

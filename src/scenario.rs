@@ -137,6 +137,12 @@ pub struct PlannerSpec {
     /// Smallest forward rate of a planned stance leg behind the vertical
     /// [rad/s]. Default 0.2.
     pub stance_speed_margin: f64,
+    /// Clearance where the viability penalty starts [rad]. Default 0.05.
+    pub clearance_soft_margin: f64,
+    /// Stance speed where the viability penalty starts [rad/s]. Default 0.35.
+    pub stance_speed_soft_margin: f64,
+    /// Weight of the viability penalty [–]. Default 10.
+    pub viability_weight: f64,
 }
 
 impl Default for PlannerSpec {
@@ -147,6 +153,9 @@ impl Default for PlannerSpec {
             integrator: p.integrator,
             clearance_margin: p.clearance_margin,
             stance_speed_margin: p.stance_speed_margin,
+            clearance_soft_margin: p.clearance_soft_margin,
+            stance_speed_soft_margin: p.stance_speed_soft_margin,
+            viability_weight: p.viability_weight,
         }
     }
 }
@@ -470,20 +479,60 @@ impl Scenario {
                 "planner.clearance_margin",
                 spec.planner.clearance_margin,
                 0.5,
-                "rad",
+                " rad",
             ),
             (
                 "planner.stance_speed_margin",
                 spec.planner.stance_speed_margin,
                 2.0,
-                "rad/s",
+                " rad/s",
+            ),
+            (
+                "planner.clearance_soft_margin",
+                spec.planner.clearance_soft_margin,
+                0.5,
+                " rad",
+            ),
+            (
+                "planner.stance_speed_soft_margin",
+                spec.planner.stance_speed_soft_margin,
+                2.0,
+                " rad/s",
+            ),
+            (
+                "planner.viability_weight",
+                spec.planner.viability_weight,
+                1e6,
+                "",
             ),
         ] {
             if !(value.is_finite() && (0.0..=max).contains(&value)) {
                 return Err(invalid(
                     key,
                     value.to_string(),
-                    &format!("must be in [0, {max}] {unit}"),
+                    &format!("must be in [0, {max}]{unit}"),
+                ));
+            }
+        }
+        for (key, soft, hard_key, hard) in [
+            (
+                "planner.clearance_soft_margin",
+                spec.planner.clearance_soft_margin,
+                "planner.clearance_margin",
+                spec.planner.clearance_margin,
+            ),
+            (
+                "planner.stance_speed_soft_margin",
+                spec.planner.stance_speed_soft_margin,
+                "planner.stance_speed_margin",
+                spec.planner.stance_speed_margin,
+            ),
+        ] {
+            if soft < hard {
+                return Err(invalid(
+                    key,
+                    soft.to_string(),
+                    &format!("must be at least {hard_key} ({hard})"),
                 ));
             }
         }
@@ -535,6 +584,9 @@ impl Scenario {
                 linearizer: spec.planner.linearizer,
                 clearance_margin: spec.planner.clearance_margin,
                 stance_speed_margin: spec.planner.stance_speed_margin,
+                clearance_soft_margin: spec.planner.clearance_soft_margin,
+                stance_speed_soft_margin: spec.planner.stance_speed_soft_margin,
+                viability_weight: spec.planner.viability_weight,
             },
             cost,
             frame_rate: w.frame_rate,

@@ -68,6 +68,7 @@ mod solver;
 pub use box_qp::{BoxQp, BoxQpError, BoxQpSettings, BoxQpStatus, solve_box_qp};
 pub use solver::Solver;
 
+use crate::cost::StageExpansion;
 use nalgebra::{SMatrix, SVector};
 use thiserror::Error;
 
@@ -87,6 +88,36 @@ pub trait Dynamics<const NX: usize, const NU: usize> {
     ) -> Option<(SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>)>;
     /// Box bounds on `u` (lower, upper); may contain ±inf.
     fn control_bounds(&self) -> (SVector<f64, NU>, SVector<f64, NU>);
+
+    /// [`step`](Self::step) with the value of the stage cost the dynamics carries itself
+    /// (default: none, 0). A map that is a whole simulated motion can have costs no function
+    /// of `(x, u)` expresses in closed form — for the walker, a penalty on viability margins
+    /// read off the continuous swing. The solver adds it to the stage cost in every rollout.
+    fn step_with_cost(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> Option<(SVector<f64, NX>, f64)> {
+        self.step(x, u).map(|x_next| (x_next, 0.0))
+    }
+
+    /// [`linearize`](Self::linearize) with the expansion of that stage cost at `(x, u)`
+    /// (default: zero). The solver adds it to the stage cost's expansion; its value must equal
+    /// [`step_with_cost`](Self::step_with_cost)'s.
+    #[allow(clippy::type_complexity)]
+    fn linearize_with_cost(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> Option<(
+        SVector<f64, NX>,
+        SMatrix<f64, NX, NX>,
+        SMatrix<f64, NX, NU>,
+        StageExpansion<NX, NU>,
+    )> {
+        self.linearize(x, u)
+            .map(|(x_next, a, b)| (x_next, a, b, StageExpansion::zero()))
+    }
 }
 
 impl<const NX: usize, const NU: usize, D: Dynamics<NX, NU> + ?Sized> Dynamics<NX, NU> for &D {
@@ -102,6 +133,25 @@ impl<const NX: usize, const NU: usize, D: Dynamics<NX, NU> + ?Sized> Dynamics<NX
     }
     fn control_bounds(&self) -> (SVector<f64, NU>, SVector<f64, NU>) {
         (**self).control_bounds()
+    }
+    fn step_with_cost(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> Option<(SVector<f64, NX>, f64)> {
+        (**self).step_with_cost(x, u)
+    }
+    fn linearize_with_cost(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> Option<(
+        SVector<f64, NX>,
+        SMatrix<f64, NX, NX>,
+        SMatrix<f64, NX, NU>,
+        StageExpansion<NX, NU>,
+    )> {
+        (**self).linearize_with_cost(x, u)
     }
 }
 

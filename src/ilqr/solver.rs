@@ -270,8 +270,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             let u = clamp(&s.us[n], &self.u_lower, &self.u_upper);
             s.us[n] = u;
             j += cost.stage_cost(n, &s.xs[n], &u);
-            match dynamics.step(&s.xs[n], &u) {
-                Some(x) if is_finite(&x) => s.xs[n + 1] = x,
+            match dynamics.step_with_cost(&s.xs[n], &u) {
+                Some((x, l)) if is_finite(&x) => {
+                    s.xs[n + 1] = x;
+                    j += l;
+                }
                 _ => return false,
             }
         }
@@ -290,12 +293,12 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let s = &self.solution;
         for n in 0..self.horizon {
             // The nominal state x_{n+1} is the rollout's; only the Jacobians are used.
-            let Some((_, a, b)) = dynamics.linearize(&s.xs[n], &s.us[n]) else {
+            let Some((_, a, b, carried)) = dynamics.linearize_with_cost(&s.xs[n], &s.us[n]) else {
                 return false;
             };
             self.a[n] = a;
             self.b[n] = b;
-            self.stage[n] = cost.stage_expansion(n, &s.xs[n], &s.us[n]);
+            self.stage[n] = cost.stage_expansion(n, &s.xs[n], &s.us[n]) + carried;
         }
         self.fin = cost.final_expansion(&s.xs[self.horizon]);
         true
@@ -423,10 +426,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             let u = clamp(&u, &self.u_lower, &self.u_upper);
             self.us_new[n] = u;
             j += cost.stage_cost(n, &x, &u);
-            let x_next = dynamics.step(&x, &u)?;
+            let (x_next, l) = dynamics.step_with_cost(&x, &u)?;
             if !is_finite(&x_next) {
                 return None;
             }
+            j += l;
             self.xs_new[n + 1] = x_next;
         }
         j += cost.final_cost(&self.xs_new[self.horizon]);
