@@ -1,7 +1,9 @@
 //! MPC on the real walker (analytic lineariser, planner integrator DOP853 at rtol 1e-7):
 //! a cold 10-step plan of the paper's experiment, a warm replan from the
-//! shifted plan, and one whole MPC step of the default scenario (replan +
-//! plant step at rtol 1e-12 + logging). Run: `cargo bench --bench mpc`.
+//! shifted plan (with and without the default scenario's real-time budget),
+//! each with the default planner and with the paper's eq. 14 terrain model,
+//! and ten whole MPC steps of the default scenario (replan + plant step at
+//! rtol 1e-12 + logging). Run: `cargo bench --bench mpc`.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use nalgebra::SVector;
@@ -11,61 +13,87 @@ use stepwise::mpc::{ControllerKind, Ground, walk};
 use stepwise::planner::WalkerDynamics;
 use stepwise::scenario::Scenario;
 
+/// The paper's experiment (10-step plan around a cost patch on the passive
+/// 4th foothold) with its local terrain model (eq. 14), and the same with
+/// the library's default planner (exact-slope local model).
+fn experiments() -> [(&'static str, Scenario); 2] {
+    let paper = stepwise::scenario::PAPER;
+    let cut = paper
+        .find("\n# The paper's local foothold model")
+        .expect("paper scenario pins its local model");
+    let default_planner = Scenario::from_str(
+        &paper[..cut],
+        "paper (default planner)",
+        std::path::Path::new("."),
+    )
+    .unwrap();
+    [
+        ("default planner", default_planner),
+        ("eq. 14", Scenario::paper().unwrap()),
+    ]
+}
+
 fn bench(c: &mut Criterion) {
-    let sc = Scenario::paper().unwrap();
-    let s = &sc.setup.settings;
-    let dynamics = WalkerDynamics::new(&sc.setup.walker, &s.planner).unwrap();
-    let view = sc.ground.view(0, 0.0);
-    let cost = WalkingCost::new(sc.setup.walker.gait().section, &view, s.cost).unwrap();
-    let x0 = sc.setup.x0;
-    let guess = vec![SVector::<f64, 6>::zeros(); s.horizon];
-    let mut solver = Solver::<4, 6>::new(s.horizon, s.solver).unwrap();
-
-    c.bench_function("mpc cold 10-step plan (paper experiment)", |b| {
-        b.iter(|| std::hint::black_box(solver.solve(&x0, &guess, &dynamics, &cost).unwrap().cost))
-    });
-
-    // Warm: the converged plan shifted by one step, replanned from its own x1 (nothing new).
-    solver.solve(&x0, &guess, &dynamics, &cost).unwrap();
-    let x1 = solver.solution().xs[1];
-    let mut shifted = solver.clone();
-    shifted.shift(Tail::Zero);
-    c.bench_function("mpc warm 10-step replan (shifted, same terrain)", |b| {
-        b.iter_batched_ref(
-            || shifted.clone(),
-            |s| std::hint::black_box(s.solve_warm(&x1, &dynamics, &cost).unwrap().cost),
-            BatchSize::SmallInput,
-        )
-    });
-
-    // The same warm replan with the default scenario's real-time budget
-    // (3 iterations per replan).
+    // The default scenario's real-time budget (iterations per replan).
     let budget = Scenario::default_scenario()
         .unwrap()
         .setup
         .settings
         .solver
         .max_iterations;
-    let mut capped = Solver::<4, 6>::new(
-        s.horizon,
-        stepwise::ilqr::Settings {
-            max_iterations: budget,
-            ..s.solver
-        },
-    )
-    .unwrap();
-    capped.solve(&x0, &guess, &dynamics, &cost).unwrap();
-    capped.shift(Tail::Zero);
-    c.bench_function(
-        "mpc warm 10-step replan, real-time budget of the default scenario",
-        |b| {
+    for (label, sc) in experiments() {
+        let s = &sc.setup.settings;
+        let dynamics = WalkerDynamics::new(&sc.setup.walker, &s.planner).unwrap();
+        let view = sc.ground.view(0, 0.0);
+        let cost = WalkingCost::new(sc.setup.walker.gait().section, &view, s.cost).unwrap();
+        let x0 = sc.setup.x0;
+        let guess = vec![SVector::<f64, 6>::zeros(); s.horizon];
+        let mut solver = Solver::<4, 6>::new(s.horizon, s.solver).unwrap();
+
+        c.bench_function(
+            &format!("mpc cold 10-step plan, paper experiment, {label}"),
+            |b| {
+                b.iter(|| {
+                    std::hint::black_box(solver.solve(&x0, &guess, &dynamics, &cost).unwrap().cost)
+                })
+            },
+        );
+
+        // Warm: the plan shifted by one step, replanned from its own x1 (nothing new).
+        solver.solve(&x0, &guess, &dynamics, &cost).unwrap();
+        let x1 = solver.solution().xs[1];
+        let mut shifted = solver.clone();
+        shifted.shift(Tail::Zero);
+        c.bench_function(&format!("mpc warm 10-step replan, {label}"), |b| {
             b.iter_batched_ref(
-                || capped.clone(),
+                || shifted.clone(),
                 |s| std::hint::black_box(s.solve_warm(&x1, &dynamics, &cost).unwrap().cost),
                 BatchSize::SmallInput,
             )
-        },
-    );
+        });
+
+        // The same warm replan with the default scenario's real-time budget.
+        let mut capped = Solver::<4, 6>::new(
+            s.horizon,
+            stepwise::ilqr::Settings {
+                max_iterations: budget,
+                ..s.solver
+            },
+        )
+        .unwrap();
+        capped.solve(&x0, &guess, &dynamics, &cost).unwrap();
+        capped.shift(Tail::Zero);
+        c.bench_function(
+            &format!("mpc warm 10-step replan, {label}, real-time budget of {budget} iterations"),
+            |b| {
+                b.iter_batched_ref(
+                    || capped.clone(),
+                    |s| std::hint::black_box(s.solve_warm(&x1, &dynamics, &cost).unwrap().cost),
+                    BatchSize::SmallInput,
+                )
+            },
+        );
+    }
 
     // One MPC step: per-step cost of a 10-step walk of the default scenario.
     let mut d = Scenario::default_scenario().unwrap();

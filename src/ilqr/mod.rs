@@ -165,7 +165,9 @@ pub struct Settings {
     /// Maximum iterations (backward passes). Default 50. Also the history's capacity.
     pub max_iterations: usize,
     /// Converged when an accepted step lowers the cost by less than
-    /// `cost_tolerance · (1 + |J|)`. Default 1e-7 (Tassa's `tolFun`, made relative).
+    /// `cost_tolerance · (1 + |J|)`. Default 1e-4 (Altro.jl's default, made relative): the
+    /// walker plan is within 1e-4 of its converged cost 7 iterations sooner than at 1e-7
+    /// (`docs/planner.md`); in MPC the next replan refines it anyway.
     pub cost_tolerance: f64,
     /// Converged when the mean over stages of `max_i |k_ff_i| / (|u_i| + 1)` is below this
     /// (and `mu ≤ convergence_mu_max`). Default 1e-5.
@@ -205,7 +207,7 @@ impl Default for Settings {
     fn default() -> Self {
         Self {
             max_iterations: 50,
-            cost_tolerance: 1e-7,
+            cost_tolerance: 1e-4,
             gradient_tolerance: 1e-5,
             expected_reduction_tolerance: 1e-10,
             convergence_mu_max: 1e-5,
