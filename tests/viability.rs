@@ -178,3 +178,56 @@ fn soft_margins_below_their_hard_margins_are_rejected() {
         assert!(WalkerDynamics::new(&walker, &bad).is_err());
     }
 }
+
+/// The paper's experiment (patch on the passive 4th foothold) with the
+/// library's default planner: exact-slope terrain model plus the viability
+/// penalty.
+fn paper_with_default_planner() -> stepwise::scenario::Scenario {
+    let paper = stepwise::scenario::PAPER;
+    let cut = paper
+        .find("\n# The paper's local foothold model")
+        .expect("the paper scenario pins eq. 14 after this comment");
+    stepwise::scenario::Scenario::from_str(&paper[..cut], "paper", std::path::Path::new("."))
+        .unwrap()
+}
+
+#[test]
+fn with_the_viability_penalty_the_paper_plan_converges_off_the_patch_and_clear_of_falls() {
+    let sc = paper_with_default_planner();
+    let plan = stepwise::mpc::open_loop_plan(&sc.setup, &sc.ground).unwrap();
+    assert_eq!(plan.status, stepwise::ilqr::Status::Converged);
+    let (xs, us) = (plan.states.last().unwrap(), plan.controls.last().unwrap());
+    // The 4th foothold (stance toe of step 4 = xs[5][3]) leaves the patch.
+    let centre = 2.1416;
+    assert!((xs[5][3] - centre).abs() > 1.5 * 0.08, "{}", xs[5][3]);
+    // Every planned step keeps its margins, with room to spare: noise or a
+    // mismatched plant do not tip it over (hard margins 0.01 rad, 0.2 rad/s).
+    let d = WalkerDynamics::new(&sc.setup.walker, &sc.setup.settings.planner).unwrap();
+    for (x, u) in xs.iter().zip(us) {
+        let (_, m) = d.step_with_margins(x, u).unwrap();
+        assert!(m.clearance.unwrap().value > 0.03, "{m:?}");
+        assert!(m.stance_speed.unwrap().value > 0.25, "{m:?}");
+    }
+}
+
+#[test]
+fn the_penalty_turns_the_search_away_from_the_hard_margins_before_the_line_search_must() {
+    let with = paper_with_default_planner();
+    let mut without = paper_with_default_planner();
+    without.setup.settings.planner.viability_weight = 0.0;
+    let rejected =
+        |p: &stepwise::mpc::OpenLoopPlan| p.history.iter().filter(|h| h.step_size == 0.0).count();
+    let p_with = stepwise::mpc::open_loop_plan(&with.setup, &with.ground).unwrap();
+    let p_without = stepwise::mpc::open_loop_plan(&without.setup, &without.ground).unwrap();
+    // Without it, whole line searches fail (every rollout crosses a hard
+    // margin) and the plan ends at a higher cost; with it, none fails.
+    assert_eq!(rejected(&p_with), 0);
+    assert!(rejected(&p_without) >= 3, "{}", rejected(&p_without));
+    let cost = |p: &stepwise::mpc::OpenLoopPlan| p.history.last().unwrap().cost;
+    assert!(
+        cost(&p_with) < 0.97 * cost(&p_without),
+        "{} vs {}",
+        cost(&p_with),
+        cost(&p_without)
+    );
+}
