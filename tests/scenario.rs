@@ -105,3 +105,26 @@ fn plant_mismatch_and_noise_are_read() {
     assert_eq!(sc.setup.walker.model().params().mh, 10.0);
     assert_eq!(sc.setup.disturbances.noise.unwrap().seed, 9);
 }
+
+#[test]
+fn viability_margins_are_range_checked_and_a_soft_margin_may_not_undercut_its_hard_one() {
+    let m = message("[planner]\nstance_speed_margin = 3.0\n");
+    assert!(
+        m.starts_with("bad.toml line 2: planner.stance_speed_margin = 3"),
+        "{m}"
+    );
+    let m = message("[planner]\nclearance_margin = 0.02\nclearance_soft_margin = 0.01\n");
+    assert!(
+        m.starts_with("bad.toml line 3: planner.clearance_soft_margin = 0.01")
+            && m.contains("planner.clearance_margin"),
+        "{m}"
+    );
+    let m = message("[planner]\nviability_weight = -1\n");
+    assert!(
+        m.starts_with("bad.toml line 2: planner.viability_weight = -1"),
+        "{m}"
+    );
+    let sc = parse("[planner]\nviability_weight = 0\nstance_speed_soft_margin = 0.5\n").unwrap();
+    assert_eq!(sc.setup.settings.planner.viability_weight, 0.0);
+    assert_eq!(sc.setup.settings.planner.stance_speed_soft_margin, 0.5);
+}
