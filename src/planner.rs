@@ -81,6 +81,7 @@ pub struct WalkerDynamics {
     linearizer: Linearizer,
     margins: HardMargins,
     penalty: Penalty,
+    offset: Section,
     lower: Controls,
     upper: Controls,
 }
@@ -141,6 +142,7 @@ impl WalkerDynamics {
                     settings.stance_speed_soft_margin,
                 ),
             },
+            offset: Section::zeros(),
             lower,
             upper,
         })
@@ -154,6 +156,19 @@ impl WalkerDynamics {
     /// The lineariser in use.
     pub fn linearizer(&self) -> Linearizer {
         self.linearizer
+    }
+
+    /// The model-error estimate `d` added to every predicted step,
+    /// `x_{n+1} = P(x_n, u_n) + d` (offset-free MPC: the loop estimates `d`
+    /// from its one-step prediction errors; `A` and `B` do not change).
+    /// Default zero.
+    pub fn offset(&self) -> &Section {
+        &self.offset
+    }
+
+    /// Sets the model-error estimate (see [`offset`](Self::offset)).
+    pub fn set_offset(&mut self, d: Section) {
+        self.offset = d;
     }
 }
 
@@ -186,7 +201,9 @@ impl WalkerDynamics {
         if grazed {
             return None;
         }
-        outcome.impact().map(|s| (s.x_next, tracker.margins))
+        outcome
+            .impact()
+            .map(|s| (s.x_next + self.offset, tracker.margins))
     }
 
     /// The margins of the step at `(x, u)` with their gradients (one pass
@@ -212,7 +229,7 @@ impl WalkerDynamics {
                 .return_map()
                 .analytic_observed::<4, 4, 6>(x, u, Some(&mut observe));
         let step = outcome.impact()?;
-        Some((step.x_next, jac?, tracker.margins))
+        Some((step.x_next + self.offset, jac?, tracker.margins))
     }
 }
 
@@ -241,7 +258,7 @@ impl Dynamics<4, 6> for WalkerDynamics {
             .ok()?;
         let step = outcome.impact()?;
         let jac = jac?;
-        Some((step.x_next, jac.a, jac.b))
+        Some((step.x_next + self.offset, jac.a, jac.b))
     }
 
     fn linearize_with_cost(
