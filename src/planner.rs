@@ -166,9 +166,18 @@ impl WalkerDynamics {
         &self.offset
     }
 
-    /// Sets the model-error estimate (see [`offset`](Self::offset)).
-    pub fn set_offset(&mut self, d: Section) {
+    /// Sets the model-error estimate (see [`offset`](Self::offset)); `Err`
+    /// if a component is not finite.
+    pub fn set_offset(&mut self, d: Section) -> Result<(), Error> {
+        if let Some(&value) = d.iter().find(|v| !v.is_finite()) {
+            return Err(Error::InvalidParameter {
+                field: "offset",
+                value,
+                reason: "must be finite",
+            });
+        }
         self.offset = d;
+        Ok(())
     }
 }
 
