@@ -17,16 +17,7 @@ use stepwise::scenario::Scenario;
 /// 4th foothold) with its local terrain model (eq. 14), and the same with
 /// the library's default planner (exact-slope local model).
 fn experiments() -> [(&'static str, Scenario); 2] {
-    let paper = stepwise::scenario::PAPER;
-    let cut = paper
-        .find("\n# The paper's local foothold model")
-        .expect("paper scenario pins its local model");
-    let default_planner = Scenario::from_str(
-        &paper[..cut],
-        "paper (default planner)",
-        std::path::Path::new("."),
-    )
-    .unwrap();
+    let default_planner = Scenario::paper_with_default_planner().unwrap();
     [
         ("default planner", default_planner),
         ("eq. 14", Scenario::paper().unwrap()),

@@ -34,6 +34,10 @@ pub const DEFAULT: &str = include_str!("../scenarios/default.toml");
 /// The paper's 10-step open-loop experiment (Fig. 7–8).
 pub const PAPER: &str = include_str!("../scenarios/paper.toml");
 
+/// The comment that opens `scenarios/paper.toml`'s closing `[local_model]`
+/// section (see [`Scenario::paper_with_default_planner`]).
+const PAPER_LOCAL_MODEL: &str = "\n# The paper's local foothold model";
+
 /// A scenario error: where (file, line, key) and why.
 #[derive(Debug, ThisError, Clone, PartialEq)]
 pub enum ScenarioError {
@@ -396,9 +400,19 @@ impl Scenario {
         Scenario::from_str(DEFAULT, "<default>", Path::new("."))
     }
 
-    /// The embedded paper experiment.
+    /// The embedded paper experiment, with the paper's eq. 14 local terrain model.
     pub fn paper() -> Result<Scenario, ScenarioError> {
         Scenario::from_str(PAPER, "<paper>", Path::new("."))
+    }
+
+    /// The paper experiment with the library's default planner: the same
+    /// file without its closing `[local_model]` section (eq. 14), so the
+    /// exact-slope default applies.
+    pub fn paper_with_default_planner() -> Result<Scenario, ScenarioError> {
+        let text = PAPER
+            .find(PAPER_LOCAL_MODEL)
+            .map_or(PAPER, |cut| &PAPER[..cut]);
+        Scenario::from_str(text, "<paper, default planner>", Path::new("."))
     }
 
     /// Read and build a scenario file.

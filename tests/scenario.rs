@@ -34,6 +34,11 @@ fn embedded_default_and_paper_scenarios_build() {
     );
     let p = Scenario::paper().unwrap();
     assert_eq!(p.setup.settings.horizon, 10);
+    // The paper's experiment pins eq. 14; its default-planner twin does not.
+    assert!(p.spec.local_model.is_some());
+    let q = Scenario::paper_with_default_planner().unwrap();
+    assert!(q.spec.local_model.is_none());
+    assert_eq!(q.spec.terrain, p.spec.terrain);
 }
 
 #[test]

@@ -179,16 +179,8 @@ fn soft_margins_below_their_hard_margins_are_rejected() {
     }
 }
 
-/// The paper's experiment (patch on the passive 4th foothold) with the
-/// library's default planner: exact-slope terrain model plus the viability
-/// penalty.
 fn paper_with_default_planner() -> stepwise::scenario::Scenario {
-    let paper = stepwise::scenario::PAPER;
-    let cut = paper
-        .find("\n# The paper's local foothold model")
-        .expect("the paper scenario pins eq. 14 after this comment");
-    stepwise::scenario::Scenario::from_str(&paper[..cut], "paper", std::path::Path::new("."))
-        .unwrap()
+    stepwise::scenario::Scenario::paper_with_default_planner().unwrap()
 }
 
 #[test]

@@ -89,42 +89,61 @@ pub fn run(args: PaperArgs) -> Result<(), String> {
         )?;
     }
 
-    md.push_str(&plan_markdown(&ex));
+    // The same experiment with the library's default planner, for comparison.
+    let ours = plan_experiment(&Scenario::paper_with_default_planner().map_err(|e| e.to_string())?)
+        .map_err(|e| e.to_string())?;
+    md.push_str(&plan_markdown(&ex, &ours));
     write(dir, "summary.md", md.as_bytes())?;
     print!("{md}");
     println!("\nwrote {}", dir.display());
     Ok(())
 }
 
-fn plan_markdown(ex: &PlanExperiment) -> String {
-    let worst = ex
-        .steps
-        .iter()
-        .max_by(|a, b| a.deviation.total_cmp(&b.deviation));
+fn plan_markdown(ex: &PlanExperiment, ours: &PlanExperiment) -> String {
+    let worst = |e: &PlanExperiment| {
+        e.steps
+            .iter()
+            .max_by(|a, b| a.deviation.total_cmp(&b.deviation))
+            .map_or("—".into(), |w| w.step.to_string())
+    };
     let mut md = String::from(
         "\n## Fig. 7–8 — the 10-step plan around a cost patch on the passive 4th foothold\n\n",
     );
-    md.push_str("| quantity | paper | ours |\n|---|---|---|\n");
-    md.push_str(&format!(
-        "| iterations until the footholds settle (within 1 mm) | about 4 | {} |\n",
-        ex.plan.footholds_settled_after
-    ));
-    md.push_str(&format!(
-        "| iterations of the solve, status | — | {}, {:?} |\n",
-        ex.plan.iterations, ex.plan.status
-    ));
-    md.push_str(&format!(
-        "| total foothold cost, nominal → optimised | drops | {:.3} → {:.3} |\n",
-        ex.nominal_terrain_cost, ex.optimised_terrain_cost
-    ));
-    md.push_str(&format!(
-        "| deviation from the passive gait at step {} | full recovery | {:.2e} |\n",
-        ex.steps.len() - 1,
-        ex.final_deviation
-    ));
-    if let Some(w) = worst {
-        md.push_str(&format!("| largest deviation at step | — | {} |\n", w.step));
-    }
+    md.push_str("Figures use the paper's local terrain model (eq. 14); the last column is the same experiment with the library's default planner (exact-slope model and the viability penalty, `docs/planner.md`).\n\n");
+    md.push_str("| quantity | paper | ours, eq. 14 | ours, default planner |\n|---|---|---|---|\n");
+    let row = |md: &mut String, q: &str, paper: &str, f: &dyn Fn(&PlanExperiment) -> String| {
+        md.push_str(&format!("| {q} | {paper} | {} | {} |\n", f(ex), f(ours)));
+    };
+    row(
+        &mut md,
+        "iterations until the footholds settle (within 1 mm)",
+        "about 4",
+        &|e| e.plan.footholds_settled_after.to_string(),
+    );
+    row(&mut md, "iterations of the solve, status", "—", &|e| {
+        format!("{}, {:?}", e.plan.iterations, e.plan.status)
+    });
+    row(
+        &mut md,
+        "total foothold cost, nominal → optimised",
+        "drops",
+        &|e| {
+            format!(
+                "{:.3} → {:.3}",
+                e.nominal_terrain_cost, e.optimised_terrain_cost
+            )
+        },
+    );
+    row(
+        &mut md,
+        &format!(
+            "deviation from the passive gait at step {}",
+            ex.steps.len() - 1
+        ),
+        "full recovery",
+        &|e| format!("{:.2e}", e.final_deviation),
+    );
+    row(&mut md, "largest deviation at step", "—", &worst);
     md.push_str("\nFigures: `fig5`, `fig7`, `fig8a`, `fig8b`, `fig8c` (`.svg` and `.png`); data: `fig7_footholds.csv`, `fig8a_iterations.csv`, `fig8bc_steps.csv`, `table_i.json`.\n");
     md
 }
