@@ -3,21 +3,33 @@
 //! backward, with the push of the scenario's first `[[pushes]]` entry
 //! (step and time kept, magnitude varied). A magnitude counts as survived
 //! when the walk completes every step; the reported value is the largest grid
-//! magnitude below the first failure. Prints foothold costs at that push.
+//! magnitude below the first failure, followed by how that first failure
+//! fell. Prints foothold costs at the largest push survived.
 //!
-//! `cargo run --release --example push_search [-- SCENARIO.toml [STEP_NS]]`
+//! Every controller is run with the in-step reaction off and on
+//! (`[walk] react_within_step`; only the unified controller reacts, so the
+//! baselines must come out the same), and the unified controller also with
+//! the recovery guesses off (`[walk] recovery_guesses`), so that each
+//! change's effect shows separately. The scenario's other `[walk]` settings
+//! (detection delay, evaluation budget) are kept.
+//!
+//! `cargo run --release --example push_search [-- [SCENARIO.toml] [GRID_NS]]`
 
 use stepwise::mpc::{ControllerKind, Push, WalkOutcome, walk};
 use stepwise::scenario::Scenario;
 
 fn main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().collect();
-    let sc = match args.get(1) {
+    let sc = match args.get(1).filter(|a| a.ends_with(".toml")) {
         Some(p) => Scenario::load(std::path::Path::new(p)),
         None => Scenario::default_scenario(),
     }
     .map_err(|e| e.to_string())?;
-    let grid: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0.25);
+    let grid: f64 = args
+        .iter()
+        .skip(1)
+        .find_map(|s| s.parse().ok())
+        .unwrap_or(0.25);
     let base = sc
         .setup
         .disturbances
@@ -30,28 +42,45 @@ fn main() -> Result<(), String> {
             impulse: 1.0,
             vertical: 0.0,
         });
+    let r = sc.setup.settings.reaction;
     println!(
-        "push at step {} t = {} s after impact; grid {grid} N·s; {} steps",
-        base.step, base.time, sc.setup.settings.steps
+        "push at step {} t = {} s after impact; grid {grid} N·s; {} steps; \
+         detection delay {} s, {} evaluations per reaction",
+        base.step, base.time, sc.setup.settings.steps, r.detection_delay, r.max_evaluations
     );
-    let kinds = [
-        ControllerKind::Passive,
-        ControllerKind::FootholdsFirst(sc.footholds_first),
-        ControllerKind::Unified,
+    // (controller, react_within_step, recovery_guesses)
+    let runs = [
+        (ControllerKind::Passive, false, true),
+        (ControllerKind::Passive, true, true),
+        (ControllerKind::FootholdsFirst(sc.footholds_first), false, true),
+        (ControllerKind::FootholdsFirst(sc.footholds_first), true, true),
+        (ControllerKind::Unified, false, false),
+        (ControllerKind::Unified, false, true),
+        (ControllerKind::Unified, true, false),
+        (ControllerKind::Unified, true, true),
     ];
-    for kind in &kinds {
+    for (kind, react, recovery) in &runs {
+        let variant = format!(
+            "reaction {:<3} recovery guesses {:<3}",
+            if *react { "on" } else { "off" },
+            if *recovery { "on" } else { "off" }
+        );
         for sign in [1.0, -1.0] {
             let mut last_ok = None;
+            let mut first_fail = None;
             let mut k = 0;
             loop {
                 let magnitude = k as f64 * grid;
                 let mut setup = sc.setup.clone();
+                setup.settings.reaction.enabled = *react;
+                setup.settings.reaction.recovery_guesses = *recovery;
                 setup.disturbances.pushes = vec![Push {
                     impulse: sign * magnitude,
                     ..base
                 }];
                 let w = walk(&setup, &sc.ground, kind, &mut |_| {}).map_err(|e| e.to_string())?;
-                if !matches!(w.outcome, WalkOutcome::Completed { .. }) {
+                if let WalkOutcome::Fell { step, reason, .. } = &w.outcome {
+                    first_fail = Some(format!("{magnitude:.2}: step {step}, {reason}"));
                     break;
                 }
                 last_ok = Some((magnitude, w.summary(&setup.settings, &setup.disturbances)));
@@ -60,17 +89,23 @@ fn main() -> Result<(), String> {
                     break;
                 }
             }
+            let direction = if sign > 0.0 { "forward" } else { "backward" };
             match last_ok {
                 Some((m, s)) => println!(
-                    "{:<16} {:>8} largest survived {:>6.2} N·s  Σ foothold cost {:>8.4}  worst {:>7.4}  recovery {:>4}",
+                    "{:<16} {variant} {direction:>8} largest survived {m:>6.2} N·s  \
+                     Σ foothold cost {:>8.4}  worst {:>7.4}  recovery {:>4}  reactions {}  \
+                     first fall {}",
                     kind.name(),
-                    if sign > 0.0 { "forward" } else { "backward" },
-                    m,
                     s.total_foothold_cost,
                     s.worst_foothold_cost,
-                    s.recovery_steps.map_or("—".into(), |r| r.to_string())
+                    s.recovery_steps.map_or("—".into(), |r| r.to_string()),
+                    s.reactions,
+                    first_fail.as_deref().unwrap_or("—"),
                 ),
-                None => println!("{:<16} falls even without a push", kind.name()),
+                None => println!(
+                    "{:<16} {variant} {direction:>8} falls even without a push",
+                    kind.name()
+                ),
             }
         }
     }

@@ -52,6 +52,13 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use std::time::Instant;
 
+mod reaction;
+pub use reaction::{
+    GAIN_PRESETS, MAX_DETECTION_DELAY, MAX_EVALUATIONS, Reaction, ReactionSettings, Score,
+    recovery_candidates,
+};
+use reaction::{ReactionProblem, TailPolicy, fill_and_score};
+
 /// What the walker stands on: the true cost of a foothold, and what the
 /// planner knows of it at each step.
 pub trait Ground {
@@ -138,6 +145,9 @@ pub struct MpcSettings {
     /// passive gait (max over `θst, θ̇st, θ̇sw` [rad, rad/s]) is at most this.
     /// Default 0.02.
     pub recovery_tolerance: f64,
+    /// The unified controller's in-step reaction to a push and its recovery
+    /// guesses. Default [`ReactionSettings::default`].
+    pub reaction: ReactionSettings,
 }
 
 impl Default for MpcSettings {
@@ -152,6 +162,7 @@ impl Default for MpcSettings {
             cost: WalkingCostSettings::default(),
             frame_rate: 60.0,
             recovery_tolerance: 0.02,
+            reaction: ReactionSettings::default(),
         }
     }
 }
@@ -192,6 +203,7 @@ impl MpcSettings {
                 "must be finite and > 0",
             );
         }
+        self.reaction.validate()?;
         self.solver.validate()?;
         self.cost.validate()?;
         Ok(())
@@ -360,15 +372,102 @@ impl Plant {
             }
             o => o,
         };
-        let torque_sq = records
+        let torque_sq = self.torque_sq(records, u, None);
+        PlantStep {
+            outcome,
+            q_plus,
+            push_time,
+            torque_sq,
+        }
+    }
+
+    /// `∫ τ² dt` over `records` (Simpson on every integrator step), with the
+    /// controls `u` up to record `switch.0` and `switch.1` from it on.
+    fn torque_sq(
+        &self,
+        records: &[StepRecord<State>],
+        u: &Controls,
+        switch: Option<(usize, Controls)>,
+    ) -> f64 {
+        records
             .iter()
-            .map(|r| {
+            .enumerate()
+            .map(|(i, r)| {
+                let u = match &switch {
+                    Some((from, u_new)) if i >= *from => u_new,
+                    _ => u,
+                };
                 let h = r.t1 - r.t0;
                 let ym = hermite(r, 0.5);
                 let f = |t: f64, y: &State| self.torque(t, y, u).powi(2);
                 h / 6.0 * (f(r.t0, &r.y0) + 4.0 * f(r.t0 + 0.5 * h, &ym) + f(r.t1, &r.y1))
             })
-            .sum();
+            .sum()
+    }
+
+    /// One step from `x` with `u` and the push `push`, with a controller
+    /// that reacts within the step: the swing pauses at the push (the
+    /// impulse is applied), then again `delay` [s] later, where `react` gets
+    /// the time after the impact [s] and the true full state and returns
+    /// the controls for the rest of the swing (only the gains matter: the
+    /// impulses of the step were applied at its impact). A swing that ends
+    /// before either pause ends as without it. [`PlantStep::torque_sq`] uses
+    /// each part's gains.
+    pub fn step_reacting(
+        &self,
+        x: &Section,
+        u: &Controls,
+        push: &Push,
+        delay: f64,
+        react: &mut dyn FnMut(f64, &State) -> Controls,
+        records: &mut Vec<StepRecord<State>>,
+    ) -> PlantStep {
+        records.clear();
+        let q_plus = self.model.reset(&self.model.lift(x), u);
+        let map = self.map();
+        let mut u_now = *u;
+        let mut switch = None;
+        let mut push_time = None;
+        let (mut t, mut q) = (0.0, q_plus);
+        let outcome = loop {
+            let t_pause = match push_time {
+                None => push.time,
+                Some(tp) if switch.is_none() => tp + delay,
+                Some(_) => f64::INFINITY,
+            };
+            let swung = {
+                let mut observe = |r: &StepRecord<State>| records.push(*r);
+                map.swing::<4, 4, 6>(x, t, &q, &u_now, t_pause, Some(&mut observe))
+            };
+            match swung {
+                Swinging::Ended(o) => break o,
+                Swinging::Paused { time, q: qp } if t_pause.is_finite() => {
+                    t = time;
+                    if push_time.is_none() {
+                        q = self.model.hip_impulse(&qp, [push.impulse, push.vertical]);
+                        push_time = Some(time);
+                    } else {
+                        q = qp;
+                        let new = react(time, &qp);
+                        let mut u_new = u_now;
+                        for i in 2..6 {
+                            u_new[i] = new[i];
+                        }
+                        switch = Some((records.len(), u_new));
+                        u_now = u_new;
+                    }
+                }
+                Swinging::Paused { time, q } => break StepOutcome::NoImpact { time, q },
+            }
+        };
+        let outcome = match outcome {
+            StepOutcome::Impact(mut s) => {
+                s.q_plus = q_plus;
+                StepOutcome::Impact(s)
+            }
+            o => o,
+        };
+        let torque_sq = self.torque_sq(records, u, switch);
         PlantStep {
             outcome,
             q_plus,
@@ -415,6 +514,11 @@ pub struct Replan {
     /// The warm start fell from the measured state and the plan was
     /// recomputed from `u = 0`.
     pub cold_restart: bool,
+    /// When the warm start, `u = 0` and the tracker's guess all fell: the
+    /// index in [`recovery_candidates`] of the guess used (as the iLQR start,
+    /// or as the applied control when none survived the horizon), `None`
+    /// otherwise or when none beat the tracker's.
+    pub recovery_guess: Option<usize>,
     /// Wall time of the replan [s]. Not deterministic.
     pub time_s: f64,
 }
@@ -460,31 +564,45 @@ impl ControllerKind {
 pub struct Unified {
     solver: Solver<4, 6>,
     dynamics: WalkerDynamics,
+    planner: PlannerSettings,
     x_ref: Section,
     cost: WalkingCostSettings,
     tail: Tail,
     plan_from: PlanFrom,
+    reaction: ReactionSettings,
     cold: bool,
     predicted: Option<Section>,
     guess: Vec<Controls>,
+    /// Scratch guess and the best candidate's, for the recovery guesses.
+    scratch: Vec<Controls>,
+    best_guess: Vec<Controls>,
     /// Recovery guesses when even `u = 0` falls: the footholds-first tracker
     /// aiming at the passive step.
     tracker: FootholdsFirst,
+    /// The last touchdown: measured state, applied controls, whether the
+    /// solver holds a feasible plan from it.
+    touchdown: Option<(Section, Controls, bool)>,
 }
 
 impl Unified {
     pub fn new(walker: &Walker, settings: &MpcSettings) -> Result<Unified, Error> {
+        settings.reaction.validate()?;
         Ok(Unified {
             solver: Solver::new(settings.horizon, settings.solver)?,
             dynamics: WalkerDynamics::new(walker, &settings.planner)?,
+            planner: settings.planner,
             x_ref: walker.gait().section,
             cost: settings.cost,
             tail: settings.tail,
             plan_from: settings.plan_from,
+            reaction: settings.reaction,
             cold: true,
             predicted: None,
             guess: vec![Controls::zeros(); settings.horizon],
+            scratch: vec![Controls::zeros(); settings.horizon],
+            best_guess: vec![Controls::zeros(); settings.horizon],
             tracker: FootholdsFirst::new(walker, settings, &FootholdsFirstSettings::default())?,
+            touchdown: None,
         })
     }
 
@@ -520,6 +638,7 @@ impl Unified {
                 .status;
         }
         let mut recovery_guess = None;
+        let mut recovery_index = None;
         if status == Status::InitialRolloutFailed {
             // Even the passive guess falls (after a push): start from the tracker's rollout
             // through the planner's model (u = 0 past a predicted fall).
@@ -538,6 +657,16 @@ impl Unified {
                 .solve(&x_plan, &guess, &self.dynamics, &cost)?
                 .status;
             recovery_guess = Some(guess[0]);
+            if status == Status::InitialRolloutFailed && self.reaction.recovery_guesses {
+                recovery_index = self.recovery(&x_plan, &guess[0], &cost);
+                if recovery_index.is_some() {
+                    recovery_guess = Some(self.best_guess[0]);
+                    status = self
+                        .solver
+                        .solve(&x_plan, &self.best_guess, &self.dynamics, &cost)?
+                        .status;
+                }
+            }
         }
         let time_s = start.elapsed().as_secs_f64();
         let (lower, upper) = self.dynamics.walker().model().bounds().vectors();
@@ -545,7 +674,7 @@ impl Unified {
         let failed = status == Status::InitialRolloutFailed;
         self.cold = failed;
         let (u_planned, u) = if failed {
-            // No feasible plan: apply the tracker's control.
+            // No feasible plan: apply the tracker's control (or the best recovery guess's).
             let u = recovery_guess.unwrap_or_else(Controls::zeros);
             (u, u)
         } else {
@@ -561,6 +690,7 @@ impl Unified {
         } else {
             None
         };
+        self.touchdown = Some((*x, u, !failed));
         let footholds = if failed {
             Vec::new()
         } else {
@@ -577,9 +707,103 @@ impl Unified {
                 terrain_cost: sol.terrain_cost,
                 history: sol.history.clone(),
                 cold_restart,
+                recovery_guess: recovery_index,
                 time_s,
             }),
         })
+    }
+
+    /// The recovery guesses of [`reaction`]'s module docs, from `x`: the
+    /// index of the chosen candidate (its guess left in `best_guess`) —
+    /// the cheapest that survives the horizon, else the one that survives
+    /// the most steps if it beats the tracker's guess `tracker_u` — or `None`.
+    fn recovery<C: crate::cost::Cost<4, 6>>(
+        &mut self,
+        x: &Section,
+        tracker_u: &Controls,
+        cost: &C,
+    ) -> Option<usize> {
+        let (lower, upper) = self.dynamics.walker().model().bounds().vectors();
+        let horizon = self.guess.len();
+        let tracker_score = fill_and_score(
+            &mut self.scratch,
+            x,
+            tracker_u,
+            &self.tracker,
+            &self.dynamics,
+            cost,
+        );
+        let mut best: Option<(usize, Score)> = None;
+        for (i, u0) in recovery_candidates(tracker_u, &lower, &upper).enumerate() {
+            let score = fill_and_score(
+                &mut self.scratch,
+                x,
+                &u0,
+                &self.tracker,
+                &self.dynamics,
+                cost,
+            );
+            if best.is_none_or(|(_, b)| score.beats(&b)) {
+                best = Some((i, score));
+                self.best_guess.copy_from_slice(&self.scratch);
+            }
+        }
+        match best {
+            Some((i, b)) if b.stages == horizon || (b.stages > 0 && b.beats(&tracker_score)) => {
+                Some(i)
+            }
+            _ => None,
+        }
+    }
+
+    /// React within the current step to a push detected at `t` [s] after
+    /// the impact, from the measured full state `q` (module [`reaction`]):
+    /// the controls for the rest of the swing and what the search did.
+    /// `None` before the first touchdown.
+    pub fn react<F: FootholdCost>(
+        &mut self,
+        t: f64,
+        q: &State,
+        view: F,
+    ) -> Result<Option<Reaction>, Error> {
+        let Some((x_start, u, plan_ok)) = self.touchdown else {
+            return Ok(None);
+        };
+        let cost = WalkingCost::new(self.x_ref, view, self.cost)?;
+        let start = Instant::now();
+        let sol = self.solver.solution();
+        let problem = ReactionProblem {
+            dynamics: &self.dynamics,
+            planner: &self.planner,
+            cost: &cost,
+            tail: if plan_ok {
+                TailPolicy::Plan(sol)
+            } else {
+                TailPolicy::Tracker(&self.tracker)
+            },
+            horizon: self.guess.len(),
+            x_start,
+            t,
+            q: *q,
+            u,
+        };
+        let solved = problem.solve(self.reaction.max_evaluations);
+        let time_s = start.elapsed().as_secs_f64();
+        if self.plan_from == PlanFrom::Predicted {
+            self.predicted = solved.x_next;
+        }
+        self.touchdown = Some((x_start, solved.u, plan_ok));
+        Ok(Some(Reaction {
+            time: t,
+            q_measured: *q,
+            u_before: u,
+            u: solved.u,
+            planned: solved.planned,
+            chosen: solved.chosen,
+            margins: solved.margins,
+            evaluations: solved.evaluations,
+            time_s,
+        }))
     }
 }
 
@@ -685,6 +909,9 @@ pub struct StepLog {
     /// The outcome label: `impact`, `fell: …`, `no_impact`.
     pub outcome: String,
     pub replan: Option<Replan>,
+    /// The unified controller's in-step reaction to a push in this step
+    /// (`u` above is the touchdown's; the reaction's gains act from its time on).
+    pub reaction: Option<Reaction>,
 }
 
 /// Everything a walk produced.
@@ -727,6 +954,8 @@ pub struct WalkSummary {
     pub max_deviation: f64,
     pub mean_iterations: Option<f64>,
     pub replans_not_converged: usize,
+    /// In-step reactions that changed the gains.
+    pub reactions: usize,
 }
 
 impl Walk {
@@ -790,6 +1019,11 @@ impl Walk {
             replans_not_converged: replans
                 .iter()
                 .filter(|r| r.status != Status::Converged)
+                .count(),
+            reactions: self
+                .steps
+                .iter()
+                .filter(|s| s.reaction.as_ref().is_some_and(|r| r.changed()))
                 .count(),
         }
     }
@@ -874,22 +1108,71 @@ pub fn walk<G: Ground>(
             }
         }
         let foothold_meas = x_meas[3] + model.step_length(&model.lift(&x_meas));
-        let decision = match &mut controller {
-            Controller::Unified(c) => c.decide(&x_meas, ground.view(n, foothold_meas))?,
-            Controller::Passive => Decision {
+        let view = match controller {
+            Controller::Passive => None,
+            _ => Some(ground.view(n, foothold_meas)),
+        };
+        let decision = match (&mut controller, &view) {
+            (Controller::Unified(c), Some(v)) => c.decide(&x_meas, v)?,
+            (Controller::FootholdsFirst(c), Some(v)) => c.decide(&x_meas, v),
+            _ => Decision {
                 u: Controls::zeros(),
                 u_planned: Controls::zeros(),
                 footholds: Vec::new(),
                 replan: None,
             },
-            Controller::FootholdsFirst(c) => c.decide(&x_meas, &ground.view(n, foothold_meas)),
         };
         if !decision.footholds.is_empty() {
             walk.plans.push((n, decision.footholds.clone()));
         }
         let u = decision.u;
         let push = d.pushes.iter().find(|p| p.step == n);
-        let ps = plant.step(&x, &u, push, &mut records);
+        let mut reaction: Option<Result<Option<Reaction>, Error>> = None;
+        let ps = match (&mut controller, push, &view) {
+            (Controller::Unified(c), Some(p), Some(v)) if s.reaction.enabled => {
+                let mut react = |time: f64, q: &State| {
+                    let mut q_meas = *q;
+                    if let (Some(rng), Some(noise)) = (rng.as_mut(), d.noise.as_ref()) {
+                        // Angles with the stance angle's std, rates with the section's rates'.
+                        for (i, std) in [noise.std[0], noise.std[0], noise.std[1], noise.std[2]]
+                            .into_iter()
+                            .enumerate()
+                        {
+                            q_meas[i] += std * standard_normal(rng);
+                        }
+                    }
+                    let r = c.react(time, &q_meas, v);
+                    let applied = match &r {
+                        Ok(Some(r)) => r.u,
+                        _ => u,
+                    };
+                    reaction = Some(r);
+                    applied
+                };
+                plant.step_reacting(
+                    &x,
+                    &u,
+                    p,
+                    s.reaction.detection_delay,
+                    &mut react,
+                    &mut records,
+                )
+            }
+            _ => plant.step(&x, &u, push, &mut records),
+        };
+        let reaction = reaction.transpose()?.flatten();
+        if let Some(r) = reaction.as_ref().filter(|r| r.changed()) {
+            walk.disturbances.push(crate::report::Disturbance {
+                step: n,
+                t: t + r.time,
+                kind: "reaction".into(),
+                magnitude: 0.0,
+                label: format!(
+                    "in-step reaction: gains [{:.1}, {:.1}, {:.1}, {:.1}]",
+                    r.u[2], r.u[3], r.u[4], r.u[5]
+                ),
+            });
+        }
         if let (Some(p), Some(tp)) = (push, ps.push_time) {
             walk.disturbances.push(crate::report::Disturbance {
                 step: n,
@@ -954,6 +1237,7 @@ pub fn walk<G: Ground>(
             torque_sq: ps.torque_sq,
             outcome: ps.outcome.label(),
             replan: decision.replan,
+            reaction,
         };
         progress(&log);
         walk.steps.push(log);

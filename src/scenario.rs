@@ -20,7 +20,8 @@ use crate::integrate::Settings;
 use crate::linearize::Linearizer;
 use crate::models::compass_gait::{ControlBounds, Params};
 use crate::mpc::{
-    Disturbances, MpcSettings, PlanFrom, Plant, Push, SensorNoise, Slip, TerrainGround, WalkSetup,
+    Disturbances, MpcSettings, PlanFrom, Plant, Push, ReactionSettings, SensorNoise, Slip,
+    TerrainGround, WalkSetup,
 };
 use crate::planner::PlannerSettings;
 use crate::terrain::{LocalModelSettings, PerceptionWindow, TerrainError, TerrainSpec};
@@ -81,6 +82,15 @@ pub struct WalkSpec {
     pub frame_rate: f64,
     /// Recovery tolerance [rad, rad/s]. Default 0.02.
     pub recovery_tolerance: f64,
+    /// The unified controller re-chooses its gains within a pushed step.
+    /// Default: [`ReactionSettings::default`]'s `enabled`.
+    pub react_within_step: bool,
+    /// From the push to the moment the new gains act [s], in [0, 1]. Default 0.02.
+    pub push_detection_delay: f64,
+    /// Candidate gains evaluated per reaction, in 1..=10000. Default 150.
+    pub reaction_evaluations: usize,
+    /// Extra iLQR starts when every other guess falls at a touchdown. Default true.
+    pub recovery_guesses: bool,
 }
 
 impl Default for WalkSpec {
@@ -93,6 +103,10 @@ impl Default for WalkSpec {
             plan_from: m.plan_from,
             frame_rate: m.frame_rate,
             recovery_tolerance: m.recovery_tolerance,
+            react_within_step: m.reaction.enabled,
+            push_detection_delay: m.reaction.detection_delay,
+            reaction_evaluations: m.reaction.max_evaluations,
+            recovery_guesses: m.reaction.recovery_guesses,
         }
     }
 }
@@ -539,6 +553,12 @@ impl Scenario {
             cost,
             frame_rate: w.frame_rate,
             recovery_tolerance: w.recovery_tolerance,
+            reaction: ReactionSettings {
+                enabled: w.react_within_step,
+                detection_delay: w.push_detection_delay,
+                max_evaluations: w.reaction_evaluations,
+                recovery_guesses: w.recovery_guesses,
+            },
         };
         settings.validate().map_err(|e| from_error("walk", e))?;
         for (i, p) in spec.pushes.iter().enumerate() {

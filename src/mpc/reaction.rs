@@ -1,0 +1,528 @@
+//! Reacting to a push within the pushed step, and recovery guesses at a
+//! touchdown where even the passive and tracker guesses fall.
+//!
+//! ## In-step reaction
+//!
+//! The controls are chosen once per step, at the touchdown: toe impulses
+//! (applied at that impact) and four PD gains for the swing that follows.
+//! When the plant is pushed, the unified controller learns of it after a
+//! detection delay ([`ReactionSettings::detection_delay`]): the plant pauses
+//! at push time + delay and hands it the measured full state
+//! `q̂ = [θst, θsw, θ̇st, θ̇sw]` (true state plus sensor noise). The controller
+//! then re-chooses the controls still open in this step — the gains
+//! `k = [kp1, kp2, kd1, kd2]` for the rest of the swing — to minimise the cost
+//! of the remaining plan ([`ReactionProblem::score`]):
+//!
+//! ```text
+//! J(k) = L_0(x̂_0, u(k)) + Σ_{n=1}^{N-1} L_n(x_n, u_n) + Φ(x_N)
+//! u(k) = [ι1, ι2, k]                          (this step's impulses are already applied)
+//! x_1  = rest of the swing from (t, q̂) with u(k) through the planner's model
+//! u_n  = clamp(u_n* + K_n (x_n − x_n*))       (the stored plan's policy; n ≥ 1)
+//! x_{n+1} = P(x_n, u_n)                       (planner::WalkerDynamics)
+//! ```
+//!
+//! scored with the true walking cost. The rest of the swing uses the
+//! planner's integrator settings and the planner's viability margins
+//! (mid-stance clearance, stance speed behind the vertical) on its dense
+//! output: the check is a copy of the planner's private one
+//! ([`near_fall`]), reading the same public [`PlannerSettings`] margins.
+//!
+//! **Score.** After a large push the stored plan's policy may fall in the
+//! model whatever the gains, so candidates are compared lexicographically
+//! ([`Score`]): more whole steps survived in the model first (the rest of
+//! the pushed swing counts as the first), then lower cost. A candidate is
+//! *feasible* when it survives at least the pushed swing. When no candidate
+//! is feasible, or none beats the planned gains, the planned gains stay.
+//!
+//! **Search** (deterministic, no allocation): evaluate the planned gains,
+//! zero gains and the tracking presets ([`GAIN_PRESETS`]); from the best,
+//! a compass (pattern) search in the box `|kp| ≤ kp_max`, `|kd| ≤ kd_max`:
+//! poll the 8 points `k ± δ·s_i e_i` (`s = [kp_max, kp_max, kd_max, kd_max]`,
+//! clamped to the box), move to the best one if it beats the current point,
+//! otherwise halve `δ`; start at `δ = 1/4`, stop when `δ < 1/128` or after
+//! [`ReactionSettings::max_evaluations`] evaluations.
+//!
+//! The detection delay stands for sensing and computing together: the new
+//! gains act from push time + delay; the wall time of the search is logged
+//! ([`Reaction::time_s`]), not simulated.
+//!
+//! ## Recovery guesses
+//!
+//! When the warm start, `u = 0` and the footholds-first tracker's rollout all
+//! fall in the planner's model at a touchdown, the unified controller tries
+//! [`recovery_candidates`]: step-0 controls with the gains of
+//! [`GAIN_PRESETS`], each without and with the tracker's toe impulses, the
+//! later stages filled by the tracker's rollout. The cheapest candidate that
+//! survives the whole horizon starts the iLQR; when none does, the one with
+//! the best [`Score`] (if it beats the tracker's) gives the applied control.
+
+use crate::baseline::FootholdsFirst;
+use crate::cost::Cost;
+use crate::error::Error;
+use crate::ilqr::{Dynamics, Solution};
+use crate::integrate::StepRecord;
+use crate::models::compass_gait::{Controls, Section, State};
+use crate::planner::{PlannerSettings, WalkerDynamics};
+use crate::return_map::{StepOutcome, Swinging};
+
+/// Settings of the in-step reaction and of the recovery guesses
+/// (scenario `[walk]` keys in brackets). Defaults in [`Default`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReactionSettings {
+    /// React to a push within the pushed step (`react_within_step`).
+    /// Default `true` (measured: `EXPERIMENTS.md`, push section).
+    pub enabled: bool,
+    /// Time from the push to the moment the new gains act
+    /// (`push_detection_delay`) [s], in [0, 1]. Default 0.02.
+    pub detection_delay: f64,
+    /// Largest number of candidate gains evaluated per reaction
+    /// (`reaction_evaluations`), in 1..=10000. Default 150 (measured
+    /// ~0.2 ms each on the default walker).
+    pub max_evaluations: usize,
+    /// Try [`recovery_candidates`] when every other guess falls at a
+    /// touchdown (`recovery_guesses`). Default `true`.
+    pub recovery_guesses: bool,
+}
+
+impl Default for ReactionSettings {
+    fn default() -> Self {
+        ReactionSettings {
+            enabled: true,
+            detection_delay: 0.02,
+            max_evaluations: 150,
+            recovery_guesses: true,
+        }
+    }
+}
+
+/// Longest detection delay accepted [s].
+pub const MAX_DETECTION_DELAY: f64 = 1.0;
+/// Largest evaluation budget accepted.
+pub const MAX_EVALUATIONS: usize = 10_000;
+
+impl ReactionSettings {
+    /// Check ranges; the error names the field (the scenario key) and value.
+    pub fn validate(&self) -> Result<(), Error> {
+        if !(self.detection_delay.is_finite()
+            && (0.0..=MAX_DETECTION_DELAY).contains(&self.detection_delay))
+        {
+            return Err(Error::InvalidParameter {
+                field: "push_detection_delay",
+                value: self.detection_delay,
+                reason: "must be in [0, 1] s",
+            });
+        }
+        if self.max_evaluations == 0 || self.max_evaluations > MAX_EVALUATIONS {
+            return Err(Error::InvalidParameter {
+                field: "reaction_evaluations",
+                value: self.max_evaluations as f64,
+                reason: "must be in 1..=10000",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Gain presets `[kp1, kp2, kd1, kd2]` as fractions of `[kp_max, kp_max,
+/// kd_max, kd_max]`: the swing leg pulled to its reference (`kp2, kd2 > 0`),
+/// alone or with the stance leg (`kp1, kd1 < 0`: the hip torque acts on the
+/// stance leg with the opposite sign), at three magnitudes.
+pub const GAIN_PRESETS: [[f64; 4]; 6] = [
+    [0.0, 0.05, 0.0, 0.05],
+    [0.0, 0.2, 0.0, 0.2],
+    [0.0, 0.5, 0.0, 0.5],
+    [-0.05, 0.05, -0.05, 0.05],
+    [-0.2, 0.2, -0.2, 0.2],
+    [-0.5, 0.5, -0.5, 0.5],
+];
+
+/// How a candidate did in the planner's model: whole steps survived
+/// (0 = the current swing falls, `N` = the whole remaining plan) and the
+/// cost of the steps survived (plus the final cost when all were).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Score {
+    pub stages: usize,
+    pub cost: f64,
+}
+
+impl Score {
+    /// Falls at once.
+    pub const FELL: Score = Score {
+        stages: 0,
+        cost: f64::INFINITY,
+    };
+
+    /// Lexicographic: more steps survived, then lower cost.
+    pub fn beats(&self, other: &Score) -> bool {
+        self.stages > other.stages || (self.stages == other.stages && self.cost < other.cost)
+    }
+}
+
+/// What an in-step reaction did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reaction {
+    /// Time after the impact at which the new gains act [s].
+    pub time: f64,
+    /// The measured full state `[θst, θsw, θ̇st, θ̇sw]` then.
+    pub q_measured: State,
+    /// Controls of the step before the reaction (applied at the touchdown).
+    pub u_before: Controls,
+    /// Controls for the rest of the swing (same impulses, new gains).
+    pub u: Controls,
+    /// Score of the planned gains and of the chosen ones.
+    pub planned: Score,
+    pub chosen: Score,
+    /// Whether these scores kept the planner's margins on the rest of the
+    /// swing (`false`: no candidate kept them, the search ran without).
+    pub margins: bool,
+    /// Candidates evaluated.
+    pub evaluations: usize,
+    /// Wall time of the search [s]. Not deterministic.
+    pub time_s: f64,
+}
+
+impl Reaction {
+    /// Did the reaction change the gains?
+    pub fn changed(&self) -> bool {
+        self.u != self.u_before
+    }
+}
+
+/// The tail of the remaining plan: how stages `n ≥ 1` are controlled in the
+/// score.
+#[derive(Clone, Copy)]
+pub enum TailPolicy<'a> {
+    /// The stored plan's policy `clamp(u_n + K_n (x − x_n))`.
+    Plan(&'a Solution<4, 6>),
+    /// No feasible plan: the footholds-first tracker aiming at the passive step.
+    Tracker(&'a FootholdsFirst),
+}
+
+/// One reaction: everything the score needs.
+pub struct ReactionProblem<'a, C> {
+    pub dynamics: &'a WalkerDynamics,
+    pub planner: &'a PlannerSettings,
+    pub cost: &'a C,
+    pub tail: TailPolicy<'a>,
+    /// Horizon `N` of the remaining plan (stages 0..N).
+    pub horizon: usize,
+    /// The measured section state at the touchdown that started the step
+    /// (carries the foothold).
+    pub x_start: Section,
+    /// Time after the impact [s] and measured full state now.
+    pub t: f64,
+    pub q: State,
+    /// Controls applied at the touchdown.
+    pub u: Controls,
+}
+
+impl<C: Cost<4, 6>> ReactionProblem<'_, C> {
+    fn clamp(&self, u: Controls) -> Controls {
+        let (lower, upper) = self.dynamics.control_bounds();
+        u.zip_zip_map(&lower, &upper, |v, l, h| v.max(l).min(h))
+    }
+
+    fn with_gains(&self, k: &[f64; 4]) -> Controls {
+        let mut u = self.u;
+        for i in 0..4 {
+            u[2 + i] = k[i];
+        }
+        self.clamp(u)
+    }
+
+    /// The rest of the swing from `(t, q̂)` with `u` through the planner's
+    /// model (and its margins when `margins`): the next section state, or
+    /// `None` (fell, or came within a margin of a fall).
+    pub fn finish_swing(&self, u: &Controls, margins: bool) -> Option<Section> {
+        let walker = self.dynamics.walker();
+        let m = Margins::of(walker.model().params().slope, self.planner);
+        let mut grazed = false;
+        let mut observe = |r: &StepRecord<State>| {
+            grazed = grazed || (margins && near_fall(r, &m));
+        };
+        let out = walker.return_map().swing::<4, 4, 6>(
+            &self.x_start,
+            self.t,
+            &self.q,
+            u,
+            f64::INFINITY,
+            Some(&mut observe),
+        );
+        match out {
+            Swinging::Ended(StepOutcome::Impact(s)) if !grazed => Some(s.x_next),
+            _ => None,
+        }
+    }
+
+    /// `J(k)` as a [`Score`], and the predicted next section state; the rest
+    /// of the swing with or without the planner's margins.
+    pub fn score(&self, k: &[f64; 4], margins: bool) -> (Score, Option<Section>) {
+        let u0 = self.with_gains(k);
+        let Some(x1) = self.finish_swing(&u0, margins) else {
+            return (Score::FELL, None);
+        };
+        let mut cost = self.cost.stage_cost(0, &self.x_start, &u0);
+        let mut x = x1;
+        for n in 1..self.horizon {
+            let u = match self.tail {
+                TailPolicy::Plan(sol) => self.clamp(sol.us[n] + sol.k_fb[n] * (x - sol.xs[n])),
+                TailPolicy::Tracker(t) => t.track(&x, t.passive_step()),
+            };
+            match self.dynamics.step(&x, &u) {
+                Some(next) => {
+                    cost += self.cost.stage_cost(n, &x, &u);
+                    x = next;
+                }
+                None => return (Score { stages: n, cost }, Some(x1)),
+            }
+        }
+        cost += self.cost.final_cost(&x);
+        let cost = if cost.is_finite() {
+            cost
+        } else {
+            f64::INFINITY
+        };
+        (
+            Score {
+                stages: self.horizon,
+                cost,
+            },
+            Some(x1),
+        )
+    }
+
+    /// The search of the module docs. Returns the controls for the rest of
+    /// the swing (the planned ones unless a feasible candidate beats them),
+    /// both scores, the evaluations and the predicted next section state.
+    /// First with the planner's margins on the rest of the swing; when no
+    /// candidate keeps them, again without them (the tail's steps keep
+    /// them: they are the planner's).
+    pub fn solve(&self, max_evaluations: usize) -> Solved {
+        let mut evaluations = 0;
+        let mut out = self.search(true, max_evaluations, &mut evaluations);
+        if out.best.stages == 0 && evaluations < max_evaluations {
+            out = self.search(false, max_evaluations, &mut evaluations);
+        }
+        let keep = out.best.stages == 0 || !out.best.beats(&out.planned);
+        Solved {
+            u: if keep {
+                self.u
+            } else {
+                self.with_gains(&out.best_k)
+            },
+            planned: out.planned,
+            chosen: if keep { out.planned } else { out.best },
+            margins: out.margins,
+            evaluations,
+            x_next: if keep { out.planned_x1 } else { out.best_x1 },
+        }
+    }
+
+    fn search(&self, margins: bool, max_evaluations: usize, evaluations: &mut usize) -> Search {
+        let (lower, upper) = self.dynamics.control_bounds();
+        let lo = [lower[2], lower[3], lower[4], lower[5]];
+        let hi = [upper[2], upper[3], upper[4], upper[5]];
+        let scale = hi;
+        let clamp4 = |k: [f64; 4]| -> [f64; 4] {
+            let mut out = k;
+            for i in 0..4 {
+                out[i] = out[i].max(lo[i]).min(hi[i]);
+            }
+            out
+        };
+        let planned_k = clamp4([self.u[2], self.u[3], self.u[4], self.u[5]]);
+        let (planned, planned_x1) = self.score(&planned_k, margins);
+        *evaluations += 1;
+        let (mut best_k, mut best, mut best_x1) = (planned_k, planned, planned_x1);
+        let starts = std::iter::once([0.0; 4]).chain(
+            GAIN_PRESETS
+                .iter()
+                .map(|p| [p[0] * scale[0], p[1] * scale[1], p[2] * scale[2], p[3] * scale[3]]),
+        );
+        for k in starts {
+            if *evaluations >= max_evaluations {
+                break;
+            }
+            let k = clamp4(k);
+            if k == best_k {
+                continue;
+            }
+            let (s, x1) = self.score(&k, margins);
+            *evaluations += 1;
+            if s.beats(&best) {
+                (best_k, best, best_x1) = (k, s, x1);
+            }
+        }
+        if best.stages > 0 {
+            let mut delta = 0.25;
+            while delta >= 1.0 / 128.0 && *evaluations < max_evaluations {
+                let mut poll: Option<([f64; 4], Score, Option<Section>)> = None;
+                'poll: for i in 0..4 {
+                    for sign in [1.0, -1.0] {
+                        if *evaluations >= max_evaluations {
+                            break 'poll;
+                        }
+                        let mut k = best_k;
+                        k[i] += sign * delta * scale[i];
+                        let k = clamp4(k);
+                        if k == best_k {
+                            continue;
+                        }
+                        let (s, x1) = self.score(&k, margins);
+                        *evaluations += 1;
+                        if s.beats(poll.as_ref().map_or(&best, |p| &p.1)) {
+                            poll = Some((k, s, x1));
+                        }
+                    }
+                }
+                match poll {
+                    Some((k, s, x1)) => (best_k, best, best_x1) = (k, s, x1),
+                    None => delta *= 0.5,
+                }
+            }
+        }
+        Search {
+            margins,
+            planned,
+            planned_x1,
+            best_k,
+            best,
+            best_x1,
+        }
+    }
+}
+
+/// One pass of the search.
+struct Search {
+    margins: bool,
+    planned: Score,
+    planned_x1: Option<Section>,
+    best_k: [f64; 4],
+    best: Score,
+    best_x1: Option<Section>,
+}
+
+/// Result of [`ReactionProblem::solve`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Solved {
+    pub u: Controls,
+    pub planned: Score,
+    pub chosen: Score,
+    /// Whether the scores kept the planner's margins on the rest of the swing.
+    pub margins: bool,
+    pub evaluations: usize,
+    /// The model's prediction of the next section state with `u` (if it survives).
+    pub x_next: Option<Section>,
+}
+
+/// The recovery candidates' step-0 controls, in the order tried: for each
+/// of [`GAIN_PRESETS`] (scaled by the bounds), without toe impulses, then
+/// with the tracker's impulses `tracker_u[0..2]`.
+pub fn recovery_candidates(
+    tracker_u: &Controls,
+    lower: &Controls,
+    upper: &Controls,
+) -> impl Iterator<Item = Controls> {
+    let (tracker_u, lower, upper) = (*tracker_u, *lower, *upper);
+    GAIN_PRESETS.into_iter().flat_map(move |p| {
+        [false, true].into_iter().map(move |impulses| {
+            let mut u = Controls::zeros();
+            if impulses {
+                u[0] = tracker_u[0];
+                u[1] = tracker_u[1];
+            }
+            for i in 0..4 {
+                u[2 + i] = p[i] * upper[2 + i];
+            }
+            u.zip_zip_map(&lower, &upper, |v, l, h| v.max(l).min(h))
+        })
+    })
+}
+
+/// Fill `guess` with `u0` at stage 0 and the tracker's rollout after it
+/// (u = 0 past a predicted fall), and score it like [`ReactionProblem::score`]
+/// from a touchdown: stages survived, then the cost `Σ L_n + Φ`.
+pub fn fill_and_score<C: Cost<4, 6>>(
+    guess: &mut [Controls],
+    x0: &Section,
+    u0: &Controls,
+    tracker: &FootholdsFirst,
+    dynamics: &WalkerDynamics,
+    cost: &C,
+) -> Score {
+    guess.fill(Controls::zeros());
+    let mut x = *x0;
+    let mut total = 0.0;
+    for n in 0..guess.len() {
+        let u = if n == 0 {
+            *u0
+        } else {
+            tracker.track(&x, tracker.passive_step())
+        };
+        guess[n] = u;
+        match dynamics.step(&x, &u) {
+            Some(next) => {
+                total += cost.stage_cost(n, &x, &u);
+                x = next;
+            }
+            None => {
+                return Score {
+                    stages: n,
+                    cost: total,
+                };
+            }
+        }
+    }
+    total += cost.final_cost(&x);
+    Score {
+        stages: guess.len(),
+        cost: if total.is_finite() {
+            total
+        } else {
+            f64::INFINITY
+        },
+    }
+}
+
+/// Samples per accepted integrator step for the viability check (as the
+/// planner's).
+const CLEARANCE_SAMPLES: usize = 16;
+
+/// The planner's viability margins.
+#[derive(Clone, Copy, Debug)]
+struct Margins {
+    slope: f64,
+    clearance: f64,
+    stance_speed: f64,
+}
+
+impl Margins {
+    fn of(slope: f64, p: &PlannerSettings) -> Margins {
+        Margins {
+            slope,
+            clearance: p.clearance_margin,
+            stance_speed: p.stance_speed_margin,
+        }
+    }
+}
+
+/// The planner's viability check on one accepted integrator step (cubic
+/// Hermite dense output): a mid-stance clearance `θsw − θst` below
+/// `clearance_margin` while the legs-crossing branch of the guard is active,
+/// or a stance leg behind the vertical rotating forwards slower than
+/// `stance_speed_margin`. A copy of the private check in `planner.rs`
+/// (`docs/planner.md`), which cannot be called from here; keep the two in step.
+fn near_fall(r: &StepRecord<State>, m: &Margins) -> bool {
+    let h = r.t1 - r.t0;
+    (0..=CLEARANCE_SAMPLES).any(|i| {
+        let s = i as f64 / CLEARANCE_SAMPLES as f64;
+        let (s2, s3) = (s * s, s * s * s);
+        let q = r.y0 * (2.0 * s3 - 3.0 * s2 + 1.0)
+            + r.f0 * (h * (s3 - 2.0 * s2 + s))
+            + r.y1 * (-2.0 * s3 + 3.0 * s2)
+            + r.f1 * (h * (s3 - s2));
+        let a = 2.0 * m.slope - q[0] - q[1];
+        let b = q[1] - q[0];
+        (b > a && b < m.clearance) || (q[0] < 0.0 && q[2] < m.stance_speed)
+    })
+}
