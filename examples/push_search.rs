@@ -13,23 +13,62 @@
 //! change's effect shows separately. The scenario's other `[walk]` settings
 //! (detection delay, evaluation budget) are kept.
 //!
-//! `cargo run --release --example push_search [-- [SCENARIO.toml] [GRID_NS]]`
+//! ```text
+//! cargo run --release --example push_search -- [SCENARIO.toml] [--grid N·s]
+//!     [--delay s] [--time s] [--noise a,b,c,d] [--controller unified|passive|footholds-first]
+//! ```
+//!
+//! `--grid` the magnitude grid (default 0.25 N·s), `--delay` overrides
+//! `[walk] push_detection_delay`, `--time` the push's time after the impact,
+//! `--noise` sets `[noise] std` (θst, θ̇st, θ̇sw [rad, rad/s], p [m]; seed:
+//! the scenario's), `--controller` runs that controller only.
 
-use stepwise::mpc::{ControllerKind, Push, WalkOutcome, walk};
+use stepwise::mpc::{ControllerKind, Push, SensorNoise, WalkOutcome, walk};
 use stepwise::scenario::Scenario;
 
 fn main() -> Result<(), String> {
-    let args: Vec<String> = std::env::args().collect();
-    let sc = match args.get(1).filter(|a| a.ends_with(".toml")) {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let flag = |name: &str| -> Result<Option<&str>, String> {
+        match args.iter().position(|a| a == name) {
+            Some(i) => args
+                .get(i + 1)
+                .map(|v| Some(v.as_str()))
+                .ok_or_else(|| format!("{name} needs a value")),
+            None => Ok(None),
+        }
+    };
+    let number = |name: &str| -> Result<Option<f64>, String> {
+        flag(name)?
+            .map(|v| v.parse::<f64>().map_err(|e| format!("{name} {v}: {e}")))
+            .transpose()
+    };
+    let mut sc = match args.iter().find(|a| a.ends_with(".toml")) {
         Some(p) => Scenario::load(std::path::Path::new(p)),
         None => Scenario::default_scenario(),
     }
     .map_err(|e| e.to_string())?;
-    let grid: f64 = args
-        .iter()
-        .skip(1)
-        .find_map(|s| s.parse().ok())
-        .unwrap_or(0.25);
+    let grid = number("--grid")?.unwrap_or(0.25);
+    if let Some(d) = number("--delay")? {
+        sc.setup.settings.reaction.detection_delay = d;
+    }
+    if let Some(v) = flag("--noise")? {
+        let std: Vec<f64> = v
+            .split(',')
+            .map(|c| {
+                c.trim()
+                    .parse::<f64>()
+                    .map_err(|e| format!("--noise {v}: {e}"))
+            })
+            .collect::<Result<_, _>>()?;
+        let std: [f64; 4] = std
+            .try_into()
+            .map_err(|_| format!("--noise {v}: four values"))?;
+        sc.setup.disturbances.noise = Some(SensorNoise {
+            seed: sc.spec.seed,
+            std,
+        });
+    }
+    let only = flag("--controller")?;
     let base = sc
         .setup
         .disturbances
@@ -42,24 +81,44 @@ fn main() -> Result<(), String> {
             impulse: 1.0,
             vertical: 0.0,
         });
+    let base = Push {
+        time: number("--time")?.unwrap_or(base.time),
+        ..base
+    };
     let r = sc.setup.settings.reaction;
     println!(
         "push at step {} t = {} s after impact; grid {grid} N·s; {} steps; \
-         detection delay {} s, {} evaluations per reaction",
-        base.step, base.time, sc.setup.settings.steps, r.detection_delay, r.max_evaluations
+         detection delay {} s, {} evaluations per reaction; noise {:?}",
+        base.step,
+        base.time,
+        sc.setup.settings.steps,
+        r.detection_delay,
+        r.max_evaluations,
+        sc.setup.disturbances.noise.map(|n| n.std)
     );
     // (controller, react_within_step, recovery_guesses)
     let runs = [
         (ControllerKind::Passive, false, true),
         (ControllerKind::Passive, true, true),
-        (ControllerKind::FootholdsFirst(sc.footholds_first), false, true),
-        (ControllerKind::FootholdsFirst(sc.footholds_first), true, true),
+        (
+            ControllerKind::FootholdsFirst(sc.footholds_first),
+            false,
+            true,
+        ),
+        (
+            ControllerKind::FootholdsFirst(sc.footholds_first),
+            true,
+            true,
+        ),
         (ControllerKind::Unified, false, false),
         (ControllerKind::Unified, false, true),
         (ControllerKind::Unified, true, false),
         (ControllerKind::Unified, true, true),
     ];
-    for (kind, react, recovery) in &runs {
+    for (kind, react, recovery) in runs
+        .iter()
+        .filter(|(k, _, _)| only.is_none_or(|o| o == k.name()))
+    {
         let variant = format!(
             "reaction {:<3} recovery guesses {:<3}",
             if *react { "on" } else { "off" },

@@ -52,7 +52,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use std::time::Instant;
 
-mod reaction;
+pub mod reaction;
 pub use reaction::{
     GAIN_PRESETS, MAX_DETECTION_DELAY, MAX_EVALUATIONS, Reaction, ReactionSettings, Score,
     recovery_candidates,
@@ -512,13 +512,16 @@ pub struct Replan {
     /// The solver's iteration history (its `time_s` is wall time).
     pub history: Vec<Iteration>,
     /// The warm start fell from the measured state and the plan was
-    /// recomputed from `u = 0`.
+    /// recomputed from another guess (`u = 0`, the tracker's rollout, a
+    /// recovery guess).
     pub cold_restart: bool,
-    /// When the warm start, `u = 0` and the tracker's guess all fell: the
-    /// index in [`recovery_candidates`] of the guess used (as the iLQR start,
-    /// or as the applied control when none survived the horizon), `None`
-    /// otherwise or when none beat the tracker's.
-    pub recovery_guess: Option<usize>,
+    /// The recovery guess used, if one was: after an in-step reaction, the
+    /// [`RecoveryGuess::PlanPolicy`] start when the warm start fell; when
+    /// the warm start, `u = 0` and the tracker's guess all fell, the best
+    /// recovery guess (as the iLQR start, or for the applied control when
+    /// none survived the horizon). `None` otherwise or when none beat the
+    /// tracker's.
+    pub recovery_guess: Option<RecoveryGuess>,
     /// Wall time of the replan [s]. Not deterministic.
     pub time_s: f64,
 }
@@ -560,6 +563,23 @@ impl ControllerKind {
     }
 }
 
+/// A plan's `xs`, `us` and feedback gains `K`.
+type ShiftedPlan = (
+    Vec<Section>,
+    Vec<Controls>,
+    Vec<nalgebra::SMatrix<f64, 6, 4>>,
+);
+
+/// Which recovery guess started a replan (module [`reaction`]'s docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RecoveryGuess {
+    /// The previous plan's feedback policy `clamp(u_n + K_n (x − x_n*))`,
+    /// shifted by one step, rolled out from the measured state.
+    PlanPolicy,
+    /// Entry `i` of [`recovery_candidates`].
+    Preset(usize),
+}
+
 /// The unified MPC controller: one solver, set up once.
 pub struct Unified {
     solver: Solver<4, 6>,
@@ -576,12 +596,17 @@ pub struct Unified {
     /// Scratch guess and the best candidate's, for the recovery guesses.
     scratch: Vec<Controls>,
     best_guess: Vec<Controls>,
+    /// The shifted previous plan (`xs`, `us`, `K`), kept before the warm
+    /// solve overwrites it, for the [`RecoveryGuess::PlanPolicy`] guess.
+    shifted: Option<ShiftedPlan>,
     /// Recovery guesses when even `u = 0` falls: the footholds-first tracker
     /// aiming at the passive step.
     tracker: FootholdsFirst,
     /// The last touchdown: measured state, applied controls, whether the
     /// solver holds a feasible plan from it.
     touchdown: Option<(Section, Controls, bool)>,
+    /// An in-step reaction changed the gains of the step being taken.
+    reacted: bool,
 }
 
 impl Unified {
@@ -601,8 +626,16 @@ impl Unified {
             guess: vec![Controls::zeros(); settings.horizon],
             scratch: vec![Controls::zeros(); settings.horizon],
             best_guess: vec![Controls::zeros(); settings.horizon],
+            shifted: (settings.reaction.recovery_guesses || settings.reaction.enabled).then(|| {
+                (
+                    vec![Section::zeros(); settings.horizon + 1],
+                    vec![Controls::zeros(); settings.horizon],
+                    vec![nalgebra::SMatrix::zeros(); settings.horizon],
+                )
+            }),
             tracker: FootholdsFirst::new(walker, settings, &FootholdsFirstSettings::default())?,
             touchdown: None,
+            reacted: false,
         })
     }
 
@@ -620,16 +653,37 @@ impl Unified {
         };
         let start = Instant::now();
         let mut cold_restart = false;
+        let warm = !self.cold;
         let mut status = if self.cold {
             self.solver
                 .solve(&x_plan, &self.guess, &self.dynamics, &cost)?
                 .status
         } else {
             self.solver.shift(self.tail);
+            if let Some((xs, us, ks)) = self.shifted.as_mut() {
+                let sol = self.solver.solution();
+                xs.copy_from_slice(&sol.xs);
+                us.copy_from_slice(&sol.us);
+                ks.copy_from_slice(&sol.k_fb);
+            }
             self.solver
                 .solve_warm(&x_plan, &self.dynamics, &cost)?
                 .status
         };
+        let mut recovery_index = None;
+        let reacted = std::mem::take(&mut self.reacted);
+        if status == Status::InitialRolloutFailed && warm && reacted {
+            // After an in-step reaction: the policy its candidates were scored with.
+            cold_restart = true;
+            let horizon = self.guess.len();
+            if self.plan_policy(&x_plan, &cost).map(|s| s.stages) == Some(horizon) {
+                status = self
+                    .solver
+                    .solve(&x_plan, &self.scratch, &self.dynamics, &cost)?
+                    .status;
+                recovery_index = Some(RecoveryGuess::PlanPolicy);
+            }
+        }
         if status == Status::InitialRolloutFailed && !self.cold {
             cold_restart = true;
             status = self
@@ -638,7 +692,6 @@ impl Unified {
                 .status;
         }
         let mut recovery_guess = None;
-        let mut recovery_index = None;
         if status == Status::InitialRolloutFailed {
             // Even the passive guess falls (after a push): start from the tracker's rollout
             // through the planner's model (u = 0 past a predicted fall).
@@ -658,7 +711,7 @@ impl Unified {
                 .status;
             recovery_guess = Some(guess[0]);
             if status == Status::InitialRolloutFailed && self.reaction.recovery_guesses {
-                recovery_index = self.recovery(&x_plan, &guess[0], &cost);
+                recovery_index = self.recovery(&x_plan, &guess[0], warm && !reacted, &cost);
                 if recovery_index.is_some() {
                     recovery_guess = Some(self.best_guess[0]);
                     status = self
@@ -714,46 +767,78 @@ impl Unified {
     }
 
     /// The recovery guesses of [`reaction`]'s module docs, from `x`: the
-    /// index of the chosen candidate (its guess left in `best_guess`) —
-    /// the cheapest that survives the horizon, else the one that survives
-    /// the most steps if it beats the tracker's guess `tracker_u` — or `None`.
+    /// chosen guess (left in `best_guess`) — the cheapest that survives the
+    /// horizon, else the one that survives the most steps if it beats the
+    /// tracker's guess (the tracker at every stage; stage-0 control
+    /// `tracker_u`) — or `None`. The previous plan's policy is a candidate
+    /// when `policy` (a plan was held and it was not tried already).
     fn recovery<C: crate::cost::Cost<4, 6>>(
         &mut self,
         x: &Section,
         tracker_u: &Controls,
+        policy: bool,
         cost: &C,
-    ) -> Option<usize> {
+    ) -> Option<RecoveryGuess> {
         let (lower, upper) = self.dynamics.walker().model().bounds().vectors();
         let horizon = self.guess.len();
         let tracker_score = fill_and_score(
             &mut self.scratch,
             x,
-            tracker_u,
+            &|_, _| None,
             &self.tracker,
             &self.dynamics,
             cost,
         );
-        let mut best: Option<(usize, Score)> = None;
+        let mut best: Option<(RecoveryGuess, Score)> = None;
+        if policy {
+            let score = self.plan_policy(x, cost);
+            if let Some(score) = score {
+                best = Some((RecoveryGuess::PlanPolicy, score));
+                self.best_guess.copy_from_slice(&self.scratch);
+            }
+        }
         for (i, u0) in recovery_candidates(tracker_u, &lower, &upper).enumerate() {
             let score = fill_and_score(
                 &mut self.scratch,
                 x,
-                &u0,
+                &|n, _| (n == 0).then_some(u0),
                 &self.tracker,
                 &self.dynamics,
                 cost,
             );
             if best.is_none_or(|(_, b)| score.beats(&b)) {
-                best = Some((i, score));
+                best = Some((RecoveryGuess::Preset(i), score));
                 self.best_guess.copy_from_slice(&self.scratch);
             }
         }
         match best {
-            Some((i, b)) if b.stages == horizon || (b.stages > 0 && b.beats(&tracker_score)) => {
-                Some(i)
+            Some((g, b)) if b.stages == horizon || (b.stages > 0 && b.beats(&tracker_score)) => {
+                Some(g)
             }
             _ => None,
         }
+    }
+
+    /// Roll the shifted previous plan's feedback policy
+    /// `clamp(u_n + K_n (x_n − x_n*))` out from `x` into `scratch` and score
+    /// it; `None` when no plan is kept.
+    fn plan_policy<C: crate::cost::Cost<4, 6>>(&mut self, x: &Section, cost: &C) -> Option<Score> {
+        let (lower, upper) = self.dynamics.walker().model().bounds().vectors();
+        let (xs, us, ks) = self.shifted.as_ref()?;
+        let policy = |n: usize, x: &Section| {
+            Some(
+                (us[n] + ks[n] * (x - xs[n]))
+                    .zip_zip_map(&lower, &upper, |v, l, h| v.max(l).min(h)),
+            )
+        };
+        Some(fill_and_score(
+            &mut self.scratch,
+            x,
+            &policy,
+            &self.tracker,
+            &self.dynamics,
+            cost,
+        ))
     }
 
     /// React within the current step to a push detected at `t` [s] after
@@ -793,6 +878,7 @@ impl Unified {
             self.predicted = solved.x_next;
         }
         self.touchdown = Some((x_start, solved.u, plan_ok));
+        self.reacted = solved.u != u;
         Ok(Some(Reaction {
             time: t,
             q_measured: *q,
@@ -1161,6 +1247,15 @@ pub fn walk<G: Ground>(
             _ => plant.step(&x, &u, push, &mut records),
         };
         let reaction = reaction.transpose()?.flatten();
+        if let (Some(p), Some(tp)) = (push, ps.push_time) {
+            walk.disturbances.push(crate::report::Disturbance {
+                step: n,
+                t: t + tp,
+                kind: "push".into(),
+                magnitude: p.impulse,
+                label: format!("push {:+.2} N·s", p.impulse),
+            });
+        }
         if let Some(r) = reaction.as_ref().filter(|r| r.changed()) {
             walk.disturbances.push(crate::report::Disturbance {
                 step: n,
@@ -1171,15 +1266,6 @@ pub fn walk<G: Ground>(
                     "in-step reaction: gains [{:.1}, {:.1}, {:.1}, {:.1}]",
                     r.u[2], r.u[3], r.u[4], r.u[5]
                 ),
-            });
-        }
-        if let (Some(p), Some(tp)) = (push, ps.push_time) {
-            walk.disturbances.push(crate::report::Disturbance {
-                step: n,
-                t: t + tp,
-                kind: "push".into(),
-                magnitude: p.impulse,
-                label: format!("push {:+.2} N·s", p.impulse),
             });
         }
         let foothold = x[3] + model.step_length(&model.lift(&x));

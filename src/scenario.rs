@@ -87,7 +87,7 @@ pub struct WalkSpec {
     pub react_within_step: bool,
     /// From the push to the moment the new gains act [s], in [0, 1]. Default 0.02.
     pub push_detection_delay: f64,
-    /// Candidate gains evaluated per reaction, in 1..=10000. Default 150.
+    /// Candidate gains evaluated per reaction, in 1..=10000. Default 60.
     pub reaction_evaluations: usize,
     /// Extra iLQR starts when every other guess falls at a touchdown. Default true.
     pub recovery_guesses: bool,

@@ -36,6 +36,9 @@ fn without_times(mut w: Walk) -> Walk {
                 h.time_s = 0.0;
             }
         }
+        if let Some(r) = &mut s.reaction {
+            r.time_s = 0.0;
+        }
     }
     w
 }

@@ -24,8 +24,13 @@
 //! scored with the true walking cost. The rest of the swing uses the
 //! planner's integrator settings and the planner's viability margins
 //! (mid-stance clearance, stance speed behind the vertical) on its dense
-//! output: the check is a copy of the planner's private one
-//! ([`near_fall`]), reading the same public [`PlannerSettings`] margins.
+//! output: the check is a copy of the planner's private one (`near_fall`
+//! in `planner.rs`, which cannot be called from here), reading the same
+//! public [`PlannerSettings`] margins. When no candidate keeps the margins
+//! (typically a backward push that leaves the stance leg behind the
+//! vertical slower than `stance_speed_margin` at the moment of detection),
+//! the search runs again without them on the pushed swing
+//! ([`Reaction::margins`] `= false`); the later steps keep them.
 //!
 //! **Score.** After a large push the stored plan's policy may fall in the
 //! model whatever the gains, so candidates are compared lexicographically
@@ -42,19 +47,38 @@
 //! otherwise halve `δ`; start at `δ = 1/4`, stop when `δ < 1/128` or after
 //! [`ReactionSettings::max_evaluations`] evaluations.
 //!
+//! After a reaction that changed the gains, the next replan tries the policy
+//! the candidates were scored with as its start when the warm start falls,
+//! before `u = 0` ([`crate::mpc::RecoveryGuess::PlanPolicy`]): the reaction
+//! chose gains for which that policy carries the rest of the plan.
+//!
 //! The detection delay stands for sensing and computing together: the new
 //! gains act from push time + delay; the wall time of the search is logged
-//! ([`Reaction::time_s`]), not simulated.
+//! ([`Reaction::time_s`]: 2–10 ms for 80–150 evaluations on the default
+//! walker), not simulated.
 //!
 //! ## Recovery guesses
 //!
 //! When the warm start, `u = 0` and the footholds-first tracker's rollout all
-//! fall in the planner's model at a touchdown, the unified controller tries
-//! [`recovery_candidates`]: step-0 controls with the gains of
-//! [`GAIN_PRESETS`], each without and with the tracker's toe impulses, the
-//! later stages filled by the tracker's rollout. The cheapest candidate that
-//! survives the whole horizon starts the iLQR; when none does, the one with
-//! the best [`Score`] (if it beats the tracker's) gives the applied control.
+//! fall in the planner's model at a touchdown, the unified controller tries,
+//! in this order ([`crate::mpc::RecoveryGuess`]):
+//!
+//! 1. the previous plan's feedback policy, shifted by one step (the same
+//!    policy an in-step reaction scores its candidates with, so a reaction
+//!    that found the rest of the plan feasible hands the next replan a start
+//!    that is): `u_n = clamp(u_n* + K_n (x_n − x_n*))` rolled out from the
+//!    measured state (only when a plan was held, and not again when it was
+//!    already tried after a reaction);
+//! 2. [`recovery_candidates`]: step-0 controls with the gains of
+//!    [`GAIN_PRESETS`], each without and with the tracker's toe impulses,
+//!    the later stages filled by the tracker's rollout.
+//!
+//! Each is rolled out through the planner's model and scored as above
+//! ([`Score`]); the best one that survives the whole horizon starts the
+//! iLQR (so "best" = cheapest among the feasible). When none does, the one
+//! with the best score, if it beats the tracker's guess and survives at
+//! least the first step, gives the applied control (its step 0); otherwise
+//! the tracker's control is applied, as without the recovery guesses.
 
 use crate::baseline::FootholdsFirst;
 use crate::cost::Cost;
@@ -76,11 +100,11 @@ pub struct ReactionSettings {
     /// (`push_detection_delay`) [s], in [0, 1]. Default 0.02.
     pub detection_delay: f64,
     /// Largest number of candidate gains evaluated per reaction
-    /// (`reaction_evaluations`), in 1..=10000. Default 150 (measured
-    /// ~0.2 ms each on the default walker).
+    /// (`reaction_evaluations`), in 1..=10000. Default 60 (25–80 µs
+    /// each on the default walker).
     pub max_evaluations: usize,
-    /// Try [`recovery_candidates`] when every other guess falls at a
-    /// touchdown (`recovery_guesses`). Default `true`.
+    /// Try the recovery guesses (module docs) when every other guess falls
+    /// at a touchdown (`recovery_guesses`). Default `true`.
     pub recovery_guesses: bool,
 }
 
@@ -89,7 +113,7 @@ impl Default for ReactionSettings {
         ReactionSettings {
             enabled: true,
             detection_delay: 0.02,
-            max_evaluations: 150,
+            max_evaluations: 60,
             recovery_guesses: true,
         }
     }
@@ -334,11 +358,14 @@ impl<C: Cost<4, 6>> ReactionProblem<'_, C> {
         let (planned, planned_x1) = self.score(&planned_k, margins);
         *evaluations += 1;
         let (mut best_k, mut best, mut best_x1) = (planned_k, planned, planned_x1);
-        let starts = std::iter::once([0.0; 4]).chain(
-            GAIN_PRESETS
-                .iter()
-                .map(|p| [p[0] * scale[0], p[1] * scale[1], p[2] * scale[2], p[3] * scale[3]]),
-        );
+        let starts = std::iter::once([0.0; 4]).chain(GAIN_PRESETS.iter().map(|p| {
+            [
+                p[0] * scale[0],
+                p[1] * scale[1],
+                p[2] * scale[2],
+                p[3] * scale[3],
+            ]
+        }));
         for k in starts {
             if *evaluations >= max_evaluations {
                 break;
@@ -439,13 +466,15 @@ pub fn recovery_candidates(
     })
 }
 
-/// Fill `guess` with `u0` at stage 0 and the tracker's rollout after it
-/// (u = 0 past a predicted fall), and score it like [`ReactionProblem::score`]
-/// from a touchdown: stages survived, then the cost `Σ L_n + Φ`.
+/// Fill `guess` by rolling out from `x0`: stage `n` gets `policy(n, x_n)`,
+/// or the tracker's control aiming at the passive step where the policy
+/// gives `None` (u = 0 past a predicted fall). Scored like
+/// [`ReactionProblem::score`] from a touchdown: stages survived, then the
+/// cost `Σ L_n + Φ`.
 pub fn fill_and_score<C: Cost<4, 6>>(
     guess: &mut [Controls],
     x0: &Section,
-    u0: &Controls,
+    policy: &dyn Fn(usize, &Section) -> Option<Controls>,
     tracker: &FootholdsFirst,
     dynamics: &WalkerDynamics,
     cost: &C,
@@ -453,13 +482,9 @@ pub fn fill_and_score<C: Cost<4, 6>>(
     guess.fill(Controls::zeros());
     let mut x = *x0;
     let mut total = 0.0;
-    for n in 0..guess.len() {
-        let u = if n == 0 {
-            *u0
-        } else {
-            tracker.track(&x, tracker.passive_step())
-        };
-        guess[n] = u;
+    for (n, slot) in guess.iter_mut().enumerate() {
+        let u = policy(n, &x).unwrap_or_else(|| tracker.track(&x, tracker.passive_step()));
+        *slot = u;
         match dynamics.step(&x, &u) {
             Some(next) => {
                 total += cost.stage_cost(n, &x, &u);
