@@ -54,8 +54,8 @@
 //!
 //! The detection delay stands for sensing and computing together: the new
 //! gains act from push time + delay; the wall time of the search is logged
-//! ([`Reaction::time_s`]: 2–10 ms for 80–150 evaluations on the default
-//! walker), not simulated.
+//! ([`Reaction::time_s`]: 1–6 ms for the default 60 evaluations on the
+//! default walker), not simulated.
 //!
 //! ## Recovery guesses
 //!
