@@ -584,7 +584,6 @@ pub enum RecoveryGuess {
 pub struct Unified {
     solver: Solver<4, 6>,
     dynamics: WalkerDynamics,
-    planner: PlannerSettings,
     x_ref: Section,
     cost: WalkingCostSettings,
     tail: Tail,
@@ -615,7 +614,6 @@ impl Unified {
         Ok(Unified {
             solver: Solver::new(settings.horizon, settings.solver)?,
             dynamics: WalkerDynamics::new(walker, &settings.planner)?,
-            planner: settings.planner,
             x_ref: walker.gait().section,
             cost: settings.cost,
             tail: settings.tail,
@@ -859,7 +857,6 @@ impl Unified {
         let sol = self.solver.solution();
         let problem = ReactionProblem {
             dynamics: &self.dynamics,
-            planner: &self.planner,
             cost: &cost,
             tail: if plan_ok {
                 TailPolicy::Plan(sol)

@@ -22,6 +22,7 @@ use crate::integrate::StepRecord;
 use crate::linearize::Linearizer;
 use crate::models::compass_gait::State;
 use crate::models::compass_gait::{Controls, Section};
+use crate::return_map::{StepOutcome, Swinging};
 use crate::viability::{HardMargins, MarginTracker, Penalty, near_fall};
 use nalgebra::SMatrix;
 
@@ -213,6 +214,43 @@ impl WalkerDynamics {
         outcome
             .impact()
             .map(|s| (s.x_next + self.offset, tracker.margins))
+    }
+
+    /// The rest of a planned swing from `(t, q)` (time since the impact,
+    /// full state) with controls `u` through the planner's model, for a
+    /// controller that re-plans within a step; `x` is the section state the
+    /// step started from (it carries the foothold). The next section state
+    /// (with the model-error offset) and the viability penalty of the rest of
+    /// the swing, or `None` for a fall — or, when `margins`, a step within a
+    /// hard margin of one.
+    pub fn finish_swing(
+        &self,
+        x: &Section,
+        t: f64,
+        q: &State,
+        u: &Controls,
+        margins: bool,
+    ) -> Option<(Section, f64)> {
+        let mut grazed = false;
+        let mut tracker = MarginTracker::new(self.margins.slope);
+        let mut observe = |r: &StepRecord<State>| {
+            grazed = grazed || (margins && near_fall(r, &self.margins));
+            tracker.observe(r);
+        };
+        let out = self.walker.return_map().swing::<4, 4, 6>(
+            x,
+            t,
+            q,
+            u,
+            f64::INFINITY,
+            Some(&mut observe),
+        );
+        match out {
+            Swinging::Ended(StepOutcome::Impact(s)) if !grazed => {
+                Some((s.x_next + self.offset, self.penalty.value(&tracker.margins)))
+            }
+            _ => None,
+        }
     }
 
     /// The margins of the step at `(x, u)` with their gradients (one pass

@@ -23,10 +23,8 @@
 //!
 //! scored with the true walking cost. The rest of the swing uses the
 //! planner's integrator settings and the planner's viability margins
-//! (mid-stance clearance, stance speed behind the vertical) on its dense
-//! output: the check is a copy of the planner's private one (`near_fall`
-//! in `planner.rs`, which cannot be called from here), reading the same
-//! public [`PlannerSettings`] margins. When no candidate keeps the margins
+//! (mid-stance clearance, stance speed behind the vertical) and its viability
+//! penalty ([`WalkerDynamics::finish_swing`]). When no candidate keeps the margins
 //! (typically a backward push that leaves the stance leg behind the
 //! vertical slower than `stance_speed_margin` at the moment of detection),
 //! the search runs again without them on the pushed swing
@@ -84,10 +82,8 @@ use crate::baseline::FootholdsFirst;
 use crate::cost::Cost;
 use crate::error::Error;
 use crate::ilqr::{Dynamics, Solution};
-use crate::integrate::StepRecord;
 use crate::models::compass_gait::{Controls, Section, State};
-use crate::planner::{PlannerSettings, WalkerDynamics};
-use crate::return_map::{StepOutcome, Swinging};
+use crate::planner::WalkerDynamics;
 
 /// Settings of the in-step reaction and of the recovery guesses
 /// (scenario `[walk]` keys in brackets). Defaults in [`Default`].
@@ -225,7 +221,6 @@ pub enum TailPolicy<'a> {
 /// One reaction: everything the score needs.
 pub struct ReactionProblem<'a, C> {
     pub dynamics: &'a WalkerDynamics,
-    pub planner: &'a PlannerSettings,
     pub cost: &'a C,
     pub tail: TailPolicy<'a>,
     /// Horizon `N` of the remaining plan (stages 0..N).
@@ -257,44 +252,28 @@ impl<C: Cost<4, 6>> ReactionProblem<'_, C> {
     /// The rest of the swing from `(t, q̂)` with `u` through the planner's
     /// model (and its margins when `margins`): the next section state, or
     /// `None` (fell, or came within a margin of a fall).
-    pub fn finish_swing(&self, u: &Controls, margins: bool) -> Option<Section> {
-        let walker = self.dynamics.walker();
-        let m = Margins::of(walker.model().params().slope, self.planner);
-        let mut grazed = false;
-        let mut observe = |r: &StepRecord<State>| {
-            grazed = grazed || (margins && near_fall(r, &m));
-        };
-        let out = walker.return_map().swing::<4, 4, 6>(
-            &self.x_start,
-            self.t,
-            &self.q,
-            u,
-            f64::INFINITY,
-            Some(&mut observe),
-        );
-        match out {
-            Swinging::Ended(StepOutcome::Impact(s)) if !grazed => Some(s.x_next),
-            _ => None,
-        }
+    pub fn finish_swing(&self, u: &Controls, margins: bool) -> Option<(Section, f64)> {
+        self.dynamics
+            .finish_swing(&self.x_start, self.t, &self.q, u, margins)
     }
 
     /// `J(k)` as a [`Score`], and the predicted next section state; the rest
     /// of the swing with or without the planner's margins.
     pub fn score(&self, k: &[f64; 4], margins: bool) -> (Score, Option<Section>) {
         let u0 = self.with_gains(k);
-        let Some(x1) = self.finish_swing(&u0, margins) else {
+        let Some((x1, penalty)) = self.finish_swing(&u0, margins) else {
             return (Score::FELL, None);
         };
-        let mut cost = self.cost.stage_cost(0, &self.x_start, &u0);
+        let mut cost = self.cost.stage_cost(0, &self.x_start, &u0) + penalty;
         let mut x = x1;
         for n in 1..self.horizon {
             let u = match self.tail {
                 TailPolicy::Plan(sol) => self.clamp(sol.us[n] + sol.k_fb[n] * (x - sol.xs[n])),
                 TailPolicy::Tracker(t) => t.track(&x, t.passive_step()),
             };
-            match self.dynamics.step(&x, &u) {
-                Some(next) => {
-                    cost += self.cost.stage_cost(n, &x, &u);
+            match self.dynamics.step_with_cost(&x, &u) {
+                Some((next, penalty)) => {
+                    cost += self.cost.stage_cost(n, &x, &u) + penalty;
                     x = next;
                 }
                 None => return (Score { stages: n, cost }, Some(x1)),
@@ -507,47 +486,4 @@ pub fn fill_and_score<C: Cost<4, 6>>(
             f64::INFINITY
         },
     }
-}
-
-/// Samples per accepted integrator step for the viability check (as the
-/// planner's).
-const CLEARANCE_SAMPLES: usize = 16;
-
-/// The planner's viability margins.
-#[derive(Clone, Copy, Debug)]
-struct Margins {
-    slope: f64,
-    clearance: f64,
-    stance_speed: f64,
-}
-
-impl Margins {
-    fn of(slope: f64, p: &PlannerSettings) -> Margins {
-        Margins {
-            slope,
-            clearance: p.clearance_margin,
-            stance_speed: p.stance_speed_margin,
-        }
-    }
-}
-
-/// The planner's viability check on one accepted integrator step (cubic
-/// Hermite dense output): a mid-stance clearance `θsw − θst` below
-/// `clearance_margin` while the legs-crossing branch of the guard is active,
-/// or a stance leg behind the vertical rotating forwards slower than
-/// `stance_speed_margin`. A copy of the private check in `planner.rs`
-/// (`docs/planner.md`), which cannot be called from here; keep the two in step.
-fn near_fall(r: &StepRecord<State>, m: &Margins) -> bool {
-    let h = r.t1 - r.t0;
-    (0..=CLEARANCE_SAMPLES).any(|i| {
-        let s = i as f64 / CLEARANCE_SAMPLES as f64;
-        let (s2, s3) = (s * s, s * s * s);
-        let q = r.y0 * (2.0 * s3 - 3.0 * s2 + 1.0)
-            + r.f0 * (h * (s3 - 2.0 * s2 + s))
-            + r.y1 * (-2.0 * s3 + 3.0 * s2)
-            + r.f1 * (h * (s3 - s2));
-        let a = 2.0 * m.slope - q[0] - q[1];
-        let b = q[1] - q[0];
-        (b > a && b < m.clearance) || (q[0] < 0.0 && q[2] < m.stance_speed)
-    })
 }
