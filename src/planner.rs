@@ -208,7 +208,7 @@ impl WalkerDynamics {
             .walker
             .return_map()
             .step_observed::<4, 4, 6>(x, u, Some(&mut observe));
-        if grazed {
+        if grazed || self.margins.violated(&tracker.margins) {
             return None;
         }
         outcome
@@ -246,7 +246,9 @@ impl WalkerDynamics {
             Some(&mut observe),
         );
         match out {
-            Swinging::Ended(StepOutcome::Impact(s)) if !grazed => {
+            Swinging::Ended(StepOutcome::Impact(s))
+                if !grazed && !(margins && self.margins.violated(&tracker.margins)) =>
+            {
                 Some((s.x_next + self.offset, self.penalty.value(&tracker.margins)))
             }
             _ => None,

@@ -51,6 +51,17 @@ pub(crate) struct HardMargins {
     pub stance_speed: f64,
 }
 
+impl HardMargins {
+    /// Is a located margin below its hard margin? The events are found
+    /// exactly on the dense output, so this catches a brief dip of the
+    /// witness between the samples of [`near_fall`] (a strike the fast
+    /// integrator stepped over: measured, `docs/planner.md`).
+    pub fn violated(&self, m: &Margins) -> bool {
+        m.clearance.is_some_and(|c| c.value < self.clearance)
+            || m.stance_speed.is_some_and(|v| v.value < self.stance_speed)
+    }
+}
+
 /// Does the swing on `r` come within a hard margin of a fall the planner's
 /// fast integrator may not resolve the way the plant's accurate one does?
 /// Checked on [`SAMPLES`] Hermite samples of the step:

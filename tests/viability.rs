@@ -223,3 +223,36 @@ fn the_penalty_turns_the_search_away_from_the_hard_margins_before_the_line_searc
         cost(&p_without)
     );
 }
+
+#[test]
+fn a_strike_between_the_samples_that_the_fast_integrator_steps_over_is_a_fall_for_the_planner() {
+    // Recorded in a walk: the accurate plant strikes at mid-stance, the
+    // planner's fast integrator steps over the brief dip of the witness and
+    // the 16-sample check misses it; the located clearance (−0.004 rad) is
+    // below its hard margin.
+    let x = SVector::<f64, 4>::from([
+        0.3047072523094622,
+        1.4638629017726408,
+        0.7252123704335037,
+        3.3985222737052,
+    ]);
+    let u = SVector::<f64, 6>::from([
+        0.008561557297913849,
+        0.0,
+        -0.01359911803774994,
+        1.035818101810364,
+        0.8490254185766709,
+        2.893758116962191,
+    ]);
+    let plant = common::walker(SLOPE, Settings::accurate());
+    assert!(
+        plant
+            .return_map()
+            .step::<4, 4, 6>(&x, &u)
+            .impact()
+            .is_none()
+    );
+    let d = planner(PlannerSettings::default());
+    assert!(d.step_with_margins(&x, &u).is_none());
+    assert!(d.step(&x, &u).is_none());
+}
