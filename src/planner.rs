@@ -245,10 +245,9 @@ impl WalkerDynamics {
             f64::INFINITY,
             Some(&mut observe),
         );
+        let rejected = grazed || (margins && self.margins.violated(&tracker.margins));
         match out {
-            Swinging::Ended(StepOutcome::Impact(s))
-                if !grazed && !(margins && self.margins.violated(&tracker.margins)) =>
-            {
+            Swinging::Ended(StepOutcome::Impact(s)) if !rejected => {
                 Some((s.x_next + self.offset, self.penalty.value(&tracker.margins)))
             }
             _ => None,
