@@ -148,6 +148,14 @@ pub struct MpcSettings {
     /// The unified controller's in-step reaction to a push and its recovery
     /// guesses. Default [`ReactionSettings::default`].
     pub reaction: ReactionSettings,
+    /// Gain `β ∈ [0, 1]` of the unified controller's model-error estimate
+    /// (offset-free MPC): after each step, `d ← d + β (x̂ − x̂_pred)` with
+    /// `x̂_pred` the planner's prediction of that step (offset included),
+    /// and every planned step becomes `P(x, u) + d`. A step with a detected
+    /// push is not used. 0 turns it off. Default 0 (off): on twelve
+    /// mismatched or noisy variants of the default walk it turned three
+    /// falls into two different ones (`docs/mpc.md`).
+    pub model_error_gain: f64,
 }
 
 impl Default for MpcSettings {
@@ -163,6 +171,7 @@ impl Default for MpcSettings {
             frame_rate: 60.0,
             recovery_tolerance: 0.02,
             reaction: ReactionSettings::default(),
+            model_error_gain: 0.0,
         }
     }
 }
@@ -201,6 +210,13 @@ impl MpcSettings {
                 "recovery_tolerance",
                 self.recovery_tolerance,
                 "must be finite and > 0",
+            );
+        }
+        if !(0.0..=1.0).contains(&self.model_error_gain) {
+            return bad(
+                "model_error_gain",
+                self.model_error_gain,
+                "must be in [0, 1]",
             );
         }
         self.reaction.validate()?;
@@ -606,6 +622,12 @@ pub struct Unified {
     touchdown: Option<(Section, Controls, bool)>,
     /// An in-step reaction changed the gains of the step being taken.
     reacted: bool,
+    /// A push was detected in the step being taken (its outcome says
+    /// nothing about the model's error).
+    pushed: bool,
+    /// Model-error estimate: gain, the prediction of the step being taken.
+    model_error_gain: f64,
+    prediction: Option<Section>,
 }
 
 impl Unified {
@@ -634,6 +656,9 @@ impl Unified {
             tracker: FootholdsFirst::new(walker, settings, &FootholdsFirstSettings::default())?,
             touchdown: None,
             reacted: false,
+            pushed: false,
+            model_error_gain: settings.model_error_gain,
+            prediction: None,
         })
     }
 
@@ -642,8 +667,18 @@ impl Unified {
         &self.solver
     }
 
+    /// The model-error estimate `d` the planner adds to every step.
+    pub fn model_error(&self) -> &Section {
+        self.dynamics.offset()
+    }
+
     /// Replan from `x` (measured) on `view` and return the control to apply.
     pub fn decide<F: FootholdCost>(&mut self, x: &Section, view: F) -> Result<Decision, Error> {
+        let pushed = std::mem::take(&mut self.pushed);
+        if let Some(predicted) = self.prediction.take().filter(|_| !pushed) {
+            let d = self.dynamics.offset() + (x - predicted) * self.model_error_gain;
+            self.dynamics.set_offset(d)?;
+        }
         let cost = WalkingCost::new(self.x_ref, view, self.cost)?;
         let x_plan = match (self.plan_from, self.predicted) {
             (PlanFrom::Predicted, Some(p)) => p,
@@ -736,11 +771,12 @@ impl Unified {
                     .zip_zip_map(&lower, &upper, |v, l, h| v.max(l).min(h)),
             )
         };
-        self.predicted = if self.plan_from == PlanFrom::Predicted {
-            crate::ilqr::Dynamics::step(&self.dynamics, x, &u)
-        } else {
-            None
-        };
+        let wants = self.plan_from == PlanFrom::Predicted || self.model_error_gain > 0.0;
+        let prediction = wants
+            .then(|| crate::ilqr::Dynamics::step(&self.dynamics, x, &u))
+            .flatten();
+        self.prediction = prediction.filter(|_| self.model_error_gain > 0.0);
+        self.predicted = prediction.filter(|_| self.plan_from == PlanFrom::Predicted);
         self.touchdown = Some((*x, u, !failed));
         let footholds = if failed {
             Vec::new()
@@ -852,6 +888,7 @@ impl Unified {
         let Some((x_start, u, plan_ok)) = self.touchdown else {
             return Ok(None);
         };
+        self.pushed = true;
         let cost = WalkingCost::new(self.x_ref, view, self.cost)?;
         let start = Instant::now();
         let sol = self.solver.solution();

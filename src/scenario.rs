@@ -95,6 +95,8 @@ pub struct WalkSpec {
     pub reaction_evaluations: usize,
     /// Extra iLQR starts when every other guess falls at a touchdown. Default true.
     pub recovery_guesses: bool,
+    /// Gain of the model-error estimate (offset-free MPC), in [0, 1]. Default 0 (off).
+    pub model_error_gain: f64,
 }
 
 impl Default for WalkSpec {
@@ -111,6 +113,7 @@ impl Default for WalkSpec {
             push_detection_delay: m.reaction.detection_delay,
             reaction_evaluations: m.reaction.max_evaluations,
             recovery_guesses: m.reaction.recovery_guesses,
+            model_error_gain: m.model_error_gain,
         }
     }
 }
@@ -625,6 +628,7 @@ impl Scenario {
                 max_evaluations: w.reaction_evaluations,
                 recovery_guesses: w.recovery_guesses,
             },
+            model_error_gain: w.model_error_gain,
         };
         settings.validate().map_err(|e| from_error("walk", e))?;
         for (i, p) in spec.pushes.iter().enumerate() {
