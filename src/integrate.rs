@@ -567,7 +567,17 @@ fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
         };
         let g1 = p.guard(&y1).re();
         if g_prev > 0.0 && g1 <= 0.0 {
-            let (tc, yc, fc) = locate_event::<P, M, S, R>(p, t, &y, &k[0], h_try, g_prev, g1);
+            let start = GuardPoint {
+                h: 0.0,
+                g: g_prev,
+                r: p.guard_rate(&y, &k[0]).re(),
+            };
+            let end = GuardPoint {
+                h: h_try,
+                g: g1,
+                r: p.guard_rate(&y1, &k[S - 1]).re(),
+            };
+            let (tc, yc, fc) = locate_event::<P, M, S, R>(p, t, &y, &mut k, start, end);
             if let Some(obs) = observer.as_mut() {
                 obs(&StepRecord {
                     t0: t,
@@ -612,47 +622,152 @@ fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     Ending::NoEvent { t, y, steps }
 }
 
+/// A point of the guard along a re-taken step from the bracketing step's
+/// start: the step length `h`, the guard `g` at its end and its rate `r`.
+#[derive(Clone, Copy)]
+struct GuardPoint {
+    h: f64,
+    g: f64,
+    r: f64,
+}
+
+/// The root in `(lo, hi)` of the cubic Hermite interpolant of the guard
+/// through the points `a` and `b` (values and rates), found by Newton on
+/// the cubic from `start`, and the cubic's `|g''| / (2|g'|)` there (the
+/// constant of Newton's quadratic convergence). `None` if Newton on the
+/// cubic leaves the bracket or does not settle.
+fn hermite_root(a: GuardPoint, b: GuardPoint, start: f64, lo: f64, hi: f64) -> Option<(f64, f64)> {
+    // p(s) = g_a + d_a s + c2 s² + c3 s³, s = (h − h_a)/(h_b − h_a).
+    let w = b.h - a.h;
+    let (da, db) = (w * a.r, w * b.r);
+    let c2 = 3.0 * (b.g - a.g) - 2.0 * da - db;
+    let c3 = 2.0 * (a.g - b.g) + da + db;
+    let slope = |s: f64| da + s * (2.0 * c2 + s * 3.0 * c3);
+    let mut s = (start - a.h) / w;
+    for _ in 0..8 {
+        let ps = a.g + s * (da + s * (c2 + s * c3));
+        let next = s - ps / slope(s);
+        let hn = a.h + next * w;
+        if !(hn > lo && hn < hi) {
+            return None;
+        }
+        let done = (next - s).abs() <= 1e-13 * (1.0 + s.abs());
+        s = next;
+        if done {
+            let k = ((2.0 * c2 + 6.0 * s * c3) / (2.0 * slope(s) * w)).abs();
+            return Some((hn, if k.is_finite() { k } else { 0.0 }));
+        }
+    }
+    None
+}
+
+/// Is `T` the plain `f64` (no derivative part to carry)? A dual number over
+/// `f64` stores its derivatives beside the value, so only `f64` itself has
+/// the size of one.
+#[inline(always)]
+fn is_plain_f64<T: Real>() -> bool {
+    std::mem::size_of::<T>() == std::mem::size_of::<f64>()
+}
+
 /// Newton on the length `hc` of a re-taken step from `(t, y)` so that the
-/// guard vanishes at its end; `(g0, g1)` bracket the root on `[0, h]`.
+/// guard vanishes at its end, inside the bracketing step `[0, h]` (`start`
+/// and `end` are the guard there). `k` holds the bracketing step's stages
+/// (`k[0] = f(t, y)` is kept; the others are overwritten).
+///
+/// Each re-taken step costs a full step of right-hand sides, so the
+/// iteration spends as few as it can, without changing the root it
+/// converges to (the re-taken step's own, to ~1e-15 s):
+/// - every iterate is the root of the cubic Hermite model of the guard
+///   through the newest point and the nearest other known one (values and
+///   rates; the first through the bracketing step's two ends), falling back
+///   to the plain Newton step and then to bisection;
+/// - it stops at an iterate whose correction is below the tolerance (that
+///   iterate is the root), or when the correction `Δ` just made predicts an
+///   error `2K·Δ²` below it, with `K = |g''|/(2|g'|)` from the model or the
+///   observed `|Δₙ|/|Δₙ₋₁|²`, whichever is larger (one more re-take, at the
+///   corrected length, and no check of it).
+///
+/// For a dual scalar one more Newton update in dual arithmetic follows
+/// (another re-take): it carries the implicit-function derivative of the
+/// event time. For `f64` it would only move the root by round-off.
 fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     p: &P,
     t: f64,
     y: &P::Y,
-    k1: &P::Y,
-    h: f64,
-    g0: f64,
-    g1: f64,
+    k: &mut [P::Y; S],
+    start: GuardPoint,
+    end: GuardPoint,
 ) -> (<P::Y as OdeState>::T, P::Y, P::Y) {
     type T<P> = <<P as Problem>::Y as OdeState>::T;
     let real = |v: f64| T::<P>::from(v);
     let step = |k: &mut [P::Y; S], hc| rk_step::<P, M, S, R>(p, real(t), y, k, hc);
-    let mut k = [*k1; S];
+    let h = end.h;
+    let tol = 1e-15 * (1.0 + t + h);
     let (mut lo, mut hi) = (0.0, h);
-    let mut hc = h * g0 / (g0 - g1);
+    let secant = h * start.g / (start.g - end.g);
+    let (mut hc, mut curvature) = hermite_root(start, end, secant, lo, hi).unwrap_or((secant, 0.0));
+    if !(hc > lo && hc < hi) {
+        hc = 0.5 * h;
+    }
+    // The nearest known points below and above the root.
+    let (mut below, mut above) = (start, end);
+    let mut last_correction = f64::NAN;
+    let mut yc = step(k, real(hc));
     for _ in 0..50 {
-        let yc = step(&mut k, real(hc));
         let g = p.guard(&yc).re();
-        if g > 0.0 {
-            lo = hc
-        } else {
-            hi = hc
+        if g == 0.0 {
+            break;
         }
         let rate = p.guard_rate(&yc, &k[S - 1]).re();
-        let mut next = hc - g / rate;
+        let here = GuardPoint { h: hc, g, r: rate };
+        // The point this one replaces as the bound on its side, and the
+        // bound on the other side: the model goes through the nearer.
+        let (same, other) = if g > 0.0 {
+            lo = hc;
+            (std::mem::replace(&mut below, here), above)
+        } else {
+            hi = hc;
+            (std::mem::replace(&mut above, here), below)
+        };
+        let nearest = if (same.h - hc).abs() < (other.h - hc).abs() {
+            same
+        } else {
+            other
+        };
+        let newton = hc - g / rate;
+        let mut next = match hermite_root(here, nearest, newton, lo, hi) {
+            Some((root, k)) => {
+                curvature = curvature.max(k);
+                root
+            }
+            None => newton,
+        };
         if !(next > lo && next < hi && next.is_finite()) {
             next = 0.5 * (lo + hi);
         }
-        let done = (next - hc).abs() <= 1e-15 * (1.0 + t + h);
+        let correction = (next - hc).abs();
+        if correction <= tol || hi - lo <= tol {
+            // `hc` is the root to the tolerance.
+            break;
+        }
+        if last_correction.is_finite() {
+            curvature = curvature.max(correction / (last_correction * last_correction));
+        }
+        let predicted_converged = 2.0 * curvature * correction * correction <= tol;
+        last_correction = correction;
         hc = next;
-        if done || hi - lo <= 1e-15 * (1.0 + t + h) {
+        yc = step(k, real(hc));
+        if predicted_converged {
             break;
         }
     }
+    if is_plain_f64::<T<P>>() {
+        return (real(hc + t), yc, k[S - 1]);
+    }
     // Final update in the state's own arithmetic: for dual numbers this
     // carries dt_c = −(∇φ·S)/(∇φ·ẏ) (implicit function theorem).
-    let yc = step(&mut k, real(hc));
     let hd = real(hc) - p.guard(&yc) / p.guard_rate(&yc, &k[S - 1]);
-    let yc = step(&mut k, hd);
+    let yc = step(k, hd);
     (hd + t, yc, k[S - 1])
 }
 
