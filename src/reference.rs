@@ -24,25 +24,31 @@ use crate::hybrid::Real;
 use nalgebra::SVector;
 
 /// A uniformly sampled trajectory with quintic Hermite interpolation.
+///
+/// Each interval's quintic is stored in the monomial basis of the local
+/// coordinate `s = (t − i·dt)/dt ∈ [0, 1]`, so an evaluation is one
+/// multiplication for the interval index and a Horner scheme (five
+/// multiply–adds per component): no Hermite basis to build, one table row
+/// to read.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Reference<const N: usize> {
     dt: f64,
-    q: Vec<SVector<f64, N>>,
-    /// `dt · q̇` at the samples.
-    q_dot: Vec<SVector<f64, N>>,
-    /// `dt² · q̈` at the samples.
-    q_ddot: Vec<SVector<f64, N>>,
+    /// `1 / dt`.
+    inv_dt: f64,
+    /// `dt · (number of intervals)`.
+    duration: f64,
+    /// Per interval, the coefficients `c0 … c5` of `Σ_j c_j s^j`.
+    coeffs: Vec<[SVector<f64, N>; 6]>,
+    /// The first and the last sample (held outside the covered times).
+    first: SVector<f64, N>,
+    last: SVector<f64, N>,
 }
 
 impl<const N: usize> Reference<N> {
     /// A reference that is identically zero (for walkers without PD control).
     pub fn zero() -> Self {
-        Reference {
-            dt: 1.0,
-            q: vec![SVector::zeros(); 2],
-            q_dot: vec![SVector::zeros(); 2],
-            q_ddot: vec![SVector::zeros(); 2],
-        }
+        let z = SVector::zeros();
+        Reference::from_scaled(1.0, &[z, z], &[z, z], &[z, z])
     }
 
     /// Build from samples at `t = i·dt`, `i = 0..q.len()`, with their first
@@ -58,56 +64,65 @@ impl<const N: usize> Reference<N> {
         debug_assert!(
             q.len() >= 2 && q.len() == q_dot.len() && q.len() == q_ddot.len() && dt > 0.0
         );
+        let d: Vec<_> = q_dot.into_iter().map(|d| d * dt).collect();
+        let a: Vec<_> = q_ddot.into_iter().map(|a| a * (dt * dt)).collect();
+        Reference::from_scaled(dt, &q, &d, &a)
+    }
+
+    /// From the samples `q`, `d = dt·q̇` and `a = dt²·q̈`: on each interval
+    /// the quintic with value, slope and curvature `(q0, d0, a0)` at `s = 0`
+    /// and `(q1, d1, a1)` at `s = 1`, in the monomial basis.
+    fn from_scaled(
+        dt: f64,
+        q: &[SVector<f64, N>],
+        d: &[SVector<f64, N>],
+        a: &[SVector<f64, N>],
+    ) -> Self {
+        let coeffs = (0..q.len() - 1)
+            .map(|i| {
+                let (q0, q1, d0, d1, a0, a1) = (q[i], q[i + 1], d[i], d[i + 1], a[i], a[i + 1]);
+                let dq = q1 - q0;
+                [
+                    q0,
+                    d0,
+                    a0 * 0.5,
+                    dq * 10.0 - d0 * 6.0 - d1 * 4.0 - a0 * 1.5 + a1 * 0.5,
+                    dq * -15.0 + d0 * 8.0 + d1 * 7.0 + a0 * 1.5 - a1,
+                    dq * 6.0 - (d0 + d1) * 3.0 - a0 * 0.5 + a1 * 0.5,
+                ]
+            })
+            .collect::<Vec<_>>();
         Reference {
             dt,
-            q,
-            q_dot: q_dot.into_iter().map(|d| d * dt).collect(),
-            q_ddot: q_ddot.into_iter().map(|a| a * (dt * dt)).collect(),
+            inv_dt: 1.0 / dt,
+            duration: dt * coeffs.len() as f64,
+            coeffs,
+            first: q[0],
+            last: q[q.len() - 1],
         }
     }
 
     /// Duration covered by the samples [s].
     pub fn duration(&self) -> f64 {
-        self.dt * (self.q.len() - 1) as f64
+        self.duration
     }
 
     /// `qᵈ(t)`; held at the end values for `t` past the duration and at the
     /// start values for negative `t`.
     #[inline]
     pub fn eval<T: Real>(&self, t: T) -> SVector<T, N> {
-        let last = self.q.len() - 1;
         let tr = t.re();
-        if tr >= self.duration() {
-            return self.q[last].map(T::from);
+        if tr >= self.duration {
+            return self.last.map(T::from);
         }
         if tr <= 0.0 {
-            return self.q[0].map(T::from);
+            return self.first.map(T::from);
         }
-        let i = ((tr / self.dt) as usize).min(last - 1);
-        let s = (t - i as f64 * self.dt) / self.dt;
-        let u = -s + 1.0;
-        let s2 = s * s;
-        let s3 = s2 * s;
-        let u2 = u * u;
-        let u3 = u2 * u;
-        // Quintic Hermite basis on [0, 1]: value, slope and curvature at
-        // each end.
-        let h01 = s3 * (s * (s * 6.0 - 15.0) + 10.0);
-        let h00 = -h01 + 1.0;
-        let h10 = s * u3 * (s * 3.0 + 1.0);
-        let h20 = s2 * u3 * 0.5;
-        let h21 = s3 * u2 * 0.5;
-        let h11 = -(s3 * u * (-s * 3.0 + 4.0));
-        let (q0, q1, d0, d1, a0, a1) = (
-            &self.q[i],
-            &self.q[i + 1],
-            &self.q_dot[i],
-            &self.q_dot[i + 1],
-            &self.q_ddot[i],
-            &self.q_ddot[i + 1],
-        );
+        let i = ((tr * self.inv_dt) as usize).min(self.coeffs.len() - 1);
+        let c = &self.coeffs[i];
+        let s = (t - i as f64 * self.dt) * self.inv_dt;
         SVector::from_fn(|k, _| {
-            h00 * q0[k] + h01 * q1[k] + h10 * d0[k] + h11 * d1[k] + h20 * a0[k] + h21 * a1[k]
+            ((((s * c[5][k] + c[4][k]) * s + c[3][k]) * s + c[2][k]) * s + c[1][k]) * s + c[0][k]
         })
     }
 }
