@@ -665,7 +665,7 @@ fn hermite_root(a: GuardPoint, b: GuardPoint, start: f64, lo: f64, hi: f64) -> O
 /// `f64` stores its derivatives beside the value, so only `f64` itself has
 /// the size of one.
 #[inline(always)]
-fn is_plain_f64<T: Real>() -> bool {
+pub(crate) fn is_plain_f64<T: Real>() -> bool {
     std::mem::size_of::<T>() == std::mem::size_of::<f64>()
 }
 

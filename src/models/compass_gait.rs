@@ -22,6 +22,7 @@
 
 use crate::error::Error;
 use crate::hybrid::{FallReason, HybridModel, Real};
+use crate::integrate::is_plain_f64;
 use crate::reference::Reference;
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2, Vector4};
 use num_dual::DualSVec64;
@@ -173,30 +174,126 @@ impl ControlBounds {
     }
 }
 
-/// `[[0, I], [acc_q]] · s` for a second-order system.
-#[inline]
+/// `[[0, I], [acc_q]] · s` for a second-order system, plus `f_u` on the
+/// gain columns `2..6` (`f_u = [0, 0, acc_tau]ᵀ · tau_k`) where `s` has them.
+#[inline(always)]
 fn propagate_sensitivity<const C: usize>(
-    acc_q: &SMatrix<f64, 2, 4>,
+    p: &AccelPartials,
     s: &SMatrix<f64, 4, C>,
+    gain_columns: bool,
 ) -> SMatrix<f64, 4, C> {
+    let [a0, a1] = p.acc_q;
     let mut ds = SMatrix::<f64, 4, C>::zeros();
-    ds.fixed_rows_mut::<2>(0).copy_from(&s.fixed_rows::<2>(2));
-    ds.fixed_rows_mut::<2>(2).copy_from(&(acc_q * s));
+    for j in 0..C {
+        let col = s.fixed_view::<4, 1>(0, j);
+        ds[(0, j)] = col[2];
+        ds[(1, j)] = col[3];
+        ds[(2, j)] = a0[0] * col[0] + a0[1] * col[1] + a0[2] * col[2] + a0[3] * col[3];
+        ds[(3, j)] = a1[0] * col[0] + a1[1] * col[1] + a1[2] * col[2] + a1[3] * col[3];
+    }
+    if gain_columns {
+        // The impulse columns 0, 1 obey the homogeneous equation: the
+        // impulses act only through the impact (`S_u(0) = M_u`).
+        for j in 0..4.min(C.saturating_sub(2)) {
+            ds[(2, 2 + j)] += p.acc_tau[0] * p.tau_k[j];
+            ds[(3, 2 + j)] += p.acc_tau[1] * p.tau_k[j];
+        }
+    }
     ds
 }
 
-/// `q̈`, `∂q̈/∂q`, `∂q̈/∂τ` and `∂τ/∂[kp1, kp2, kd1, kd2]`.
+/// `q̈`, the rows of `∂q̈/∂q`, `∂q̈/∂τ` and `∂τ/∂[kp1, kp2, kd1, kd2]`.
 struct AccelPartials {
-    acc: Vector2<f64>,
-    acc_q: SMatrix<f64, 2, 4>,
-    acc_tau: Vector2<f64>,
-    tau_k: Vector4<f64>,
+    acc: [f64; 2],
+    acc_q: [[f64; 4]; 2],
+    acc_tau: [f64; 2],
+    tau_k: [f64; 4],
+}
+
+/// Constants of the swing dynamics, computed once from the parameters.
+#[derive(Clone, Copy, Debug)]
+struct Coefficients {
+    /// Mass matrix `[[m11, −mlb cos δ], [−mlb cos δ, m22]]`, `δ = θst − θsw`:
+    /// `m11 = mh l² + m (l² + a²)`, `m22 = m b²`, `mlb = m l b`.
+    m11: f64,
+    m22: f64,
+    mlb: f64,
+    /// Gravity torque coefficients: `(mh l + m (a + l)) g` on the stance
+    /// leg and `m b g` on the swing leg.
+    g1: f64,
+    g2: f64,
+}
+
+impl Coefficients {
+    fn new(params: &Params) -> Self {
+        let Params { m, mh, l, b, g, .. } = *params;
+        let a = params.a();
+        Coefficients {
+            m11: mh * l * l + m * (l * l + a * a),
+            m22: m * b * b,
+            mlb: m * l * b,
+            g1: (mh * l + m * (a + l)) * g,
+            g2: m * b * g,
+        }
+    }
+}
+
+/// `(sin x, cos x)` for `|x| < π/4` by the fdlibm (FreeBSD msun) kernels
+/// `__kernel_sin` / `__kernel_cos` (minimax polynomials, error < 1 ulp);
+/// `f64::sin_cos` (the C library's) elsewhere. The walker's angles stay
+/// within π/4 of the vertical on regular steps, and there this needs no
+/// range reduction: two short polynomials in `x²`.
+// The coefficients are fdlibm's 21-digit values, kept verbatim so that
+// they can be compared with the source digit by digit.
+#[allow(clippy::excessive_precision)]
+#[inline(always)]
+fn sin_cos_f64(x: f64) -> (f64, f64) {
+    // Also NaN.
+    if x.abs().partial_cmp(&std::f64::consts::FRAC_PI_4) != Some(std::cmp::Ordering::Less) {
+        return x.sin_cos();
+    }
+    const S1: f64 = -1.666_666_666_666_663_243_48e-1;
+    const S2: f64 = 8.333_333_333_322_489_461_24e-3;
+    const S3: f64 = -1.984_126_982_985_794_931_34e-4;
+    const S4: f64 = 2.755_731_370_707_006_767_89e-6;
+    const S5: f64 = -2.505_076_025_340_686_341_95e-8;
+    const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+    const C1: f64 = 4.166_666_666_666_660_190_37e-2;
+    const C2: f64 = -1.388_888_888_887_410_957_49e-3;
+    const C3: f64 = 2.480_158_728_947_672_941_78e-5;
+    const C4: f64 = -2.755_731_435_139_066_330_35e-7;
+    const C5: f64 = 2.087_572_321_298_174_827_90e-9;
+    const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+    let z = x * x;
+    let w = z * z;
+    // __kernel_sin(x, 0, 0).
+    let r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
+    let sin = x + z * x * (S1 + z * r);
+    // __kernel_cos(x, 0).
+    let r = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    let cos = w + (((1.0 - w) - hz) + z * r);
+    (sin, cos)
+}
+
+/// `sin_cos` of a model scalar: [`sin_cos_f64`] for `f64`, the scalar's own
+/// (with its derivatives) for dual numbers.
+#[inline(always)]
+fn sin_cos<T: Real>(x: T) -> (T, T) {
+    if is_plain_f64::<T>() {
+        let (s, c) = sin_cos_f64(x.re());
+        (T::from(s), T::from(c))
+    } else {
+        x.sin_cos()
+    }
 }
 
 /// The compass gait walker: parameters, control bounds and the PD reference.
 #[derive(Clone, Debug)]
 pub struct CompassGait {
     params: Params,
+    coefficients: Coefficients,
     bounds: ControlBounds,
     reference: Reference<4>,
     breakpoints: [f64; 1],
@@ -210,6 +307,7 @@ impl CompassGait {
         bounds.validate()?;
         Ok(CompassGait {
             params,
+            coefficients: Coefficients::new(&params),
             bounds,
             reference: Reference::zero(),
             breakpoints: [f64::INFINITY],
@@ -289,16 +387,19 @@ impl CompassGait {
     /// difference from those of the legs (two `sin_cos` per call).
     #[inline]
     fn accel<T: Real>(&self, q: &SVector<T, 4>, tau: T) -> Vector2<T> {
-        let Params { m, mh, l, b, g, .. } = self.params;
-        let a = self.params.a();
-        let (s_st, c_st) = q[0].sin_cos();
-        let (s_sw, c_sw) = q[1].sin_cos();
+        let Coefficients {
+            m11,
+            m22,
+            mlb,
+            g1,
+            g2,
+        } = self.coefficients;
+        let (s_st, c_st) = sin_cos(q[0]);
+        let (s_sw, c_sw) = sin_cos(q[1]);
         let s = s_st * c_sw - c_st * s_sw;
         let c = c_st * c_sw + s_st * s_sw;
-        let mlb = m * l * b;
-        let r0 = -tau + s * q[3] * q[3] * mlb + s_st * ((mh * l + m * (a + l)) * g);
-        let r1 = tau - s * q[2] * q[2] * mlb - s_sw * (m * b * g);
-        let (m11, m22) = (mh * l * l + m * (l * l + a * a), m * b * b);
+        let r0 = -tau + s * q[3] * q[3] * mlb + s_st * g1;
+        let r1 = tau - s * q[2] * q[2] * mlb - s_sw * g2;
         let m12 = c * (-mlb);
         let det = m12 * m12 * -1.0 + m11 * m22;
         Vector2::new((r0 * m22 - m12 * r1) / det, (r1 * m11 - m12 * r0) / det)
@@ -309,40 +410,55 @@ impl CompassGait {
     /// `∂q̈/∂q = M⁻¹ (∂r/∂q − (∂M/∂q) q̈)`, `∂q̈/∂k = M⁻¹ B ∂τ/∂k`.
     #[inline]
     fn accel_partials(&self, t: f64, q: &State, u: &Controls) -> AccelPartials {
-        let Params { m, mh, l, b, g, .. } = self.params;
-        let a = self.params.a();
-        let dev = q - self.reference.eval(t);
-        let tau = -(u[2] * dev[0] + u[3] * dev[1] + u[4] * dev[2] + u[5] * dev[3]);
-        let (s_st, c_st) = q[0].sin_cos();
-        let (s_sw, c_sw) = q[1].sin_cos();
+        let Coefficients {
+            m11,
+            m22,
+            mlb,
+            g1,
+            g2,
+        } = self.coefficients;
+        let qd = self.reference.eval(t);
+        let dev = [q[0] - qd[0], q[1] - qd[1], q[2] - qd[2], q[3] - qd[3]];
+        let k = [u[2], u[3], u[4], u[5]];
+        let tau = -(k[0] * dev[0] + k[1] * dev[1] + k[2] * dev[2] + k[3] * dev[3]);
+        let (s_st, c_st) = sin_cos_f64(q[0]);
+        let (s_sw, c_sw) = sin_cos_f64(q[1]);
         let s = s_st * c_sw - c_st * s_sw;
         let c = c_st * c_sw + s_st * s_sw;
-        let mlb = m * l * b;
-        let (g1, g2) = ((mh * l + m * (a + l)) * g, m * b * g);
-        let (m11, m12, m22) = (mh * l * l + m * (l * l + a * a), -mlb * c, m * b * b);
+        let m12 = -mlb * c;
         let inv_det = 1.0 / (m11 * m22 - m12 * m12);
-        let m_inv = Matrix2::new(m22, -m12, -m12, m11) * inv_det;
-        let r = Vector2::new(
-            -tau + mlb * s * q[3] * q[3] + g1 * s_st,
-            tau - mlb * s * q[2] * q[2] - g2 * s_sw,
-        );
-        let acc = m_inv * r;
+        // M⁻¹ = [[i11, i12], [i12, i22]].
+        let (i11, i12, i22) = (m22 * inv_det, -m12 * inv_det, m11 * inv_det);
+        let (v_st2, v_sw2) = (q[2] * q[2], q[3] * q[3]);
+        let r0 = -tau + mlb * s * v_sw2 + g1 * s_st;
+        let r1 = tau - mlb * s * v_st2 - g2 * s_sw;
+        let acc = [i11 * r0 + i12 * r1, i12 * r0 + i22 * r1];
         // r = [−τ, τ] + (τ-free part); ∂τ/∂q = −[kp1, kp2, kd1, kd2].
-        let mut r_q =
-            SMatrix::<f64, 2, 4>::from_fn(|i, j| if i == 0 { u[2 + j] } else { -u[2 + j] });
         // ∂M/∂θst = mlb s [[0, 1], [1, 0]] = −∂M/∂θsw.
         let (m_acc0, m_acc1) = (mlb * s * acc[1], mlb * s * acc[0]);
-        r_q[(0, 0)] += mlb * c * q[3] * q[3] + g1 * c_st - m_acc0;
-        r_q[(0, 1)] += -mlb * c * q[3] * q[3] + m_acc0;
-        r_q[(0, 3)] += 2.0 * mlb * s * q[3];
-        r_q[(1, 0)] += -mlb * c * q[2] * q[2] - m_acc1;
-        r_q[(1, 1)] += mlb * c * q[2] * q[2] - g2 * c_sw + m_acc1;
-        r_q[(1, 2)] += -2.0 * mlb * s * q[2];
+        let r_q = [
+            [
+                k[0] + (mlb * c * v_sw2 + g1 * c_st - m_acc0),
+                k[1] + (-mlb * c * v_sw2 + m_acc0),
+                k[2],
+                k[3] + 2.0 * mlb * s * q[3],
+            ],
+            [
+                -k[0] + (-mlb * c * v_st2 - m_acc1),
+                -k[1] + (mlb * c * v_st2 - g2 * c_sw + m_acc1),
+                -k[2] + -2.0 * mlb * s * q[2],
+                -k[3],
+            ],
+        ];
+        let acc_q = [
+            std::array::from_fn(|j| i11 * r_q[0][j] + i12 * r_q[1][j]),
+            std::array::from_fn(|j| i12 * r_q[0][j] + i22 * r_q[1][j]),
+        ];
         AccelPartials {
             acc,
-            acc_q: m_inv * r_q,
-            acc_tau: m_inv * Vector2::new(-1.0, 1.0),
-            tau_k: -dev,
+            acc_q,
+            acc_tau: [i12 - i11, i22 - i12],
+            tau_k: dev.map(|d| -d),
         }
     }
 
@@ -533,7 +649,10 @@ impl HybridModel<4, 4, 6> for CompassGait {
         let mut f_q = SMatrix::<f64, 4, 4>::zeros();
         f_q[(0, 2)] = 1.0;
         f_q[(1, 3)] = 1.0;
-        f_q.fixed_view_mut::<2, 4>(2, 0).copy_from(&p.acc_q);
+        for j in 0..4 {
+            f_q[(2, j)] = p.acc_q[0][j];
+            f_q[(3, j)] = p.acc_q[1][j];
+        }
         let mut f_u = SMatrix::<f64, 4, 6>::zeros();
         for j in 0..4 {
             f_u[(2, 2 + j)] = p.acc_tau[0] * p.tau_k[j];
@@ -553,13 +672,11 @@ impl HybridModel<4, 4, 6> for CompassGait {
         s_u: &SMatrix<f64, 4, NV>,
     ) -> (State, SMatrix<f64, 4, NS>, SMatrix<f64, 4, NV>) {
         let p = self.accel_partials(t, q, u);
-        let ds_x = propagate_sensitivity(&p.acc_q, s_x);
-        let mut ds_u = propagate_sensitivity(&p.acc_q, s_u);
-        for j in 0..4.min(NV.saturating_sub(2)) {
-            ds_u[(2, 2 + j)] += p.acc_tau[0] * p.tau_k[j];
-            ds_u[(3, 2 + j)] += p.acc_tau[1] * p.tau_k[j];
-        }
-        (Vector4::new(q[2], q[3], p.acc[0], p.acc[1]), ds_x, ds_u)
+        (
+            Vector4::new(q[2], q[3], p.acc[0], p.acc[1]),
+            propagate_sensitivity(&p, s_x, false),
+            propagate_sensitivity(&p, s_u, true),
+        )
     }
 
     /// Drake's witness `max(2γ − θst − θsw, θsw − θst)`: the toe may pass
@@ -682,5 +799,56 @@ impl HybridModel<4, 4, 6> for CompassGait {
         d_x[(3, 0)] = 2.0 * self.params.l * (x[0] - self.params.slope).cos();
         d_x[(3, 3)] = 1.0;
         (d_q, d_x)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Distance in units in the last place.
+    fn ulps(a: f64, b: f64) -> u64 {
+        if a == b {
+            return 0; // ±0 included
+        }
+        (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
+    }
+
+    /// The polynomial `sin_cos` is within one ulp of the C library's on
+    /// `|x| < π/4` (two million points, both signs, tiny arguments
+    /// included) and is the C library's from π/4 on.
+    #[test]
+    fn polynomial_sin_cos_is_within_an_ulp_of_the_c_library() {
+        let quarter = std::f64::consts::FRAC_PI_4;
+        let n = 1_000_000;
+        let mut worst = (0, 0);
+        let mut differ = 0;
+        let xs = (0..=n).map(|i| quarter * i as f64 / n as f64).chain([
+            1e-300,
+            1e-20,
+            1e-9,
+            1e-5,
+            quarter,
+            f64::MIN_POSITIVE,
+        ]);
+        for x in xs {
+            for x in [x, -x] {
+                let (s, c) = sin_cos_f64(x);
+                let (s_ref, c_ref) = x.sin_cos();
+                let (ds, dc) = (ulps(s, s_ref), ulps(c, c_ref));
+                worst = (worst.0.max(ds), worst.1.max(dc));
+                differ += usize::from(ds + dc > 0);
+            }
+        }
+        println!(
+            "worst ulps (sin, cos): {worst:?}; {differ} of {} points differ",
+            2 * (n + 7)
+        );
+        assert!(worst.0 <= 1 && worst.1 <= 1, "{worst:?}");
+        for x in [0.8, -1.3, 3.0, 1e6, f64::NAN, f64::INFINITY] {
+            let (s, c) = sin_cos_f64(x);
+            let (s_ref, c_ref) = x.sin_cos();
+            assert!(s.to_bits() == s_ref.to_bits() && c.to_bits() == c_ref.to_bits());
+        }
     }
 }
