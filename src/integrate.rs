@@ -166,6 +166,8 @@ impl<T: Real, const N: usize> OdeState for SVector<T, N> {
         for i in 0..N {
             let scale = atol + rtol * y0[i].re().abs().max(y1[i].re().abs());
             for (sum, er) in sums.iter_mut().zip(e) {
+                // The weights are the method's constants: the zero ones
+                // drop out at compile time.
                 let err: f64 = k.iter().zip(er).map(|(kj, ej)| h * ej * kj[i].re()).sum();
                 *sum += (err / scale).powi(2);
             }
@@ -240,6 +242,11 @@ trait Pair<const S: usize, const R: usize> {
     const FAC_MAX: f64;
     /// The error norm from the estimators' scaled mean squares.
     fn norm(mean_squares: [f64; R]) -> f64;
+    /// `err^(−EXPONENT)`, the step-size factor before safety and bounds.
+    #[inline]
+    fn inverse_power(err: f64) -> f64 {
+        err.powf(-Self::EXPONENT)
+    }
 }
 
 /// Dormand–Prince 5(4) (Hairer, Nørsett & Wanner, Table II.5.2).
@@ -440,6 +447,12 @@ impl Pair<13, 2> for Dop853 {
     // Hairer's defaults (`fac1 = 0.333`, `fac2 = 6`).
     const FAC_MIN: f64 = 1.0 / 3.0;
     const FAC_MAX: f64 = 6.0;
+    /// `err^(−1/8)` by three square roots (a few ulps from `powf`, at a
+    /// tenth of its cost).
+    #[inline]
+    fn inverse_power(err: f64) -> f64 {
+        1.0 / err.sqrt().sqrt().sqrt()
+    }
     #[inline]
     fn norm([ms5, ms3]: [f64; 2]) -> f64 {
         let den = ms5 + 0.01 * ms3;
@@ -514,17 +527,21 @@ fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     let mut g_prev = p.guard(&y).re();
     let mut steps = 0;
     let mut rejected_last = false;
+    let mut next_break = f64::NEG_INFINITY;
     while steps < settings.max_steps && t < settings.t_max {
         if t >= t_pause {
             return Ending::Paused { t, y, steps };
         }
-        let next_break = p
-            .breakpoints()
-            .iter()
-            .copied()
-            .chain(std::iter::once(t_pause))
-            .filter(|&b| b > t + 1e-14)
-            .fold(f64::INFINITY, f64::min);
+        // `t` only grows: the next breakpoint changes only once it is passed.
+        if next_break <= t + 1e-14 {
+            next_break = p
+                .breakpoints()
+                .iter()
+                .copied()
+                .chain(std::iter::once(t_pause))
+                .filter(|&b| b > t + 1e-14)
+                .fold(f64::INFINITY, f64::min);
+        }
         let (to_break, to_end) = (next_break - t, settings.t_max - t);
         let mut h_try = h.min(to_end).min(settings.h_max);
         // A step ending within 1e-14 of the next breakpoint or the pause
@@ -545,7 +562,7 @@ fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
         let fac = if err == 0.0 {
             M::FAC_MAX
         } else {
-            (0.9 * err.powf(-M::EXPONENT)).clamp(M::FAC_MIN, M::FAC_MAX)
+            (0.9 * M::inverse_power(err)).clamp(M::FAC_MIN, M::FAC_MAX)
         };
         if err.is_nan() || err > 1.0 {
             h = h_try * fac.min(1.0);

@@ -555,7 +555,7 @@ impl CompassGait {
 
     /// Height of the hip above the ramp [m].
     pub fn hip_height(&self, q: &State) -> f64 {
-        self.params.l * (q[0] - self.params.slope).cos()
+        self.params.l * sin_cos_f64(q[0] - self.params.slope).1
     }
 
     /// Distance along the ramp between the toes when both are on it [m]:
