@@ -663,6 +663,7 @@ impl HybridModel<4, 4, 6> for CompassGait {
 
     /// `F_q = [[0, I], [∂q̈/∂q]]`: the top rows of `F_q S` are the bottom rows
     /// of `S`, and `F_u` only has the gain block.
+    #[inline(always)]
     fn flow_sensitivity<const NS: usize, const NV: usize>(
         &self,
         t: f64,
