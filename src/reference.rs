@@ -126,3 +126,56 @@ impl<const N: usize> Reference<N> {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector2;
+
+    /// The monomial form is the quintic Hermite interpolant: it matches the
+    /// Hermite-basis evaluation (values, slopes, curvatures at both ends)
+    /// to round-off inside every interval and at the knots.
+    #[test]
+    fn monomial_form_is_the_quintic_hermite_interpolant() {
+        let (dt, n) = (0.01, 40);
+        let f = |t: f64| Vector2::new((3.0 * t).sin() + 0.2, (2.0 * t).cos() * t);
+        let df = |t: f64| {
+            Vector2::new(
+                3.0 * (3.0 * t).cos(),
+                (2.0 * t).cos() - 2.0 * t * (2.0 * t).sin(),
+            )
+        };
+        let ddf = |t: f64| {
+            Vector2::new(
+                -9.0 * (3.0 * t).sin(),
+                -4.0 * (2.0 * t).sin() - 4.0 * t * (2.0 * t).cos(),
+            )
+        };
+        let ts: Vec<f64> = (0..=n).map(|i| i as f64 * dt).collect();
+        let r = Reference::from_samples(
+            dt,
+            ts.iter().map(|&t| f(t)).collect(),
+            ts.iter().map(|&t| df(t)).collect(),
+            ts.iter().map(|&t| ddf(t)).collect(),
+        );
+        let mut worst: f64 = 0.0;
+        for i in 0..n {
+            // At a knot the index may round to the interval on its left.
+            worst = worst.max((r.eval(ts[i]) - f(ts[i])).amax());
+            for s in [1e-9, 0.1, 0.37, 0.5, 0.81, 1.0 - 1e-9] {
+                let t = (i as f64 + s) * dt;
+                let u = 1.0 - s;
+                let (q0, q1) = (f(ts[i]), f(ts[i + 1]));
+                let (d0, d1) = (df(ts[i]) * dt, df(ts[i + 1]) * dt);
+                let (a0, a1) = (ddf(ts[i]) * (dt * dt), ddf(ts[i + 1]) * (dt * dt));
+                let h01 = s.powi(3) * (s * (s * 6.0 - 15.0) + 10.0);
+                let hermite = q0 * (1.0 - h01) + q1 * h01 + d0 * (s * u.powi(3) * (3.0 * s + 1.0))
+                    - d1 * (s.powi(3) * u * (4.0 - 3.0 * s))
+                    + a0 * (0.5 * s * s * u.powi(3))
+                    + a1 * (0.5 * s.powi(3) * u * u);
+                worst = worst.max((r.eval(t) - hermite).amax());
+            }
+        }
+        assert!(worst < 1e-15, "{worst:e}");
+    }
+}

@@ -212,6 +212,101 @@ fn event_is_located_at_the_known_time() {
 
 type D2 = DualSVec64<2>;
 
+/// The event location converges to the re-taken step's own root at any
+/// tolerance, with both methods, however few re-taken steps it spends:
+/// the guard vanishes there to round-off, and the `f64` run (which stops at
+/// the converged length) and the dual run (which ends with one more Newton
+/// update in dual arithmetic) agree on the event time and state to
+/// round-off.
+#[test]
+fn event_location_converges_to_the_retaken_steps_root_at_every_tolerance() {
+    for (method, _) in METHODS {
+        for tol in [1e-6, 1e-9, 1e-12] {
+            let settings = Settings {
+                method,
+                rtol: tol,
+                atol: tol,
+                ..Settings::accurate()
+            };
+            let plain = integrate::integrate(
+                &Oscillator::<f64>(PhantomData),
+                Vector2::new(X0, V0),
+                &settings,
+                None,
+            );
+            let dual =
+                integrate::integrate(&Oscillator::<D2>(PhantomData), seeded(), &settings, None);
+            let (Ending::Event { t, y, .. }, Ending::Event { t: td, y: yd, .. }) = (plain, dual)
+            else {
+                panic!("{method:?} at {tol:e}: {plain:?} / {dual:?}")
+            };
+            assert!(
+                (y[0] - LEVEL).abs() <= 1e-15,
+                "{method:?} at {tol:e}: guard {:e}",
+                y[0] - LEVEL
+            );
+            assert!(
+                (td.re() - t).abs() <= 1e-15,
+                "{method:?} at {tol:e}: t {:e}",
+                td.re() - t
+            );
+            for i in 0..2 {
+                assert!(
+                    (yd[i].re() - y[i]).abs() <= 1e-15,
+                    "{method:?} at {tol:e}: y{i}"
+                );
+            }
+        }
+    }
+}
+
+/// On random controlled steps of the compass gait, at both presets, the
+/// touchdown the return map reports lies on the guard to round-off.
+#[test]
+fn touchdowns_lie_on_the_guard_to_round_off() {
+    use stepwise::hybrid::HybridModel;
+    use stepwise::models::compass_gait::{Controls, Section};
+    let walker = stepwise::gait::Walker::default_walker().unwrap();
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut uniform = |lo: f64, hi: f64| {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64)
+    };
+    for settings in [Settings::accurate(), Settings::fast()] {
+        let w = walker.with_settings(settings).unwrap();
+        let mut touchdowns = 0;
+        for _ in 0..60 {
+            let x = w.gait().section
+                + Section::new(
+                    uniform(-0.02, 0.02),
+                    uniform(-0.05, 0.05),
+                    uniform(-0.1, 0.1),
+                    0.0,
+                );
+            let u = Controls::from([
+                uniform(0.0, 0.3),
+                uniform(0.0, 0.3),
+                uniform(-10.0, 10.0),
+                uniform(-10.0, 10.0),
+                uniform(-10.0, 10.0),
+                uniform(-10.0, 10.0),
+            ]);
+            if let Some(step) = w.step(&x, &u).unwrap().impact() {
+                let g = w.model().guard(&step.q_minus);
+                assert!(
+                    g.abs() <= 1e-14,
+                    "{:?}: guard {g:e} at x = {x}, u = {u}",
+                    settings.method
+                );
+                touchdowns += 1;
+            }
+        }
+        assert!(touchdowns > 30, "{touchdowns}");
+    }
+}
+
 fn seeded() -> SVector<D2, 2> {
     Vector2::new(D2::from_re(X0).derivative(0), D2::from_re(V0).derivative(1))
 }
