@@ -24,9 +24,10 @@
 //! Once a step brackets it, the crossing is located by Newton's method on the
 //! step size of a *re-taken* RK step from the step's start, so the event
 //! time is consistent with the integrator's own solution to round-off
-//! (~1e-14 s), not with an interpolant. For a dual scalar one further Newton
-//! update in dual arithmetic gives the implicit-function derivative of the
-//! event time.
+//! (~1e-15 s), not with an interpolant. A cubic Hermite model of the guard
+//! only proposes the step sizes, so that few re-taken steps are needed
+//! (`locate_event`). For a dual scalar one further Newton update in dual
+//! arithmetic gives the implicit-function derivative of the event time.
 //!
 //! Symbols: `t` time [s], `h` step [s], `y` state, `k_i` stage slopes,
 //! `rtol`/`atol` tolerances.
