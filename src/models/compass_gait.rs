@@ -401,8 +401,13 @@ impl CompassGait {
         let r0 = -tau + s * q[3] * q[3] * mlb + s_st * g1;
         let r1 = tau - s * q[2] * q[2] * mlb - s_sw * g2;
         let m12 = c * (-mlb);
-        let det = m12 * m12 * -1.0 + m11 * m22;
-        Vector2::new((r0 * m22 - m12 * r1) / det, (r1 * m11 - m12 * r0) / det)
+        // 1/det depends on the angles only: it is computed while r waits
+        // for the torque and the velocities.
+        let inv_det = (m12 * m12 * -1.0 + m11 * m22).recip();
+        Vector2::new(
+            (r0 * m22 - m12 * r1) * inv_det,
+            (r1 * m11 - m12 * r0) * inv_det,
+        )
     }
 
     /// Accelerations and their partial derivatives, sharing one evaluation
