@@ -22,8 +22,8 @@ use num_dual::DualNum;
 
 /// A scalar the models and the integrator can compute with: `f64`, or a
 /// forward-mode dual number over `f64` (num-dual).
-pub trait Real: DualNum<Primitive = f64> + Copy + Send + Sync {}
-impl<T: DualNum<Primitive = f64> + Copy + Send + Sync> Real for T {}
+pub trait Real: DualNum<Primitive = f64> + Copy + Send + Sync + 'static {}
+impl<T: DualNum<Primitive = f64> + Copy + Send + Sync + 'static> Real for T {}
 
 /// Why a swing phase ended in a fall instead of a regular touchdown.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]

@@ -679,12 +679,11 @@ fn hermite_root(a: GuardPoint, b: GuardPoint, start: f64, lo: f64, hi: f64) -> O
     None
 }
 
-/// Is `T` the plain `f64` (no derivative part to carry)? A dual number over
-/// `f64` stores its derivatives beside the value, so only `f64` itself has
-/// the size of one.
+/// Is `T` the plain `f64` (no derivative part to carry)? Decided at compile
+/// time (the type ids are constants).
 #[inline(always)]
 pub(crate) fn is_plain_f64<T: Real>() -> bool {
-    std::mem::size_of::<T>() == std::mem::size_of::<f64>()
+    std::any::TypeId::of::<T>() == std::any::TypeId::of::<f64>()
 }
 
 /// Newton on the length `hc` of a re-taken step from `(t, y)` so that the
