@@ -23,7 +23,7 @@ use crate::linearize::Linearizer;
 use crate::models::compass_gait::State;
 use crate::models::compass_gait::{Controls, Section};
 use crate::return_map::{StepOutcome, Swinging};
-use crate::viability::{HardMargins, MarginTracker, Penalty, near_fall};
+use crate::viability::{HardMargins, MarginTracker, Penalty};
 use nalgebra::SMatrix;
 
 /// How the planner simulates and linearises one step.
@@ -198,22 +198,17 @@ impl WalkerDynamics {
         if !x.iter().chain(u.iter()).all(|v| v.is_finite()) {
             return None;
         }
-        let mut grazed = false;
         let mut tracker = MarginTracker::new(self.margins.slope);
-        let mut observe = |r: &StepRecord<State>| {
-            grazed = grazed || near_fall(r, &self.margins);
-            tracker.observe(r);
-        };
+        let mut observe = |r: &StepRecord<State>| tracker.observe(r);
         let outcome = self
             .walker
             .return_map()
             .step_observed::<4, 4, 6>(x, u, Some(&mut observe));
-        if grazed || self.margins.violated(&tracker.margins) {
+        let margins = tracker.margins();
+        if self.margins.violated(&margins) {
             return None;
         }
-        outcome
-            .impact()
-            .map(|s| (s.x_next + self.offset, tracker.margins))
+        outcome.impact().map(|s| (s.x_next + self.offset, margins))
     }
 
     /// The rest of a planned swing from `(t, q)` (time since the impact,
@@ -231,12 +226,8 @@ impl WalkerDynamics {
         u: &Controls,
         margins: bool,
     ) -> Option<(Section, f64)> {
-        let mut grazed = false;
         let mut tracker = MarginTracker::new(self.margins.slope);
-        let mut observe = |r: &StepRecord<State>| {
-            grazed = grazed || (margins && near_fall(r, &self.margins));
-            tracker.observe(r);
-        };
+        let mut observe = |r: &StepRecord<State>| tracker.observe(r);
         let out = self.walker.return_map().swing::<4, 4, 6>(
             x,
             t,
@@ -245,10 +236,11 @@ impl WalkerDynamics {
             f64::INFINITY,
             Some(&mut observe),
         );
-        let rejected = grazed || (margins && self.margins.violated(&tracker.margins));
+        let found = tracker.margins();
+        let rejected = margins && self.margins.violated(&found);
         match out {
             Swinging::Ended(StepOutcome::Impact(s)) if !rejected => {
-                Some((s.x_next + self.offset, self.penalty.value(&tracker.margins)))
+                Some((s.x_next + self.offset, self.penalty.value(&found)))
             }
             _ => None,
         }
@@ -277,7 +269,7 @@ impl WalkerDynamics {
                 .return_map()
                 .analytic_observed::<4, 4, 6>(x, u, Some(&mut observe));
         let step = outcome.impact()?;
-        Some((step.x_next + self.offset, jac?, tracker.margins))
+        Some((step.x_next + self.offset, jac?, tracker.margins()))
     }
 }
 
