@@ -1,9 +1,8 @@
 //! MPC on the real walker (analytic lineariser, planner integrator DOP853 at rtol 1e-7):
-//! a cold 10-step plan of the paper's experiment, a warm replan from the
-//! shifted plan (with and without the default scenario's real-time budget),
-//! each with the default planner and with the paper's eq. 14 terrain model,
-//! and ten whole MPC steps of the default scenario (replan + plant step at
-//! rtol 1e-12 + logging). Run: `cargo bench --bench mpc`.
+//! a cold 10-step plan of the paper's experiment and a warm replan from the
+//! shifted plan, each with the default planner and with the paper's eq. 14
+//! terrain model, and ten whole MPC steps of the default scenario (replan +
+//! plant step at rtol 1e-12 + logging). Run: `cargo bench --bench mpc`.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use nalgebra::SVector;
@@ -25,13 +24,6 @@ fn experiments() -> [(&'static str, Scenario); 2] {
 }
 
 fn bench(c: &mut Criterion) {
-    // The default scenario's real-time budget (iterations per replan).
-    let budget = Scenario::default_scenario()
-        .unwrap()
-        .setup
-        .settings
-        .solver
-        .max_iterations;
     for (label, sc) in experiments() {
         let s = &sc.setup.settings;
         let dynamics = WalkerDynamics::new(&sc.setup.walker, &s.planner).unwrap();
@@ -62,28 +54,6 @@ fn bench(c: &mut Criterion) {
                 BatchSize::SmallInput,
             )
         });
-
-        // The same warm replan with the default scenario's real-time budget.
-        let mut capped = Solver::<4, 6>::new(
-            s.horizon,
-            stepwise::ilqr::Settings {
-                max_iterations: budget,
-                ..s.solver
-            },
-        )
-        .unwrap();
-        capped.solve(&x0, &guess, &dynamics, &cost).unwrap();
-        capped.shift(Tail::Zero);
-        c.bench_function(
-            &format!("mpc warm 10-step replan, {label}, real-time budget of {budget} iterations"),
-            |b| {
-                b.iter_batched_ref(
-                    || capped.clone(),
-                    |s| std::hint::black_box(s.solve_warm(&x1, &dynamics, &cost).unwrap().cost),
-                    BatchSize::SmallInput,
-                )
-            },
-        );
     }
 
     // One MPC step: per-step cost of a 10-step walk of the default scenario.
