@@ -27,22 +27,6 @@ fn run<G: Ground>(setup: &WalkSetup, ground: &G, kind: &ControllerKind) -> Walk 
     walk(setup, ground, kind, &mut |_| {}).unwrap()
 }
 
-/// Everything but wall times.
-fn without_times(mut w: Walk) -> Walk {
-    for s in &mut w.steps {
-        if let Some(r) = &mut s.replan {
-            r.time_s = 0.0;
-            for h in &mut r.history {
-                h.time_s = 0.0;
-            }
-        }
-        if let Some(r) = &mut s.reaction {
-            r.time_s = 0.0;
-        }
-    }
-    w
-}
-
 fn default_short(steps: usize) -> Scenario {
     let mut sc = Scenario::default_scenario().unwrap();
     sc.setup.settings.steps = steps;
@@ -125,14 +109,14 @@ fn mpc_is_deterministic_for_a_seed_and_the_seed_matters() {
         seed: 3,
         std: [1e-3, 1e-3, 1e-3, 1e-3],
     });
-    let a = without_times(run(&sc.setup, &sc.ground, &ControllerKind::Unified));
-    let b = without_times(run(&sc.setup, &sc.ground, &ControllerKind::Unified));
+    let a = common::without_times(run(&sc.setup, &sc.ground, &ControllerKind::Unified));
+    let b = common::without_times(run(&sc.setup, &sc.ground, &ControllerKind::Unified));
     assert_eq!(a, b);
     sc.setup.disturbances.noise = Some(SensorNoise {
         seed: 4,
         std: [1e-3, 1e-3, 1e-3, 1e-3],
     });
-    let c = without_times(run(&sc.setup, &sc.ground, &ControllerKind::Unified));
+    let c = common::without_times(run(&sc.setup, &sc.ground, &ControllerKind::Unified));
     assert_ne!(a.steps[0].x_measured, c.steps[0].x_measured);
     assert_eq!(
         a.steps[0].x, c.steps[0].x,

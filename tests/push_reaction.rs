@@ -11,27 +11,12 @@ use stepwise::mpc::{
 };
 use stepwise::scenario::Scenario;
 
+mod common;
 mod counting_alloc;
 use counting_alloc::allocations;
 
 fn run(sc: &Scenario, kind: &ControllerKind) -> Walk {
     walk(&sc.setup, &sc.ground, kind, &mut |_| {}).unwrap()
-}
-
-/// Everything but wall times.
-fn without_times(mut w: Walk) -> Walk {
-    for s in &mut w.steps {
-        if let Some(r) = &mut s.replan {
-            r.time_s = 0.0;
-            for h in &mut r.history {
-                h.time_s = 0.0;
-            }
-        }
-        if let Some(r) = &mut s.reaction {
-            r.time_s = 0.0;
-        }
-    }
-    w
 }
 
 /// The default scenario (30 steps, push at step 6, 0.25 s after the impact)
@@ -127,15 +112,15 @@ fn a_walk_with_the_reaction_is_deterministic_for_a_seed() {
         seed: 11,
         std: NOISE,
     });
-    let a = without_times(run(&sc, &ControllerKind::Unified));
-    let b = without_times(run(&sc, &ControllerKind::Unified));
+    let a = common::without_times(run(&sc, &ControllerKind::Unified));
+    let b = common::without_times(run(&sc, &ControllerKind::Unified));
     assert!(a.steps[6].reaction.as_ref().is_some_and(|r| r.changed()));
     assert!(same(&a, &b), "two runs of the same seed differ");
     sc.setup.disturbances.noise = Some(SensorNoise {
         seed: 12,
         std: NOISE,
     });
-    let c = without_times(run(&sc, &ControllerKind::Unified));
+    let c = common::without_times(run(&sc, &ControllerKind::Unified));
     assert!(!same(&a, &c), "the seed matters");
 }
 
@@ -149,8 +134,8 @@ fn with_the_reaction_off_the_default_walk_is_the_walk_that_never_detects_the_pus
     let mut never = Scenario::default_scenario().unwrap();
     never.setup.settings.reaction.detection_delay = 1.0;
     let (a, b) = (
-        without_times(run(&off, &ControllerKind::Unified)),
-        without_times(run(&never, &ControllerKind::Unified)),
+        common::without_times(run(&off, &ControllerKind::Unified)),
+        common::without_times(run(&never, &ControllerKind::Unified)),
     );
     let s = a.summary(&off.setup.settings, &off.setup.disturbances);
     assert_eq!(s.steps_walked, 30);
@@ -167,8 +152,8 @@ fn a_push_detected_only_after_the_touchdown_leaves_the_walk_as_without_the_react
     let mut off = pushed(5.0, false);
     off.setup.settings.steps = 10;
     let (a, b) = (
-        without_times(run(&late, &ControllerKind::Unified)),
-        without_times(run(&off, &ControllerKind::Unified)),
+        common::without_times(run(&late, &ControllerKind::Unified)),
+        common::without_times(run(&off, &ControllerKind::Unified)),
     );
     assert!(a.steps.iter().all(|s| s.reaction.is_none()));
     assert!(same(&a, &b), "the walks differ");
@@ -181,11 +166,11 @@ fn without_a_push_the_controller_never_reacts_and_walks_as_without_the_reaction(
     on.setup.disturbances.pushes.clear();
     let mut off = on.clone();
     off.setup.settings.reaction.enabled = false;
-    let a = without_times(run(&on, &ControllerKind::Unified));
+    let a = common::without_times(run(&on, &ControllerKind::Unified));
     assert!(a.steps.iter().all(|s| s.reaction.is_none()));
     assert!(same(
         &a,
-        &without_times(run(&off, &ControllerKind::Unified))
+        &common::without_times(run(&off, &ControllerKind::Unified))
     ));
 }
 

@@ -56,3 +56,19 @@ pub fn grazing_step() -> (SVector<f64, 4>, SVector<f64, 6>) {
     ]);
     (x, u)
 }
+
+/// A walk with every wall time zeroed (the only non-deterministic fields).
+pub fn without_times(mut w: stepwise::mpc::Walk) -> stepwise::mpc::Walk {
+    for s in &mut w.steps {
+        if let Some(r) = &mut s.replan {
+            r.time_s = 0.0;
+            for h in &mut r.history {
+                h.time_s = 0.0;
+            }
+        }
+        if let Some(r) = &mut s.reaction {
+            r.time_s = 0.0;
+        }
+    }
+    w
+}
