@@ -133,3 +133,11 @@ fn viability_margins_are_range_checked_and_a_soft_margin_may_not_undercut_its_ha
     assert_eq!(sc.setup.settings.planner.viability_weight, 0.0);
     assert_eq!(sc.setup.settings.planner.stance_speed_soft_margin, 0.5);
 }
+
+#[test]
+fn the_model_error_gain_is_read_and_range_checked() {
+    let sc = parse("[walk]\nmodel_error_gain = 0.3\n").unwrap();
+    assert_eq!(sc.setup.settings.model_error_gain, 0.3);
+    let m = message("[walk]\nmodel_error_gain = 1.5\n");
+    assert!(m.contains("model_error_gain"), "{m}");
+}
