@@ -72,6 +72,13 @@ struct StepRow<'a> {
     iterations: Option<usize>,
     plan_cost: Option<f64>,
     cold_restart: Option<bool>,
+    /// In-step reaction to a push: when the new gains act [s after the
+    /// impact] and the gains applied from then on (empty without one).
+    reaction_time: Option<f64>,
+    reaction_kp1: Option<f64>,
+    reaction_kp2: Option<f64>,
+    reaction_kd1: Option<f64>,
+    reaction_kd2: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -152,6 +159,11 @@ fn step_rows<'a>(w: &'a Walk) -> impl Iterator<Item = StepRow<'a>> {
         iterations: s.replan.as_ref().map(|r| r.iterations),
         plan_cost: s.replan.as_ref().map(|r| r.cost),
         cold_restart: s.replan.as_ref().map(|r| r.cold_restart),
+        reaction_time: s.reaction.as_ref().map(|r| r.time),
+        reaction_kp1: s.reaction.as_ref().map(|r| r.u[2]),
+        reaction_kp2: s.reaction.as_ref().map(|r| r.u[3]),
+        reaction_kd1: s.reaction.as_ref().map(|r| r.u[4]),
+        reaction_kd2: s.reaction.as_ref().map(|r| r.u[5]),
     })
 }
 
