@@ -335,3 +335,46 @@ fn the_default_scenario_replans_in_at_most_nine_iterations_on_average() {
     assert!(mean <= 9.0, "mean iterations {mean}");
     assert!(replans.iter().all(|r| r.iterations <= 25));
 }
+
+#[test]
+fn the_model_error_estimate_moves_by_its_gain_times_the_prediction_error() {
+    use stepwise::ilqr::Dynamics;
+    use stepwise::integrate::Settings;
+    use stepwise::models::compass_gait::{ControlBounds, Params};
+    let model = common::walker(3f64.to_radians(), Settings::accurate());
+    // The plant's legs are 5 % longer than the model's.
+    let plant = stepwise::gait::Walker::new(
+        Params {
+            l: 1.05,
+            ..*model.model().params()
+        },
+        ControlBounds::default(),
+        Settings::accurate(),
+    )
+    .unwrap();
+    let settings = MpcSettings {
+        model_error_gain: 0.5,
+        ..MpcSettings::default()
+    };
+    let mut unified = stepwise::mpc::Unified::new(&model, &settings).unwrap();
+    let planner = WalkerDynamics::new(&model, &settings.planner).unwrap();
+    let x0 = model.gait().section;
+    let u0 = unified.decide(&x0, Flat).unwrap().u;
+    assert_eq!(*unified.model_error(), nalgebra::SVector::<f64, 4>::zeros());
+    let x1 = plant
+        .return_map()
+        .step::<4, 4, 6>(&x0, &u0)
+        .impact()
+        .unwrap()
+        .x_next;
+    let predicted = planner.step(&x0, &u0).unwrap();
+    unified.decide(&x1, Flat).unwrap();
+    let expected = (x1 - predicted) * 0.5;
+    assert!(
+        (unified.model_error() - expected).amax() < 1e-12,
+        "{:?} vs {expected:?}",
+        unified.model_error()
+    );
+    // The longer legs take a longer step: the estimate says so.
+    assert!(unified.model_error()[3] > 1e-3);
+}
