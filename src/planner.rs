@@ -10,8 +10,12 @@
 //! ~1e-7 on the next section state) and linearises with
 //! [`PlannerSettings::linearizer`] (default [`Linearizer::Analytic`], paper
 //! §VI-C). Any step that does not end in a regular touchdown (a fall, no
-//! touchdown in time) is `None`, which the solver treats as a rejected
-//! rollout. Neither `step` nor `linearize` allocates.
+//! touchdown in time), or whose swing comes within a hard margin of a fall
+//! (`crate::viability`), is `None`, which the solver treats as a rejected
+//! rollout. The viability penalty near the margins is the stage cost this
+//! dynamics carries (`step_with_cost`, `linearize_with_cost`), and a
+//! model-error offset `d` may be added to every step (offset-free MPC).
+//! Nothing here allocates.
 
 use crate::cost::StageExpansion;
 use crate::error::Error;
@@ -35,10 +39,10 @@ pub struct PlannerSettings {
     /// How `A` and `B` are computed. Default [`Linearizer::Analytic`].
     pub linearizer: Linearizer,
     /// Smallest mid-stance clearance the planner accepts [rad]: a planned
-    /// step whose mid-stance witness `θsw − θst` (while it is the active
-    /// branch of Drake's guard, i.e. before the swing toe is ahead of the
-    /// stance toe's mirror) comes within this of zero is treated as a fall.
-    /// Default 0.01 (the passive gait has 0.089). See [`WalkerDynamics`].
+    /// step whose witness `θsw − θst`, while it is the active branch of
+    /// Drake's guard (the swing leg behind the slope normal), comes within
+    /// this of zero is treated as a fall (`crate::viability`). Default 0.01
+    /// (the passive gait has 0.083).
     pub clearance_margin: f64,
     /// Smallest forward rate of the stance leg behind the vertical the
     /// planner accepts [rad/s]: a planned step whose stance leg, while
@@ -46,8 +50,7 @@ pub struct PlannerSettings {
     /// treated as a fall. Default 0.2 (the passive gait has 0.417).
     pub stance_speed_margin: f64,
     /// Clearance below which the planner starts paying the viability
-    /// penalty [rad] (`crate::viability`: `γ − θst` as the swing leg passes
-    /// the slope normal; passive gait 0.083). Default 0.05; equal to
+    /// penalty [rad] (passive gait 0.083). Default 0.05; equal to
     /// `clearance_margin` turns this part off.
     pub clearance_soft_margin: f64,
     /// Slowest stance-leg speed behind the vertical below which the planner starts

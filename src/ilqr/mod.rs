@@ -349,7 +349,8 @@ pub struct Solution<const NX: usize, const NU: usize> {
     /// Feedback gains `K_n` from the last backward pass (rows of clamped controls are zero):
     /// apply `clamp(u_n + K_n (x − x_n))`.
     pub k_fb: Vec<SMatrix<f64, NU, NX>>,
-    /// True total cost `J` of (`xs`, `us`).
+    /// True total cost `J` of (`xs`, `us`), with the cost the dynamics carries
+    /// ([`Dynamics::step_with_cost`]).
     pub cost: f64,
     /// Its terrain part.
     pub terrain_cost: f64,
