@@ -4,7 +4,7 @@
 //! A step of the return map is a whole simulated swing; whether it ends in a
 //! regular touchdown is a cliff in the cost that no quadratic model sees. The
 //! planner therefore (a) rejects a planned step whose margins fall below hard
-//! margins ([`HardMargins::violated`]) and (b) pays a smooth penalty as it
+//! margins (`HardMargins::violated`) and (b) pays a smooth penalty as it
 //! approaches them ([`Penalty`]), so that its search directions turn away
 //! from the cliff before the line search has to.
 //!
