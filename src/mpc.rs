@@ -920,7 +920,6 @@ impl Unified {
             u: solved.u,
             planned: solved.planned,
             chosen: solved.chosen,
-            margins: solved.margins,
             evaluations: solved.evaluations,
             time_s,
         }))

@@ -22,13 +22,13 @@
 //! ```
 //!
 //! scored with the true walking cost. The rest of the swing uses the
-//! planner's integrator settings and the planner's viability margins
-//! (mid-stance clearance, stance speed behind the vertical) and its viability
-//! penalty ([`WalkerDynamics::finish_swing`]). When no candidate keeps the margins
-//! (typically a backward push that leaves the stance leg behind the
-//! vertical slower than `stance_speed_margin` at the moment of detection),
-//! the search runs again without them on the pushed swing
-//! ([`Reaction::margins`] `= false`); the later steps keep them.
+//! planner's integrator settings and its viability penalty
+//! ([`WalkerDynamics::finish_swing`]) but not its hard margins: after a push
+//! the state is what it is, and the conservative margins would reject gains
+//! the plant survives (measured: a first version that required them on the
+//! pushed swing lost up to 2 N·s of the backward push survived at some
+//! detection delays, `EXPERIMENTS.md`). The later steps keep the margins:
+//! they are the planner's.
 //!
 //! **Score.** After a large push the stored plan's policy may fall in the
 //! model whatever the gains, so candidates are compared lexicographically
@@ -192,9 +192,6 @@ pub struct Reaction {
     /// Score of the planned gains and of the chosen ones.
     pub planned: Score,
     pub chosen: Score,
-    /// Whether these scores kept the planner's margins on the rest of the
-    /// swing (`false`: no candidate kept them, the search ran without).
-    pub margins: bool,
     /// Candidates evaluated.
     pub evaluations: usize,
     /// Wall time of the search [s]. Not deterministic.
@@ -250,18 +247,17 @@ impl<C: Cost<4, 6>> ReactionProblem<'_, C> {
     }
 
     /// The rest of the swing from `(t, q̂)` with `u` through the planner's
-    /// model (and its margins when `margins`): the next section state, or
-    /// `None` (fell, or came within a margin of a fall).
-    pub fn finish_swing(&self, u: &Controls, margins: bool) -> Option<(Section, f64)> {
+    /// model, without its hard margins: the next section state and the
+    /// viability penalty, or `None` (fell).
+    pub fn finish_swing(&self, u: &Controls) -> Option<(Section, f64)> {
         self.dynamics
-            .finish_swing(&self.x_start, self.t, &self.q, u, margins)
+            .finish_swing(&self.x_start, self.t, &self.q, u, false)
     }
 
-    /// `J(k)` as a [`Score`], and the predicted next section state; the rest
-    /// of the swing with or without the planner's margins.
-    pub fn score(&self, k: &[f64; 4], margins: bool) -> (Score, Option<Section>) {
+    /// `J(k)` as a [`Score`], and the predicted next section state.
+    pub fn score(&self, k: &[f64; 4]) -> (Score, Option<Section>) {
         let u0 = self.with_gains(k);
-        let Some((x1, penalty)) = self.finish_swing(&u0, margins) else {
+        let Some((x1, penalty)) = self.finish_swing(&u0) else {
             return (Score::FELL, None);
         };
         let mut cost = self.cost.stage_cost(0, &self.x_start, &u0) + penalty;
@@ -297,15 +293,9 @@ impl<C: Cost<4, 6>> ReactionProblem<'_, C> {
     /// The search of the module docs. Returns the controls for the rest of
     /// the swing (the planned ones unless a feasible candidate beats them),
     /// both scores, the evaluations and the predicted next section state.
-    /// First with the planner's margins on the rest of the swing; when no
-    /// candidate keeps them, again without them (the tail's steps keep
-    /// them: they are the planner's).
     pub fn solve(&self, max_evaluations: usize) -> Solved {
         let mut evaluations = 0;
-        let mut out = self.search(true, max_evaluations, &mut evaluations);
-        if out.best.stages == 0 && evaluations < max_evaluations {
-            out = self.search(false, max_evaluations, &mut evaluations);
-        }
+        let out = self.search(max_evaluations, &mut evaluations);
         let keep = out.best.stages == 0 || !out.best.beats(&out.planned);
         Solved {
             u: if keep {
@@ -315,13 +305,12 @@ impl<C: Cost<4, 6>> ReactionProblem<'_, C> {
             },
             planned: out.planned,
             chosen: if keep { out.planned } else { out.best },
-            margins: out.margins,
             evaluations,
             x_next: if keep { out.planned_x1 } else { out.best_x1 },
         }
     }
 
-    fn search(&self, margins: bool, max_evaluations: usize, evaluations: &mut usize) -> Search {
+    fn search(&self, max_evaluations: usize, evaluations: &mut usize) -> Search {
         let (lower, upper) = self.dynamics.control_bounds();
         let lo = [lower[2], lower[3], lower[4], lower[5]];
         let hi = [upper[2], upper[3], upper[4], upper[5]];
@@ -334,7 +323,7 @@ impl<C: Cost<4, 6>> ReactionProblem<'_, C> {
             out
         };
         let planned_k = clamp4([self.u[2], self.u[3], self.u[4], self.u[5]]);
-        let (planned, planned_x1) = self.score(&planned_k, margins);
+        let (planned, planned_x1) = self.score(&planned_k);
         *evaluations += 1;
         let (mut best_k, mut best, mut best_x1) = (planned_k, planned, planned_x1);
         let starts = std::iter::once([0.0; 4]).chain(GAIN_PRESETS.iter().map(|p| {
@@ -353,7 +342,7 @@ impl<C: Cost<4, 6>> ReactionProblem<'_, C> {
             if k == best_k {
                 continue;
             }
-            let (s, x1) = self.score(&k, margins);
+            let (s, x1) = self.score(&k);
             *evaluations += 1;
             if s.beats(&best) {
                 (best_k, best, best_x1) = (k, s, x1);
@@ -374,7 +363,7 @@ impl<C: Cost<4, 6>> ReactionProblem<'_, C> {
                         if k == best_k {
                             continue;
                         }
-                        let (s, x1) = self.score(&k, margins);
+                        let (s, x1) = self.score(&k);
                         *evaluations += 1;
                         if s.beats(poll.as_ref().map_or(&best, |p| &p.1)) {
                             poll = Some((k, s, x1));
@@ -388,7 +377,6 @@ impl<C: Cost<4, 6>> ReactionProblem<'_, C> {
             }
         }
         Search {
-            margins,
             planned,
             planned_x1,
             best_k,
@@ -400,7 +388,6 @@ impl<C: Cost<4, 6>> ReactionProblem<'_, C> {
 
 /// One pass of the search.
 struct Search {
-    margins: bool,
     planned: Score,
     planned_x1: Option<Section>,
     best_k: [f64; 4],
@@ -414,8 +401,6 @@ pub struct Solved {
     pub u: Controls,
     pub planned: Score,
     pub chosen: Score,
-    /// Whether the scores kept the planner's margins on the rest of the swing.
-    pub margins: bool,
     pub evaluations: usize,
     /// The model's prediction of the next section state with `u` (if it survives).
     pub x_next: Option<Section>,
