@@ -90,8 +90,20 @@ pub fn run(args: PaperArgs) -> Result<(), String> {
     }
 
     // The same experiment with the library's default planner, for comparison.
-    let ours = plan_experiment(&Scenario::paper_with_default_planner().map_err(|e| e.to_string())?)
-        .map_err(|e| e.to_string())?;
+    let sc_ours = Scenario::paper_with_default_planner().map_err(|e| e.to_string())?;
+    let ours = plan_experiment(&sc_ours).map_err(|e| e.to_string())?;
+    let mut fig7_ours = ours.fig7(&sc_ours);
+    fig7_ours.title = format!(
+        "{} — default planner (exact slope, viability penalty)",
+        fig7_ours.title
+    );
+    figure(dir, "fig7_default_planner", &fig7_ours, (1200, 560))?;
+    let mut fig8a_ours = ours.fig8a();
+    fig8a_ours.title = format!(
+        "{} — default planner (exact slope, viability penalty)",
+        fig8a_ours.title
+    );
+    figure(dir, "fig8a_default_planner", &fig8a_ours, (900, 500))?;
     md.push_str(&plan_markdown(&ex, &ours));
     write(dir, "summary.md", md.as_bytes())?;
     print!("{md}");
@@ -144,6 +156,6 @@ fn plan_markdown(ex: &PlanExperiment, ours: &PlanExperiment) -> String {
         &|e| format!("{:.2e}", e.final_deviation),
     );
     row(&mut md, "largest deviation at step", "—", &worst);
-    md.push_str("\nFigures: `fig5`, `fig7`, `fig8a`, `fig8b`, `fig8c` (`.svg` and `.png`); data: `fig7_footholds.csv`, `fig8a_iterations.csv`, `fig8bc_steps.csv`, `table_i.json`.\n");
+    md.push_str("\nFigures: `fig5`, `fig7`, `fig8a`, `fig8b`, `fig8c`, and `fig7_default_planner`, `fig8a_default_planner` (`.svg` and `.png`); data: `fig7_footholds.csv`, `fig8a_iterations.csv`, `fig8bc_steps.csv`, `table_i.json`.\n");
     md
 }
