@@ -219,15 +219,15 @@ impl WalkerDynamics {
     /// controller that re-plans within a step; `x` is the section state the
     /// step started from (it carries the foothold). The next section state
     /// (with the model-error offset) and the viability penalty of the rest of
-    /// the swing, or `None` for a fall — or, when `margins`, a step within a
-    /// hard margin of one.
+    /// the swing, or `None` for a fall. The hard margins are not applied:
+    /// after a disturbance the state is what it is, and the conservative
+    /// margins reject swings the plant survives (measured: `docs/mpc.md`).
     pub fn finish_swing(
         &self,
         x: &Section,
         t: f64,
         q: &State,
         u: &Controls,
-        margins: bool,
     ) -> Option<(Section, f64)> {
         let mut tracker = MarginTracker::new(self.margins.slope);
         let mut observe = |r: &StepRecord<State>| tracker.observe(r);
@@ -239,12 +239,11 @@ impl WalkerDynamics {
             f64::INFINITY,
             Some(&mut observe),
         );
-        let found = tracker.margins();
-        let rejected = margins && self.margins.violated(&found);
         match out {
-            Swinging::Ended(StepOutcome::Impact(s)) if !rejected => {
-                Some((s.x_next + self.offset, self.penalty.value(&found)))
-            }
+            Swinging::Ended(StepOutcome::Impact(s)) => Some((
+                s.x_next + self.offset,
+                self.penalty.value(&tracker.margins()),
+            )),
             _ => None,
         }
     }

@@ -251,7 +251,7 @@ impl<C: Cost<4, 6>> ReactionProblem<'_, C> {
     /// viability penalty, or `None` (fell).
     pub fn finish_swing(&self, u: &Controls) -> Option<(Section, f64)> {
         self.dynamics
-            .finish_swing(&self.x_start, self.t, &self.q, u, false)
+            .finish_swing(&self.x_start, self.t, &self.q, u)
     }
 
     /// `J(k)` as a [`Score`], and the predicted next section state.
