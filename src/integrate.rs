@@ -165,6 +165,11 @@ impl<T: Real, const N: usize> OdeState for SVector<T, N> {
     ) -> [f64; R] {
         let mut sums = [0.0; R];
         for i in 0..N {
+            // A non-finite state has no error estimate (`f64::max` would
+            // hide a NaN in the scale): the step is rejected as such.
+            if !y1[i].re().is_finite() {
+                return [f64::NAN; R];
+            }
             let scale = atol + rtol * y0[i].re().abs().max(y1[i].re().abs());
             for (sum, er) in sums.iter_mut().zip(e) {
                 // The weights are the method's constants: the zero ones
@@ -204,8 +209,13 @@ pub enum Ending<Y: OdeState> {
     },
     /// [`Problem::check`] reported a fall after the step ending at `t`.
     Fell { t: f64, y: Y, reason: FallReason },
-    /// No event before `t_max` or `max_steps`.
+    /// No event before `t_max` or `max_steps` (accepted and rejected
+    /// steps together), or the step size fell below 1e-14 s.
     NoEvent { t: f64, y: Y, steps: usize },
+    /// The solution left the finite numbers: every step from `(t, y)`,
+    /// down to 1e-14 s, gave a non-finite state or error estimate (or `y`
+    /// itself is not finite). No event was found.
+    Diverged { t: f64, y: Y, steps: usize },
     /// Reached the requested pause time `t` with no event before it.
     Paused { t: f64, y: Y, steps: usize },
 }
@@ -527,9 +537,13 @@ fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     let mut h = (0.2 * settings.rtol.max(1e-15).powf(M::EXPONENT)).min(settings.h_max);
     let mut g_prev = p.guard(&y).re();
     let mut steps = 0;
+    // Accepted and rejected steps: both count against `max_steps`, so a
+    // run of rejections cannot go on forever.
+    let mut attempts = 0;
     let mut rejected_last = false;
     let mut next_break = f64::NEG_INFINITY;
-    while steps < settings.max_steps && t < settings.t_max {
+    while attempts < settings.max_steps && t < settings.t_max {
+        attempts += 1;
         if t >= t_pause {
             return Ending::Paused { t, y, steps };
         }
@@ -560,12 +574,23 @@ fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
             settings.rtol,
             settings.atol,
         ));
+        if !err.is_finite() {
+            // Overflow or NaN in a stage or in `y1`: shrink as much as the
+            // method allows (the controller's factor would be NaN, and
+            // `NaN.min(1.0)` is 1: the same step again, for ever).
+            h = h_try * M::FAC_MIN;
+            rejected_last = true;
+            if h < 1e-14 {
+                return Ending::Diverged { t, y, steps };
+            }
+            continue;
+        }
         let fac = if err == 0.0 {
             M::FAC_MAX
         } else {
             (0.9 * M::inverse_power(err)).clamp(M::FAC_MIN, M::FAC_MAX)
         };
-        if err.is_nan() || err > 1.0 {
+        if err > 1.0 {
             h = h_try * fac.min(1.0);
             rejected_last = true;
             if !h.is_finite() || h < 1e-14 {

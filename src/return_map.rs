@@ -208,7 +208,11 @@ impl<'a, M> ReturnMap<'a, M> {
                 time: t,
                 q: y.primary(),
             },
-            Ending::NoEvent { t, y, .. } | Ending::Paused { t, y, .. } => StepOutcome::NoImpact {
+            // A diverged swing (the state left the finite numbers) found no
+            // touchdown either: it is reported as what happened, no impact.
+            Ending::NoEvent { t, y, .. }
+            | Ending::Paused { t, y, .. }
+            | Ending::Diverged { t, y, .. } => StepOutcome::NoImpact {
                 time: t,
                 q: y.primary(),
             },

@@ -1,0 +1,165 @@
+//! Issue 12: bad or extreme inputs end quickly with an outcome or a typed
+//! error — no hang, no abort, no silently wrong answer.
+
+mod common;
+
+use nalgebra::Vector2;
+use std::cell::Cell;
+use stepwise::gait::Walker;
+use stepwise::hybrid::FallReason;
+use stepwise::integrate::{self, Ending, Method, Problem, Settings};
+use stepwise::linearize::Linearizer;
+use stepwise::models::compass_gait::{Controls, Section};
+use stepwise::return_map::StepOutcome;
+
+/// `ẏ = f(t, y)` given by a closure, no event; counts right-hand sides.
+struct Ode<F: Fn(f64, &Vector2<f64>) -> Vector2<f64>> {
+    f: F,
+    calls: Cell<usize>,
+}
+
+impl<F: Fn(f64, &Vector2<f64>) -> Vector2<f64>> Problem for Ode<F> {
+    type Y = Vector2<f64>;
+    fn rhs(&self, t: f64, y: &Self::Y) -> Self::Y {
+        self.calls.set(self.calls.get() + 1);
+        (self.f)(t, y)
+    }
+    fn guard(&self, _y: &Self::Y) -> f64 {
+        1.0
+    }
+    fn guard_rate(&self, _y: &Self::Y, _y_dot: &Self::Y) -> f64 {
+        0.0
+    }
+    fn check(&self, _y: &Self::Y) -> Option<FallReason> {
+        None
+    }
+    fn breakpoints(&self) -> &[f64] {
+        &[]
+    }
+}
+
+fn ode<F: Fn(f64, &Vector2<f64>) -> Vector2<f64>>(f: F) -> Ode<F> {
+    Ode {
+        f,
+        calls: Cell::new(0),
+    }
+}
+
+fn settings(method: Method) -> Settings {
+    Settings {
+        method,
+        ..Settings::accurate()
+    }
+}
+
+#[test]
+fn a_right_hand_side_that_turns_nan_ends_the_integration_as_diverged() {
+    for method in [Method::Dopri5, Method::Dop853] {
+        let p = ode(|t, y| {
+            if t > 0.1 {
+                Vector2::repeat(f64::NAN)
+            } else {
+                -*y
+            }
+        });
+        match integrate::integrate(&p, Vector2::new(1.0, 2.0), &settings(method), None) {
+            Ending::Diverged { t, .. } => assert!(t <= 0.1 + 1e-12, "{method:?}: t = {t}"),
+            other => panic!("{method:?}: {other:?}"),
+        }
+        // The NaN region is met, then the step shrinks to 1e-14 s at most
+        // 5× per try: some tens of tries, not an endless loop.
+        assert!(
+            p.calls.get() < 20_000,
+            "{method:?}: {} calls",
+            p.calls.get()
+        );
+    }
+}
+
+#[test]
+fn a_finite_time_blow_up_ends_the_integration() {
+    // ẏ = y², y(0) = 1: y = 1/(1 − t) overflows at t = 1.
+    for method in [Method::Dopri5, Method::Dop853] {
+        let p = ode(|_t, y| Vector2::new(y[0] * y[0], 0.0));
+        let ending = integrate::integrate(&p, Vector2::new(1.0, 0.0), &settings(method), None);
+        let t = match ending {
+            Ending::Diverged { t, .. } | Ending::NoEvent { t, .. } => t,
+            other => panic!("{method:?}: {other:?}"),
+        };
+        assert!(t > 0.99 && t < 1.0 + 1e-9, "{method:?}: ended at {t}");
+    }
+}
+
+#[test]
+fn a_non_finite_start_ends_at_once() {
+    let p = ode(|_t, y| *y);
+    let ending = integrate::integrate(
+        &p,
+        Vector2::new(f64::INFINITY, 0.0),
+        &Settings::accurate(),
+        None,
+    );
+    assert!(
+        matches!(
+            ending,
+            Ending::Diverged {
+                t: 0.0,
+                steps: 0,
+                ..
+            }
+        ),
+        "{ending:?}"
+    );
+}
+
+#[test]
+fn rejected_steps_count_against_max_steps() {
+    // A right-hand side of discontinuous noise: the error estimate stays
+    // above 1 down to steps far below 1e-14 s, so every step is rejected.
+    let noise = |t: f64, _y: &Vector2<f64>| {
+        let bits = (t.to_bits() ^ 0x9e37_79b9_7f4a_7c15).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        Vector2::new(1e9 * ((bits >> 11) as f64 / (1u64 << 53) as f64 - 0.5), 0.0)
+    };
+    for method in [Method::Dopri5, Method::Dop853] {
+        let stages = if method == Method::Dopri5 { 6 } else { 12 };
+        let p = ode(noise);
+        let s = Settings {
+            max_steps: 7,
+            ..settings(method)
+        };
+        let ending = integrate::integrate(&p, Vector2::zeros(), &s, None);
+        assert!(matches!(ending, Ending::NoEvent { .. }), "{ending:?}");
+        assert!(
+            p.calls.get() <= 1 + 7 * stages,
+            "{method:?}: {} right-hand sides for 7 steps",
+            p.calls.get()
+        );
+    }
+}
+
+fn walker() -> Walker {
+    common::walker(std::f64::consts::PI / 60.0, Settings::accurate())
+}
+
+/// The issue's triggers: states whose swing overflows. Each step ends, as a
+/// fall or as no impact, and the linearisers give no Jacobian.
+#[test]
+fn steps_from_overflowing_states_end_with_an_outcome() {
+    let walker = walker();
+    let u = Controls::zeros();
+    for x in [
+        Section::new(0.3, 1.5, 3e7, 0.0),
+        Section::new(1e308, 1e308, 1e308, 0.0),
+        Section::new(0.3, 1e154, -1e154, 0.0),
+    ] {
+        let outcome = walker.step(&x, &u).unwrap();
+        assert!(outcome.impact().is_none(), "{x:?}: {outcome:?}");
+        for method in Linearizer::ALL {
+            let (outcome, jac) = walker.linearize(method, &x, &u).unwrap();
+            assert!(
+                jac.is_none() && !matches!(outcome, StepOutcome::Impact(_)),
+                "{method:?} at {x:?}: {outcome:?}"
+            );
+        }
+    }
+}
