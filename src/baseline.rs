@@ -123,6 +123,87 @@ impl FootholdsFirstSettings {
     }
 }
 
+/// Most inner updates of one foothold search (~2 s on one core; the default
+/// spacing at horizon 100 needs 3.1e8).
+pub const MAX_SEARCH_WORK: f64 = 5e8;
+
+impl FootholdsFirstSettings {
+    /// Cells of the search's two tables and its inner updates, for the
+    /// passive step `step_passive` [m] and `horizon` steps (as in `search`).
+    pub fn search_size(&self, step_passive: f64, horizon: usize) -> (f64, f64) {
+        let d = self.step_spacing;
+        let m_min = (self.step_min_fraction * step_passive / d).round().max(1.0);
+        let m_max = (self.step_max_fraction * step_passive / d)
+            .round()
+            .max(m_min);
+        let (n, nl) = (horizon as f64, m_max - m_min + 1.0);
+        let cells = n * (n * m_max + 1.0) * nl;
+        (cells, cells * nl)
+    }
+
+    /// Refuse a `step_spacing` whose search at `horizon` needs more than
+    /// [`MAX_BUFFER_BYTES`](crate::error::MAX_BUFFER_BYTES) or
+    /// [`MAX_SEARCH_WORK`], naming the finest spacing that fits.
+    pub fn check_search_size(&self, step_passive: f64, horizon: usize) -> Result<(), Error> {
+        let cell_bytes = (std::mem::size_of::<f64>() + std::mem::size_of::<usize>()) as f64;
+        let fits = |d: f64| {
+            let (cells, work) = Self {
+                step_spacing: d,
+                ..*self
+            }
+            .search_size(step_passive, horizon);
+            cells * cell_bytes <= crate::error::MAX_BUFFER_BYTES && work <= MAX_SEARCH_WORK
+        };
+        // The finest fitting spacing, to 0.1 %, by bisection (the size falls
+        // as the spacing grows).
+        let finest = || {
+            let (mut lo, mut hi) = (self.step_spacing, 0.1);
+            for _ in 0..60 {
+                let mid = (lo * hi).sqrt();
+                if fits(mid) {
+                    hi = mid
+                } else {
+                    lo = mid
+                }
+                if hi / lo < 1.001 {
+                    break;
+                }
+            }
+            // Rounded up to 3 digits; the size is a staircase in the
+            // spacing (rounded grid indices), so check the quoted value.
+            let mut d = crate::error::ceil_3_digits(hi);
+            let unit = 10f64.powf(d.log10().floor() - 2.0);
+            for _ in 0..100 {
+                if fits(d) {
+                    break;
+                }
+                d += unit;
+            }
+            d
+        };
+        let (cells, work) = self.search_size(step_passive, horizon);
+        let what = format!("of the footholds-first search at horizon {horizon}");
+        let d = self.step_spacing;
+        crate::error::ensure_fits(
+            "step_spacing",
+            d,
+            cells * cell_bytes,
+            crate::error::MAX_BUFFER_BYTES,
+            format!("bytes of tables {what}"),
+            finest,
+        )?;
+        crate::error::ensure_fits(
+            "step_spacing",
+            d,
+            work,
+            MAX_SEARCH_WORK,
+            format!("inner updates per step {what}"),
+            finest,
+        )?;
+        Ok(())
+    }
+}
+
 /// The footholds-first controller.
 #[derive(Clone, Debug)]
 pub struct FootholdsFirst {
@@ -150,6 +231,7 @@ impl FootholdsFirst {
     ) -> Result<FootholdsFirst, Error> {
         settings.validate()?;
         let gait = walker.gait();
+        settings.check_search_size(gait.step_length, mpc.horizon)?;
         let (_, jac) = walker.linearize(Linearizer::Analytic, &gait.section, &Controls::zeros())?;
         let jac = jac.ok_or_else(|| Error::Numerical {
             what: "footholds-first tracker",

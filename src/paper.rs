@@ -50,7 +50,7 @@ pub fn time_linearisers(
     u: &Controls,
     repeat: usize,
 ) -> Result<Timings, Error> {
-    let repeat = repeat.max(1);
+    check_repeat(repeat)?;
     let mut samples: Vec<Vec<f64>> = vec![Vec::with_capacity(repeat); Linearizer::ALL.len() + 1];
     for _ in 0..repeat {
         let start = Instant::now();
@@ -73,6 +73,31 @@ pub fn time_linearisers(
         .map(|(i, &m)| (m, median(&mut samples[i + 1])))
         .collect();
     Ok(Timings { step_s, methods })
+}
+
+/// Most calls [`time_linearisers`] makes (one step and four linearisations
+/// per repeat): about ten minutes at the accurate setting.
+pub const MAX_TIMED_CALLS: f64 = 500_000.0;
+
+/// `repeat` must be at least 1 and imply at most [`MAX_TIMED_CALLS`] calls.
+pub fn check_repeat(repeat: usize) -> Result<(), Error> {
+    if repeat == 0 {
+        return Err(Error::InvalidParameter {
+            field: "repeat",
+            value: 0.0,
+            reason: "must be at least 1",
+        });
+    }
+    let per_repeat = (Linearizer::ALL.len() + 1) as f64;
+    crate::error::ensure_fits(
+        "repeat",
+        repeat as f64,
+        repeat as f64 * per_repeat,
+        MAX_TIMED_CALLS,
+        "timed calls",
+        || (MAX_TIMED_CALLS / per_repeat).floor(),
+    )?;
+    Ok(())
 }
 
 /// One row of Table I.

@@ -5,7 +5,7 @@
 //! Symbols: `t` time since the start of the simulation [s], `dt` output
 //! sample spacing [s], `p` stance-toe position along the ramp [m].
 
-use crate::error::Error;
+use crate::error::{Error, MAX_BUFFER_BYTES, ceil_3_digits, ensure_fits};
 use crate::gait::Walker;
 use crate::integrate::StepRecord;
 use crate::models::compass_gait::{Controls, Section, State};
@@ -75,6 +75,14 @@ pub fn simulate(
             reason: "must be a finite number > 0",
         });
     }
+    if steps == 0 {
+        return Err(Error::InvalidParameter {
+            field: "steps",
+            value: 0.0,
+            reason: "must be at least 1",
+        });
+    }
+    check_size(steps, dt, walker.settings().t_max)?;
     walker.step(x0, u)?; // validates the inputs once
     let model = walker.model();
     let map = walker.return_map();
@@ -134,6 +142,35 @@ pub fn simulate(
         t_start += period;
     }
     Ok(sim)
+}
+
+/// Bytes of one step's row, its label included.
+const ROW_BYTES: f64 = (std::mem::size_of::<StepRow>() + 64) as f64;
+
+/// Refuse `steps` and `dt` when the output they can imply exceeds
+/// [`MAX_BUFFER_BYTES`]: a swing lasts at most `t_max`, so `steps` steps
+/// give at most `steps · t_max / dt` samples and `steps` rows.
+fn check_size(steps: usize, dt: f64, t_max: f64) -> Result<(), Error> {
+    let n = steps as f64;
+    let sample = std::mem::size_of::<Sample>() as f64;
+    let samples = (n * t_max / dt).ceil() + 1.0;
+    ensure_fits(
+        "steps",
+        n,
+        n * ROW_BYTES,
+        MAX_BUFFER_BYTES,
+        "bytes of step rows",
+        || (MAX_BUFFER_BYTES / ROW_BYTES).floor(),
+    )?;
+    ensure_fits(
+        "dt",
+        dt,
+        samples * sample,
+        MAX_BUFFER_BYTES,
+        format!("bytes of trajectory samples over {steps} steps of up to t_max = {t_max} s"),
+        || ceil_3_digits(n * t_max / (MAX_BUFFER_BYTES / sample - 2.0)),
+    )?;
+    Ok(())
 }
 
 /// Cubic Hermite interpolation inside one accepted integration step.

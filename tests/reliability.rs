@@ -163,3 +163,106 @@ fn steps_from_overflowing_states_end_with_an_outcome() {
         }
     }
 }
+
+#[test]
+fn an_iteration_history_beyond_the_memory_limit_is_refused_naming_what_fits() {
+    use stepwise::error::TooLarge;
+    use stepwise::ilqr::{Settings, SetupError};
+    let s = Settings {
+        max_iterations: 1_000_000_000,
+        ..Settings::default()
+    };
+    let Err(SetupError::TooLarge(TooLarge { field, fits, .. })) = s.validate() else {
+        panic!("{:?}", s.validate());
+    };
+    assert_eq!(field, "max_iterations");
+    let at = |n: f64| Settings {
+        max_iterations: n as usize,
+        ..Settings::default()
+    };
+    assert!(at(fits).validate().is_ok());
+    assert!(at(fits + 1.0).validate().is_err());
+    let msg = s.validate().unwrap_err().to_string();
+    assert!(msg.contains("max_iterations = 1e9"), "{msg}");
+}
+
+#[test]
+fn a_largest_regularisation_below_the_initial_one_is_refused() {
+    let s = stepwise::ilqr::Settings {
+        mu_init: 10.0,
+        mu_max: 1.0,
+        ..Default::default()
+    };
+    let msg = s.validate().unwrap_err().to_string();
+    assert!(msg.contains("mu_max") && msg.contains("mu_init"), "{msg}");
+}
+
+#[test]
+fn simulate_refuses_zero_steps_and_outputs_beyond_the_memory_limit() {
+    use stepwise::simulate::simulate;
+    let walker = walker();
+    let (x, u) = (walker.gait().section, Controls::zeros());
+    let field = |r: Result<_, stepwise::Error>| match r {
+        Err(stepwise::Error::InvalidParameter { field, .. }) => (field, f64::NAN),
+        Err(stepwise::Error::TooLarge(e)) => (e.field, e.fits),
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(field(simulate(&walker, &x, &u, 0, 0.01)).0, "steps");
+    assert_eq!(
+        field(simulate(&walker, &x, &u, 1_000_000_000, 0.01)).0,
+        "steps"
+    );
+    let (name, dt_fits) = field(simulate(&walker, &x, &u, 10, 1e-9));
+    assert_eq!(name, "dt");
+    // The spacing named fits (the check comes before any stepping: it is
+    // the second of two steps that would take long at 1e-9).
+    assert!(dt_fits > 1e-9 && dt_fits < 1e-4, "{dt_fits}");
+    assert!(simulate(&walker, &x, &u, 1, dt_fits).is_ok());
+}
+
+#[test]
+fn linearizer_timing_refuses_zero_and_too_many_repeats() {
+    use stepwise::paper::check_repeat;
+    assert!(
+        check_repeat(0)
+            .unwrap_err()
+            .to_string()
+            .contains("repeat = 0")
+    );
+    let msg = check_repeat(1_000_000_000).unwrap_err().to_string();
+    assert!(
+        msg.contains("repeat = 1e9") && msg.contains("repeat = 100000 fits"),
+        "{msg}"
+    );
+    assert!(check_repeat(100_000).is_ok() && check_repeat(200).is_ok());
+}
+
+#[test]
+fn a_footholds_first_search_too_large_for_memory_or_time_is_refused_naming_the_finest_spacing() {
+    use stepwise::baseline::FootholdsFirstSettings;
+    let step = walker().gait().step_length;
+    let fine = FootholdsFirstSettings {
+        step_spacing: 0.001,
+        ..Default::default()
+    };
+    for horizon in [10, 100] {
+        let Err(stepwise::Error::TooLarge(e)) = fine.check_search_size(step, horizon) else {
+            panic!("horizon {horizon} accepted");
+        };
+        assert_eq!(e.field, "step_spacing");
+        let at = |d: f64| FootholdsFirstSettings {
+            step_spacing: d,
+            ..fine
+        };
+        assert!(at(e.fits).check_search_size(step, horizon).is_ok());
+        assert!(at(e.fits * 0.98).check_search_size(step, horizon).is_err());
+    }
+    // The default search fits at the horizons the scenarios use, and at 100.
+    for horizon in [1, 10, 30, 100] {
+        assert!(
+            FootholdsFirstSettings::default()
+                .check_search_size(step, horizon)
+                .is_ok()
+        );
+    }
+}

@@ -287,6 +287,9 @@ pub struct LinearizeArgs {
 }
 
 pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
+    if args.bench {
+        stepwise::paper::check_repeat(args.repeat).map_err(|e| e.to_string())?;
+    }
     let walker = args.model.walker()?;
     let (x, u) = args.point.resolve(&walker)?;
     let methods: Vec<Linearizer> = if args.method == "all" || args.bench {

@@ -238,6 +238,16 @@ impl Settings {
         if self.max_iterations == 0 {
             return bad("max_iterations", 0.0, "must be at least 1");
         }
+        // The history is allocated up front with one entry per iteration.
+        let per_iteration = std::mem::size_of::<Iteration>() as f64;
+        crate::error::ensure_fits(
+            "max_iterations",
+            self.max_iterations as f64,
+            self.max_iterations as f64 * per_iteration,
+            crate::error::MAX_BUFFER_BYTES,
+            "bytes of iteration history",
+            || (crate::error::MAX_BUFFER_BYTES / per_iteration).floor(),
+        )?;
         for (field, value) in [
             ("cost_tolerance", self.cost_tolerance),
             ("gradient_tolerance", self.gradient_tolerance),
@@ -257,6 +267,9 @@ impl Settings {
         }
         if !(self.mu_max.is_finite() && self.mu_max >= self.mu_min) {
             return bad("mu_max", self.mu_max, "must be finite and >= mu_min");
+        }
+        if self.mu_max < self.mu_init {
+            return bad("mu_max", self.mu_max, "must be >= mu_init");
         }
         if !(self.mu_factor.is_finite() && self.mu_factor > 1.0) {
             return bad("mu_factor", self.mu_factor, "must be finite and > 1");
@@ -392,12 +405,15 @@ pub enum SetupError {
         index: usize,
         value: f64,
     },
-    #[error("invalid setting {field} = {value}: {reason}")]
+    #[error("invalid setting {field} = {}: {reason}", crate::error::Value(*.value))]
     InvalidSetting {
         field: &'static str,
         value: f64,
         reason: &'static str,
     },
+    /// A setting implies more memory than [`crate::error::MAX_BUFFER_BYTES`].
+    #[error(transparent)]
+    TooLarge(#[from] crate::error::TooLarge),
 }
 
 impl From<SetupError> for crate::Error {
@@ -443,6 +459,7 @@ impl From<SetupError> for crate::Error {
                 value,
                 reason,
             },
+            SetupError::TooLarge(e) => Error::TooLarge(e),
         }
     }
 }
