@@ -266,3 +266,31 @@ fn a_footholds_first_search_too_large_for_memory_or_time_is_refused_naming_the_f
         );
     }
 }
+
+#[test]
+fn terrain_figures_of_unbounded_or_unresolvable_spans_are_refused_at_once() {
+    use stepwise::terrain::{Figure, ImageFormat, LocalModelSettings, TerrainMap};
+    let settings = LocalModelSettings::default();
+    let map = TerrainMap::from_columns(&[0.0, 1.0, 2.0], &[0.0, 1.0, 0.0]).unwrap();
+    for range in [(-1e308, 1e308), (1e15, 1e15 + 0.25)] {
+        let mut fig = Figure::new(&map, &[], settings);
+        fig.range = Some(range);
+        assert!(fig.render(ImageFormat::Svg).is_err(), "{range:?}");
+    }
+    let huge = TerrainMap::from_columns(&[0.0, 1.0, 2.0], &[0.0, 1.7e308, 0.0]).unwrap();
+    let msg = Figure::new(&huge, &[], settings)
+        .render(ImageFormat::Svg)
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("cannot be drawn"), "{msg}");
+    // A finite wide span and large but drawable costs still draw.
+    let mut fig = Figure::new(&map, &[], settings);
+    fig.range = Some((-1e300, 1e300));
+    assert!(fig.render(ImageFormat::Svg).is_ok());
+    let large = TerrainMap::from_columns(&[0.0, 1.0, 2.0], &[0.0, 1e300, 0.0]).unwrap();
+    assert!(
+        Figure::new(&large, &[], settings)
+            .render(ImageFormat::Svg)
+            .is_ok()
+    );
+}

@@ -12,6 +12,7 @@
 use super::TerrainError;
 use super::local::LocalModelSettings;
 use super::map::TerrainMap;
+use crate::error::Value;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -84,18 +85,40 @@ impl<'a> Figure<'a> {
     }
 }
 
+/// Can an axis span `[a, b]`: finite, `a < b`, and wider than 1e-9 of its
+/// ends (so that tick positions differ in `f64`).
+fn drawable(a: f64, b: f64) -> bool {
+    let width = b - a;
+    width.is_finite() && width > 1e-9 * a.abs().max(b.abs())
+}
+
 impl crate::plot::Draw for Figure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         root.fill(&WHITE).map_err(e)?;
         let (x0, x1) = match self.range {
             Some((a, b)) if a.is_finite() && b.is_finite() && b > a => (a, b),
-            Some((a, b)) => return Err(format!("range [{a}, {b}] is empty or not finite")),
+            Some((a, b)) => {
+                return Err(format!(
+                    "range [{}, {}] is empty or not finite",
+                    Value(a),
+                    Value(b)
+                ));
+            }
             None => {
                 let (a, b) = self.map.range();
                 if b > a { (a, b) } else { (a - 0.5, b + 0.5) }
             }
         };
+        // A span that overflows, or is below the resolution of its ends,
+        // has no ticks to draw (plotters would search for them for ever).
+        if !drawable(x0, x1) {
+            return Err(format!(
+                "s range [{}, {}] m cannot be drawn: its width must be finite and above 1e-9 of its ends",
+                Value(x0),
+                Value(x1)
+            ));
+        }
         let (s, c) = self.map.points_in(x0, x1);
         let stride = s.len().div_ceil(MAX_DRAWN_POINTS).max(1);
         let curve: Vec<(f64, f64)> = (0..=CURVE_SAMPLES)
@@ -114,6 +137,13 @@ impl crate::plot::Draw for Figure<'_> {
         // Head room above the data for the legend.
         let pad = ((y_hi - y_lo) * 0.08).max(0.05);
         let (y0, y1) = (y_lo - pad * 0.25, y_hi + 4.0 * pad);
+        if !drawable(y0, y1) {
+            return Err(format!(
+                "costs in [{}, {}] cannot be drawn: their span must be finite and above 1e-9 of its ends",
+                Value(y_lo),
+                Value(y_hi)
+            ));
+        }
 
         let title_style = ("sans-serif", 22).into_font();
         let mut chart = ChartBuilder::on(root)
