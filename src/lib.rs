@@ -47,6 +47,7 @@ pub mod error;
 pub mod gait;
 pub mod hybrid;
 pub mod ilqr;
+pub mod input;
 pub mod integrate;
 pub mod linearize;
 pub mod models;

@@ -435,9 +435,11 @@ impl Scenario {
     /// Read and build a scenario file.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
-            file: file.clone(),
-            message: e.to_string(),
+        let text = crate::input::read_text(path, crate::input::MAX_TOML_BYTES).map_err(|e| {
+            ScenarioError::Io {
+                file: file.clone(),
+                message: e.to_string(),
+            }
         })?;
         let dir = path
             .parent()

@@ -294,3 +294,28 @@ fn terrain_figures_of_unbounded_or_unresolvable_spans_are_refused_at_once() {
             .is_ok()
     );
 }
+
+#[test]
+fn reading_stops_with_an_error_one_byte_past_the_limit() {
+    use std::io::Read;
+    use stepwise::input::Limited;
+    let mut exact = Vec::new();
+    Limited::new(&[7u8; 10][..], 10)
+        .read_to_end(&mut exact)
+        .unwrap();
+    assert_eq!(exact.len(), 10);
+    let err = Limited::new(std::io::repeat(0), 10)
+        .read_to_end(&mut Vec::new())
+        .unwrap_err();
+    assert!(err.to_string().contains("limit of 10 bytes"), "{err}");
+}
+
+#[cfg(unix)]
+#[test]
+fn an_endless_scenario_or_terrain_file_is_refused() {
+    let zero = std::path::Path::new("/dev/zero");
+    let msg = stepwise::scenario::Scenario::load(zero).unwrap_err().to_string();
+    assert!(msg.contains("larger than the limit"), "{msg}");
+    let msg = stepwise::terrain::TerrainSpec::load(zero).unwrap_err().to_string();
+    assert!(msg.contains("larger than the limit"), "{msg}");
+}

@@ -373,9 +373,11 @@ impl HeightProfile {
     pub fn from_csv_path(path: impl AsRef<Path>) -> Result<HeightProfile, TerrainError> {
         let path = path.as_ref();
         let name = path.display().to_string();
-        let file = std::fs::File::open(path).map_err(|e| TerrainError::Io {
-            path: name.clone(),
-            message: e.to_string(),
+        let file = crate::input::open(path, crate::input::MAX_CSV_BYTES).map_err(|e| {
+            TerrainError::Io {
+                path: name.clone(),
+                message: e.to_string(),
+            }
         })?;
         let records = read_two_columns(std::io::BufReader::new(file), &name, "s", "height")?;
         Self::from_records(records, |l| format!("{name} line {l}"), &name)
@@ -731,9 +733,11 @@ impl TerrainSpec {
     pub fn load(path: impl AsRef<Path>) -> Result<TerrainSpec, TerrainError> {
         let path = path.as_ref();
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| TerrainError::Io {
-            path: name.clone(),
-            message: e.to_string(),
+        let text = crate::input::read_text(path, crate::input::MAX_TOML_BYTES).map_err(|e| {
+            TerrainError::Io {
+                path: name.clone(),
+                message: e.to_string(),
+            }
         })?;
         Self::from_toml_str(&text, &name)
     }

@@ -88,9 +88,11 @@ impl TerrainMap {
     pub fn from_csv_path(path: impl AsRef<Path>) -> Result<TerrainMap, TerrainError> {
         let path = path.as_ref();
         let name = path.display().to_string();
-        let file = std::fs::File::open(path).map_err(|e| TerrainError::Io {
-            path: name.clone(),
-            message: e.to_string(),
+        let file = crate::input::open(path, crate::input::MAX_CSV_BYTES).map_err(|e| {
+            TerrainError::Io {
+                path: name.clone(),
+                message: e.to_string(),
+            }
         })?;
         Self::from_csv_reader(std::io::BufReader::with_capacity(1 << 16, file), &name)
     }
