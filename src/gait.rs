@@ -66,23 +66,63 @@ impl PassiveGait {
         let n = ((params.slope - GOSWAMI_SLOPE).abs() / CONTINUATION_STEP)
             .ceil()
             .max(1.0) as usize;
-        let mut gait = None;
+        let mut gait: Option<PassiveGait> = None;
         for i in 1..=n {
             let slope = GOSWAMI_SLOPE + (params.slope - GOSWAMI_SLOPE) * i as f64 / n as f64;
             let model = CompassGait::new(Params { slope, ..*params }, ControlBounds::default())?;
-            let found = newton(&model, settings, z)
-                .ok_or_else(|| no_gait(slope, "Newton on P(x) − x did not converge"))?;
+            let found = newton(&model, settings, z).ok_or_else(|| {
+                // Name the slope asked for; the continuation's last success
+                // says how far the gait family was followed.
+                let reached = match &gait {
+                    Some(g) => format!(", continued from 3° up to {:.4} rad", g.slope),
+                    None => String::new(),
+                };
+                no_gait(
+                    params.slope,
+                    &format!("Newton on P(x) − x did not converge at {slope:.4} rad{reached}"),
+                )
+            })?;
             z = Vector3::new(found.section[0], found.section[1], found.section[2]);
             gait = Some(found);
         }
-        gait.ok_or_else(|| no_gait(params.slope, "no continuation step"))
+        let gait = gait.ok_or_else(|| no_gait(params.slope, "no continuation step"))?;
+        gait.refuse_degenerate(params.l)?;
+        Ok(gait)
+    }
+
+    /// Shortest step of a gait, as a fraction of the leg length: below it
+    /// the fixed point is the legs-together one (at slope 0 Newton lands
+    /// on a 0.07 mm step with an eigenvalue of modulus 1), not a gait.
+    pub const MIN_STEP_FRACTION: f64 = 1e-3;
+
+    /// `Err` for the degenerate legs-together fixed point.
+    fn refuse_degenerate(&self, leg: f64) -> Result<(), Error> {
+        if self.step_length >= Self::MIN_STEP_FRACTION * leg {
+            return Ok(());
+        }
+        let largest = self
+            .eigenvalues
+            .iter()
+            .map(|l| l.norm())
+            .fold(0.0, f64::max);
+        Err(no_gait(
+            self.slope,
+            &format!(
+                "the only fixed point is the degenerate legs-together one (step {:.2e} m, below {} of the leg length; largest |eigenvalue| {largest:.6}): a passive gait needs a downhill slope",
+                self.step_length,
+                Self::MIN_STEP_FRACTION
+            ),
+        ))
     }
 }
 
 fn no_gait(slope: f64, reason: &str) -> Error {
     Error::Numerical {
         what: "passive gait",
-        reason: format!("none found at slope {slope} rad: {reason}"),
+        reason: format!(
+            "none found at slope {} rad: {reason}",
+            crate::error::Value(slope)
+        ),
     }
 }
 

@@ -314,8 +314,47 @@ fn reading_stops_with_an_error_one_byte_past_the_limit() {
 #[test]
 fn an_endless_scenario_or_terrain_file_is_refused() {
     let zero = std::path::Path::new("/dev/zero");
-    let msg = stepwise::scenario::Scenario::load(zero).unwrap_err().to_string();
+    let msg = stepwise::scenario::Scenario::load(zero)
+        .unwrap_err()
+        .to_string();
     assert!(msg.contains("larger than the limit"), "{msg}");
-    let msg = stepwise::terrain::TerrainSpec::load(zero).unwrap_err().to_string();
+    let msg = stepwise::terrain::TerrainSpec::load(zero)
+        .unwrap_err()
+        .to_string();
     assert!(msg.contains("larger than the limit"), "{msg}");
+}
+
+#[test]
+fn the_legs_together_fixed_point_of_a_level_ramp_is_not_a_gait() {
+    use stepwise::gait::PassiveGait;
+    use stepwise::models::compass_gait::Params;
+    let level = Params {
+        slope: 0.0,
+        ..Params::default()
+    };
+    let msg = PassiveGait::find(&level, &Settings::accurate())
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("degenerate legs-together"), "{msg}");
+    // A gentle but real downhill slope still has its gait (a 14 cm step).
+    let gentle = Params {
+        slope: 0.001,
+        ..Params::default()
+    };
+    let gait = PassiveGait::find(&gentle, &Settings::accurate()).unwrap();
+    assert!(gait.step_length > 0.1, "{}", gait.step_length);
+}
+
+#[test]
+fn a_failed_continuation_names_the_slope_asked_for() {
+    use stepwise::gait::PassiveGait;
+    use stepwise::models::compass_gait::Params;
+    let steep = Params {
+        slope: 1.5,
+        ..Params::default()
+    };
+    let msg = PassiveGait::find(&steep, &Settings::accurate())
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("none found at slope 1.5 rad"), "{msg}");
 }
