@@ -341,7 +341,7 @@ fn interpolant_derivatives_agree_with_finite_differences() {
 }
 
 #[test]
-fn interpolant_passes_through_every_point_and_is_c2_at_knots() {
+fn interpolant_passes_through_every_point_and_is_c1_at_knots() {
     let pts = [
         (0.0, 1.0),
         (0.3, 0.2),
@@ -355,12 +355,10 @@ fn interpolant_passes_through_every_point_and_is_c2_at_knots() {
         assert!((map.cost(s) - c).abs() < 1e-12);
     }
     for &(s, _) in &pts[1..pts.len() - 1] {
-        let (_, d1l, d2l) = map.derivatives(s - 1e-9);
-        let (_, d1r, d2r) = map.derivatives(s + 1e-9);
-        assert!(
-            (d1l - d1r).abs() < 1e-6 && (d2l - d2r).abs() < 1e-5,
-            "at {s}"
-        );
+        // PCHIP is C¹: c'' jumps at the knots.
+        let (_, d1l, _) = map.derivatives(s - 1e-11);
+        let (_, d1r, _) = map.derivatives(s + 1e-11);
+        assert!((d1l - d1r).abs() < 1e-6, "at {s}");
     }
 }
 

@@ -1,69 +1,87 @@
-//! The smooth interpolant of the cost cloud: a natural cubic spline.
+//! The interpolant of the cost cloud: a monotone piecewise cubic Hermite
+//! interpolant (PCHIP; Fritsch & Carlson 1980, with the knot slopes of
+//! Fritsch & Butland 1984 — the ones of MATLAB's `pchip` and SciPy's
+//! `PchipInterpolator`).
 //!
 //! Symbols: knots `s_i` [m] (strictly increasing), values `c_i` [–], knot
-//! second derivatives `m_i = c''(s_i)` [1/m²], interval width
-//! `h_i = s_{i+1} − s_i` [m].
+//! slopes `d_i = c'(s_i)` [1/m], interval width `h_i = s_{i+1} − s_i` [m],
+//! secant `δ_i = (c_{i+1} − c_i)/h_i` [1/m].
 //!
-//! On `[s_i, s_{i+1}]`, with `A = (s_{i+1} − s)/h_i`, `B = 1 − A`:
+//! Knot slopes: `d_i = 0` where the data turn (`δ_{i−1} δ_i ≤ 0`), else the
+//! weighted harmonic mean
+//! `d_i = (w_1 + w_2)/(w_1/δ_{i−1} + w_2/δ_i)`, `w_1 = 2h_i + h_{i−1}`,
+//! `w_2 = h_i + 2h_{i−1}`, which lies between the secants and below
+//! `3·min(|δ_{i−1}|, |δ_i|)`. Ends: the one-sided three-point formula,
+//! set to 0 if its sign differs from `δ`, limited to `3δ` where the data
+//! turn. On every interval both slopes then have the secant's sign (or are
+//! 0) and are at most three times it, the Fritsch–Carlson condition for a
+//! monotone cubic: **`c` stays within `[min(c_i, c_{i+1}), max(c_i,
+//! c_{i+1})]` on `[s_i, s_{i+1}]`** — no overshoot, whatever the spacing.
+//!
+//! On `[s_i, s_{i+1}]`, `t = (s − s_i)/h_i`:
 //!
 //! ```text
-//! c(s)   = A c_i + B c_{i+1} + ((A³ − A) m_i + (B³ − B) m_{i+1}) h_i² / 6
-//! c'(s)  = (c_{i+1} − c_i)/h_i − (3A² − 1) h_i m_i / 6 + (3B² − 1) h_i m_{i+1} / 6
-//! c''(s) = A m_i + B m_{i+1}
+//! c(s)   = (2t³ − 3t² + 1) c_i + (t³ − 2t² + t) h d_i + (−2t³ + 3t²) c_{i+1} + (t³ − t²) h d_{i+1}
+//! c'(s)  = 6(t² − t)(c_i − c_{i+1})/h + (3t² − 4t + 1) d_i + (3t² − 2t) d_{i+1}
+//! c''(s) = (12t − 6)(c_i − c_{i+1})/h² + ((6t − 4) d_i + (6t − 2) d_{i+1})/h
 //! ```
 //!
-//! The `m_i` solve the tridiagonal system of C² continuity with the natural
-//! end conditions `m_0 = m_{n−1} = 0` (Thomas algorithm, `O(n)`; the matrix
-//! is strictly diagonally dominant so no pivoting is needed).
+//! `c` is C¹; `c''` is the exact second derivative inside each interval
+//! and jumps at the knots (there the interval to the right is used).
 //!
 //! Outside `[s_0, s_{n−1}]` the cost is the end value, `c' = c'' = 0`.
 //! Evaluation is a binary search (`O(log n)`) plus a few flops; it never
 //! allocates.
 
-/// Natural cubic spline through strictly increasing knots.
+/// Monotone piecewise cubic Hermite interpolant through strictly increasing
+/// knots.
 #[derive(Debug, Clone)]
-pub(crate) struct NaturalCubic {
+pub(crate) struct Pchip {
     s: Box<[f64]>,
     c: Box<[f64]>,
-    m: Box<[f64]>,
+    d: Box<[f64]>,
 }
 
-impl NaturalCubic {
+/// The one-sided end slope from the two end intervals (`h0`, `delta0` the
+/// end one), shape-preserving (SciPy's `_edge_case`).
+fn end_slope(h0: f64, h1: f64, delta0: f64, delta1: f64) -> f64 {
+    let d = ((2.0 * h0 + h1) * delta0 - h0 * delta1) / (h0 + h1);
+    if d.signum() != delta0.signum() || delta0 == 0.0 {
+        0.0
+    } else if delta0.signum() != delta1.signum() && d.abs() > 3.0 * delta0.abs() {
+        3.0 * delta0
+    } else {
+        d
+    }
+}
+
+impl Pchip {
     /// Build from strictly increasing `s` and matching `c` (both non-empty,
     /// checked by the caller).
     pub(crate) fn new(s: Vec<f64>, c: Vec<f64>) -> Self {
         debug_assert_eq!(s.len(), c.len());
         let n = s.len();
-        let mut m = vec![0.0; n];
-        if n >= 3 {
-            // Forward sweep of the Thomas algorithm. `m` holds the modified
-            // right-hand side, `diag` the modified diagonal.
-            let mut diag = vec![0.0; n];
-            for i in 1..n - 1 {
-                let h0 = s[i] - s[i - 1];
-                let h1 = s[i + 1] - s[i];
-                let rhs = 6.0 * ((c[i + 1] - c[i]) / h1 - (c[i] - c[i - 1]) / h0);
-                let mut d = 2.0 * (h0 + h1);
-                let mut r = rhs;
-                if i > 1 {
-                    let w = h0 / diag[i - 1];
-                    d -= w * h0;
-                    r -= w * m[i - 1];
+        let mut d = vec![0.0; n];
+        if n == 2 {
+            let delta = (c[1] - c[0]) / (s[1] - s[0]);
+            d = vec![delta, delta];
+        } else if n >= 3 {
+            let h = |i: usize| s[i + 1] - s[i];
+            let delta = |i: usize| (c[i + 1] - c[i]) / h(i);
+            for (i, di) in d.iter_mut().enumerate().take(n - 1).skip(1) {
+                let (d0, d1) = (delta(i - 1), delta(i));
+                if d0 * d1 > 0.0 {
+                    let (w1, w2) = (2.0 * h(i) + h(i - 1), h(i) + 2.0 * h(i - 1));
+                    *di = (w1 + w2) / (w1 / d0 + w2 / d1);
                 }
-                diag[i] = d;
-                m[i] = r;
             }
-            // Back substitution (m[n-1] = 0 stays).
-            for i in (1..n - 1).rev() {
-                let h1 = s[i + 1] - s[i];
-                let upper = if i + 1 < n - 1 { h1 * m[i + 1] } else { 0.0 };
-                m[i] = (m[i] - upper) / diag[i];
-            }
+            d[0] = end_slope(h(0), h(1), delta(0), delta(1));
+            d[n - 1] = end_slope(h(n - 2), h(n - 3), delta(n - 2), delta(n - 3));
         }
-        NaturalCubic {
+        Pchip {
             s: s.into_boxed_slice(),
             c: c.into_boxed_slice(),
-            m: m.into_boxed_slice(),
+            d: d.into_boxed_slice(),
         }
     }
 
@@ -97,14 +115,20 @@ impl NaturalCubic {
         let i = j - 1;
         let (s0, s1) = (self.s[i], self.s[i + 1]);
         let (c0, c1) = (self.c[i], self.c[i + 1]);
-        let (m0, m1) = (self.m[i], self.m[i + 1]);
+        let (d0, d1) = (self.d[i], self.d[i + 1]);
         let h = s1 - s0;
-        let a = (s1 - x) / h;
-        let b = 1.0 - a;
-        let value = a * c0 + b * c1 + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * h * h / 6.0;
-        let slope =
-            (c1 - c0) / h - (3.0 * a * a - 1.0) * h * m0 / 6.0 + (3.0 * b * b - 1.0) * h * m1 / 6.0;
-        let curvature = a * m0 + b * m1;
+        let t = ((x - s0) / h).clamp(0.0, 1.0);
+        let (t2, t3) = (t * t, t * t * t);
+        // The value as a convex combination of c0, c1 plus the slope terms
+        // (both basis weights in [0, 1]: no cancellation of large values).
+        let w1 = 3.0 * t2 - 2.0 * t3;
+        let value = (1.0 - w1) * c0 + w1 * c1 + h * ((t3 - 2.0 * t2 + t) * d0 + (t3 - t2) * d1);
+        let jump = c0 - c1;
+        let slope = 6.0 * (t2 - t) * (jump / h)
+            + (3.0 * t2 - 4.0 * t + 1.0) * d0
+            + (3.0 * t2 - 2.0 * t) * d1;
+        let curvature =
+            ((12.0 * t - 6.0) * (jump / h) + (6.0 * t - 4.0) * d0 + (6.0 * t - 2.0) * d1) / h;
         (value, slope, curvature)
     }
 }

@@ -12,7 +12,7 @@
 //! streamed, never held whole).
 
 use super::TerrainError;
-use super::interp::NaturalCubic;
+use super::interp::Pchip;
 use super::local::{self, FitInfo, LocalModelSettings, LocalQuadratic};
 use std::io::{Read, Write};
 use std::path::Path;
@@ -55,7 +55,7 @@ impl Origin<'_> {
 /// ```
 #[derive(Clone, Debug)]
 pub struct TerrainMap {
-    spline: Arc<NaturalCubic>,
+    interpolant: Arc<Pchip>,
 }
 
 impl TerrainMap {
@@ -103,7 +103,7 @@ impl TerrainMap {
         Self::from_records(records, Origin::Csv(name))
     }
 
-    /// Validate, sort, merge duplicates and build the spline.
+    /// Validate, sort, merge duplicates and build the interpolant.
     pub(crate) fn from_records(
         mut records: Vec<(f64, f64, u64)>,
         origin: Origin<'_>,
@@ -164,13 +164,13 @@ impl TerrainMap {
     /// `s` strictly increasing, costs valid, non-empty.
     pub(crate) fn from_sorted_unchecked(s: Vec<f64>, c: Vec<f64>) -> TerrainMap {
         TerrainMap {
-            spline: Arc::new(NaturalCubic::new(s, c)),
+            interpolant: Arc::new(Pchip::new(s, c)),
         }
     }
 
     /// Number of distinct points.
     pub fn len(&self) -> usize {
-        self.spline.s().len()
+        self.interpolant.s().len()
     }
 
     /// Always `false`: an empty map cannot be built.
@@ -180,12 +180,12 @@ impl TerrainMap {
 
     /// Point positions `s_i` [m], strictly increasing.
     pub fn s(&self) -> &[f64] {
-        self.spline.s()
+        self.interpolant.s()
     }
 
     /// Point costs `c_i`, matching [`TerrainMap::s`].
     pub fn costs(&self) -> &[f64] {
-        self.spline.c()
+        self.interpolant.c()
     }
 
     /// `(s_first, s_last)` [m].
@@ -196,7 +196,7 @@ impl TerrainMap {
 
     /// Heap memory held by the map [bytes]: exactly three `f64` per point.
     pub fn heap_bytes(&self) -> usize {
-        self.spline.heap_bytes()
+        self.interpolant.heap_bytes()
     }
 
     /// The points with `lo ≤ s ≤ hi`, borrowed (no copy), `O(log n)`.
@@ -213,7 +213,7 @@ impl TerrainMap {
         (i, j)
     }
 
-    /// A new map from only the points with `lo ≤ s ≤ hi` (its own spline,
+    /// A new map from only the points with `lo ≤ s ≤ hi` (its own interpolant,
     /// constant beyond them). Errors with [`TerrainError::Empty`] when no
     /// point lies in the range.
     pub fn restrict(&self, lo: f64, hi: f64) -> Result<TerrainMap, TerrainError> {
@@ -255,14 +255,14 @@ impl TerrainMap {
     /// Constant beyond the data range; NaN for a NaN `s`.
     #[inline]
     pub fn cost(&self, s: f64) -> f64 {
-        self.spline.eval(s).0
+        self.interpolant.eval(s).0
     }
 
     /// `(c, c', c'')` at `s` [–, 1/m, 1/m²]. `O(log n)`, allocation-free.
     /// Beyond the data range: `(end value, 0, 0)`.
     #[inline]
     pub fn derivatives(&self, s: f64) -> (f64, f64, f64) {
-        self.spline.eval(s)
+        self.interpolant.eval(s)
     }
 
     /// The local quadratic cost model at foothold `p0` [m]

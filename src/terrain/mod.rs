@@ -5,13 +5,13 @@
 //! the ground distance from the start along the slope [m] and `c ≥ 0` is the
 //! cost of stepping there [dimensionless cost units]. From the cloud we build
 //!
-//! * the **true cost** `c(s)`: a natural cubic spline through the points, with
+//! * the **true cost** `c(s)`: a monotone piecewise cubic (PCHIP) through the points, with
 //!   analytic `c'(s)` [1/m] and `c''(s)` [1/m²] ([`TerrainMap::cost`],
 //!   [`TerrainMap::derivatives`]); this is what the planner reports and what
 //!   its line search accepts on;
 //! * **local quadratic models** at a foothold `p0` ([`TerrainMap::local_model`]):
 //!   the paper's eq. 14, a least-squares quadratic with clamped curvature, or
-//!   the clamped second-order expansion of the spline ([`LocalModelKind`]).
+//!   the clamped second-order expansion of the interpolant ([`LocalModelKind`]).
 //!
 //! Sources: CSV files (`s,cost`), TOML generators ([`TerrainSpec`]: flat,
 //! Gaussian patches, soft no-go bands, a seeded rough field and a
