@@ -7,7 +7,7 @@
 //! fell. Prints foothold costs at the largest push survived.
 //!
 //! Every controller is run with the in-step reaction off and on
-//! (`[walk] react_within_step`; only the unified controller reacts, so the
+//! (`[reaction] enabled`; only the unified controller reacts, so the
 //! baselines must come out the same), and the unified controller also with
 //! the recovery guesses off (`[walk] recovery_guesses`), so that each
 //! change's effect shows separately. The scenario's other `[walk]` settings
@@ -19,7 +19,7 @@
 //! ```
 //!
 //! `--grid` the magnitude grid (default 0.25 N·s), `--delay` overrides
-//! `[walk] push_detection_delay`, `--time` the push's time after the impact,
+//! `[reaction] detection_delay`, `--time` the push's time after the impact,
 //! `--noise` sets `[noise] std` (θst, θ̇st, θ̇sw [rad, rad/s], p [m]; seed:
 //! the scenario's), `--controller` runs that controller only.
 

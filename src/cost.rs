@@ -406,7 +406,8 @@ pub const FOOTHOLD_INDEX: usize = 3;
 ///
 /// The quadratic costs carry a factor ½ (`½ q_θ (θst − θst_ref)² + …`), the usual convention,
 /// so the Hessian of a term is its weight.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct WalkingCostSettings {
     /// Stage weight on the stance-angle deviation `θst − θst_ref` [1/rad²]. Default 10.0.
     pub q_theta_st: f64,

@@ -231,7 +231,7 @@ impl Walker {
     /// use it as the PD reference. Steps then use `settings`.
     pub fn new(params: Params, bounds: ControlBounds, settings: Settings) -> Result<Walker, Error> {
         let model = CompassGait::new(params, bounds)?;
-        validate_settings(&settings)?;
+        settings.validate()?;
         let accurate = Settings::accurate();
         let gait = PassiveGait::find(&params, &accurate)?;
         let reference = passive_reference(&model, &gait, &accurate);
@@ -265,7 +265,7 @@ impl Walker {
 
     /// The same walker with other integrator settings.
     pub fn with_settings(&self, settings: Settings) -> Result<Walker, Error> {
-        validate_settings(&settings)?;
+        settings.validate()?;
         Ok(Walker {
             settings,
             ..self.clone()
@@ -305,29 +305,4 @@ impl Walker {
         }
         self.model.check_controls(u)
     }
-}
-
-fn validate_settings(s: &Settings) -> Result<(), Error> {
-    for (field, value) in [
-        ("rtol", s.rtol),
-        ("atol", s.atol),
-        ("h_max", s.h_max),
-        ("t_max", s.t_max),
-    ] {
-        if !(value.is_finite() && value > 0.0) {
-            return Err(Error::InvalidParameter {
-                field,
-                value,
-                reason: "must be a finite number > 0",
-            });
-        }
-    }
-    if s.max_steps == 0 {
-        return Err(Error::InvalidParameter {
-            field: "max_steps",
-            value: 0.0,
-            reason: "must be ≥ 1",
-        });
-    }
-    Ok(())
 }

@@ -106,6 +106,33 @@ impl Settings {
             ..Settings::accurate()
         }
     }
+
+    /// Check each tolerance, step and time limit is finite and > 0 and
+    /// `max_steps ≥ 1`; the error names the field.
+    pub fn validate(&self) -> Result<(), crate::error::Error> {
+        for (field, value) in [
+            ("rtol", self.rtol),
+            ("atol", self.atol),
+            ("h_max", self.h_max),
+            ("t_max", self.t_max),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(crate::error::Error::InvalidParameter {
+                    field,
+                    value,
+                    reason: "must be a finite number > 0",
+                });
+            }
+        }
+        if self.max_steps == 0 {
+            return Err(crate::error::Error::InvalidParameter {
+                field: "max_steps",
+                value: 0.0,
+                reason: "must be ≥ 1",
+            });
+        }
+        Ok(())
+    }
 }
 
 /// A state the integrator can advance: a vector space over a [`Real`] with
@@ -222,6 +249,33 @@ pub struct StepRecord<Y> {
     pub t1: f64,
     pub y1: Y,
     pub f1: Y,
+}
+
+impl<Y: OdeState<T = f64>> StepRecord<Y> {
+    /// The step's cubic Hermite interpolant at `s ∈ [0, 1]` (the dense
+    /// output of every consumer: trajectory samples, quadratures, margins).
+    pub fn interpolate(&self, s: f64) -> Y {
+        self.interpolate_with_rate(s).0
+    }
+
+    /// The cubic Hermite interpolant at `s ∈ [0, 1]` and its time derivative.
+    pub fn interpolate_with_rate(&self, s: f64) -> (Y, Y) {
+        let h = self.t1 - self.t0;
+        let (s2, s3) = (s * s, s * s * s);
+        let mut y = Y::zero();
+        y.axpy(2.0 * s3 - 3.0 * s2 + 1.0, &self.y0);
+        y.axpy(h * (s3 - 2.0 * s2 + s), &self.f0);
+        y.axpy(-2.0 * s3 + 3.0 * s2, &self.y1);
+        y.axpy(h * (s3 - s2), &self.f1);
+        let mut y_dot = Y::zero();
+        if h > 0.0 {
+            y_dot.axpy((6.0 * s2 - 6.0 * s) / h, &self.y0);
+            y_dot.axpy(3.0 * s2 - 4.0 * s + 1.0, &self.f0);
+            y_dot.axpy((-6.0 * s2 + 6.0 * s) / h, &self.y1);
+            y_dot.axpy(3.0 * s2 - 2.0 * s, &self.f1);
+        }
+        (y, y_dot)
+    }
 }
 
 /// An embedded explicit Runge–Kutta pair with `S` stages, the last of which

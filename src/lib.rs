@@ -41,7 +41,6 @@
 // would take them for links.
 #![allow(rustdoc::broken_intra_doc_links)]
 
-pub mod baseline;
 pub mod cost;
 pub mod error;
 pub mod gait;

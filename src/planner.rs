@@ -31,7 +31,8 @@ use crate::viability::{HardMargins, MarginTracker, Penalty};
 use nalgebra::SMatrix;
 
 /// How the planner simulates and linearises one step.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct PlannerSettings {
     /// Integrator settings of the planner's model. Default [`Settings::fast`]
     /// (DOP853 at rtol = atol = 1e-7: next section state to ~1e-8).
@@ -78,6 +79,78 @@ impl Default for PlannerSettings {
     }
 }
 
+impl PlannerSettings {
+    /// Check the margins and the weight: each finite and in `[0, max]`
+    /// (0.5 rad, 2 rad/s, 10⁶), each soft margin at least its hard one.
+    /// The integrator settings are checked where the walker takes them
+    /// ([`Walker::with_settings`]).
+    pub fn validate(&self) -> Result<(), Error> {
+        for (field, value, max, reason) in [
+            (
+                "clearance_margin",
+                self.clearance_margin,
+                0.5,
+                "must be in [0, 0.5] rad",
+            ),
+            (
+                "stance_speed_margin",
+                self.stance_speed_margin,
+                2.0,
+                "must be in [0, 2] rad/s",
+            ),
+            (
+                "clearance_soft_margin",
+                self.clearance_soft_margin,
+                0.5,
+                "must be in [0, 0.5] rad",
+            ),
+            (
+                "stance_speed_soft_margin",
+                self.stance_speed_soft_margin,
+                2.0,
+                "must be in [0, 2] rad/s",
+            ),
+            (
+                "viability_weight",
+                self.viability_weight,
+                1e6,
+                "must be in [0, 1e6]",
+            ),
+        ] {
+            if !(value.is_finite() && (0.0..=max).contains(&value)) {
+                return Err(Error::InvalidParameter {
+                    field,
+                    value,
+                    reason,
+                });
+            }
+        }
+        for (field, value, hard, reason) in [
+            (
+                "clearance_soft_margin",
+                self.clearance_soft_margin,
+                self.clearance_margin,
+                "must be at least its hard margin, clearance_margin",
+            ),
+            (
+                "stance_speed_soft_margin",
+                self.stance_speed_soft_margin,
+                self.stance_speed_margin,
+                "must be at least its hard margin, stance_speed_margin",
+            ),
+        ] {
+            if value < hard {
+                return Err(Error::InvalidParameter {
+                    field,
+                    value,
+                    reason,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The planner's model of the walker.
 #[derive(Clone, Debug)]
 pub struct WalkerDynamics {
@@ -94,39 +167,7 @@ impl WalkerDynamics {
     /// The walker with the planner's integrator settings. `Err` for invalid
     /// integrator settings.
     pub fn new(walker: &Walker, settings: &PlannerSettings) -> Result<WalkerDynamics, Error> {
-        for (field, value) in [
-            ("clearance_margin", settings.clearance_margin),
-            ("stance_speed_margin", settings.stance_speed_margin),
-            ("viability_weight", settings.viability_weight),
-        ] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(Error::InvalidParameter {
-                    field,
-                    value,
-                    reason: "must be finite and >= 0",
-                });
-            }
-        }
-        for (field, value, hard) in [
-            (
-                "clearance_soft_margin",
-                settings.clearance_soft_margin,
-                settings.clearance_margin,
-            ),
-            (
-                "stance_speed_soft_margin",
-                settings.stance_speed_soft_margin,
-                settings.stance_speed_margin,
-            ),
-        ] {
-            if !(value.is_finite() && value >= hard) {
-                return Err(Error::InvalidParameter {
-                    field,
-                    value,
-                    reason: "must be finite and >= its hard margin",
-                });
-            }
-        }
+        settings.validate()?;
         let walker = walker.with_settings(settings.integrator)?;
         let (lower, upper) = walker.model().bounds().vectors();
         let slope = walker.model().params().slope;

@@ -11,17 +11,15 @@
 //! The embedded scenarios ([`DEFAULT`], [`PAPER`]) are `scenarios/*.toml`.
 //! See `docs/mpc.md` for the format with every key, unit and default.
 
-use crate::baseline::FootholdsFirstSettings;
 use crate::cost::WalkingCostSettings;
 use crate::error::Error;
 use crate::gait::Walker;
-use crate::ilqr::{Settings as SolverSettings, Tail};
+use crate::ilqr::Settings as SolverSettings;
 use crate::integrate::Settings;
-use crate::linearize::Linearizer;
 use crate::models::compass_gait::{ControlBounds, Params};
 use crate::mpc::{
-    Disturbances, MpcSettings, PlanFrom, Plant, Push, ReactionSettings, SensorNoise, Slip,
-    TerrainGround, WalkSetup,
+    Disturbances, FootholdsFirstSettings, MpcSettings, Plant, Push, ReactionSettings, SensorNoise,
+    Slip, TerrainGround, WalkSetup, start_state,
 };
 use crate::planner::PlannerSettings;
 use crate::terrain::{LocalModelSettings, PerceptionWindow, TerrainError, TerrainSpec};
@@ -70,62 +68,6 @@ pub enum ScenarioError {
     Model { file: String, source: Error },
 }
 
-/// `[walk]`: the receding-horizon loop.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct WalkSpec {
-    /// Steps to walk. Default 30.
-    pub steps: usize,
-    /// Look-ahead N [steps]. Default 10.
-    pub horizon: usize,
-    /// `"zero"` (passive) or `"repeat_last"`. Default `"zero"`.
-    pub tail: TailName,
-    /// `"measured"` or `"predicted"`. Default `"measured"`.
-    pub plan_from: PlanFrom,
-    /// Trajectory sampling rate [Hz]. Default 60.
-    pub frame_rate: f64,
-    /// Recovery tolerance [rad, rad/s]. Default 0.02.
-    pub recovery_tolerance: f64,
-    /// The unified controller re-chooses its gains within a pushed step.
-    /// Default: [`ReactionSettings::default`]'s `enabled`.
-    pub react_within_step: bool,
-    /// From the push to the moment the new gains act [s], in [0, 1]. Default 0.02.
-    pub push_detection_delay: f64,
-    /// Candidate gains evaluated per reaction, in 1..=10000. Default 60.
-    pub reaction_evaluations: usize,
-    /// Extra iLQR starts when every other guess falls at a touchdown. Default true.
-    pub recovery_guesses: bool,
-    /// Gain of the model-error estimate (offset-free MPC), in [0, 1]. Default 0 (off).
-    pub model_error_gain: f64,
-}
-
-impl Default for WalkSpec {
-    fn default() -> Self {
-        let m = MpcSettings::default();
-        WalkSpec {
-            steps: m.steps,
-            horizon: m.horizon,
-            tail: TailName::Zero,
-            plan_from: m.plan_from,
-            frame_rate: m.frame_rate,
-            recovery_tolerance: m.recovery_tolerance,
-            react_within_step: m.reaction.enabled,
-            push_detection_delay: m.reaction.detection_delay,
-            reaction_evaluations: m.reaction.max_evaluations,
-            recovery_guesses: m.reaction.recovery_guesses,
-            model_error_gain: m.model_error_gain,
-        }
-    }
-}
-
-/// How the shifted plan's last stage is filled.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum TailName {
-    Zero,
-    RepeatLast,
-}
-
 /// `[start]`: the initial state.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -133,6 +75,7 @@ pub struct StartSpec {
     /// Where the first stance foot stands [m]. Default 0.
     pub first_foothold: f64,
     /// Offset from the passive gait's `[θst, θ̇st, θ̇sw]` [rad, rad/s, rad/s]. Default 0.
+    #[serde(deserialize_with = "exactly")]
     pub offset: [f64; 3],
 }
 
@@ -145,114 +88,39 @@ impl Default for StartSpec {
     }
 }
 
-/// `[planner]`.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct PlannerSpec {
-    /// `"analytic"`, `"forward_difference"`, `"central_difference"`, `"dual"`. Default analytic.
-    pub linearizer: Linearizer,
-    /// Planner integrator. Default [`Settings::fast`] (DOP853, rtol = atol = 1e-7).
-    pub integrator: Settings,
-    /// Smallest mid-stance clearance of a planned step [rad]. Default 0.01.
-    pub clearance_margin: f64,
-    /// Smallest forward rate of a planned stance leg behind the vertical
-    /// [rad/s]. Default 0.2.
-    pub stance_speed_margin: f64,
-    /// Clearance where the viability penalty starts [rad]. Default 0.05.
-    pub clearance_soft_margin: f64,
-    /// Stance speed where the viability penalty starts [rad/s]. Default 0.35.
-    pub stance_speed_soft_margin: f64,
-    /// Weight of the viability penalty [–]. Default 10.
-    pub viability_weight: f64,
-}
-
-impl Default for PlannerSpec {
-    fn default() -> Self {
-        let p = PlannerSettings::default();
-        PlannerSpec {
-            linearizer: p.linearizer,
-            integrator: p.integrator,
-            clearance_margin: p.clearance_margin,
-            stance_speed_margin: p.stance_speed_margin,
-            clearance_soft_margin: p.clearance_soft_margin,
-            stance_speed_soft_margin: p.stance_speed_soft_margin,
-            viability_weight: p.viability_weight,
-        }
-    }
-}
-
-/// `[solver]`: the iLQR settings most worth changing (others at defaults).
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct SolverSpec {
-    pub max_iterations: usize,
-    pub cost_tolerance: f64,
-    pub gradient_tolerance: f64,
-    pub expected_reduction_tolerance: f64,
-    pub mu_init: f64,
-    pub mu_max: f64,
-    pub step_min: f64,
-}
-
-impl Default for SolverSpec {
-    fn default() -> Self {
-        let s = SolverSettings::default();
-        SolverSpec {
-            max_iterations: s.max_iterations,
-            cost_tolerance: s.cost_tolerance,
-            gradient_tolerance: s.gradient_tolerance,
-            expected_reduction_tolerance: s.expected_reduction_tolerance,
-            mu_init: s.mu_init,
-            mu_max: s.mu_max,
-            step_min: s.step_min,
-        }
-    }
-}
-
-/// `[cost]`: the walking cost's weights (see `docs/planner.md`).
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct CostSpec {
-    pub q_theta_st: f64,
-    pub q_theta_dot_st: f64,
-    pub q_theta_dot_sw: f64,
-    pub r_impulse: f64,
-    pub r_kp: f64,
-    pub r_kd: f64,
-    pub w_terrain: f64,
-    pub final_weight: f64,
-    pub terrain_curvature_floor: f64,
-}
-
-impl Default for CostSpec {
-    fn default() -> Self {
-        let c = WalkingCostSettings::default();
-        CostSpec {
-            q_theta_st: c.q_theta_st,
-            q_theta_dot_st: c.q_theta_dot_st,
-            q_theta_dot_sw: c.q_theta_dot_sw,
-            r_impulse: c.r_impulse,
-            r_kp: c.r_kp,
-            r_kd: c.r_kd,
-            w_terrain: c.w_terrain,
-            final_weight: c.final_weight,
-            terrain_curvature_floor: c.terrain_curvature_floor,
-        }
-    }
-}
-
-/// `[plant]`: the simulated robot. Unset parameters are the model's.
+/// `[plant]`: the simulated robot, as overrides of `[model]`: a parameter
+/// left out is the model's (so the table cannot be the model's own type).
 #[derive(Clone, Debug, Deserialize, PartialEq, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlantSpec {
+    /// Leg mass [kg].
     pub m: Option<f64>,
+    /// Hip mass [kg].
     pub mh: Option<f64>,
+    /// Leg length [m].
     pub l: Option<f64>,
+    /// Hip to leg mass [m].
     pub b: Option<f64>,
+    /// Gravity [m/s²].
     pub g: Option<f64>,
+    /// Ramp slope [rad].
     pub slope: Option<f64>,
-    /// Plant integrator. Default rtol = atol = 1e-12.
+    /// Plant integrator. Default [`Settings::accurate`] (rtol = atol = 1e-12).
     pub integrator: Option<Settings>,
+}
+
+impl PlantSpec {
+    /// The plant's parameters: `model`'s with these overrides.
+    pub fn params(&self, model: &Params) -> Params {
+        Params {
+            m: self.m.unwrap_or(model.m),
+            mh: self.mh.unwrap_or(model.mh),
+            l: self.l.unwrap_or(model.l),
+            b: self.b.unwrap_or(model.b),
+            g: self.g.unwrap_or(model.g),
+            slope: self.slope.unwrap_or(model.slope),
+        }
+    }
 }
 
 /// `[noise]`: Gaussian sensor noise (seeded by the scenario's `seed`).
@@ -260,6 +128,7 @@ pub struct PlantSpec {
 #[serde(deny_unknown_fields)]
 pub struct NoiseSpec {
     /// Standard deviations of `[θst, θ̇st, θ̇sw, p]` [rad, rad/s, rad/s, m].
+    #[serde(deserialize_with = "exactly")]
     pub std: [f64; 4],
 }
 
@@ -283,8 +152,13 @@ pub struct ScenarioSpec {
     /// Seed of every random choice (sensor noise). Default 0.
     #[serde(default)]
     pub seed: u64,
+    /// The loop's own keys ([`MpcSettings`]); its nested settings are the
+    /// `[reaction]`, `[solver]`, `[planner]` and `[cost]` tables below
+    /// (assembled in [`Scenario::setup`]'s `settings`).
     #[serde(default)]
-    pub walk: WalkSpec,
+    pub walk: MpcSettings,
+    #[serde(default)]
+    pub reaction: ReactionSettings,
     #[serde(default)]
     pub start: StartSpec,
     /// Model parameters (Drake's defaults).
@@ -293,11 +167,11 @@ pub struct ScenarioSpec {
     #[serde(default)]
     pub bounds: ControlBounds,
     #[serde(default)]
-    pub cost: CostSpec,
+    pub cost: WalkingCostSettings,
     #[serde(default)]
-    pub planner: PlannerSpec,
+    pub planner: PlannerSettings,
     #[serde(default)]
-    pub solver: SolverSpec,
+    pub solver: SolverSettings,
     /// The terrain cost map (terrain module's spec, with `[[terrain.updates]]`).
     #[serde(default)]
     pub terrain: TerrainSpec,
@@ -331,6 +205,42 @@ pub struct LocalModelToml {
 
 fn default_name() -> String {
     "scenario".into()
+}
+
+/// A fixed-size array that must have exactly `N` entries (serde's own
+/// would silently drop extra ones).
+fn exactly<'de, D: serde::Deserializer<'de>, const N: usize>(d: D) -> Result<[f64; N], D::Error> {
+    let v = Vec::<f64>::deserialize(d)?;
+    let found = v.len();
+    v.try_into()
+        .map_err(|_| serde::de::Error::custom(format!("expected {N} numbers, found {found}")))
+}
+
+/// Tables of the file that must be tables (serde would also read a
+/// struct from an array: `walk = [1, 2]` as `steps = 1, horizon = 2`).
+const TABLES: [&str; 13] = [
+    "walk",
+    "reaction",
+    "start",
+    "model",
+    "bounds",
+    "cost",
+    "planner",
+    "solver",
+    "terrain",
+    "perception",
+    "local_model",
+    "plant",
+    "noise",
+];
+
+/// A number as an error shows it: exponent notation when very large or small.
+fn show(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
 }
 
 /// A scenario ready to walk.
@@ -449,6 +359,18 @@ impl Scenario {
     /// Parse, check and build. `file` names the source in errors; relative
     /// paths resolve against `base_dir`.
     pub fn from_str(text: &str, file: &str, base_dir: &Path) -> Result<Scenario, ScenarioError> {
+        if let Ok(doc) = text.parse::<toml::Table>() {
+            for key in TABLES {
+                if doc.get(key).is_some_and(|v| !v.is_table()) {
+                    return Err(ScenarioError::Parse {
+                        file: file.into(),
+                        line: locate(text, key),
+                        key: Some(key.into()),
+                        message: "must be a table".into(),
+                    });
+                }
+            }
+        }
         let spec: ScenarioSpec = toml::from_str(text).map_err(|e| {
             let (line, key) = match e.span() {
                 Some(sp) => {
@@ -471,209 +393,58 @@ impl Scenario {
             value,
             reason: reason.into(),
         };
-        // Named keys for library errors that carry a field name.
+        // Library errors name the field relative to its table.
         let from_error = |table: &str, e: Error| match e {
             Error::InvalidParameter {
                 field,
                 value,
                 reason,
-            } => {
-                let key = if table.is_empty() {
-                    field.to_string()
-                } else {
-                    format!("{table}.{field}")
-                };
-                invalid(&key, value.to_string(), reason)
-            }
+            } => invalid(&format!("{table}.{field}"), show(value), reason),
             other => ScenarioError::Model {
                 file: file.into(),
                 source: other,
             },
         };
-        let w = &spec.walk;
-        if w.horizon == 0 {
-            return Err(invalid(
-                "walk.horizon",
-                "0".into(),
-                "must be at least 1 step",
-            ));
-        }
-        if w.horizon > 100 {
-            return Err(invalid(
-                "walk.horizon",
-                w.horizon.to_string(),
-                "absurd: at most 100 steps of look-ahead",
-            ));
-        }
-        for (key, value, max, unit) in [
-            (
-                "planner.clearance_margin",
-                spec.planner.clearance_margin,
-                0.5,
-                " rad",
-            ),
-            (
-                "planner.stance_speed_margin",
-                spec.planner.stance_speed_margin,
-                2.0,
-                " rad/s",
-            ),
-            (
-                "planner.clearance_soft_margin",
-                spec.planner.clearance_soft_margin,
-                0.5,
-                " rad",
-            ),
-            (
-                "planner.stance_speed_soft_margin",
-                spec.planner.stance_speed_soft_margin,
-                2.0,
-                " rad/s",
-            ),
-            (
-                "planner.viability_weight",
-                spec.planner.viability_weight,
-                1e6,
-                "",
-            ),
-        ] {
-            if !(value.is_finite() && (0.0..=max).contains(&value)) {
-                return Err(invalid(
-                    key,
-                    value.to_string(),
-                    &format!("must be in [0, {max}]{unit}"),
-                ));
-            }
-        }
-        for (key, soft, hard_key, hard) in [
-            (
-                "planner.clearance_soft_margin",
-                spec.planner.clearance_soft_margin,
-                "planner.clearance_margin",
-                spec.planner.clearance_margin,
-            ),
-            (
-                "planner.stance_speed_soft_margin",
-                spec.planner.stance_speed_soft_margin,
-                "planner.stance_speed_margin",
-                spec.planner.stance_speed_margin,
-            ),
-        ] {
-            if soft < hard {
-                return Err(invalid(
-                    key,
-                    soft.to_string(),
-                    &format!("must be at least {hard_key} ({hard})"),
-                ));
-            }
-        }
-        if w.steps == 0 || w.steps > 10_000 {
-            return Err(invalid(
-                "walk.steps",
-                w.steps.to_string(),
-                "must be in 1..=10000",
-            ));
-        }
-        spec.model.validate().map_err(|e| from_error("model", e))?;
-        let cost = WalkingCostSettings {
-            q_theta_st: spec.cost.q_theta_st,
-            q_theta_dot_st: spec.cost.q_theta_dot_st,
-            q_theta_dot_sw: spec.cost.q_theta_dot_sw,
-            r_impulse: spec.cost.r_impulse,
-            r_kp: spec.cost.r_kp,
-            r_kd: spec.cost.r_kd,
-            w_terrain: spec.cost.w_terrain,
-            final_weight: spec.cost.final_weight,
-            terrain_curvature_floor: spec.cost.terrain_curvature_floor,
-        };
-        cost.validate().map_err(|e| from_error("cost", e))?;
-        let sv = &spec.solver;
-        let solver = SolverSettings {
-            max_iterations: sv.max_iterations,
-            cost_tolerance: sv.cost_tolerance,
-            gradient_tolerance: sv.gradient_tolerance,
-            expected_reduction_tolerance: sv.expected_reduction_tolerance,
-            mu_init: sv.mu_init,
-            mu_max: sv.mu_max,
-            step_min: sv.step_min,
-            ..SolverSettings::default()
-        };
-        solver
+        spec.reaction
+            .validate()
+            .map_err(|e| from_error("reaction", e))?;
+        spec.solver
             .validate()
             .map_err(|e| from_error("solver", e.into()))?;
+        spec.planner
+            .validate()
+            .map_err(|e| from_error("planner", e))?;
+        spec.planner
+            .integrator
+            .validate()
+            .map_err(|e| from_error("planner.integrator", e))?;
+        spec.cost.validate().map_err(|e| from_error("cost", e))?;
         let settings = MpcSettings {
-            horizon: w.horizon,
-            steps: w.steps,
-            tail: match w.tail {
-                TailName::Zero => Tail::Zero,
-                TailName::RepeatLast => Tail::RepeatLast,
-            },
-            plan_from: w.plan_from,
-            solver,
-            planner: PlannerSettings {
-                integrator: spec.planner.integrator,
-                linearizer: spec.planner.linearizer,
-                clearance_margin: spec.planner.clearance_margin,
-                stance_speed_margin: spec.planner.stance_speed_margin,
-                clearance_soft_margin: spec.planner.clearance_soft_margin,
-                stance_speed_soft_margin: spec.planner.stance_speed_soft_margin,
-                viability_weight: spec.planner.viability_weight,
-            },
-            cost,
-            frame_rate: w.frame_rate,
-            recovery_tolerance: w.recovery_tolerance,
-            reaction: ReactionSettings {
-                enabled: w.react_within_step,
-                detection_delay: w.push_detection_delay,
-                max_evaluations: w.reaction_evaluations,
-                recovery_guesses: w.recovery_guesses,
-            },
-            model_error_gain: w.model_error_gain,
+            solver: spec.solver,
+            planner: spec.planner,
+            cost: spec.cost,
+            reaction: spec.reaction,
+            ..spec.walk
         };
         settings.validate().map_err(|e| from_error("walk", e))?;
+        spec.model.validate().map_err(|e| from_error("model", e))?;
+        spec.bounds
+            .validate()
+            .map_err(|e| from_error("bounds", e))?;
         for (i, p) in spec.pushes.iter().enumerate() {
-            if !(p.time.is_finite() && (0.0..=3.0).contains(&p.time)) {
-                return Err(invalid(
-                    &format!("pushes[{i}].time"),
-                    p.time.to_string(),
-                    "must be in [0, 3] s",
-                ));
-            }
-            if !(p.impulse.is_finite() && p.impulse.abs() <= 1000.0) {
-                return Err(invalid(
-                    &format!("pushes[{i}].impulse"),
-                    p.impulse.to_string(),
-                    "must be within ±1000 N·s",
-                ));
-            }
-            if !(p.vertical.is_finite() && p.vertical.abs() <= 1000.0) {
-                return Err(invalid(
-                    &format!("pushes[{i}].vertical"),
-                    p.vertical.to_string(),
-                    "must be within ±1000 N·s",
-                ));
-            }
+            p.validate()
+                .map_err(|e| from_error(&format!("pushes[{i}]"), e))?;
         }
-        for (i, s) in spec.slips.iter().enumerate() {
-            if !(s.distance.is_finite() && s.distance.abs() <= 1.0) {
-                return Err(invalid(
-                    &format!("slips[{i}].distance"),
-                    s.distance.to_string(),
-                    "must be within ±1 m",
-                ));
-            }
+        for (i, sl) in spec.slips.iter().enumerate() {
+            sl.validate()
+                .map_err(|e| from_error(&format!("slips[{i}]"), e))?;
         }
-        if let Some(n) = &spec.noise
-            && let Some(v) = n
-                .std
-                .iter()
-                .find(|v| !(v.is_finite() && **v >= 0.0 && **v <= 1.0))
-        {
-            return Err(invalid(
-                "noise.std",
-                v.to_string(),
-                "each must be in [0, 1]",
-            ));
+        let noise = spec.noise.as_ref().map(|n| SensorNoise {
+            seed: spec.seed,
+            std: n.std,
+        });
+        if let Some(n) = &noise {
+            n.validate().map_err(|e| from_error("noise", e))?;
         }
         if let Some(p) = &spec.perception {
             p.validate().map_err(|e| ScenarioError::Terrain {
@@ -685,6 +456,17 @@ impl Scenario {
             .footholds_first
             .validate()
             .map_err(|e| from_error("baselines.footholds_first", e))?;
+        let start = &spec.start;
+        if !start.first_foothold.is_finite() {
+            return Err(invalid(
+                "start.first_foothold",
+                show(start.first_foothold),
+                "must be finite",
+            ));
+        }
+        if let Some(v) = start.offset.iter().find(|v| !v.is_finite()) {
+            return Err(invalid("start.offset", show(*v), "must be finite"));
+        }
 
         // Build: walker (passive gait), plant, terrain.
         let walker = Walker::new(spec.model, spec.bounds, Settings::accurate()).map_err(|e| {
@@ -693,16 +475,7 @@ impl Scenario {
                 source: e,
             }
         })?;
-        let ps = &spec.plant;
-        let m = spec.model;
-        let plant_params = Params {
-            m: ps.m.unwrap_or(m.m),
-            mh: ps.mh.unwrap_or(m.mh),
-            l: ps.l.unwrap_or(m.l),
-            b: ps.b.unwrap_or(m.b),
-            g: ps.g.unwrap_or(m.g),
-            slope: ps.slope.unwrap_or(m.slope),
-        };
+        let plant_params = spec.plant.params(&spec.model);
         plant_params
             .validate()
             .map_err(|e| from_error("plant", e))?;
@@ -710,7 +483,7 @@ impl Scenario {
             plant_params,
             spec.bounds,
             &walker,
-            ps.integrator.unwrap_or_else(Settings::accurate),
+            spec.plant.integrator.unwrap_or_else(Settings::accurate),
         )
         .map_err(|e| from_error("plant.integrator", e))?;
         let lm = spec.local_model.clone();
@@ -756,24 +529,21 @@ impl Scenario {
                 source: e,
             }
         })?;
-        let mut x0 = crate::mpc::start_state(&walker, spec.start.first_foothold);
+        let mut x0 = start_state(&walker, start.first_foothold);
         for i in 0..3 {
-            x0[i] += spec.start.offset[i];
+            x0[i] += start.offset[i];
         }
-        if !x0.iter().all(|v| v.is_finite()) {
+        if let Some(v) = x0.iter().find(|v| !v.is_finite()) {
             return Err(invalid(
                 "start.offset",
-                format!("{:?}", spec.start.offset),
-                "must be finite",
+                show(*v),
+                "gives a start state that is not finite",
             ));
         }
         let disturbances = Disturbances {
             pushes: spec.pushes.clone(),
             slips: spec.slips.clone(),
-            noise: spec.noise.as_ref().map(|n| SensorNoise {
-                seed: spec.seed,
-                std: n.std,
-            }),
+            noise,
         };
         let footholds_first = spec.baselines.footholds_first;
         Ok(Scenario {

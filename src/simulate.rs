@@ -86,7 +86,7 @@ pub fn simulate(
         let mut record = |r: &StepRecord<State>| {
             while (next_sample as f64) * dt < t_start + r.t1 {
                 let t = next_sample as f64 * dt;
-                let q = hermite(r, t - t_start);
+                let q = at_time(r, t - t_start);
                 sim.samples.push(Sample {
                     t,
                     step: n,
@@ -136,16 +136,11 @@ pub fn simulate(
     Ok(sim)
 }
 
-/// Cubic Hermite interpolation inside one accepted integration step.
-fn hermite(r: &StepRecord<State>, t: f64) -> State {
+/// The step's interpolant at time `t` [s] inside it (clamped to the step).
+fn at_time(r: &StepRecord<State>, t: f64) -> State {
     let h = r.t1 - r.t0;
     if h <= 0.0 {
         return r.y1;
     }
-    let s = ((t - r.t0) / h).clamp(0.0, 1.0);
-    let (s2, s3) = (s * s, s * s * s);
-    r.y0 * (2.0 * s3 - 3.0 * s2 + 1.0)
-        + r.f0 * (h * (s3 - 2.0 * s2 + s))
-        + r.y1 * (-2.0 * s3 + 3.0 * s2)
-        + r.f1 * (h * (s3 - s2))
+    r.interpolate(((t - r.t0) / h).clamp(0.0, 1.0))
 }

@@ -38,7 +38,7 @@
 //! Located exactly, the margins catch a brief dip of the witness that the
 //! planner's fast integrator steps over (measured, `docs/planner.md`).
 
-use crate::integrate::{OdeState, StepRecord};
+use crate::integrate::StepRecord;
 use crate::linearize::Sensitivity;
 use crate::models::compass_gait::State;
 use nalgebra::SVector;
@@ -185,7 +185,7 @@ impl MarginTracker {
             (&mut self.stance_speed, Phase::stance_speed()),
         ] {
             tracker.scan(&phase, r, |_, s| Margin {
-                value: phase.grad_v.dot(&hermite(r, s).0),
+                value: phase.grad_v.dot(&r.interpolate(s)),
                 m_x: SVector::zeros(),
                 m_u: SVector::zeros(),
             });
@@ -200,7 +200,7 @@ impl MarginTracker {
             (&mut self.stance_speed, Phase::stance_speed()),
         ] {
             tracker.scan(&phase, &primary, |point, s| {
-                let (y, y_dot) = hermite(r, s);
+                let (y, y_dot) = r.interpolate_with_rate(s);
                 // dm/dz = ∇v·S (+ (∇v·q̇) ∂t_e at the end event,
                 // ∂t_e = −(∇e·S)/(∇e·q̇)).
                 let w = match point {
@@ -245,7 +245,7 @@ fn crossing(r: &StepRecord<State>, e: impl Fn(&State) -> f64) -> Option<f64> {
     let (mut lo, mut hi) = (0.0, 1.0);
     let mut s = e0 / (e0 - e1);
     for _ in 0..60 {
-        let (q, q_dot) = hermite(r, s);
+        let (q, q_dot) = r.interpolate_with_rate(s);
         let g = e(&q);
         if g < 0.0 {
             lo = s;
@@ -294,26 +294,6 @@ fn minima(r: &StepRecord<State>, grad_v: &State) -> impl Iterator<Item = f64> {
         .into_iter()
         .flatten()
         .filter(move |&s| (0.0..=1.0).contains(&s) && 2.0 * a * s + b > 0.0)
-}
-
-/// The cubic Hermite interpolant of an accepted step at `s ∈ [0, 1]` and its
-/// time derivative.
-fn hermite<Y: OdeState<T = f64>>(r: &StepRecord<Y>, s: f64) -> (Y, Y) {
-    let h = r.t1 - r.t0;
-    let (s2, s3) = (s * s, s * s * s);
-    let mut y = Y::zero();
-    y.axpy(2.0 * s3 - 3.0 * s2 + 1.0, &r.y0);
-    y.axpy(h * (s3 - 2.0 * s2 + s), &r.f0);
-    y.axpy(-2.0 * s3 + 3.0 * s2, &r.y1);
-    y.axpy(h * (s3 - s2), &r.f1);
-    let mut y_dot = Y::zero();
-    if h > 0.0 {
-        y_dot.axpy((6.0 * s2 - 6.0 * s) / h, &r.y0);
-        y_dot.axpy(3.0 * s2 - 4.0 * s + 1.0, &r.f0);
-        y_dot.axpy((-6.0 * s2 + 6.0 * s) / h, &r.y1);
-        y_dot.axpy(3.0 * s2 - 2.0 * s, &r.f1);
-    }
-    (y, y_dot)
 }
 
 /// The soft part: `½ w ((s − m)/(s − h))²` for each margin `m` below its

@@ -6,8 +6,8 @@ use stepwise::cost::{Flat, GaussianBump, WalkingCost, WalkingCostSettings};
 use stepwise::ilqr::{Solver, Status, Tail};
 use stepwise::models::compass_gait::Params;
 use stepwise::mpc::{
-    ControllerKind, Ground, MpcSettings, Plant, Push, SensorNoise, Slip, Static, Walk, WalkOutcome,
-    WalkSetup, deviation, open_loop_plan, walk,
+    Controller, ControllerKind, EventKind, Ground, MpcSettings, Plant, Push, SensorNoise, Slip,
+    Static, Walk, WalkOutcome, WalkSetup, deviation, open_loop_plan, walk,
 };
 use stepwise::planner::WalkerDynamics;
 use stepwise::scenario::Scenario;
@@ -193,9 +193,9 @@ fn disturbances_act_where_and_when_they_are_given() {
         distance: 0.05,
     }];
     let w = run(&sc.setup, &sc.ground, &ControllerKind::Passive);
-    let push = w.disturbances.iter().find(|d| d.kind == "push").unwrap();
+    let push = w.events.iter().find(|e| e.kind == EventKind::Push).unwrap();
     assert!((push.t - (w.steps[2].t_start + 0.3)).abs() < 1e-12);
-    let slip = w.disturbances.iter().find(|d| d.kind == "slip").unwrap();
+    let slip = w.events.iter().find(|e| e.kind == EventKind::Slip).unwrap();
     assert_eq!(slip.step, 4);
     // Passive walker: before the push the steps repeat; after it they differ.
     let undisturbed = {
@@ -359,7 +359,7 @@ fn the_model_error_estimate_moves_by_its_gain_times_the_prediction_error() {
     let mut unified = stepwise::mpc::Unified::new(&model, &settings).unwrap();
     let planner = WalkerDynamics::new(&model, &settings.planner).unwrap();
     let x0 = model.gait().section;
-    let u0 = unified.decide(&x0, Flat).unwrap().u;
+    let u0 = unified.decide(&x0, &Flat).unwrap().u;
     assert_eq!(*unified.model_error(), nalgebra::SVector::<f64, 4>::zeros());
     let x1 = plant
         .return_map()
@@ -368,7 +368,7 @@ fn the_model_error_estimate_moves_by_its_gain_times_the_prediction_error() {
         .unwrap()
         .x_next;
     let predicted = planner.step(&x0, &u0).unwrap();
-    unified.decide(&x1, Flat).unwrap();
+    unified.decide(&x1, &Flat).unwrap();
     let expected = (x1 - predicted) * 0.5;
     assert!(
         (unified.model_error() - expected).amax() < 1e-12,

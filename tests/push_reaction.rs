@@ -6,8 +6,8 @@
 use std::path::Path;
 use stepwise::hybrid::HybridModel;
 use stepwise::mpc::{
-    ControllerKind, Ground, Plant, Push, ReactionSettings, SensorNoise, Unified, Walk, WalkOutcome,
-    walk,
+    Controller, ControllerKind, EventKind, Ground, Plant, Push, ReactionSettings, SensorNoise,
+    Unified, Walk, WalkOutcome, walk,
 };
 use stepwise::scenario::Scenario;
 
@@ -95,11 +95,11 @@ fn the_reaction_acts_at_push_time_plus_the_detection_delay_and_changes_only_the_
     assert!(r.chosen.beats(&r.planned));
     assert_eq!(r.chosen.stages, sc.setup.settings.horizon);
     assert!(r.evaluations <= ReactionSettings::default().max_evaluations);
-    let push = w.disturbances.iter().find(|d| d.kind == "push").unwrap();
+    let push = w.events.iter().find(|e| e.kind == EventKind::Push).unwrap();
     let reaction = w
-        .disturbances
+        .events
         .iter()
-        .find(|d| d.kind == "reaction")
+        .find(|e| e.kind == EventKind::Reaction)
         .unwrap();
     assert!((reaction.t - push.t - delay).abs() < 1e-12);
 }
@@ -239,10 +239,10 @@ fn message(text: &str) -> String {
 }
 
 #[test]
-fn the_reaction_keys_are_read_from_the_walk_table() {
+fn the_reaction_keys_are_read_from_the_reaction_table() {
     let sc = parse(
-        "[walk]\nreact_within_step = false\npush_detection_delay = 0.05\n\
-         reaction_evaluations = 40\nrecovery_guesses = false\n",
+        "[reaction]\nenabled = false\ndetection_delay = 0.05\n\
+         max_evaluations = 40\nrecovery_guesses = false\n",
     )
     .unwrap();
     assert_eq!(
@@ -261,23 +261,26 @@ fn the_reaction_keys_are_read_from_the_walk_table() {
 #[test]
 fn invalid_reaction_keys_are_errors_naming_file_line_and_key() {
     assert_eq!(
-        message("[walk]\nsteps = 5\npush_detection_delay = -0.01\n"),
-        "bad.toml line 3: walk.push_detection_delay = -0.01: must be in [0, 1] s"
+        message("[reaction]\nenabled = true\ndetection_delay = -0.01\n"),
+        "bad.toml line 3: reaction.detection_delay = -0.01: must be in [0, 1] s"
     );
     assert_eq!(
-        message("[walk]\npush_detection_delay = 2.0\n"),
-        "bad.toml line 2: walk.push_detection_delay = 2: must be in [0, 1] s"
+        message("[reaction]\ndetection_delay = 2.0\n"),
+        "bad.toml line 2: reaction.detection_delay = 2: must be in [0, 1] s"
     );
     assert_eq!(
-        message("[walk]\nreaction_evaluations = 0\n"),
-        "bad.toml line 2: walk.reaction_evaluations = 0: must be in 1..=10000"
+        message("[reaction]\nmax_evaluations = 0\n"),
+        "bad.toml line 2: reaction.max_evaluations = 0: must be in 1..=10000"
     );
-    let m = message("[walk]\n\nreact_within_step = \"yes\"\n");
-    assert!(m.starts_with("bad.toml line 3: react_within_step"), "{m}");
-    let m = message("[walk]\nrecovery_guesses = 1\n");
+    let m = message("[reaction]\n\nenabled = \"yes\"\n");
+    assert!(m.starts_with("bad.toml line 3: enabled"), "{m}");
+    let m = message("[reaction]\nrecovery_guesses = 1\n");
     assert!(m.starts_with("bad.toml line 2: recovery_guesses"), "{m}");
-    let m = message("[walk]\nreact_within_stp = true\n");
-    assert!(m.starts_with("bad.toml line 2: react_within_stp"), "{m}");
+    let m = message("[reaction]\nenabld = true\n");
+    assert!(m.starts_with("bad.toml line 2: enabld"), "{m}");
+    assert!(m.contains("unknown field"), "{m}");
+    // The old place of these keys is refused, not ignored.
+    let m = message("[walk]\nreact_within_step = false\n");
     assert!(m.contains("unknown field"), "{m}");
 }
 
@@ -287,7 +290,7 @@ fn invalid_reaction_settings_are_library_errors_naming_the_field() {
     sc.setup.settings.steps = 2;
     sc.setup.settings.reaction.detection_delay = f64::NAN;
     let err = walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap_err();
-    assert!(err.to_string().contains("push_detection_delay"), "{err}");
+    assert!(err.to_string().contains("detection_delay"), "{err}");
     sc.setup.settings.reaction.detection_delay = 0.02;
     sc.setup.settings.reaction.max_evaluations = 0;
     assert!(Unified::new(&sc.setup.walker, &sc.setup.settings).is_err());

@@ -65,7 +65,7 @@ fn horizon_zero_or_absurd_is_a_clear_error() {
     );
     let m = message("[walk]\nhorizon = 5000\n");
     assert!(
-        m.starts_with("bad.toml line 2: walk.horizon = 5000: absurd"),
+        m.starts_with("bad.toml line 2: walk.horizon = 5000: exceeds the maximum of 1000"),
         "{m}"
     );
 }
@@ -121,7 +121,7 @@ fn viability_margins_are_range_checked_and_a_soft_margin_may_not_undercut_its_ha
     let m = message("[planner]\nclearance_margin = 0.02\nclearance_soft_margin = 0.01\n");
     assert!(
         m.starts_with("bad.toml line 3: planner.clearance_soft_margin = 0.01")
-            && m.contains("planner.clearance_margin"),
+            && m.contains("clearance_margin"),
         "{m}"
     );
     let m = message("[planner]\nviability_weight = -1\n");

@@ -14,8 +14,12 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use stepwise::mpc::{ControllerKind, StepLog, Walk, WalkSummary, walk};
 use stepwise::output::{csv_bytes, write_atomic};
-use stepwise::report::{self, Foothold, Frame, ModelInfo, Plan, ReportData, RunData, Series};
+use stepwise::report::{
+    self, Disturbance, Foothold, Frame, ModelInfo, Plan, ReportData, RunData, Series,
+    TerrainProfile,
+};
 use stepwise::scenario::Scenario;
+use stepwise::terrain::TerrainMap;
 
 #[derive(Args)]
 pub struct WalkArgs {
@@ -255,7 +259,17 @@ pub fn run_data(w: &Walk, summary: &WalkSummary) -> RunData {
         frames,
         footholds,
         plans,
-        disturbances: w.disturbances.clone(),
+        disturbances: w
+            .events
+            .iter()
+            .map(|e| Disturbance {
+                step: e.step,
+                t: e.t,
+                kind: e.kind.name().into(),
+                magnitude: e.magnitude,
+                label: e.label.clone(),
+            })
+            .collect(),
         series: vec![
             series("foothold cost", "-", &|s| s.foothold_cost),
             series("deviation from passive", "rad, rad/s", &|s| s.deviation),
@@ -264,6 +278,16 @@ pub fn run_data(w: &Walk, summary: &WalkSummary) -> RunData {
             series("hip effort ∫τ² dt", "N²m²s", &|s| s.torque_sq),
         ],
         summary: summary_rows,
+    }
+}
+
+/// The true cost map as the report draws it: at most about 3000 of its points.
+fn terrain_profile(m: &TerrainMap) -> TerrainProfile {
+    let (s, c) = (m.s(), m.costs());
+    let stride = s.len().div_ceil(3000).max(1);
+    TerrainProfile {
+        s: s.iter().step_by(stride).copied().collect(),
+        cost: c.iter().step_by(stride).copied().collect(),
     }
 }
 
@@ -402,7 +426,7 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
             leg_mass_kg: params.m,
             leg_mass_from_hip_m: params.b,
         },
-        terrain: stepwise::mpc::Ground::profile(&sc.ground),
+        terrain: terrain_profile(sc.ground.truth()),
         runs: walks
             .iter()
             .zip(&summaries)

@@ -16,7 +16,8 @@
 use nalgebra::{Cholesky, Const, SMatrix, SVector};
 
 /// Settings of the projected-Newton iteration. The defaults are those of Tassa's `boxQP`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct BoxQpSettings {
     /// Maximum Newton iterations. Default 100.
     pub max_iterations: usize,
@@ -101,7 +102,8 @@ fn value<const N: usize>(h: &SMatrix<f64, N, N>, g: &SVector<f64, N>, x: &SVecto
     0.5 * x.dot(&(h * x)) + g.dot(x)
 }
 
-fn clamp<const N: usize>(
+/// `x` clamped to the box `[lower, upper]`, component by component.
+pub fn clamp<const N: usize>(
     x: &SVector<f64, N>,
     lower: &SVector<f64, N>,
     upper: &SVector<f64, N>,

@@ -65,7 +65,7 @@
 mod box_qp;
 mod solver;
 
-pub use box_qp::{BoxQp, BoxQpError, BoxQpSettings, BoxQpStatus, solve_box_qp};
+pub use box_qp::{BoxQp, BoxQpError, BoxQpSettings, BoxQpStatus, clamp, solve_box_qp};
 pub use solver::Solver;
 
 use crate::cost::StageExpansion;
@@ -160,7 +160,8 @@ impl<const NX: usize, const NU: usize, D: Dynamics<NX, NU> + ?Sized> Dynamics<NX
 pub const MAX_HORIZON: usize = 1000;
 
 /// Solver settings. Every field has a documented default ([`Settings::default`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct Settings {
     /// Maximum iterations (backward passes). Default 50. Also the history's capacity.
     pub max_iterations: usize,
@@ -361,7 +362,8 @@ pub struct Solution<const NX: usize, const NU: usize> {
 }
 
 /// How [`Solver::shift`] fills the last control after dropping `u_0`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Tail {
     /// Repeat the last control `u_{N-1}` (and its gain).
     RepeatLast,

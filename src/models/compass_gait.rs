@@ -135,7 +135,8 @@ impl Default for ControlBounds {
 }
 
 impl ControlBounds {
-    fn validate(&self) -> Result<(), Error> {
+    /// Check each bound is finite and ≥ 0; the error names the field.
+    pub fn validate(&self) -> Result<(), Error> {
         for (field, value) in [
             ("impulse_max", self.impulse_max),
             ("kp_max", self.kp_max),
@@ -373,9 +374,9 @@ impl CompassGait {
         )
     }
 
-    /// Hip torque of the PD law [N·m].
+    /// Hip torque of the PD law `τ = −[kp1 kp2 kd1 kd2]·(q − qᵈ(t))` [N·m].
     #[inline]
-    fn hip_torque<T: Real>(&self, t: T, q: &SVector<T, 4>, u: &SVector<T, 6>) -> T {
+    pub fn hip_torque<T: Real>(&self, t: T, q: &SVector<T, 4>, u: &SVector<T, 6>) -> T {
         let qd = self.reference.eval(t);
         -(u[2] * (q[0] - qd[0])
             + u[3] * (q[1] - qd[1])

@@ -6,7 +6,7 @@
 //! The controls are chosen once per step, at the touchdown: toe impulses
 //! (applied at that impact) and four PD gains for the swing that follows.
 //! When the plant is pushed, the unified controller learns of it after a
-//! detection delay ([`ReactionSettings::detection_delay`]): the plant pauses
+//! detection delay ([`super::ReactionSettings::detection_delay`]): the plant pauses
 //! at push time + delay and hands it the measured full state
 //! `q̂ = [θst, θsw, θ̇st, θ̇sw]` (true state plus sensor noise). The controller
 //! then re-chooses the controls still open in this step — the gains
@@ -43,7 +43,7 @@
 //! poll the 8 points `k ± δ·s_i e_i` (`s = [kp_max, kp_max, kd_max, kd_max]`,
 //! clamped to the box), move to the best one if it beats the current point,
 //! otherwise halve `δ`; start at `δ = 1/4`, stop when `δ < 1/128` or after
-//! [`ReactionSettings::max_evaluations`] evaluations.
+//! [`super::ReactionSettings::max_evaluations`] evaluations.
 //!
 //! After a reaction that changed the gains, the next replan tries the policy
 //! the candidates were scored with as its start when the warm start falls,
@@ -52,7 +52,7 @@
 //!
 //! The detection delay stands for sensing and computing together: the new
 //! gains act from push time + delay; the wall time of the search is logged
-//! ([`Reaction::time_s`]: 1–6 ms for the default 60 evaluations on the
+//! ([`super::Reaction::time_s`]: 1–6 ms for the default 60 evaluations on the
 //! default walker), not simulated.
 //!
 //! ## Recovery guesses
@@ -78,70 +78,12 @@
 //! least the first step, gives the applied control (its step 0); otherwise
 //! the tracker's control is applied, as without the recovery guesses.
 
-use crate::baseline::FootholdsFirst;
+use super::controller::Score;
+use super::footholds_first::FootholdsFirst;
 use crate::cost::Cost;
-use crate::error::Error;
 use crate::ilqr::{Dynamics, Solution};
 use crate::models::compass_gait::{Controls, Section, State};
 use crate::planner::WalkerDynamics;
-
-/// Settings of the in-step reaction and of the recovery guesses
-/// (scenario `[walk]` keys in brackets). Defaults in [`Default`].
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ReactionSettings {
-    /// React to a push within the pushed step (`react_within_step`).
-    /// Default `true` (measured: `EXPERIMENTS.md`, push section).
-    pub enabled: bool,
-    /// Time from the push to the moment the new gains act
-    /// (`push_detection_delay`) [s], in [0, 1]. Default 0.02.
-    pub detection_delay: f64,
-    /// Largest number of candidate gains evaluated per reaction
-    /// (`reaction_evaluations`), in 1..=10000. Default 60 (25–80 µs
-    /// each on the default walker).
-    pub max_evaluations: usize,
-    /// Try the recovery guesses (module docs) when every other guess falls
-    /// at a touchdown (`recovery_guesses`). Default `true`.
-    pub recovery_guesses: bool,
-}
-
-impl Default for ReactionSettings {
-    fn default() -> Self {
-        ReactionSettings {
-            enabled: true,
-            detection_delay: 0.02,
-            max_evaluations: 60,
-            recovery_guesses: true,
-        }
-    }
-}
-
-/// Longest detection delay accepted [s].
-pub const MAX_DETECTION_DELAY: f64 = 1.0;
-/// Largest evaluation budget accepted.
-pub const MAX_EVALUATIONS: usize = 10_000;
-
-impl ReactionSettings {
-    /// Check ranges; the error names the field (the scenario key) and value.
-    pub fn validate(&self) -> Result<(), Error> {
-        if !(self.detection_delay.is_finite()
-            && (0.0..=MAX_DETECTION_DELAY).contains(&self.detection_delay))
-        {
-            return Err(Error::InvalidParameter {
-                field: "push_detection_delay",
-                value: self.detection_delay,
-                reason: "must be in [0, 1] s",
-            });
-        }
-        if self.max_evaluations == 0 || self.max_evaluations > MAX_EVALUATIONS {
-            return Err(Error::InvalidParameter {
-                field: "reaction_evaluations",
-                value: self.max_evaluations as f64,
-                reason: "must be in 1..=10000",
-            });
-        }
-        Ok(())
-    }
-}
 
 /// Gain presets `[kp1, kp2, kd1, kd2]` as fractions of `[kp_max, kp_max,
 /// kd_max, kd_max]`: the swing leg pulled to its reference (`kp2, kd2 > 0`),
@@ -155,55 +97,6 @@ pub const GAIN_PRESETS: [[f64; 4]; 6] = [
     [-0.2, 0.2, -0.2, 0.2],
     [-0.5, 0.5, -0.5, 0.5],
 ];
-
-/// How a candidate did in the planner's model: whole steps survived
-/// (0 = the current swing falls, `N` = the whole remaining plan) and the
-/// cost of the steps survived (plus the final cost when all were).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Score {
-    pub stages: usize,
-    pub cost: f64,
-}
-
-impl Score {
-    /// Falls at once.
-    pub const FELL: Score = Score {
-        stages: 0,
-        cost: f64::INFINITY,
-    };
-
-    /// Lexicographic: more steps survived, then lower cost.
-    pub fn beats(&self, other: &Score) -> bool {
-        self.stages > other.stages || (self.stages == other.stages && self.cost < other.cost)
-    }
-}
-
-/// What an in-step reaction did.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Reaction {
-    /// Time after the impact at which the new gains act [s].
-    pub time: f64,
-    /// The measured full state `[θst, θsw, θ̇st, θ̇sw]` then.
-    pub q_measured: State,
-    /// Controls of the step before the reaction (applied at the touchdown).
-    pub u_before: Controls,
-    /// Controls for the rest of the swing (same impulses, new gains).
-    pub u: Controls,
-    /// Score of the planned gains and of the chosen ones.
-    pub planned: Score,
-    pub chosen: Score,
-    /// Candidates evaluated.
-    pub evaluations: usize,
-    /// Wall time of the search [s]. Not deterministic.
-    pub time_s: f64,
-}
-
-impl Reaction {
-    /// Did the reaction change the gains?
-    pub fn changed(&self) -> bool {
-        self.u != self.u_before
-    }
-}
 
 /// The tail of the remaining plan: how stages `n ≥ 1` are controlled in the
 /// score.

@@ -1,12 +1,12 @@
 //! Baselines for `stepwise walk --compare`: the hierarchical "footholds
 //! first, then motion, then control" pipeline the paper argues against
 //! ([`FootholdsFirst`]), and the passive walker (`u = 0`, in
-//! [`crate::mpc::ControllerKind::Passive`]).
+//! [`super::Passive`]).
 //!
 //! ## Footholds first (a fair representative of the hierarchical pipeline)
 //!
 //! Replanned at every touchdown, with the same perception (the same
-//! [`crate::mpc::Ground::view`]) and the same horizon `N` as the unified
+//! [`super::Ground::view`]) and the same horizon `N` as the unified
 //! controller:
 //!
 //! 1. **Foothold search** (discrete, dynamics-blind): choose the next `N`
@@ -33,14 +33,15 @@
 //! `W = diag(q_theta, q_rate, q_rate, 0)`, `R` the unified cost's effort
 //! weights.
 
+use super::controller::{Controller, Decision};
+use super::settings::MpcSettings;
 use crate::cost::FootholdCost;
 use crate::error::Error;
 use crate::gait::Walker;
 use crate::hybrid::HybridModel;
-use crate::ilqr::{BoxQpSettings, solve_box_qp};
+use crate::ilqr::{BoxQpSettings, clamp, solve_box_qp};
 use crate::linearize::Linearizer;
 use crate::models::compass_gait::{CompassGait, Controls, Section};
-use crate::mpc::{Decision, MpcSettings};
 use nalgebra::{SMatrix, SVector};
 
 /// Settings of the footholds-first baseline. Defaults in `Default`.
@@ -261,18 +262,6 @@ impl FootholdsFirst {
         footholds
     }
 
-    /// Search the footholds on `view`, then track the first one.
-    pub fn decide<F: FootholdCost>(&mut self, x: &Section, view: &F) -> Decision {
-        let footholds = self.search(x, view);
-        let u = self.track(x, footholds[1] - footholds[0]);
-        Decision {
-            u,
-            u_planned: u,
-            footholds,
-            replan: None,
-        }
-    }
-
     /// The fixed tracker's control from `x` for a next step of `l_target` [m].
     pub fn track(&self, x: &Section, l_target: f64) -> Controls {
         let l = self.model.params().l;
@@ -294,11 +283,27 @@ impl FootholdsFirst {
             Ok(qp) => qp.x,
             Err(_) => Controls::zeros(),
         };
-        u.zip_zip_map(&self.lower, &self.upper, |v, lo, hi| v.max(lo).min(hi))
+        clamp(&u, &self.lower, &self.upper)
     }
 
     /// The passive step length [m].
     pub fn passive_step(&self) -> f64 {
         self.step_passive
+    }
+}
+
+impl Controller for FootholdsFirst {
+    fn name(&self) -> &'static str {
+        "footholds-first"
+    }
+
+    /// Search the footholds on `view`, then track the first one.
+    fn decide(&mut self, x: &Section, view: &dyn FootholdCost) -> Result<Decision, Error> {
+        let footholds = self.search(x, &view);
+        let u = self.track(x, footholds[1] - footholds[0]);
+        Ok(Decision {
+            footholds,
+            ..Decision::open_loop(u)
+        })
     }
 }

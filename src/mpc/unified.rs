@@ -1,0 +1,433 @@
+//! The paper's controller: at every touchdown, iLQR over the next `N` steps
+//! chooses footholds, motion and feedback gains together from the measured
+//! state, warm-started from the shifted previous plan; the first control
+//! plus its feedback `u₀ + K₀ (x − x₀*)`, clamped to the bounds, is applied.
+//!
+//! When the warm start falls in the planner's model the replan falls back,
+//! in order, on: the previous plan's policy (after an in-step reaction),
+//! `u = 0`, the footholds-first tracker's rollout, and the recovery guesses
+//! ([`super::reaction`]). With none feasible, the tracker's (or the best
+//! recovery guess's) control is applied.
+//!
+//! Symbols: `x` measured section state, `x_ref` the passive gait's, `u`
+//! controls, `d` the model-error estimate (module [`super`]).
+
+use super::controller::{Controller, Decision, Reaction, RecoveryGuess, Replan, Score};
+use super::footholds_first::{FootholdsFirst, FootholdsFirstSettings};
+use super::reaction::{ReactionProblem, TailPolicy, fill_and_score, recovery_candidates};
+use super::settings::{MpcSettings, PlanFrom, ReactionSettings};
+use crate::cost::{Cost, FootholdCost, WalkingCost, WalkingCostSettings};
+use crate::error::Error;
+use crate::gait::Walker;
+use crate::ilqr::{Dynamics, Solver, Status, Tail, clamp};
+use crate::models::compass_gait::{Controls, Section, State};
+use crate::planner::WalkerDynamics;
+use nalgebra::SMatrix;
+use std::time::Instant;
+
+/// A plan's `xs`, `us` and feedback gains `K`.
+type ShiftedPlan = (Vec<Section>, Vec<Controls>, Vec<SMatrix<f64, 6, 4>>);
+
+/// The unified MPC controller: one solver, set up once.
+pub struct Unified {
+    solver: Solver<4, 6>,
+    dynamics: WalkerDynamics,
+    x_ref: Section,
+    cost: WalkingCostSettings,
+    tail: Tail,
+    plan_from: PlanFrom,
+    reaction: ReactionSettings,
+    cold: bool,
+    predicted: Option<Section>,
+    guess: Vec<Controls>,
+    /// Scratch guess and the best candidate's, for the fallback starts.
+    scratch: Vec<Controls>,
+    best_guess: Vec<Controls>,
+    /// The shifted previous plan (`xs`, `us`, `K`), kept before the warm
+    /// solve overwrites it, for the [`RecoveryGuess::PlanPolicy`] guess.
+    shifted: Option<ShiftedPlan>,
+    /// Recovery guesses when even `u = 0` falls: the footholds-first tracker
+    /// aiming at the passive step.
+    tracker: FootholdsFirst,
+    /// The last touchdown: measured state, applied controls, whether the
+    /// solver holds a feasible plan from it.
+    touchdown: Option<(Section, Controls, bool)>,
+    /// An in-step reaction changed the gains of the step being taken.
+    reacted: bool,
+    /// A push was detected in the step being taken (its outcome says
+    /// nothing about the model's error).
+    pushed: bool,
+    /// Model-error estimate: gain, the prediction of the step being taken.
+    model_error_gain: f64,
+    prediction: Option<Section>,
+}
+
+/// How a replan's solves went, fallbacks included.
+#[derive(Clone, Copy, Debug)]
+struct Attempt {
+    status: Status,
+    /// The warm start was not the plan kept.
+    cold_restart: bool,
+    /// The recovery guess the plan (or the applied control) came from.
+    recovery: Option<RecoveryGuess>,
+    /// The control to apply when no start is feasible.
+    fallback_u: Option<Controls>,
+}
+
+impl Attempt {
+    fn failed(&self) -> bool {
+        self.status == Status::InitialRolloutFailed
+    }
+}
+
+impl Unified {
+    pub fn new(walker: &Walker, settings: &MpcSettings) -> Result<Unified, Error> {
+        settings.reaction.validate()?;
+        let horizon = settings.horizon;
+        Ok(Unified {
+            solver: Solver::new(horizon, settings.solver)?,
+            dynamics: WalkerDynamics::new(walker, &settings.planner)?,
+            x_ref: walker.gait().section,
+            cost: settings.cost,
+            tail: settings.tail,
+            plan_from: settings.plan_from,
+            reaction: settings.reaction,
+            cold: true,
+            predicted: None,
+            guess: vec![Controls::zeros(); horizon],
+            scratch: vec![Controls::zeros(); horizon],
+            best_guess: vec![Controls::zeros(); horizon],
+            shifted: (settings.reaction.recovery_guesses || settings.reaction.enabled).then(|| {
+                (
+                    vec![Section::zeros(); horizon + 1],
+                    vec![Controls::zeros(); horizon],
+                    vec![SMatrix::zeros(); horizon],
+                )
+            }),
+            tracker: FootholdsFirst::new(walker, settings, &FootholdsFirstSettings::default())?,
+            touchdown: None,
+            reacted: false,
+            pushed: false,
+            model_error_gain: settings.model_error_gain,
+            prediction: None,
+        })
+    }
+
+    /// The solver (its last plan).
+    pub fn solver(&self) -> &Solver<4, 6> {
+        &self.solver
+    }
+
+    /// The model-error estimate `d` the planner adds to every step.
+    pub fn model_error(&self) -> &Section {
+        self.dynamics.offset()
+    }
+
+    /// `d ← d + β (x̂ − x̂_pred)` unless the step was pushed.
+    fn update_model_error(&mut self, x: &Section) -> Result<(), Error> {
+        let pushed = std::mem::take(&mut self.pushed);
+        if let Some(predicted) = self.prediction.take().filter(|_| !pushed) {
+            let d = self.dynamics.offset() + (x - predicted) * self.model_error_gain;
+            self.dynamics.set_offset(d)?;
+        }
+        Ok(())
+    }
+
+    /// The state the plan starts from ([`PlanFrom`]).
+    fn planning_start(&self, x: &Section) -> Section {
+        match (self.plan_from, self.predicted) {
+            (PlanFrom::Predicted, Some(p)) => p,
+            _ => *x,
+        }
+    }
+
+    /// Solve from `x`, then fall back start by start while every start falls.
+    fn replan<C: Cost<4, 6>>(&mut self, x: &Section, cost: &C) -> Result<Attempt, Error> {
+        let warm = !self.cold;
+        let reacted = std::mem::take(&mut self.reacted);
+        let mut a = Attempt {
+            status: self.solve_warm_or_cold(x, cost)?,
+            cold_restart: false,
+            recovery: None,
+            fallback_u: None,
+        };
+        if a.failed() && warm && reacted {
+            self.restart_from_plan_policy(x, cost, &mut a)?;
+        }
+        if a.failed() && warm {
+            a.cold_restart = true;
+            a.status = self
+                .solver
+                .solve(x, &self.guess, &self.dynamics, cost)?
+                .status;
+        }
+        if a.failed() {
+            self.restart_from_tracker(x, cost, warm && !reacted, &mut a)?;
+        }
+        Ok(a)
+    }
+
+    /// The first solve: warm from the shifted plan (kept for the plan-policy
+    /// guess), or cold from `u = 0`.
+    fn solve_warm_or_cold<C: Cost<4, 6>>(
+        &mut self,
+        x: &Section,
+        cost: &C,
+    ) -> Result<Status, Error> {
+        if self.cold {
+            return Ok(self
+                .solver
+                .solve(x, &self.guess, &self.dynamics, cost)?
+                .status);
+        }
+        self.solver.shift(self.tail);
+        if let Some((xs, us, ks)) = self.shifted.as_mut() {
+            let sol = self.solver.solution();
+            xs.copy_from_slice(&sol.xs);
+            us.copy_from_slice(&sol.us);
+            ks.copy_from_slice(&sol.k_fb);
+        }
+        Ok(self.solver.solve_warm(x, &self.dynamics, cost)?.status)
+    }
+
+    /// After an in-step reaction: start from the policy its candidates were
+    /// scored with, when it survives the horizon.
+    fn restart_from_plan_policy<C: Cost<4, 6>>(
+        &mut self,
+        x: &Section,
+        cost: &C,
+        a: &mut Attempt,
+    ) -> Result<(), Error> {
+        a.cold_restart = true;
+        if self.plan_policy(x, cost).map(|s| s.stages) == Some(self.guess.len()) {
+            a.status = self
+                .solver
+                .solve(x, &self.scratch, &self.dynamics, cost)?
+                .status;
+            a.recovery = Some(RecoveryGuess::PlanPolicy);
+        }
+        Ok(())
+    }
+
+    /// Even `u = 0` falls (after a push): start from the tracker's rollout
+    /// through the planner's model (`u = 0` past a predicted fall), then from
+    /// the recovery guesses.
+    fn restart_from_tracker<C: Cost<4, 6>>(
+        &mut self,
+        x: &Section,
+        cost: &C,
+        policy: bool,
+        a: &mut Attempt,
+    ) -> Result<(), Error> {
+        a.cold_restart = true;
+        self.scratch.fill(Controls::zeros());
+        let mut xk = *x;
+        for g in self.scratch.iter_mut() {
+            *g = self.tracker.track(&xk, self.tracker.passive_step());
+            match self.dynamics.step(&xk, g) {
+                Some(next) => xk = next,
+                None => break,
+            }
+        }
+        let tracker_u = self.scratch[0];
+        a.status = self
+            .solver
+            .solve(x, &self.scratch, &self.dynamics, cost)?
+            .status;
+        a.fallback_u = Some(tracker_u);
+        if a.failed() && self.reaction.recovery_guesses {
+            a.recovery = self.recovery(x, &tracker_u, policy, cost);
+            if a.recovery.is_some() {
+                a.fallback_u = Some(self.best_guess[0]);
+                a.status = self
+                    .solver
+                    .solve(x, &self.best_guess, &self.dynamics, cost)?
+                    .status;
+            }
+        }
+        Ok(())
+    }
+
+    /// The control to apply and the record of the replan; remembers the
+    /// touchdown and the predictions the next replan needs.
+    fn commit(&mut self, x: &Section, a: Attempt, time_s: f64) -> Decision {
+        let (lower, upper) = self.dynamics.walker().model().bounds().vectors();
+        let sol = self.solver.solution();
+        let failed = a.failed();
+        self.cold = failed;
+        let (u_planned, u) = if failed {
+            // No feasible plan: apply the tracker's control (or the best recovery guess's).
+            let u = a.fallback_u.unwrap_or_else(Controls::zeros);
+            (u, u)
+        } else {
+            let u0 = sol.us[0];
+            (
+                u0,
+                clamp(&(u0 + sol.k_fb[0] * (x - sol.xs[0])), &lower, &upper),
+            )
+        };
+        let wants = self.plan_from == PlanFrom::Predicted || self.model_error_gain > 0.0;
+        let prediction = wants.then(|| self.dynamics.step(x, &u)).flatten();
+        self.prediction = prediction.filter(|_| self.model_error_gain > 0.0);
+        self.predicted = prediction.filter(|_| self.plan_from == PlanFrom::Predicted);
+        self.touchdown = Some((*x, u, !failed));
+        let footholds = if failed {
+            Vec::new()
+        } else {
+            sol.xs[1..].iter().map(|x| x[3]).collect()
+        };
+        Decision {
+            u,
+            u_planned,
+            footholds,
+            replan: Some(Replan {
+                status: a.status,
+                iterations: sol.iterations,
+                cost: sol.cost,
+                terrain_cost: sol.terrain_cost,
+                history: sol.history.clone(),
+                cold_restart: a.cold_restart,
+                recovery_guess: a.recovery,
+                time_s,
+            }),
+        }
+    }
+
+    /// The recovery guesses of [`super::reaction`]'s module docs, from `x`:
+    /// the chosen guess (left in `best_guess`) — the cheapest that survives
+    /// the horizon, else the one that survives the most steps if it beats
+    /// the tracker's guess (the tracker at every stage; stage-0 control
+    /// `tracker_u`) — or `None`. The previous plan's policy is a candidate
+    /// when `policy` (a plan was held and it was not tried already).
+    fn recovery<C: Cost<4, 6>>(
+        &mut self,
+        x: &Section,
+        tracker_u: &Controls,
+        policy: bool,
+        cost: &C,
+    ) -> Option<RecoveryGuess> {
+        let (lower, upper) = self.dynamics.walker().model().bounds().vectors();
+        let horizon = self.guess.len();
+        let tracker_score = fill_and_score(
+            &mut self.scratch,
+            x,
+            &|_, _| None,
+            &self.tracker,
+            &self.dynamics,
+            cost,
+        );
+        let mut best: Option<(RecoveryGuess, Score)> = None;
+        if policy && let Some(score) = self.plan_policy(x, cost) {
+            best = Some((RecoveryGuess::PlanPolicy, score));
+            self.best_guess.copy_from_slice(&self.scratch);
+        }
+        for (i, u0) in recovery_candidates(tracker_u, &lower, &upper).enumerate() {
+            let score = fill_and_score(
+                &mut self.scratch,
+                x,
+                &|n, _| (n == 0).then_some(u0),
+                &self.tracker,
+                &self.dynamics,
+                cost,
+            );
+            if best.is_none_or(|(_, b)| score.beats(&b)) {
+                best = Some((RecoveryGuess::Preset(i), score));
+                self.best_guess.copy_from_slice(&self.scratch);
+            }
+        }
+        match best {
+            Some((g, b)) if b.stages == horizon || (b.stages > 0 && b.beats(&tracker_score)) => {
+                Some(g)
+            }
+            _ => None,
+        }
+    }
+
+    /// Roll the shifted previous plan's feedback policy
+    /// `clamp(u_n + K_n (x_n − x_n*))` out from `x` into `scratch` and score
+    /// it; `None` when no plan is kept.
+    fn plan_policy<C: Cost<4, 6>>(&mut self, x: &Section, cost: &C) -> Option<Score> {
+        let (lower, upper) = self.dynamics.walker().model().bounds().vectors();
+        let (xs, us, ks) = self.shifted.as_ref()?;
+        let policy =
+            |n: usize, x: &Section| Some(clamp(&(us[n] + ks[n] * (x - xs[n])), &lower, &upper));
+        Some(fill_and_score(
+            &mut self.scratch,
+            x,
+            &policy,
+            &self.tracker,
+            &self.dynamics,
+            cost,
+        ))
+    }
+}
+
+impl Controller for Unified {
+    fn name(&self) -> &'static str {
+        "unified"
+    }
+
+    /// Replan from `x` (measured) on `view` and return the control to apply.
+    fn decide(&mut self, x: &Section, view: &dyn FootholdCost) -> Result<Decision, Error> {
+        self.update_model_error(x)?;
+        let cost = WalkingCost::new(self.x_ref, view, self.cost)?;
+        let x_plan = self.planning_start(x);
+        let start = Instant::now();
+        let attempt = self.replan(&x_plan, &cost)?;
+        let time_s = start.elapsed().as_secs_f64();
+        Ok(self.commit(x, attempt, time_s))
+    }
+
+    fn reacts_within_step(&self) -> bool {
+        self.reaction.enabled
+    }
+
+    /// React within the current step to a push detected at `t` [s] after
+    /// the impact, from the measured full state `q` (module
+    /// [`super::reaction`]). `None` before the first touchdown.
+    fn react(
+        &mut self,
+        t: f64,
+        q: &State,
+        view: &dyn FootholdCost,
+    ) -> Result<Option<Reaction>, Error> {
+        let Some((x_start, u, plan_ok)) = self.touchdown else {
+            return Ok(None);
+        };
+        self.pushed = true;
+        let cost = WalkingCost::new(self.x_ref, view, self.cost)?;
+        let start = Instant::now();
+        let sol = self.solver.solution();
+        let problem = ReactionProblem {
+            dynamics: &self.dynamics,
+            cost: &cost,
+            tail: if plan_ok {
+                TailPolicy::Plan(sol)
+            } else {
+                TailPolicy::Tracker(&self.tracker)
+            },
+            horizon: self.guess.len(),
+            x_start,
+            t,
+            q: *q,
+            u,
+        };
+        let solved = problem.solve(self.reaction.max_evaluations);
+        let time_s = start.elapsed().as_secs_f64();
+        if self.plan_from == PlanFrom::Predicted {
+            self.predicted = solved.x_next;
+        }
+        self.touchdown = Some((x_start, solved.u, plan_ok));
+        self.reacted = solved.u != u;
+        Ok(Some(Reaction {
+            time: t,
+            q_measured: *q,
+            u_before: u,
+            u: solved.u,
+            planned: solved.planned,
+            chosen: solved.chosen,
+            evaluations: solved.evaluations,
+            time_s,
+        }))
+    }
+}
