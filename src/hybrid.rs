@@ -141,3 +141,10 @@ pub trait HybridModel<const NQ: usize, const NX: usize, const NU: usize>: Sync {
         x: &SVector<f64, NX>,
     ) -> (SMatrix<f64, NX, NQ>, SMatrix<f64, NX, NX>);
 }
+
+/// Is `T` the plain `f64` (no derivative part to carry)? Decided at compile
+/// time (the type ids are constants).
+#[inline(always)]
+pub(crate) fn is_plain_f64<T: Real>() -> bool {
+    std::any::TypeId::of::<T>() == std::any::TypeId::of::<f64>()
+}

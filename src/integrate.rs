@@ -32,7 +32,7 @@
 //! Symbols: `t` time [s], `h` step [s], `y` state, `k_i` stage slopes,
 //! `rtol`/`atol` tolerances.
 
-use crate::hybrid::{FallReason, Real};
+use crate::hybrid::{FallReason, Real, is_plain_f64};
 use nalgebra::SVector;
 use num_dual::DualStruct;
 
@@ -731,13 +731,6 @@ fn hermite_root(a: GuardPoint, b: GuardPoint, start: f64, lo: f64, hi: f64) -> O
         }
     }
     None
-}
-
-/// Is `T` the plain `f64` (no derivative part to carry)? Decided at compile
-/// time (the type ids are constants).
-#[inline(always)]
-pub(crate) fn is_plain_f64<T: Real>() -> bool {
-    std::any::TypeId::of::<T>() == std::any::TypeId::of::<f64>()
 }
 
 /// Newton on the length `hc` of a re-taken step from `(t, y)` so that the

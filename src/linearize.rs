@@ -55,6 +55,17 @@ impl Linearizer {
         }
     }
 
+    /// Plain steps of the return map one call takes for a map with `nx`
+    /// states and `nu` controls: the nominal step, then one per perturbed
+    /// coordinate (forward) or two (central); `None` for the one-pass methods.
+    pub fn plain_steps_per_call(self, nx: usize, nu: usize) -> Option<usize> {
+        match self {
+            Linearizer::ForwardDifference => Some(1 + nx + nu),
+            Linearizer::CentralDifference => Some(1 + 2 * (nx + nu)),
+            Linearizer::Analytic | Linearizer::Dual => None,
+        }
+    }
+
     /// Parse a command-line name.
     pub fn from_name(name: &str) -> Option<Self> {
         Linearizer::ALL.into_iter().find(|m| m.name() == name)

@@ -2,7 +2,7 @@
 //! four linearisers), with our numbers beside the published ones.
 //!
 //! Accuracy is measured against the independent scipy reference committed
-//! in `tests/data/compass_gait_reference.json` (variational equations at
+//! in `data/compass_gait_reference.json` (variational equations at
 //! rtol 3e-14, cross-checked by Richardson-extrapolated differences to
 //! ~1e-12 relative; see `tools/reference/README.md`). Times are medians of
 //! repeated calls, the methods interleaved so that a change of machine load
@@ -115,6 +115,11 @@ struct ReferencePoint {
     b: SMatrix<f64, 4, 6>,
 }
 
+/// The independent reference (`data/compass_gait_reference.json`, made by
+/// `tools/reference/compass_gait_reference.py`: scipy DOP853 with sympy's
+/// derivatives) as JSON text: passive gaits, steps and Jacobians.
+pub const REFERENCE_JSON: &str = include_str!("../data/compass_gait_reference.json");
+
 /// The controlled point of the committed reference (3° slope).
 fn reference_point() -> Result<ReferencePoint, Error> {
     let bad = |reason: &str| Error::Numerical {
@@ -122,8 +127,7 @@ fn reference_point() -> Result<ReferencePoint, Error> {
         reason: reason.into(),
     };
     let data: serde_json::Value =
-        serde_json::from_str(include_str!("../tests/data/compass_gait_reference.json"))
-            .map_err(|e| bad(&e.to_string()))?;
+        serde_json::from_str(REFERENCE_JSON).map_err(|e| bad(&e.to_string()))?;
     let point = data["cases"][0]["jacobians"]
         .as_array()
         .and_then(|ps| ps.iter().find(|p| p["label"] == "perturbed_A"))
@@ -173,11 +177,7 @@ pub fn table_i(walker: &Walker, repeat: usize) -> Result<TableI, Error> {
         let (nx, nu) = (4, 6);
         rows.push(TableRow {
             method,
-            steps_per_call: match method {
-                Linearizer::ForwardDifference => Some(nx + nu + 1),
-                Linearizer::CentralDifference => Some(2 * (nx + nu)),
-                _ => None,
-            },
+            steps_per_call: method.plain_steps_per_call(nx, nu),
             median_s: timings.of(method),
             ratio_to_analytic: timings.of(method) / analytic,
             paper_s,

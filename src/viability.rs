@@ -43,7 +43,7 @@ use crate::linearize::Sensitivity;
 use crate::models::compass_gait::State;
 use nalgebra::SVector;
 
-/// Hard margins [rad, rad/s] (see [`crate::planner::PlannerSettings`]).
+/// Hard margins [rad, rad/s] (set from the planner's settings).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct HardMargins {
     pub slope: f64,

@@ -40,6 +40,11 @@ fn run(walker: &Walker, case: &Case, tol: f64) -> [(&'static str, Touchdown); 4]
     ]
 }
 
+/// The work-precision table of `docs/integrator.md` (printed with
+/// `--nocapture`), and what makes it a work-precision diagram: for every
+/// integrator on every case, tightening the tolerance from 1e-6 to 1e-12
+/// costs more right-hand-side evaluations at every step of the table and
+/// ends more accurate than it started.
 #[test]
 fn work_precision() {
     let walker = walker();
@@ -50,6 +55,7 @@ fn work_precision() {
     println!("| case | tol | integrator | RHS evals | state error | time error [s] |");
     println!("|---|---|---|---:|---:|---:|");
     for case in cases(&walker) {
+        let mut columns: Vec<Vec<(&str, Touchdown)>> = Vec::new();
         for tol in TOLERANCES {
             let shipped = Method::ALL.map(|m| {
                 let name = if m == Method::Dop853 {
@@ -59,7 +65,11 @@ fn work_precision() {
                 };
                 (name, crate_counted(&walker, &case, m, Events::Crate, tol))
             });
-            for (name, td) in run(&walker, &case, tol).into_iter().chain(shipped) {
+            let row: Vec<_> = run(&walker, &case, tol)
+                .into_iter()
+                .chain(shipped)
+                .collect();
+            for (name, td) in &row {
                 println!(
                     "| {} | {tol:.0e} | {name} | {} | {:.1e} | {:.1e} |",
                     case.name,
@@ -68,6 +78,22 @@ fn work_precision() {
                     td.time_error(&case)
                 );
             }
+            columns.push(row);
+        }
+        for i in 0..columns[0].len() {
+            let name = columns[0][i].0;
+            let rhs: Vec<_> = columns.iter().map(|c| c[i].1.rhs).collect();
+            assert!(
+                rhs.windows(2).all(|w| w[0] < w[1]),
+                "{}: {name}: RHS evaluations {rhs:?} do not grow as the tolerance tightens",
+                case.name
+            );
+            let (loose, tight) = (&columns[0][i].1, &columns[columns.len() - 1][i].1);
+            assert!(
+                tight.state_error(&case) < loose.state_error(&case),
+                "{}: {name}: no more accurate at 1e-12 than at 1e-6",
+                case.name
+            );
         }
     }
 }

@@ -319,11 +319,13 @@ fn the_planner_rejects_a_step_that_grazes_the_ground_at_mid_stance() {
     assert!(WalkerDynamics::new(&walker, &bad).is_err());
 }
 
-/// The default scenario's replans converge or stop in few iterations: the μ climb is bounded
-/// by the scale of `q_uu` (mu_min 1e-3 … mu_max 1e4), not by 15 orders of magnitude.
+/// The default scenario's replans converge or stop in few iterations even without its
+/// real-time cap of 3: the μ climb is bounded by the scale of `q_uu` (mu_min 1e-3 …
+/// mu_max 1e4), not by 15 orders of magnitude.
 #[test]
-fn the_default_scenario_replans_in_at_most_nine_iterations_on_average() {
-    let sc = Scenario::default_scenario().unwrap();
+fn uncapped_replans_of_the_default_scenario_take_at_most_nine_iterations_on_average() {
+    let mut sc = Scenario::default_scenario().unwrap();
+    sc.setup.settings.solver.max_iterations = stepwise::ilqr::Settings::default().max_iterations;
     let w = run(&sc.setup, &sc.ground, &ControllerKind::Unified);
     assert!(
         matches!(w.outcome, WalkOutcome::Completed { .. }),

@@ -33,7 +33,7 @@ fn table_i_analytic_and_dual_are_exact_and_finite_differences_are_not() {
     );
     assert_eq!(
         (fwd.steps_per_call, cen.steps_per_call),
-        (Some(11), Some(20))
+        (Some(11), Some(21))
     );
     assert!(table.rows.iter().all(|r| r.median_s > 0.0));
     assert_eq!(row(Linearizer::Analytic).ratio_to_analytic, 1.0);

@@ -46,9 +46,9 @@ fn completed(w: &Walk) -> bool {
     matches!(w.outcome, WalkOutcome::Completed { .. })
 }
 
-/// Measured on the default scenario (`examples/push_search.rs`): the passive
-/// walker survives forward pushes up to 2.75 N·s, footholds-first 3.00, the
-/// unified controller without the reaction 3.25; with it 9.50.
+/// A 5 N·s forward push is beyond the limits of both baselines and of the
+/// unified controller without the reaction (the limits: `EXPERIMENTS.md`,
+/// push section).
 #[test]
 fn unified_controller_reacting_within_the_step_survives_a_push_that_fells_both_baselines() {
     let sc = pushed(5.0, true);
@@ -174,8 +174,8 @@ fn without_a_push_the_controller_never_reacts_and_walks_as_without_the_reaction(
     ));
 }
 
-/// Measured (reaction off): without the recovery guesses the unified
-/// controller survives backward pushes up to 3.00 N·s, with them 3.75.
+/// With the reaction off, a 3.5 N·s backward push fells the unified
+/// controller without its recovery guesses and not with them.
 #[test]
 fn recovery_guesses_start_the_planner_when_every_other_guess_falls() {
     let mut sc = pushed(-3.5, false);

@@ -1,6 +1,6 @@
 //! The walker against references we did not write: Goswami, Espiau &
 //! Keramane's published 3° gait, and an independent scipy integration
-//! (`tests/data/compass_gait_reference.json`, made by
+//! (`data/compass_gait_reference.json`, made by
 //! `tools/reference/compass_gait_reference.py`).
 
 mod common;

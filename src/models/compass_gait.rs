@@ -21,8 +21,7 @@
 //! The derivation is in `docs/model.md`.
 
 use crate::error::Error;
-use crate::hybrid::{FallReason, HybridModel, Real};
-use crate::integrate::is_plain_f64;
+use crate::hybrid::{FallReason, HybridModel, Real, is_plain_f64};
 use crate::reference::Reference;
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2, Vector4};
 use num_dual::DualSVec64;
@@ -301,7 +300,7 @@ pub struct CompassGait {
 }
 
 impl CompassGait {
-    /// A walker with a zero PD reference. Use [`crate::gait::PassiveGait`]
+    /// A walker with a zero PD reference. Use the passive gait (`gait::PassiveGait`)
     /// to find its passive gait and [`CompassGait::with_reference`] to track it.
     pub fn new(params: Params, bounds: ControlBounds) -> Result<Self, Error> {
         params.validate()?;

@@ -9,8 +9,7 @@ use stepwise::integrate::Settings;
 use stepwise::models::compass_gait::{ControlBounds, Params};
 
 pub fn reference() -> Value {
-    serde_json::from_str(include_str!("../data/compass_gait_reference.json"))
-        .expect("reference JSON")
+    serde_json::from_str(stepwise::paper::REFERENCE_JSON).expect("reference JSON")
 }
 
 pub fn vector<const N: usize>(v: &Value) -> SVector<f64, N> {

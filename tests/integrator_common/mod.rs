@@ -48,12 +48,7 @@ pub struct Case {
 }
 
 fn read_reference() -> Value {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/compass_gait_reference.json"
-    ))
-    .expect("tests/data/compass_gait_reference.json");
-    serde_json::from_str(&text).expect("reference JSON")
+    serde_json::from_str(stepwise::paper::REFERENCE_JSON).expect("reference JSON")
 }
 
 fn floats(v: &Value) -> Vec<f64> {

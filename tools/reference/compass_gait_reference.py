@@ -15,7 +15,7 @@ repeats it); nothing is shared with the Rust implementation.
   * A = dP/dx and B = dP/du are checked against Richardson-extrapolated central
     differences of the full (non-variational) step.
 
-Run:  python3 tools/reference/compass_gait_reference.py [--out tests/data/compass_gait_reference.json]
+Run:  python3 tools/reference/compass_gait_reference.py [--out data/compass_gait_reference.json]
 """
 
 import argparse
@@ -605,7 +605,7 @@ def tolist(a):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     here = os.path.dirname(os.path.abspath(__file__))
-    default_out = os.path.normpath(os.path.join(here, "..", "..", "tests", "data",
+    default_out = os.path.normpath(os.path.join(here, "..", "..", "data",
                                                 "compass_gait_reference.json"))
     ap.add_argument("--out", default=default_out)
     ap.add_argument("--quick", action="store_true", help="skip FD and RK4 checks")
