@@ -239,7 +239,7 @@ fn linearizer_timing_refuses_zero_and_too_many_repeats() {
 
 #[test]
 fn a_footholds_first_search_too_large_for_memory_or_time_is_refused_naming_the_finest_spacing() {
-    use stepwise::baseline::FootholdsFirstSettings;
+    use stepwise::mpc::FootholdsFirstSettings;
     let step = walker().gait().step_length;
     let fine = FootholdsFirstSettings {
         step_spacing: 0.001,

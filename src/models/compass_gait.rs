@@ -21,8 +21,7 @@
 //! The derivation is in `docs/model.md`.
 
 use crate::error::Error;
-use crate::hybrid::{FallReason, HybridModel, Real};
-use crate::integrate::is_plain_f64;
+use crate::hybrid::{FallReason, HybridModel, Real, is_plain_f64};
 use crate::reference::Reference;
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2, Vector4};
 use num_dual::DualSVec64;
@@ -135,7 +134,8 @@ impl Default for ControlBounds {
 }
 
 impl ControlBounds {
-    fn validate(&self) -> Result<(), Error> {
+    /// Check each bound is finite and ≥ 0; the error names the field.
+    pub fn validate(&self) -> Result<(), Error> {
         for (field, value) in [
             ("impulse_max", self.impulse_max),
             ("kp_max", self.kp_max),
@@ -300,7 +300,7 @@ pub struct CompassGait {
 }
 
 impl CompassGait {
-    /// A walker with a zero PD reference. Use [`crate::gait::PassiveGait`]
+    /// A walker with a zero PD reference. Use the passive gait (`gait::PassiveGait`)
     /// to find its passive gait and [`CompassGait::with_reference`] to track it.
     pub fn new(params: Params, bounds: ControlBounds) -> Result<Self, Error> {
         params.validate()?;
@@ -373,9 +373,9 @@ impl CompassGait {
         )
     }
 
-    /// Hip torque of the PD law [N·m].
+    /// Hip torque of the PD law `τ = −[kp1 kp2 kd1 kd2]·(q − qᵈ(t))` [N·m].
     #[inline]
-    fn hip_torque<T: Real>(&self, t: T, q: &SVector<T, 4>, u: &SVector<T, 6>) -> T {
+    pub fn hip_torque<T: Real>(&self, t: T, q: &SVector<T, 4>, u: &SVector<T, 6>) -> T {
         let qd = self.reference.eval(t);
         -(u[2] * (q[0] - qd[0])
             + u[3] * (q[1] - qd[1])
