@@ -275,10 +275,38 @@ impl Walker {
         let accurate = Settings::accurate();
         let gait = PassiveGait::find(&params, &accurate)?;
         let reference = passive_reference(&model, &gait, &accurate);
-        Ok(Walker {
+        let walker = Walker {
             model: model.with_reference(reference),
             gait,
             settings,
+        };
+        walker.check_settings_complete_the_gait()?;
+        Ok(walker)
+    }
+
+    /// Integrator settings under which the passive gait's own step does not
+    /// end in a touchdown (`t_max` below the period, `max_steps` too few)
+    /// would turn every step into a "fall": a configuration error, named.
+    fn check_settings_complete_the_gait(&self) -> Result<(), Error> {
+        let outcome = self
+            .return_map()
+            .step(&self.gait.section, &Controls::zeros());
+        if outcome.impact().is_some() {
+            return Ok(());
+        }
+        let s = &self.settings;
+        Err(if s.t_max <= self.gait.period {
+            Error::InvalidParameter {
+                field: "t_max",
+                value: s.t_max,
+                reason: "is shorter than the passive gait's step: no step can complete",
+            }
+        } else {
+            Error::InvalidParameter {
+                field: "max_steps",
+                value: s.max_steps as f64,
+                reason: "is too few integration steps (with rtol, atol, h_max) for the passive gait's own step",
+            }
         })
     }
 
@@ -306,10 +334,12 @@ impl Walker {
     /// The same walker with other integrator settings.
     pub fn with_settings(&self, settings: Settings) -> Result<Walker, Error> {
         settings.validate()?;
-        Ok(Walker {
+        let walker = Walker {
             settings,
             ..self.clone()
-        })
+        };
+        walker.check_settings_complete_the_gait()?;
+        Ok(walker)
     }
 
     pub fn return_map(&self) -> ReturnMap<'_, CompassGait> {

@@ -358,3 +358,35 @@ fn a_failed_continuation_names_the_slope_asked_for() {
         .to_string();
     assert!(msg.contains("none found at slope 1.5 rad"), "{msg}");
 }
+
+#[test]
+fn integrator_settings_under_which_no_step_can_complete_are_a_setup_error() {
+    let pi60 = std::f64::consts::PI / 60.0;
+    for (settings, field) in [
+        (
+            Settings {
+                max_steps: 1,
+                ..Settings::accurate()
+            },
+            "max_steps",
+        ),
+        (
+            Settings {
+                t_max: 0.001,
+                ..Settings::fast()
+            },
+            "t_max",
+        ),
+    ] {
+        let params = stepwise::models::compass_gait::Params {
+            slope: pi60,
+            ..Default::default()
+        };
+        let bounds = stepwise::models::compass_gait::ControlBounds::default();
+        match Walker::new(params, bounds, settings) {
+            Err(stepwise::Error::InvalidParameter { field: f, .. }) => assert_eq!(f, field),
+            other => panic!("{field}: {other:?}"),
+        }
+        assert!(walker().with_settings(settings).is_err(), "{field}");
+    }
+}
