@@ -390,3 +390,35 @@ fn integrator_settings_under_which_no_step_can_complete_are_a_setup_error() {
         assert!(walker().with_settings(settings).is_err(), "{field}");
     }
 }
+
+#[test]
+fn a_minimum_fit_size_above_the_maximum_blames_the_minimum() {
+    use stepwise::terrain::LocalModelSettings;
+    let s = LocalModelSettings {
+        min_points: 100_000,
+        ..Default::default()
+    };
+    let msg = s.validate().unwrap_err().to_string();
+    assert!(msg.contains("min_points = 100000"), "{msg}");
+    let s = LocalModelSettings {
+        max_points: 2,
+        ..Default::default()
+    };
+    let msg = s.validate().unwrap_err().to_string();
+    assert!(msg.contains("max_points = 2"), "{msg}");
+}
+
+#[test]
+fn large_values_in_error_messages_are_in_exponent_notation() {
+    use stepwise::error::fmt_value;
+    assert_eq!(fmt_value(1e300), "1e300");
+    assert_eq!(fmt_value(-1.5e-300), "-1.5e-300");
+    assert_eq!(fmt_value(0.25), "0.25");
+    assert_eq!(fmt_value(123456.0), "123456");
+    let err = stepwise::Error::InvalidParameter {
+        field: "offset",
+        value: 1e300,
+        reason: "too large",
+    };
+    assert_eq!(err.to_string(), "invalid offset = 1e300: too large");
+}

@@ -182,10 +182,16 @@ impl LocalModelSettings {
             ));
         }
         if self.max_points < self.min_points {
+            // Blame the one moved away from its default.
+            let (field, value) = if self.min_points != LocalModelSettings::default().min_points {
+                ("min_points", self.min_points)
+            } else {
+                ("max_points", self.max_points)
+            };
             return Err(TerrainError::param(
-                "max_points",
-                self.max_points as f64,
-                "must be at least min_points",
+                field,
+                value as f64,
+                "min_points must be at most max_points",
             ));
         }
         Ok(())

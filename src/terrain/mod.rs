@@ -68,7 +68,7 @@ pub enum TerrainError {
     #[error("{at}: {message}")]
     Parse { at: String, message: String },
     /// A point or generated value is unusable (NaN, infinite, negative cost).
-    #[error("{at}: {field} = {value} {reason}")]
+    #[error("{at}: {field} = {} {reason}", crate::error::Value(*.value))]
     InvalidValue {
         at: String,
         field: &'static str,
@@ -100,7 +100,7 @@ pub enum TerrainError {
         needed: usize,
     },
     /// A setting or argument is outside its documented range.
-    #[error("invalid {field} = {value}: {reason}")]
+    #[error("invalid {field} = {}: {reason}", crate::error::Value(*.value))]
     InvalidParameter {
         field: String,
         value: f64,
