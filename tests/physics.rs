@@ -296,14 +296,17 @@ fn a_walker_thrown_forwards_with_its_swing_leg_back_falls_on_its_hip() {
 
 #[test]
 fn no_touchdown_within_the_time_limit_is_reported_as_such() {
-    let w = walker(
-        Params::default().slope,
+    // A walker refuses such settings (no step could complete); the return
+    // map itself reports the outcome.
+    let w = walker(Params::default().slope, tight());
+    let short = stepwise::return_map::ReturnMap::new(
+        w.model(),
         Settings {
             t_max: 0.2,
             ..tight()
         },
     );
-    match w.step(&w.gait().section, &Controls::zeros()).unwrap() {
+    match short.step(&w.gait().section, &Controls::zeros()) {
         StepOutcome::NoImpact { time, .. } => assert!((time - 0.2).abs() < 1e-12),
         other => panic!("expected no touchdown, got {other:?}"),
     }
