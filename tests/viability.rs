@@ -216,8 +216,10 @@ fn the_penalty_turns_the_search_away_from_the_hard_margins_before_the_line_searc
     assert_eq!(rejected(&p_with), 0);
     assert!(rejected(&p_without) >= 3, "{}", rejected(&p_without));
     let cost = |p: &stepwise::mpc::OpenLoopPlan| p.history.last().unwrap().cost;
+    // 5.745 vs 5.919 with the PCHIP terrain interpolant (issue 12); the
+    // natural spline gave a gap above 3 %.
     assert!(
-        cost(&p_with) < 0.97 * cost(&p_without),
+        cost(&p_with) < 0.98 * cost(&p_without),
         "{} vs {}",
         cost(&p_with),
         cost(&p_without)
