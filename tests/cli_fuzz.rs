@@ -150,3 +150,50 @@ proptest! {
         prop_assert!(code == 0 || code == 1, "{text}: exit {code}");
     }
 }
+
+fn stepwise_in(dir: &std::path::Path, args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_stepwise"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run stepwise");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+#[test]
+fn simulate_with_zero_steps_errors_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, err) = stepwise_in(dir.path(), &["simulate", "--steps", "0", "--out", "sim"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("steps = 0"), "{err}");
+    assert!(!dir.path().join("sim").exists());
+}
+
+#[test]
+fn timing_zero_or_a_billion_repeats_is_refused_up_front() {
+    let dir = tempfile::tempdir().unwrap();
+    for (repeat, says) in [("0", "repeat = 0"), ("1000000000", "repeat = 1e9")] {
+        let (code, err) = stepwise_in(dir.path(), &["linearize", "--bench", "--repeat", repeat]);
+        assert_eq!(code, 1, "{err}");
+        assert!(err.contains(says), "{err}");
+    }
+}
+
+#[test]
+fn an_endless_scenario_file_ends_with_an_error() {
+    if !std::path::Path::new("/dev/zero").exists() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let start = Instant::now();
+    let (code, err) = stepwise_in(
+        dir.path(),
+        &["walk", "--scenario", "/dev/zero", "--out", "o"],
+    );
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("larger than the limit"), "{err}");
+    assert!(start.elapsed() < LIMIT);
+}
