@@ -150,3 +150,38 @@ fn plan_writes_the_paper_experiment() {
         assert!(std::fs::read(out.join(name)).unwrap().len() > 10);
     }
 }
+
+/// Margins no planned step can keep (the passive gait's clearance is 0.083
+/// rad): every start of every replan falls in the planner's model, so the
+/// walk is the fallback tracker's, and the run says so and exits 1.
+#[test]
+fn a_walk_whose_planner_never_produced_a_plan_says_so_and_fails() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_scenario(
+        tmp.path(),
+        3,
+        "[planner]\nclearance_margin = 0.5\nclearance_soft_margin = 0.5\n",
+    );
+    let out = tmp.path().join("out");
+    let o = stepwise(&[
+        "walk",
+        "--quiet",
+        "--scenario",
+        &scenario,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("produced no plan in any of its 3 replans"),
+        "{stderr}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let outcome = summary["runs"][0]["outcome"]
+        .as_str()
+        .unwrap_or_default()
+        .to_string();
+    assert!(outcome.contains("never produced a plan"), "{summary}");
+}

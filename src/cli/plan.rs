@@ -89,8 +89,9 @@ pub fn run(args: PlanArgs) -> Result<(), String> {
         );
     }
     println!(
-        "status {:?} after {} iterations (footholds settled after {}), {:.2} ms; final deviation {:.2e}",
+        "status {:?} ({}) after {} iterations (footholds settled after {}), {:.2} ms; final deviation {:.2e}",
         plan.status,
+        plan.status.describe(),
         plan.iterations,
         plan.footholds_settled_after,
         plan.time_s * 1e3,

@@ -12,7 +12,8 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use stepwise::mpc::{ControllerKind, StepLog, Walk, WalkSummary, walk};
+use stepwise::ilqr::Status;
+use stepwise::mpc::{ControllerKind, Ground, StepLog, Walk, WalkSummary, walk};
 use stepwise::output::{csv_bytes, write_atomic};
 use stepwise::report::{
     self, Disturbance, Foothold, Frame, ModelInfo, Plan, ReportData, RunData, Series,
@@ -123,6 +124,33 @@ struct TimingRow<'a> {
     step: usize,
     iterations: usize,
     replan_s: f64,
+}
+
+/// A replan's status in the console table: the iteration cap of a
+/// real-time-iteration scenario is its budget, not a failure.
+fn console_status(status: Status) -> String {
+    match status {
+        Status::MaxIterations => "budget used".into(),
+        other => format!("{other:?}"),
+    }
+}
+
+/// What else happened at this step, for the console table.
+fn step_marks(sc: &Scenario, s: &StepLog) -> String {
+    let mut marks = String::new();
+    if sc.ground.reveals().iter().any(|(k, _)| *k == s.step) {
+        marks.push_str(" [map update]");
+    }
+    if sc.setup.disturbances.slips_at(s.step).next().is_some() {
+        marks.push_str(" [slip]");
+    }
+    if sc.setup.disturbances.push_at(s.step).is_some() {
+        marks.push_str(" [push]");
+    }
+    if s.reaction.as_ref().is_some_and(|r| r.changed()) {
+        marks.push_str(" [in-step reaction]");
+    }
+    marks
 }
 
 fn status_name(s: &StepLog) -> String {
@@ -329,13 +357,15 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
             bar.set_message(format!("foothold cost {:.3}", s.foothold_cost));
             if !quiet {
                 let (it, ms, st) = s.replan.as_ref().map_or((String::new(), String::new(), String::new()), |r| {
-                    (r.iterations.to_string(), format!("{:.2}", r.time_s * 1e3), format!("{:?}", r.status))
+                    (r.iterations.to_string(), format!("{:.2}", r.time_s * 1e3), console_status(r.status))
                 });
+                let marks = step_marks(&sc, s);
                 bar.suspend(|| {
                     println!(
-                        "{:>4} {:>8.3} {:>9.4} {:>9.4} {:>7.3} {:>7.3} {:>8.2} {:>8.2} {:>5} {:>9}  {} {}",
+                        "{:>4} {:>8.3} {:>9.4} {:>9.4} {:>7.3} {:>7.3} {:>8.2} {:>8.2} {:>5} {:>9}  {}{}{}",
                         s.step, s.t_start, s.foothold, s.foothold_cost, s.u[0], s.u[1], s.u[2], s.u[4], it, ms, st,
-                        if s.outcome == "impact" { "" } else { &s.outcome }
+                        marks,
+                        if s.outcome == "impact" { String::new() } else { format!(" {}", s.outcome) }
                     )
                 });
             }
@@ -453,7 +483,13 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
         "wrote {}/{{steps,trajectory,plans,iterations,timings}}.csv, summary.json, report.html",
         args.out.display()
     );
-    Ok(())
+    match summaries.iter().find(|s| s.never_planned()) {
+        Some(s) => Err(format!(
+            "{}: the planner produced no plan in any of its {} replans (every start fell in its model)",
+            s.controller, s.replans
+        )),
+        None => Ok(()),
+    }
 }
 
 pub fn print_summary(summaries: &[WalkSummary]) {

@@ -322,6 +322,24 @@ pub enum Status {
     InitialRolloutFailed,
 }
 
+impl Status {
+    /// What the status means for the plan, in one line.
+    pub fn describe(&self) -> &'static str {
+        match self {
+            Status::Converged => "converged",
+            Status::MaxIterations => "iteration budget used; the plan is the best found",
+            Status::LineSearchFailed => {
+                "no step along the last search direction lowered the cost; the plan is the best found"
+            }
+            Status::BackwardPassFailed => {
+                "the backward pass stayed indefinite up to mu_max; the plan is the best found"
+            }
+            Status::LinearizationFailed => "a step of the plan could not be linearised",
+            Status::InitialRolloutFailed => "the initial guess falls: no plan",
+        }
+    }
+}
+
 /// One iteration of the solver, for the history.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Iteration {

@@ -163,9 +163,21 @@ pub struct WalkSummary {
     pub recovery_steps: Option<usize>,
     pub max_deviation: f64,
     pub mean_iterations: Option<f64>,
+    /// Replans (touchdowns at which the controller planned).
+    pub replans: usize,
     pub replans_not_converged: usize,
+    /// Replans at which every start fell in the planner's model: no plan.
+    pub replans_without_plan: usize,
     /// In-step reactions that changed the gains.
     pub reactions: usize,
+}
+
+impl WalkSummary {
+    /// The controller planned, and not one of its replans produced a plan:
+    /// whatever the walk did, it was not the planner's doing.
+    pub fn never_planned(&self) -> bool {
+        self.replans > 0 && self.replans_without_plan == self.replans
+    }
 }
 
 impl Walk {
@@ -207,9 +219,20 @@ impl Walk {
             .iter()
             .filter_map(|s| s.replan.as_ref())
             .collect();
+        let replans_without_plan = replans
+            .iter()
+            .filter(|r| r.status == Status::InitialRolloutFailed)
+            .count();
+        let mut outcome = self.outcome.describe();
+        if !replans.is_empty() && replans_without_plan == replans.len() {
+            outcome.push_str(&format!(
+                ", but the planner never produced a plan (every start of its {} replans fell)",
+                replans.len()
+            ));
+        }
         WalkSummary {
             controller: self.controller.clone(),
-            outcome: self.outcome.describe(),
+            outcome,
             fell: matches!(self.outcome, WalkOutcome::Fell { .. }),
             steps_walked: completed.len(),
             total_foothold_cost: self.steps.iter().map(|s| s.foothold_cost).sum(),
@@ -226,10 +249,12 @@ impl Walk {
             mean_iterations: (!replans.is_empty()).then(|| {
                 replans.iter().map(|r| r.iterations as f64).sum::<f64>() / replans.len() as f64
             }),
+            replans: replans.len(),
             replans_not_converged: replans
                 .iter()
                 .filter(|r| r.status != Status::Converged)
                 .count(),
+            replans_without_plan,
             reactions: self
                 .steps
                 .iter()
