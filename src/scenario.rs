@@ -16,7 +16,7 @@ use crate::error::Error;
 use crate::gait::Walker;
 use crate::ilqr::Settings as SolverSettings;
 use crate::integrate::Settings;
-use crate::models::compass_gait::{ControlBounds, Params};
+use crate::models::compass_gait::{ControlBounds, Params, Section};
 use crate::mpc::{
     Disturbances, FootholdsFirstSettings, MpcSettings, Plant, Push, ReactionSettings, SensorNoise,
     Slip, TerrainGround, WalkSetup, start_state,
@@ -192,7 +192,7 @@ pub struct ScenarioSpec {
 
 /// `[local_model]`: [`LocalModelSettings`] whose `nominal_step` may be left
 /// out (then: the passive gait's step length).
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct LocalModelToml {
     pub model: Option<crate::terrain::LocalModelKind>,
@@ -201,6 +201,23 @@ pub struct LocalModelToml {
     pub min_curvature: Option<f64>,
     pub min_points: Option<usize>,
     pub max_points: Option<usize>,
+}
+
+impl LocalModelToml {
+    /// The settings: what is written, `nominal_step` [m] for a missing
+    /// nominal step, the library's defaults for the rest.
+    pub fn settings(&self, nominal_step: f64) -> LocalModelSettings {
+        let d = LocalModelSettings::default();
+        LocalModelSettings {
+            model: self.model.unwrap_or(d.model),
+            nominal_step: self.nominal_step.unwrap_or(nominal_step),
+            fit_fraction: self.fit_fraction.unwrap_or(d.fit_fraction),
+            min_curvature: self.min_curvature.unwrap_or(d.min_curvature),
+            min_points: self.min_points.unwrap_or(d.min_points),
+            max_points: self.max_points.unwrap_or(d.max_points),
+            sparse: d.sparse,
+        }
+    }
 }
 
 fn default_name() -> String {
@@ -359,19 +376,91 @@ impl Scenario {
     /// Parse, check and build. `file` names the source in errors; relative
     /// paths resolve against `base_dir`.
     pub fn from_str(text: &str, file: &str, base_dir: &Path) -> Result<Scenario, ScenarioError> {
-        if let Ok(doc) = text.parse::<toml::Table>() {
-            for key in TABLES {
-                if doc.get(key).is_some_and(|v| !v.is_table()) {
-                    return Err(ScenarioError::Parse {
-                        file: file.into(),
-                        line: locate(text, key),
-                        key: Some(key.into()),
-                        message: "must be a table".into(),
-                    });
-                }
-            }
+        let src = Source { text, file };
+        let spec = src.parse()?;
+        let settings = src.settings(&spec)?;
+        let disturbances = src.disturbances(&spec)?;
+        src.check_model_and_start(&spec)?;
+        let walker =
+            Walker::new(spec.model, spec.bounds, Settings::accurate()).map_err(|e| src.model(e))?;
+        let plant = src.plant(&spec, &walker)?;
+        let ground = src.ground(&spec, &walker, base_dir)?;
+        let x0 = src.start(&spec, &walker)?;
+        Ok(Scenario {
+            file: file.into(),
+            setup: WalkSetup {
+                walker,
+                plant,
+                x0,
+                settings,
+                disturbances,
+            },
+            ground,
+            footholds_first: spec.baselines.footholds_first,
+            spec,
+        })
+    }
+}
+
+/// The text of a scenario and its name, for errors that say where.
+struct Source<'a> {
+    text: &'a str,
+    file: &'a str,
+}
+
+impl Source<'_> {
+    fn invalid(&self, key: &str, value: String, reason: &str) -> ScenarioError {
+        ScenarioError::Invalid {
+            file: self.file.into(),
+            line: locate(self.text, key),
+            key: key.into(),
+            value,
+            reason: reason.into(),
         }
-        let spec: ScenarioSpec = toml::from_str(text).map_err(|e| {
+    }
+
+    /// A library error naming a field of table `table`.
+    fn field(&self, table: &str, e: Error) -> ScenarioError {
+        match e {
+            Error::InvalidParameter {
+                field,
+                value,
+                reason,
+            } => self.invalid(&format!("{table}.{field}"), show(value), reason),
+            other => self.model(other),
+        }
+    }
+
+    fn model(&self, source: Error) -> ScenarioError {
+        ScenarioError::Model {
+            file: self.file.into(),
+            source,
+        }
+    }
+
+    fn terrain(&self, source: TerrainError) -> ScenarioError {
+        ScenarioError::Terrain {
+            file: self.file.into(),
+            source,
+        }
+    }
+
+    /// The file as written: TOML syntax, unknown keys, types, lengths.
+    fn parse(&self) -> Result<ScenarioSpec, ScenarioError> {
+        let (text, file) = (self.text, self.file);
+        if let Ok(doc) = text.parse::<toml::Table>()
+            && let Some(key) = TABLES
+                .into_iter()
+                .find(|k| doc.get(*k).is_some_and(|v| !v.is_table()))
+        {
+            return Err(ScenarioError::Parse {
+                file: file.into(),
+                line: locate(text, key),
+                key: Some(key.into()),
+                message: "must be a table".into(),
+            });
+        }
+        toml::from_str(text).map_err(|e| {
             let (line, key) = match e.span() {
                 Some(sp) => {
                     let (l, k) = key_at(text, sp.start);
@@ -385,40 +474,26 @@ impl Scenario {
                 key,
                 message: e.message().trim().replace('\n', " "),
             }
-        })?;
-        let invalid = |key: &str, value: String, reason: &str| ScenarioError::Invalid {
-            file: file.into(),
-            line: locate(text, key),
-            key: key.into(),
-            value,
-            reason: reason.into(),
-        };
-        // Library errors name the field relative to its table.
-        let from_error = |table: &str, e: Error| match e {
-            Error::InvalidParameter {
-                field,
-                value,
-                reason,
-            } => invalid(&format!("{table}.{field}"), show(value), reason),
-            other => ScenarioError::Model {
-                file: file.into(),
-                source: other,
-            },
-        };
+        })
+    }
+
+    /// The loop's settings: each nested table checked under its own name,
+    /// then `[walk]`'s own keys.
+    fn settings(&self, spec: &ScenarioSpec) -> Result<MpcSettings, ScenarioError> {
         spec.reaction
             .validate()
-            .map_err(|e| from_error("reaction", e))?;
+            .map_err(|e| self.field("reaction", e))?;
         spec.solver
             .validate()
-            .map_err(|e| from_error("solver", e.into()))?;
+            .map_err(|e| self.field("solver", e.into()))?;
         spec.planner
             .validate()
-            .map_err(|e| from_error("planner", e))?;
+            .map_err(|e| self.field("planner", e))?;
         spec.planner
             .integrator
             .validate()
-            .map_err(|e| from_error("planner.integrator", e))?;
-        spec.cost.validate().map_err(|e| from_error("cost", e))?;
+            .map_err(|e| self.field("planner.integrator", e))?;
+        spec.cost.validate().map_err(|e| self.field("cost", e))?;
         let settings = MpcSettings {
             solver: spec.solver,
             planner: spec.planner,
@@ -426,138 +501,103 @@ impl Scenario {
             reaction: spec.reaction,
             ..spec.walk
         };
-        settings.validate().map_err(|e| from_error("walk", e))?;
-        spec.model.validate().map_err(|e| from_error("model", e))?;
-        spec.bounds
-            .validate()
-            .map_err(|e| from_error("bounds", e))?;
+        settings.validate().map_err(|e| self.field("walk", e))?;
+        Ok(settings)
+    }
+
+    fn disturbances(&self, spec: &ScenarioSpec) -> Result<Disturbances, ScenarioError> {
         for (i, p) in spec.pushes.iter().enumerate() {
             p.validate()
-                .map_err(|e| from_error(&format!("pushes[{i}]"), e))?;
+                .map_err(|e| self.field(&format!("pushes[{i}]"), e))?;
         }
         for (i, sl) in spec.slips.iter().enumerate() {
             sl.validate()
-                .map_err(|e| from_error(&format!("slips[{i}]"), e))?;
+                .map_err(|e| self.field(&format!("slips[{i}]"), e))?;
         }
         let noise = spec.noise.as_ref().map(|n| SensorNoise {
             seed: spec.seed,
             std: n.std,
         });
         if let Some(n) = &noise {
-            n.validate().map_err(|e| from_error("noise", e))?;
+            n.validate().map_err(|e| self.field("noise", e))?;
         }
+        Ok(Disturbances {
+            pushes: spec.pushes.clone(),
+            slips: spec.slips.clone(),
+            noise,
+        })
+    }
+
+    fn check_model_and_start(&self, spec: &ScenarioSpec) -> Result<(), ScenarioError> {
+        spec.model.validate().map_err(|e| self.field("model", e))?;
+        spec.bounds
+            .validate()
+            .map_err(|e| self.field("bounds", e))?;
         if let Some(p) = &spec.perception {
-            p.validate().map_err(|e| ScenarioError::Terrain {
-                file: file.into(),
-                source: e,
-            })?;
+            p.validate().map_err(|e| self.terrain(e))?;
         }
         spec.baselines
             .footholds_first
             .validate()
-            .map_err(|e| from_error("baselines.footholds_first", e))?;
+            .map_err(|e| self.field("baselines.footholds_first", e))?;
         let start = &spec.start;
         if !start.first_foothold.is_finite() {
-            return Err(invalid(
+            return Err(self.invalid(
                 "start.first_foothold",
                 show(start.first_foothold),
                 "must be finite",
             ));
         }
         if let Some(v) = start.offset.iter().find(|v| !v.is_finite()) {
-            return Err(invalid("start.offset", show(*v), "must be finite"));
+            return Err(self.invalid("start.offset", show(*v), "must be finite"));
         }
+        Ok(())
+    }
 
-        // Build: walker (passive gait), plant, terrain.
-        let walker = Walker::new(spec.model, spec.bounds, Settings::accurate()).map_err(|e| {
-            ScenarioError::Model {
-                file: file.into(),
-                source: e,
-            }
-        })?;
-        let plant_params = spec.plant.params(&spec.model);
-        plant_params
-            .validate()
-            .map_err(|e| from_error("plant", e))?;
-        let plant = Plant::new(
-            plant_params,
-            spec.bounds,
-            &walker,
-            spec.plant.integrator.unwrap_or_else(Settings::accurate),
-        )
-        .map_err(|e| from_error("plant.integrator", e))?;
-        let lm = spec.local_model.clone();
-        let d = LocalModelSettings::default();
-        let local = LocalModelSettings {
-            model: lm.as_ref().and_then(|l| l.model).unwrap_or(d.model),
-            nominal_step: lm
-                .as_ref()
-                .and_then(|l| l.nominal_step)
-                .unwrap_or(walker.gait().step_length),
-            fit_fraction: lm
-                .as_ref()
-                .and_then(|l| l.fit_fraction)
-                .unwrap_or(d.fit_fraction),
-            min_curvature: lm
-                .as_ref()
-                .and_then(|l| l.min_curvature)
-                .unwrap_or(d.min_curvature),
-            min_points: lm
-                .as_ref()
-                .and_then(|l| l.min_points)
-                .unwrap_or(d.min_points),
-            max_points: lm
-                .as_ref()
-                .and_then(|l| l.max_points)
-                .unwrap_or(d.max_points),
-            sparse: d.sparse,
-        };
-        local.validate().map_err(|e| ScenarioError::Terrain {
-            file: file.into(),
-            source: e,
-        })?;
+    /// The simulated robot: the model with `[plant]`'s overrides.
+    fn plant(&self, spec: &ScenarioSpec, walker: &Walker) -> Result<Plant, ScenarioError> {
+        let params = spec.plant.params(&spec.model);
+        params.validate().map_err(|e| self.field("plant", e))?;
+        let integrator = spec.plant.integrator.unwrap_or_else(Settings::accurate);
+        Plant::new(params, spec.bounds, walker, integrator)
+            .map_err(|e| self.field("plant.integrator", e))
+    }
+
+    /// The terrain with its updates, the perception window and the local
+    /// model (whose nominal step defaults to the walker's passive step).
+    fn ground(
+        &self,
+        spec: &ScenarioSpec,
+        walker: &Walker,
+        base_dir: &Path,
+    ) -> Result<TerrainGround, ScenarioError> {
+        let local = spec
+            .local_model
+            .clone()
+            .unwrap_or_default()
+            .settings(walker.gait().step_length);
+        local.validate().map_err(|e| self.terrain(e))?;
         let timeline = spec
             .terrain
             .timeline(base_dir)
-            .map_err(|e| ScenarioError::Terrain {
-                file: file.into(),
-                source: e,
-            })?;
-        let ground = TerrainGround::new(timeline, spec.perception, local).map_err(|e| {
-            ScenarioError::Model {
-                file: file.into(),
-                source: e,
-            }
-        })?;
-        let mut x0 = start_state(&walker, start.first_foothold);
+            .map_err(|e| self.terrain(e))?;
+        TerrainGround::new(timeline, spec.perception, local).map_err(|e| self.model(e))
+    }
+
+    /// The passive gait's section state with `[start]`'s foothold and offset.
+    fn start(&self, spec: &ScenarioSpec, walker: &Walker) -> Result<Section, ScenarioError> {
+        let start = &spec.start;
+        let mut x0 = start_state(walker, start.first_foothold);
         for i in 0..3 {
             x0[i] += start.offset[i];
         }
-        if let Some(v) = x0.iter().find(|v| !v.is_finite()) {
-            return Err(invalid(
+        match x0.iter().find(|v| !v.is_finite()) {
+            Some(v) => Err(self.invalid(
                 "start.offset",
                 show(*v),
                 "gives a start state that is not finite",
-            ));
+            )),
+            None => Ok(x0),
         }
-        let disturbances = Disturbances {
-            pushes: spec.pushes.clone(),
-            slips: spec.slips.clone(),
-            noise,
-        };
-        let footholds_first = spec.baselines.footholds_first;
-        Ok(Scenario {
-            file: file.into(),
-            setup: WalkSetup {
-                walker,
-                plant,
-                x0,
-                settings,
-                disturbances,
-            },
-            ground,
-            footholds_first,
-            spec,
-        })
     }
 }

@@ -141,3 +141,47 @@ fn the_model_error_gain_is_read_and_range_checked() {
     let m = message("[walk]\nmodel_error_gain = 1.5\n");
     assert!(m.contains("model_error_gain"), "{m}");
 }
+
+#[test]
+fn each_value_is_blamed_on_its_own_key_and_nothing_is_silently_dropped() {
+    let m = message("[start]\nfirst_foothold = nan\n");
+    assert!(
+        m.starts_with("bad.toml line 2: start.first_foothold = NaN"),
+        "{m}"
+    );
+    let m = message("[start]\noffset = [0.0, 0.0, 0.0, 0.1]\n");
+    assert!(m.contains("expected 3 numbers, found 4"), "{m}");
+    let m = message("[noise]\nstd = [0.0, 0.0, 0.0, 0.0, 0.1]\n");
+    assert!(m.contains("expected 4 numbers, found 5"), "{m}");
+    let m = message("walk = [1, 2]\n");
+    assert!(
+        m.starts_with("bad.toml line 1: walk: must be a table"),
+        "{m}"
+    );
+    let m = message("[planner.integrator]\nrtol = -1.0\n");
+    assert!(
+        m.starts_with("bad.toml line 2: planner.integrator.rtol = -1"),
+        "{m}"
+    );
+    let m = message("[bounds]\nkp_max = -5.0\n");
+    assert!(m.starts_with("bad.toml line 2: bounds.kp_max = -5"), "{m}");
+    let m = message("[[slips]]\nstep = 1\ndistance = 2.0\n");
+    assert!(
+        m.starts_with("bad.toml line 3: slips[0].distance = 2"),
+        "{m}"
+    );
+}
+
+#[test]
+fn the_file_and_the_library_accept_the_same_values() {
+    // Every table is the library's own settings type: a key the library has
+    // is a key the file has, with the library's limit.
+    let sc = parse("[solver]\nmu_factor = 2.0\n[solver.box_qp]\nmax_iterations = 50\n").unwrap();
+    assert_eq!(sc.setup.settings.solver.mu_factor, 2.0);
+    assert_eq!(sc.setup.settings.solver.box_qp.max_iterations, 50);
+    let sc = parse("[walk]\nhorizon = 150\nsteps = 1\n").unwrap();
+    assert_eq!(sc.setup.settings.horizon, 150);
+    let max = stepwise::ilqr::MAX_HORIZON;
+    let m = message(&format!("[walk]\nhorizon = {}\n", max + 1));
+    assert!(m.contains("walk.horizon"), "{m}");
+}
