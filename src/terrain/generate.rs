@@ -30,7 +30,6 @@
 
 use super::TerrainError;
 use super::map::{TerrainMap, read_two_columns};
-use super::window::{MapUpdate, TerrainTimeline};
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 use serde::Deserialize;
@@ -782,11 +781,16 @@ impl TerrainSpec {
         // Positions are strictly increasing (grid or validated CSV).
         Ok(TerrainMap::from_sorted_unchecked(s, c))
     }
+}
 
-    /// Base map plus the timed updates, ready for the MPC loop.
-    pub fn timeline(&self, base_dir: &Path) -> Result<TerrainTimeline, TerrainError> {
-        TerrainTimeline::new(self.build(base_dir)?, &self.updates, base_dir)
-    }
+/// A cost feature that becomes known at MPC step `step`.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MapUpdate {
+    /// MPC step at which the update is known (0 = before the first plan).
+    pub step: usize,
+    /// The cost added to the map from then on.
+    pub feature: Feature,
 }
 
 fn finite(field: &str, v: f64) -> Result<(), TerrainError> {

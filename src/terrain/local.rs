@@ -315,3 +315,25 @@ pub(crate) fn fit(
     };
     Ok((model, info))
 }
+
+impl TerrainMap {
+    /// The local quadratic cost model at foothold `p0` [m]
+    /// (see [`LocalModelSettings`]). `O(log n + max_points)`, allocation-free.
+    pub fn local_model(
+        &self,
+        p0: f64,
+        settings: &LocalModelSettings,
+    ) -> Result<LocalQuadratic, TerrainError> {
+        fit(self, p0, settings).map(|(q, _)| q)
+    }
+
+    /// As [`TerrainMap::local_model`], also telling how many points the fit
+    /// saw and whether the sparse-data fallback was taken.
+    pub fn local_model_with_info(
+        &self,
+        p0: f64,
+        settings: &LocalModelSettings,
+    ) -> Result<(LocalQuadratic, FitInfo), TerrainError> {
+        fit(self, p0, settings)
+    }
+}

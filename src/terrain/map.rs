@@ -13,7 +13,6 @@
 
 use super::TerrainError;
 use super::interp::Pchip;
-use super::local::{self, FitInfo, LocalModelSettings, LocalQuadratic};
 use std::io::{Read, Write};
 use std::path::Path;
 use std::sync::Arc;
@@ -263,26 +262,6 @@ impl TerrainMap {
     #[inline]
     pub fn derivatives(&self, s: f64) -> (f64, f64, f64) {
         self.interpolant.eval(s)
-    }
-
-    /// The local quadratic cost model at foothold `p0` [m]
-    /// (see [`LocalModelSettings`]). `O(log n + max_points)`, allocation-free.
-    pub fn local_model(
-        &self,
-        p0: f64,
-        settings: &LocalModelSettings,
-    ) -> Result<LocalQuadratic, TerrainError> {
-        local::fit(self, p0, settings).map(|(q, _)| q)
-    }
-
-    /// As [`TerrainMap::local_model`], also telling how many points the fit
-    /// saw and whether the sparse-data fallback was taken.
-    pub fn local_model_with_info(
-        &self,
-        p0: f64,
-        settings: &LocalModelSettings,
-    ) -> Result<(LocalQuadratic, FitInfo), TerrainError> {
-        local::fit(self, p0, settings)
     }
 
     /// Write the points as CSV with header `s,cost` (shortest round-trip

@@ -47,12 +47,13 @@ mod plot;
 mod window;
 
 pub use generate::{
-    Feature, FeatureField, Grid, HeightNoise, HeightProfile, HeightProfileCost, TerrainSpec,
+    Feature, FeatureField, Grid, HeightNoise, HeightProfile, HeightProfileCost, MapUpdate,
+    TerrainSpec,
 };
 pub use local::{FitInfo, LocalModelKind, LocalModelSettings, LocalQuadratic, SparseFallback};
 pub use map::TerrainMap;
 pub use plot::{Figure, ImageFormat, image_format};
-pub use window::{MapUpdate, PerceptionWindow, TerrainTimeline, Visible};
+pub use window::{PerceptionWindow, TerrainTimeline, Visible};
 
 use thiserror::Error;
 

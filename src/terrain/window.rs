@@ -15,7 +15,7 @@
 //!   applied, in file order for equal steps).
 
 use super::TerrainError;
-use super::generate::Feature;
+use super::generate::{MapUpdate, TerrainSpec};
 use super::map::TerrainMap;
 use serde::Deserialize;
 use std::path::Path;
@@ -106,16 +106,6 @@ impl PerceptionWindow {
     }
 }
 
-/// A cost feature that becomes known at MPC step `step`.
-#[derive(Clone, Debug, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct MapUpdate {
-    /// MPC step at which the update is known (0 = before the first plan).
-    pub step: usize,
-    /// The cost added to the map from then on.
-    pub feature: Feature,
-}
-
 /// The base map and the map after each timed update.
 #[derive(Clone, Debug)]
 pub struct TerrainTimeline {
@@ -169,5 +159,12 @@ impl TerrainTimeline {
         } else {
             &self.stages[j - 1].1
         }
+    }
+}
+
+impl TerrainSpec {
+    /// Base map plus the timed updates, ready for the MPC loop.
+    pub fn timeline(&self, base_dir: &Path) -> Result<TerrainTimeline, TerrainError> {
+        TerrainTimeline::new(self.build(base_dir)?, &self.updates, base_dir)
     }
 }
