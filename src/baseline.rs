@@ -33,6 +33,8 @@
 //! `W = diag(q_theta, q_rate, q_rate, 0)`, `R` the unified cost's effort
 //! weights.
 
+pub mod tracked;
+
 use crate::cost::FootholdCost;
 use crate::error::Error;
 use crate::gait::Walker;

@@ -563,20 +563,50 @@ pub enum ControllerKind {
     Unified,
     /// `u = 0`.
     Passive,
-    /// Footholds by a discrete search, then a fixed tracking controller
-    /// ([`crate::baseline`]).
+    /// Footholds by a discrete search, then a fixed one-step LQR tracker
+    /// ([`crate::baseline`]): `footholds-first-lqr`.
     FootholdsFirst(FootholdsFirstSettings),
+    /// Footholds by the same search, tracked by the unified controller's
+    /// box-iLQR over the same horizon ([`crate::baseline::tracked`]):
+    /// `footholds-first`, the default hierarchical comparison.
+    FootholdsFirstIlqr(FootholdsFirstSettings),
+    /// The unified controller with a one-step horizon: `unified-h1`.
+    UnifiedH1,
 }
 
 impl ControllerKind {
-    /// `unified`, `passive`, `footholds-first`.
+    /// `unified`, `unified-h1`, `footholds-first`, `footholds-first-lqr`, `passive`.
     pub fn name(&self) -> &'static str {
         match self {
             ControllerKind::Unified => "unified",
             ControllerKind::Passive => "passive",
-            ControllerKind::FootholdsFirst(_) => "footholds-first",
+            ControllerKind::FootholdsFirst(_) => "footholds-first-lqr",
+            ControllerKind::FootholdsFirstIlqr(_) => "footholds-first",
+            ControllerKind::UnifiedH1 => "unified-h1",
         }
     }
+
+    /// The kind called `name` (see [`ControllerKind::name`]); the
+    /// footholds-first kinds with `settings`.
+    pub fn from_name(name: &str, settings: FootholdsFirstSettings) -> Option<ControllerKind> {
+        Some(match name {
+            "unified" => ControllerKind::Unified,
+            "unified-h1" => ControllerKind::UnifiedH1,
+            "footholds-first" => ControllerKind::FootholdsFirstIlqr(settings),
+            "footholds-first-lqr" => ControllerKind::FootholdsFirst(settings),
+            "passive" => ControllerKind::Passive,
+            _ => return None,
+        })
+    }
+
+    /// Every name [`ControllerKind::from_name`] accepts.
+    pub const NAMES: [&'static str; 5] = [
+        "unified",
+        "unified-h1",
+        "footholds-first",
+        "footholds-first-lqr",
+        "passive",
+    ];
 }
 
 /// A plan's `xs`, `us` and feedback gains `K`.
@@ -930,6 +960,23 @@ enum Controller {
     Unified(Box<Unified>),
     Passive,
     FootholdsFirst(Box<FootholdsFirst>),
+    FootholdsFirstIlqr(Box<crate::baseline::tracked::FootholdsFirstIlqr>),
+}
+
+impl Controller {
+    /// The in-step reaction of the controllers that plan with iLQR.
+    fn react<F: FootholdCost>(
+        &mut self,
+        t: f64,
+        q: &State,
+        view: F,
+    ) -> Option<Result<Option<Reaction>, Error>> {
+        match self {
+            Controller::Unified(c) => Some(c.react(t, q, view)),
+            Controller::FootholdsFirstIlqr(c) => Some(c.react(t, q)),
+            _ => None,
+        }
+    }
 }
 
 /// Everything a walk needs besides the ground and the controller.
@@ -1180,6 +1227,13 @@ pub fn walk<G: Ground>(
         ControllerKind::FootholdsFirst(fs) => {
             Controller::FootholdsFirst(Box::new(FootholdsFirst::new(&setup.walker, s, fs)?))
         }
+        ControllerKind::FootholdsFirstIlqr(fs) => Controller::FootholdsFirstIlqr(Box::new(
+            crate::baseline::tracked::FootholdsFirstIlqr::new(&setup.walker, s, fs)?,
+        )),
+        ControllerKind::UnifiedH1 => {
+            let h1 = MpcSettings { horizon: 1, ..*s };
+            Controller::Unified(Box::new(Unified::new(&setup.walker, &h1)?))
+        }
     };
     let plant = &setup.plant;
     let model = plant.model();
@@ -1234,6 +1288,7 @@ pub fn walk<G: Ground>(
         let decision = match (&mut controller, &view) {
             (Controller::Unified(c), Some(v)) => c.decide(&x_meas, v)?,
             (Controller::FootholdsFirst(c), Some(v)) => c.decide(&x_meas, v),
+            (Controller::FootholdsFirstIlqr(c), Some(v)) => c.decide(&x_meas, v)?,
             _ => Decision {
                 u: Controls::zeros(),
                 u_planned: Controls::zeros(),
@@ -1247,8 +1302,12 @@ pub fn walk<G: Ground>(
         let u = decision.u;
         let push = d.pushes.iter().find(|p| p.step == n);
         let mut reaction: Option<Result<Option<Reaction>, Error>> = None;
-        let ps = match (&mut controller, push, &view) {
-            (Controller::Unified(c), Some(p), Some(v)) if s.reaction.enabled => {
+        let reacts = matches!(
+            controller,
+            Controller::Unified(_) | Controller::FootholdsFirstIlqr(_)
+        );
+        let ps = match (push, &view) {
+            (Some(p), Some(v)) if s.reaction.enabled && reacts => {
                 let mut react = |time: f64, q: &State| {
                     let mut q_meas = *q;
                     if let (Some(rng), Some(noise)) = (rng.as_mut(), d.noise.as_ref()) {
@@ -1260,7 +1319,7 @@ pub fn walk<G: Ground>(
                             q_meas[i] += std * standard_normal(rng);
                         }
                     }
-                    let r = c.react(time, &q_meas, v);
+                    let r = controller.react(time, &q_meas, v).unwrap_or(Ok(None));
                     let applied = match &r {
                         Ok(Some(r)) => r.u,
                         _ => u,

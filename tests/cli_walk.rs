@@ -66,9 +66,18 @@ fn walk_writes_every_file_and_the_same_scenario_gives_the_same_bytes() {
         .iter()
         .map(|r| r["controller"].as_str().unwrap())
         .collect();
-    assert_eq!(names, ["unified", "footholds-first", "passive"]);
+    assert_eq!(
+        names,
+        [
+            "unified",
+            "unified-h1",
+            "footholds-first",
+            "footholds-first-lqr",
+            "passive"
+        ]
+    );
     let steps = std::fs::read_to_string(a.join("steps.csv")).unwrap();
-    assert_eq!(steps.lines().count(), 1 + 3 * 8);
+    assert_eq!(steps.lines().count(), 1 + 5 * 8);
     // No temporary files left behind.
     for entry in std::fs::read_dir(&a).unwrap() {
         let name = entry.unwrap().file_name().into_string().unwrap();

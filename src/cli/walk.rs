@@ -25,9 +25,14 @@ pub struct WalkArgs {
     /// Output folder.
     #[arg(long, default_value = "out")]
     out: PathBuf,
-    /// Also run the passive and footholds-first baselines and print a comparison.
+    /// Also run the baselines (unified-h1, footholds-first, footholds-first-lqr,
+    /// passive) and print a comparison.
     #[arg(long)]
     compare: bool,
+    /// The controllers to run, comma-separated (overrides --compare): unified,
+    /// unified-h1, footholds-first, footholds-first-lqr, passive.
+    #[arg(long, value_delimiter = ',')]
+    controllers: Vec<String>,
     /// No progress bar and no per-step table (the summary is still printed).
     #[arg(long)]
     quiet: bool,
@@ -269,15 +274,24 @@ pub fn run_data(w: &Walk, summary: &WalkSummary) -> RunData {
 
 pub fn run(args: WalkArgs) -> Result<(), String> {
     let sc = load(&args.scenario)?;
-    let kinds = if args.compare {
-        vec![
-            ControllerKind::Unified,
-            ControllerKind::FootholdsFirst(sc.footholds_first),
-            ControllerKind::Passive,
-        ]
+    let names: Vec<&str> = if !args.controllers.is_empty() {
+        args.controllers.iter().map(String::as_str).collect()
+    } else if args.compare {
+        ControllerKind::NAMES.to_vec()
     } else {
-        vec![ControllerKind::Unified]
+        vec!["unified"]
     };
+    let kinds = names
+        .iter()
+        .map(|n| {
+            ControllerKind::from_name(n, sc.footholds_first).ok_or_else(|| {
+                format!(
+                    "--controllers {n}: unknown controller (one of {})",
+                    ControllerKind::NAMES.join(", ")
+                )
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     let steps = sc.setup.settings.steps;
     let mut walks = Vec::new();
     for kind in &kinds {
@@ -435,12 +449,12 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
 pub fn print_summary(summaries: &[WalkSummary]) {
     println!();
     println!(
-        "{:<16} {:>6} {:>10} {:>10} {:>10} {:>12} {:>9} {:>6}  outcome",
+        "{:<20} {:>6} {:>10} {:>10} {:>10} {:>12} {:>9} {:>6}  outcome",
         "controller", "steps", "Σ cost", "worst", "Σ ι [N·s]", "Σ∫τ² [N²m²s]", "recovery", "iter"
     );
     for s in summaries {
         println!(
-            "{:<16} {:>6} {:>10.4} {:>10.4} {:>10.3} {:>12.3} {:>9} {:>6}  {}",
+            "{:<20} {:>6} {:>10.4} {:>10.4} {:>10.3} {:>12.3} {:>9} {:>6}  {}",
             s.controller,
             s.steps_walked,
             s.total_foothold_cost,
