@@ -60,6 +60,7 @@ pub mod report;
 pub mod return_map;
 pub mod scenario;
 pub mod simulate;
+pub mod sweep;
 pub mod terrain;
 pub mod viability;
 

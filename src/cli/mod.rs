@@ -4,6 +4,7 @@
 mod gait;
 mod paper;
 mod plan;
+mod sweep;
 mod terrain;
 mod walk;
 
@@ -39,6 +40,8 @@ enum Command {
     Walk(walk::WalkArgs),
     /// One open-loop plan (the paper's 10-step experiment, Fig. 7-8).
     Plan(plan::PlanArgs),
+    /// Batch runs: a scenario × variations × controllers (or push-limit searches), one CSV row each.
+    Sweep(sweep::SweepArgs),
 }
 
 pub fn run() -> ExitCode {
@@ -52,6 +55,7 @@ pub fn run() -> ExitCode {
         Command::Terrain(args) => terrain::run(args),
         Command::Walk(args) => walk::run(args),
         Command::Plan(args) => plan::run(args),
+        Command::Sweep(args) => sweep::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,234 @@
+//! Running one episode: build its scenario from the modified document, walk
+//! it with its controller (or search its push limit by bisection) and
+//! reduce the walk to one row. A fall is a row; so is a setup error.
+
+use super::spec::{Direction, Episode, SweepPlan, cell, set_path};
+use crate::mpc::{ControllerKind, Walk, walk};
+use crate::scenario::{Scenario, ScenarioError};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+use toml::Value;
+
+/// How an episode ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Status {
+    /// Every step walked (push-limit mode: the search finished).
+    Walked,
+    /// The plant fell.
+    Fell,
+    /// The scenario could not be built (a value out of range, no passive gait …).
+    SetupError,
+}
+
+impl Status {
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Walked => "walked",
+            Status::Fell => "fell",
+            Status::SetupError => "setup-error",
+        }
+    }
+}
+
+/// One episode's row. Everything but `timing` is deterministic.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeResult {
+    pub index: usize,
+    pub scenario: String,
+    pub case: String,
+    /// `(key, value)` of the varied parameters.
+    pub params: Vec<(String, String)>,
+    pub controller: String,
+    pub direction: Option<String>,
+    pub status: Status,
+    /// The fall, or the setup error, in one line (empty when walked).
+    pub message: String,
+    pub fell_step: Option<usize>,
+    pub steps_walked: usize,
+    /// Σ and max of the true foothold cost over the steps taken.
+    pub cost_sum: f64,
+    pub cost_worst: f64,
+    /// `Σ (ι1 + ι2)` [N·s], `Σ ∫ τ² dt` [N²·m²·s], `Σ ½ uᵀ R u` [–].
+    pub impulse_sum: f64,
+    pub torque_sq_sum: f64,
+    pub effort_cost: f64,
+    pub replans_not_converged: usize,
+    pub reactions: usize,
+    /// Push-limit mode: the largest magnitude walked [N·s], whether `max`
+    /// itself was walked, and the walks the search took.
+    pub push_limit: Option<f64>,
+    pub push_limit_reached_max: Option<bool>,
+    pub push_walks: Option<usize>,
+    pub timing: Timing,
+}
+
+/// Wall times [s]: not deterministic, written to `timings.csv` only.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    pub replan_mean_s: Option<f64>,
+    pub replan_max_s: Option<f64>,
+    pub wall_s: f64,
+}
+
+fn setup_message(e: &ScenarioError) -> String {
+    match e {
+        ScenarioError::Invalid {
+            key, value, reason, ..
+        } => format!("{key} = {value}: {reason}"),
+        ScenarioError::Parse { key, message, .. } => {
+            format!("{}{message}", key.as_ref().map_or(String::new(), |k| format!("{k}: ")))
+        }
+        ScenarioError::Terrain { source, .. } => format!("terrain: {source}"),
+        ScenarioError::Model { source, .. } => source.to_string(),
+        ScenarioError::Io { message, .. } => message.clone(),
+    }
+}
+
+/// Build episode `e`'s scenario with `extra` set on top.
+fn scenario(plan: &SweepPlan, e: &Episode, extra: Option<(&str, f64)>) -> Result<Scenario, String> {
+    let mut t = plan.table_of(e)?;
+    if let Some((k, v)) = extra {
+        set_path(&mut t, k, Value::Float(v))?;
+    }
+    let text = toml::to_string(&t).map_err(|e| e.to_string())?;
+    let base = &plan.bases[e.base];
+    Scenario::from_str(&text, &base.label, &base.dir).map_err(|e| setup_message(&e))
+}
+
+fn walk_one(sc: &Scenario, name: &str) -> Result<Walk, String> {
+    let kind = ControllerKind::from_name(name, sc.footholds_first)
+        .ok_or_else(|| format!("unknown controller {name}"))?;
+    walk(&sc.setup, &sc.ground, &kind, &mut |_| {}).map_err(|e| e.to_string())
+}
+
+/// Run episode `index` of `plan`: a pure function of `(plan, index)` but for `timing`.
+pub fn run_episode(plan: &SweepPlan, index: usize) -> EpisodeResult {
+    let start = Instant::now();
+    let e = &plan.episodes[index];
+    let mut row = EpisodeResult {
+        index,
+        scenario: plan.bases[e.base].label.clone(),
+        case: plan.cases[e.case].name.clone(),
+        params: plan.cases[e.case].points[e.point]
+            .iter()
+            .map(|(k, v)| (k.clone(), cell(v)))
+            .collect(),
+        controller: e.controller.clone(),
+        direction: e.direction.map(|d| d.name().to_string()),
+        status: Status::Walked,
+        message: String::new(),
+        fell_step: None,
+        steps_walked: 0,
+        cost_sum: 0.0,
+        cost_worst: 0.0,
+        impulse_sum: 0.0,
+        torque_sq_sum: 0.0,
+        effort_cost: 0.0,
+        replans_not_converged: 0,
+        reactions: 0,
+        push_limit: None,
+        push_limit_reached_max: None,
+        push_walks: None,
+        timing: Timing::default(),
+    };
+    let result = match (&plan.spec.push_limit, e.direction) {
+        (Some(pl), Some(d)) => push_limit(plan, e, &pl.key, pl.max, pl.tolerance, d, &mut row),
+        _ => scenario(plan, e, None).and_then(|sc| {
+            let w = walk_one(&sc, &e.controller)?;
+            fill(&mut row, &sc, &w);
+            Ok(())
+        }),
+    };
+    if let Err(message) = result {
+        row.status = Status::SetupError;
+        row.message = message;
+    }
+    row.timing.wall_s = start.elapsed().as_secs_f64();
+    row
+}
+
+/// The walk's numbers into `row`.
+fn fill(row: &mut EpisodeResult, sc: &Scenario, w: &Walk) {
+    let s = w.summary(&sc.setup.settings, &sc.setup.disturbances);
+    row.status = if s.fell { Status::Fell } else { Status::Walked };
+    row.message = if s.fell { s.outcome.clone() } else { String::new() };
+    row.fell_step = match w.outcome {
+        crate::mpc::WalkOutcome::Fell { step, .. } => Some(step),
+        _ => None,
+    };
+    row.steps_walked = s.steps_walked;
+    row.cost_sum = s.total_foothold_cost;
+    row.cost_worst = s.worst_foothold_cost;
+    row.impulse_sum = s.impulse_total;
+    row.torque_sq_sum = s.torque_sq_total;
+    row.effort_cost = s.effort_cost;
+    row.replans_not_converged = s.replans_not_converged;
+    row.reactions = s.reactions;
+    let times: Vec<f64> = w
+        .steps
+        .iter()
+        .filter_map(|s| s.replan.as_ref().map(|r| r.time_s))
+        .collect();
+    if !times.is_empty() {
+        row.timing.replan_mean_s = Some(times.iter().sum::<f64>() / times.len() as f64);
+        row.timing.replan_max_s = Some(times.iter().copied().fold(0.0, f64::max));
+    }
+}
+
+/// Bisection on the push magnitude in `[0, max]`, assuming that a walk
+/// that survives a push survives every smaller one. The row's walk numbers
+/// are those of the largest magnitude walked; its message is how the
+/// smallest magnitude that fell, fell.
+fn push_limit(
+    plan: &SweepPlan,
+    e: &Episode,
+    key: &str,
+    max: f64,
+    tolerance: f64,
+    d: Direction,
+    row: &mut EpisodeResult,
+) -> Result<(), String> {
+    let mut walks = 0;
+    let mut attempt = |magnitude: f64| -> Result<(Scenario, Walk), String> {
+        walks += 1;
+        let sc = scenario(plan, e, Some((key, d.sign() * magnitude)))?;
+        let w = walk_one(&sc, &e.controller)?;
+        Ok((sc, w))
+    };
+    let fell = |w: &Walk| matches!(w.outcome, crate::mpc::WalkOutcome::Fell { .. });
+    let (sc_top, w_top) = attempt(max)?;
+    if !fell(&w_top) {
+        fill(row, &sc_top, &w_top);
+        row.push_limit = Some(max);
+        row.push_limit_reached_max = Some(true);
+        row.push_walks = Some(1);
+        return Ok(());
+    }
+    let mut fail_message = w_top.summary(&sc_top.setup.settings, &sc_top.setup.disturbances).outcome;
+    let (sc0, w0) = attempt(0.0)?;
+    let mut best = (sc0, w0);
+    let (mut lo, mut hi) = (0.0, max);
+    if fell(&best.1) {
+        hi = 0.0;
+        fail_message = best.1.summary(&best.0.setup.settings, &best.0.setup.disturbances).outcome;
+    }
+    while hi - lo > tolerance {
+        let mid = 0.5 * (lo + hi);
+        let (sc, w) = attempt(mid)?;
+        if fell(&w) {
+            hi = mid;
+            fail_message = w.summary(&sc.setup.settings, &sc.setup.disturbances).outcome;
+        } else {
+            lo = mid;
+            best = (sc, w);
+        }
+    }
+    fill(row, &best.0, &best.1);
+    // The row reports the search, not the walk at `lo`: its status says whether it walked at 0.
+    row.message = format!("at {:.3} N·s: {fail_message}", hi);
+    row.push_limit = Some(lo);
+    row.push_limit_reached_max = Some(false);
+    row.push_walks = Some(walks);
+    Ok(())
+}

@@ -1,0 +1,584 @@
+//! Sweep specs: base scenarios × cases (lists, grids, zipped lists of
+//! variations) × controllers, and the episode list they expand to.
+//!
+//! A variation sets a scenario key by its dotted path (`plant.l`, `seed`,
+//! `pushes[0].impulse`, `terrain.features[2].center`) on the parsed TOML
+//! document before the scenario is built, so every scenario key can be
+//! swept. Within one `[[cases.vary]]` table the keys are zipped (lists of
+//! equal length); the tables of a case are crossed (a grid).
+
+use super::SweepError;
+use crate::mpc::ControllerKind;
+use crate::scenario::{DEFAULT, PAPER, ScenarioSpec};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use toml::{Table, Value};
+
+/// Most episodes one sweep may hold.
+pub const MAX_EPISODES: usize = 100_000;
+/// Most simulated steps one sweep may hold (Σ over episodes of steps × walks).
+pub const MAX_TOTAL_STEPS: u64 = 20_000_000;
+
+/// `[push_limit]`: the push-limit search mode.
+#[derive(Clone, Debug, Deserialize, PartialEq, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PushLimitSpec {
+    /// The scenario key of the searched magnitude [N·s]. Default `"pushes[0].impulse"`.
+    pub key: String,
+    /// Largest magnitude tried [N·s], in (0, 1000]. Default 10.
+    pub max: f64,
+    /// Bisection stops when the bracket is this narrow [N·s], in [1e-3, max]. Default 0.05.
+    pub tolerance: f64,
+    /// `"forward"` (positive impulse) and/or `"backward"`. Default both.
+    pub directions: Vec<Direction>,
+}
+
+impl Default for PushLimitSpec {
+    fn default() -> Self {
+        PushLimitSpec {
+            key: "pushes[0].impulse".into(),
+            max: 10.0,
+            tolerance: 0.05,
+            directions: vec![Direction::Forward, Direction::Backward],
+        }
+    }
+}
+
+impl PushLimitSpec {
+    /// Walks one search makes at most: the two ends and the bisection.
+    pub fn max_walks(&self) -> usize {
+        2 + (self.max / self.tolerance).log2().ceil().max(0.0) as usize
+    }
+}
+
+/// Direction of a searched push.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Direction {
+    Forward,
+    Backward,
+}
+
+impl Direction {
+    pub fn name(self) -> &'static str {
+        match self {
+            Direction::Forward => "forward",
+            Direction::Backward => "backward",
+        }
+    }
+    /// The sign of the impulse.
+    pub fn sign(self) -> f64 {
+        match self {
+            Direction::Forward => 1.0,
+            Direction::Backward => -1.0,
+        }
+    }
+}
+
+/// `[[cases]]`: one family of variations.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CaseSpec {
+    /// Shown in tables. Required.
+    pub name: String,
+    /// Crossed tables of zipped lists; none = the base scenario alone.
+    #[serde(default)]
+    pub vary: Vec<Table>,
+}
+
+/// A sweep file.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    /// Shown in titles. Default "sweep".
+    #[serde(default = "default_name")]
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Base scenarios: `"default"`, `"paper"` (embedded) or TOML paths
+    /// relative to the spec's folder. Default `["default"]`.
+    #[serde(default = "default_scenarios")]
+    pub scenarios: Vec<String>,
+    /// Controller names ([`ControllerKind::NAMES`]). Default all five.
+    #[serde(default = "default_controllers")]
+    pub controllers: Vec<String>,
+    /// Keys set on every episode before the variations (dotted paths).
+    #[serde(default)]
+    pub set: Table,
+    /// Variations; none = one case, the base scenario.
+    #[serde(default)]
+    pub cases: Vec<CaseSpec>,
+    /// The push-limit search mode (absent: every episode is one walk).
+    pub push_limit: Option<PushLimitSpec>,
+}
+
+fn default_name() -> String {
+    "sweep".into()
+}
+fn default_scenarios() -> Vec<String> {
+    vec!["default".into()]
+}
+fn default_controllers() -> Vec<String> {
+    ControllerKind::NAMES.iter().map(|s| s.to_string()).collect()
+}
+
+/// A base scenario: its label, text and folder.
+#[derive(Clone, Debug)]
+pub struct Base {
+    pub label: String,
+    pub text: String,
+    pub dir: PathBuf,
+    pub table: Table,
+}
+
+/// One point of one case: `(key, value)` pairs in the spec's order.
+pub type Point = Vec<(String, Value)>;
+
+/// A case expanded: its name, its axes (each a zipped group of keys) and points.
+#[derive(Clone, Debug)]
+pub struct Case {
+    pub name: String,
+    /// Keys of each crossed axis.
+    pub axes: Vec<Vec<String>>,
+    pub points: Vec<Point>,
+}
+
+/// One episode: which base, case, point, controller (and push direction).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Episode {
+    pub index: usize,
+    pub base: usize,
+    pub case: usize,
+    pub point: usize,
+    pub controller: String,
+    pub direction: Option<Direction>,
+}
+
+/// A spec loaded, checked and expanded.
+#[derive(Clone, Debug)]
+pub struct SweepPlan {
+    pub spec: SweepSpec,
+    pub file: String,
+    pub bases: Vec<Base>,
+    pub cases: Vec<Case>,
+    pub episodes: Vec<Episode>,
+    /// Every varied key, in first-appearance order (the CSV's parameter columns).
+    pub keys: Vec<String>,
+    /// FNV-1a of the spec and base texts: shards and resumed runs must agree.
+    pub hash: u64,
+}
+
+/// 64-bit FNV-1a.
+pub fn fnv1a(parts: &[&str]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for p in parts {
+        for b in p.bytes().chain(std::iter::once(0xff)) {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// The line of the first `"key"` or `key =` in `text` (1-based).
+fn line_of_key(text: &str, key: &str) -> Option<usize> {
+    let quoted = format!("\"{key}\"");
+    text.lines()
+        .position(|l| {
+            let t = l.trim_start();
+            t.starts_with(&quoted) || t.split('=').next().is_some_and(|k| k.trim() == key)
+        })
+        .map(|i| i + 1)
+}
+
+/// One segment of a dotted path: a key and an optional array index.
+fn segments(path: &str) -> Result<Vec<(String, Option<usize>)>, String> {
+    path.split('.')
+        .map(|seg| match seg.split_once('[') {
+            Some((k, rest)) => {
+                let i = rest
+                    .strip_suffix(']')
+                    .and_then(|i| i.parse::<usize>().ok())
+                    .ok_or_else(|| format!("bad index in `{seg}`"))?;
+                Ok((k.to_string(), Some(i)))
+            }
+            None if seg.is_empty() => Err("empty key segment".to_string()),
+            None => Ok((seg.to_string(), None)),
+        })
+        .collect()
+}
+
+/// Set dotted `path` to `value` in `table`, creating missing tables.
+pub fn set_path(table: &mut Table, path: &str, value: Value) -> Result<(), String> {
+    let segs = segments(path)?;
+    let mut cur = table;
+    for (n, (key, index)) in segs.iter().enumerate() {
+        let last = n + 1 == segs.len();
+        match index {
+            None if last => {
+                cur.insert(key.clone(), value);
+                return Ok(());
+            }
+            None => {
+                let entry = cur
+                    .entry(key.clone())
+                    .or_insert_with(|| Value::Table(Table::new()));
+                cur = entry
+                    .as_table_mut()
+                    .ok_or_else(|| format!("`{key}` is not a table"))?;
+            }
+            Some(i) => {
+                let arr = cur
+                    .get_mut(key)
+                    .and_then(Value::as_array_mut)
+                    .ok_or_else(|| format!("the scenario has no `{key}` list"))?;
+                let len = arr.len();
+                let item = arr
+                    .get_mut(*i)
+                    .ok_or_else(|| format!("`{key}` has {len} entries, no [{i}]"))?;
+                if last {
+                    *item = value;
+                    return Ok(());
+                }
+                cur = item
+                    .as_table_mut()
+                    .ok_or_else(|| format!("`{key}[{i}]` is not a table"))?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Dotted keys written unquoted (`plant.l = …`) parse as nested tables:
+/// flatten them back to `("plant.l", …)`, in order.
+pub fn flatten(table: &Table) -> Vec<(String, Value)> {
+    let mut out = Vec::new();
+    for (k, v) in table {
+        match v {
+            Value::Table(t) => out.extend(
+                flatten(t)
+                    .into_iter()
+                    .map(|(k2, v2)| (format!("{k}.{k2}"), v2)),
+            ),
+            other => out.push((k.clone(), other.clone())),
+        }
+    }
+    out
+}
+
+/// A value as a CSV cell: strings without quotes.
+pub fn cell(v: &Value) -> String {
+    match v {
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+impl SweepPlan {
+    /// Read and expand a spec file.
+    pub fn load(path: &Path) -> Result<SweepPlan, SweepError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| SweepError::Spec {
+            file: file.clone(),
+            line: None,
+            key: None,
+            message: e.to_string(),
+        })?;
+        let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        SweepPlan::from_str(&text, &file, &dir)
+    }
+
+    /// Parse, check every key and value type against the scenario format, expand, bound.
+    pub fn from_str(text: &str, file: &str, dir: &Path) -> Result<SweepPlan, SweepError> {
+        let err = |line: Option<usize>, key: Option<String>, message: String| SweepError::Spec {
+            file: file.into(),
+            line,
+            key,
+            message,
+        };
+        let spec: SweepSpec = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| text[..s.start].matches('\n').count() + 1);
+            err(line, None, e.message().trim().replace('\n', " "))
+        })?;
+        if spec.scenarios.is_empty() {
+            return Err(err(
+                line_of_key(text, "scenarios"),
+                Some("scenarios".into()),
+                "must name at least one scenario".into(),
+            ));
+        }
+        if spec.controllers.is_empty() {
+            return Err(err(
+                line_of_key(text, "controllers"),
+                Some("controllers".into()),
+                "must name at least one controller".into(),
+            ));
+        }
+        for c in &spec.controllers {
+            if ControllerKind::from_name(c, Default::default()).is_none() {
+                return Err(err(
+                    line_of_key(text, "controllers"),
+                    Some("controllers".into()),
+                    format!(
+                        "unknown controller `{c}` (one of {})",
+                        ControllerKind::NAMES.join(", ")
+                    ),
+                ));
+            }
+        }
+        if let Some(p) = &spec.push_limit {
+            let line = line_of_key(text, "[push_limit]");
+            if !(p.max.is_finite() && p.max > 0.0 && p.max <= 1000.0) {
+                return Err(err(
+                    line,
+                    Some("push_limit.max".into()),
+                    format!("{}: must be in (0, 1000] N·s", p.max),
+                ));
+            }
+            if !(p.tolerance >= 1e-3 && p.tolerance <= p.max) {
+                return Err(err(
+                    line,
+                    Some("push_limit.tolerance".into()),
+                    format!("{}: must be in [0.001, max] N·s", p.tolerance),
+                ));
+            }
+            if p.directions.is_empty() {
+                return Err(err(
+                    line,
+                    Some("push_limit.directions".into()),
+                    "must hold forward and/or backward".into(),
+                ));
+            }
+        }
+        let mut bases = Vec::new();
+        for s in &spec.scenarios {
+            let (label, text_b, dir_b) = match s.as_str() {
+                "default" => ("default".to_string(), DEFAULT.to_string(), dir.to_path_buf()),
+                "paper" => ("paper".to_string(), PAPER.to_string(), dir.to_path_buf()),
+                p => {
+                    let path = dir.join(p);
+                    let t = std::fs::read_to_string(&path).map_err(|e| {
+                        err(
+                            line_of_key(text, "scenarios"),
+                            Some("scenarios".into()),
+                            format!("{p}: {e}"),
+                        )
+                    })?;
+                    let d = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+                    let label = Path::new(p)
+                        .file_stem()
+                        .map_or(p.to_string(), |f| f.to_string_lossy().into_owned());
+                    (label, t, d)
+                }
+            };
+            let table: Table = toml::from_str(&text_b)
+                .map_err(|e| err(None, Some("scenarios".into()), format!("{s}: {e}")))?;
+            bases.push(Base {
+                label,
+                text: text_b,
+                dir: dir_b,
+                table,
+            });
+        }
+        // Expand the cases.
+        let mut cases = Vec::new();
+        let mut keys: Vec<String> = Vec::new();
+        let none: Vec<CaseSpec> = vec![CaseSpec {
+            name: "base".into(),
+            vary: Vec::new(),
+        }];
+        let case_specs = if spec.cases.is_empty() {
+            &none
+        } else {
+            &spec.cases
+        };
+        for c in case_specs {
+            let mut axes = Vec::new();
+            let mut points: Vec<Point> = vec![Vec::new()];
+            for group in &c.vary {
+                let mut len = None;
+                let mut lists = Vec::new();
+                for (k, v) in &flatten(group) {
+                    let line = line_of_key(text, k);
+                    let list = match v {
+                        Value::Array(a) => a.clone(),
+                        _ => {
+                            return Err(err(
+                                line,
+                                Some(k.clone()),
+                                "a variation must be a list of values".into(),
+                            ));
+                        }
+                    };
+                    if list.is_empty() || len.is_some_and(|l| l != list.len()) {
+                        return Err(err(
+                            line,
+                            Some(k.clone()),
+                            format!(
+                                "zipped lists must be non-empty and of one length ({} here, {} before)",
+                                list.len(),
+                                len.unwrap_or(0)
+                            ),
+                        ));
+                    }
+                    len = Some(list.len());
+                    if !keys.contains(k) {
+                        keys.push(k.clone());
+                    }
+                    lists.push((k.clone(), list));
+                }
+                let Some(len) = len else { continue };
+                if points.len().saturating_mul(len) > MAX_EPISODES {
+                    return Err(err(
+                        None,
+                        Some(format!("cases.{}", c.name)),
+                        format!("more than {MAX_EPISODES} points"),
+                    ));
+                }
+                axes.push(lists.iter().map(|(k, _)| k.clone()).collect());
+                points = points
+                    .iter()
+                    .flat_map(|p| {
+                        (0..len).map(|j| {
+                            let mut q = p.clone();
+                            q.extend(lists.iter().map(|(k, l)| (k.clone(), l[j].clone())));
+                            q
+                        })
+                    })
+                    .collect();
+            }
+            cases.push(Case {
+                name: c.name.clone(),
+                axes,
+                points,
+            });
+        }
+        // Every set key and every varied value must be a key of the scenario format.
+        for base in &bases {
+            let check = |k: &str, v: &Value| -> Result<(), SweepError> {
+                let mut t = base.table.clone();
+                set_path(&mut t, k, v.clone())
+                    .map_err(|m| err(line_of_key(text, k), Some(k.into()), m))?;
+                let s = toml::to_string(&t)
+                    .map_err(|e| err(line_of_key(text, k), Some(k.into()), e.to_string()))?;
+                toml::from_str::<ScenarioSpec>(&s).map(|_| ()).map_err(|e| {
+                    err(
+                        line_of_key(text, k),
+                        Some(k.into()),
+                        format!(
+                            "not accepted by scenario {}: {}",
+                            base.label,
+                            e.message().trim().replace('\n', " ")
+                        ),
+                    )
+                })
+            };
+            for (k, v) in &flatten(&spec.set) {
+                check(k, v)?;
+            }
+            for c in &cases {
+                for p in &c.points {
+                    for (k, v) in p {
+                        check(k, v)?;
+                    }
+                }
+            }
+            if let Some(pl) = &spec.push_limit {
+                check(&pl.key, &Value::Float(pl.max))?;
+            }
+        }
+        let directions: Vec<Option<Direction>> = match &spec.push_limit {
+            Some(p) => p.directions.iter().map(|d| Some(*d)).collect(),
+            None => vec![None],
+        };
+        let total = bases.len() as u128
+            * cases.iter().map(|c| c.points.len() as u128).sum::<u128>()
+            * spec.controllers.len() as u128
+            * directions.len() as u128;
+        if total > MAX_EPISODES as u128 {
+            return Err(err(
+                None,
+                Some("cases".into()),
+                format!("{total} episodes: at most {MAX_EPISODES}"),
+            ));
+        }
+        let mut episodes = Vec::with_capacity(total as usize);
+        for b in 0..bases.len() {
+            for (ci, c) in cases.iter().enumerate() {
+                for p in 0..c.points.len() {
+                    for k in &spec.controllers {
+                        for d in &directions {
+                            episodes.push(Episode {
+                                index: episodes.len(),
+                                base: b,
+                                case: ci,
+                                point: p,
+                                controller: k.clone(),
+                                direction: *d,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        let mut parts: Vec<&str> = vec![text];
+        parts.extend(bases.iter().map(|b| b.text.as_str()));
+        let plan = SweepPlan {
+            hash: fnv1a(&parts),
+            spec,
+            file: file.into(),
+            bases,
+            cases,
+            episodes,
+            keys,
+        };
+        let walks = plan.spec.push_limit.as_ref().map_or(1, |p| p.max_walks()) as u64;
+        let steps: u64 = plan
+            .episodes
+            .iter()
+            .map(|e| plan.steps_of(e) * walks)
+            .sum();
+        if steps > MAX_TOTAL_STEPS {
+            return Err(err(
+                None,
+                Some("walk.steps".into()),
+                format!("{steps} simulated steps in all: at most {MAX_TOTAL_STEPS}"),
+            ));
+        }
+        Ok(plan)
+    }
+
+    /// The scenario document of episode `e`: base, then `set`, then the point.
+    pub fn table_of(&self, e: &Episode) -> Result<Table, String> {
+        let mut t = self.bases[e.base].table.clone();
+        for (k, v) in flatten(&self.spec.set) {
+            set_path(&mut t, &k, v)?;
+        }
+        for (k, v) in &self.cases[e.case].points[e.point] {
+            set_path(&mut t, k, v.clone())?;
+        }
+        Ok(t)
+    }
+
+    /// Steps episode `e` walks (`walk.steps`, default 30) — for the bound.
+    fn steps_of(&self, e: &Episode) -> u64 {
+        let default = crate::mpc::MpcSettings::default().steps as u64;
+        let lookup = |t: &Table| {
+            t.get("walk")
+                .and_then(|w| w.get("steps"))
+                .and_then(Value::as_integer)
+        };
+        let varied = self.cases[e.case].points[e.point]
+            .iter()
+            .find(|(k, _)| k == "walk.steps")
+            .and_then(|(_, v)| v.as_integer());
+        let set = flatten(&self.spec.set)
+            .into_iter()
+            .find(|(k, _)| k == "walk.steps")
+            .and_then(|(_, v)| v.as_integer());
+        varied
+            .or(set)
+            .or_else(|| lookup(&self.bases[e.base].table))
+            .map_or(default, |s| s.max(0) as u64)
+    }
+}
