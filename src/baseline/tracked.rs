@@ -119,8 +119,16 @@ mod tests {
             let slope = (c.cost(p + h) - c.cost(p - h)) / (2.0 * h);
             let curv = (c.cost(p + h) - 2.0 * c.cost(p) + c.cost(p - h)) / (h * h);
             assert!((l.value - c.cost(p)).abs() < 1e-12);
-            assert!((l.slope - slope).abs() < 1e-5, "{p}: {} vs {slope}", l.slope);
-            assert!((l.curvature - curv).abs() < 1e-2, "{p}: {} vs {curv}", l.curvature);
+            assert!(
+                (l.slope - slope).abs() < 1e-5,
+                "{p}: {} vs {slope}",
+                l.slope
+            );
+            assert!(
+                (l.curvature - curv).abs() < 1e-2,
+                "{p}: {} vs {curv}",
+                l.curvature
+            );
         }
     }
 }

@@ -77,7 +77,10 @@ fn setup_message(e: &ScenarioError) -> String {
             key, value, reason, ..
         } => format!("{key} = {value}: {reason}"),
         ScenarioError::Parse { key, message, .. } => {
-            format!("{}{message}", key.as_ref().map_or(String::new(), |k| format!("{k}: ")))
+            format!(
+                "{}{message}",
+                key.as_ref().map_or(String::new(), |k| format!("{k}: "))
+            )
         }
         ScenarioError::Terrain { source, .. } => format!("terrain: {source}"),
         ScenarioError::Model { source, .. } => source.to_string(),
@@ -152,7 +155,11 @@ pub fn run_episode(plan: &SweepPlan, index: usize) -> EpisodeResult {
 fn fill(row: &mut EpisodeResult, sc: &Scenario, w: &Walk) {
     let s = w.summary(&sc.setup.settings, &sc.setup.disturbances);
     row.status = if s.fell { Status::Fell } else { Status::Walked };
-    row.message = if s.fell { s.outcome.clone() } else { String::new() };
+    row.message = if s.fell {
+        s.outcome.clone()
+    } else {
+        String::new()
+    };
     row.fell_step = match w.outcome {
         crate::mpc::WalkOutcome::Fell { step, .. } => Some(step),
         _ => None,
@@ -205,20 +212,27 @@ fn push_limit(
         row.push_walks = Some(1);
         return Ok(());
     }
-    let mut fail_message = w_top.summary(&sc_top.setup.settings, &sc_top.setup.disturbances).outcome;
+    let mut fail_message = w_top
+        .summary(&sc_top.setup.settings, &sc_top.setup.disturbances)
+        .outcome;
     let (sc0, w0) = attempt(0.0)?;
     let mut best = (sc0, w0);
     let (mut lo, mut hi) = (0.0, max);
     if fell(&best.1) {
         hi = 0.0;
-        fail_message = best.1.summary(&best.0.setup.settings, &best.0.setup.disturbances).outcome;
+        fail_message = best
+            .1
+            .summary(&best.0.setup.settings, &best.0.setup.disturbances)
+            .outcome;
     }
     while hi - lo > tolerance {
         let mid = 0.5 * (lo + hi);
         let (sc, w) = attempt(mid)?;
         if fell(&w) {
             hi = mid;
-            fail_message = w.summary(&sc.setup.settings, &sc.setup.disturbances).outcome;
+            fail_message = w
+                .summary(&sc.setup.settings, &sc.setup.disturbances)
+                .outcome;
         } else {
             lo = mid;
             best = (sc, w);

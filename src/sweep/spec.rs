@@ -119,7 +119,10 @@ fn default_scenarios() -> Vec<String> {
     vec!["default".into()]
 }
 fn default_controllers() -> Vec<String> {
-    ControllerKind::NAMES.iter().map(|s| s.to_string()).collect()
+    ControllerKind::NAMES
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
 }
 
 /// A base scenario: its label, text and folder.
@@ -353,7 +356,11 @@ impl SweepPlan {
         let mut bases = Vec::new();
         for s in &spec.scenarios {
             let (label, text_b, dir_b) = match s.as_str() {
-                "default" => ("default".to_string(), DEFAULT.to_string(), dir.to_path_buf()),
+                "default" => (
+                    "default".to_string(),
+                    DEFAULT.to_string(),
+                    dir.to_path_buf(),
+                ),
                 "paper" => ("paper".to_string(), PAPER.to_string(), dir.to_path_buf()),
                 p => {
                     let path = dir.join(p);
@@ -533,11 +540,7 @@ impl SweepPlan {
             keys,
         };
         let walks = plan.spec.push_limit.as_ref().map_or(1, |p| p.max_walks()) as u64;
-        let steps: u64 = plan
-            .episodes
-            .iter()
-            .map(|e| plan.steps_of(e) * walks)
-            .sum();
+        let steps: u64 = plan.episodes.iter().map(|e| plan.steps_of(e) * walks).sum();
         if steps > MAX_TOTAL_STEPS {
             return Err(err(
                 None,

@@ -129,8 +129,14 @@ fn csv(m: &Manifest, rows: &[EpisodeResult]) -> Result<Vec<u8>, String> {
 
 fn timings(rows: &[EpisodeResult]) -> Result<Vec<u8>, String> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(["episode", "controller", "replan_mean_s", "replan_max_s", "wall_s"])
-        .map_err(|e| e.to_string())?;
+    w.write_record([
+        "episode",
+        "controller",
+        "replan_mean_s",
+        "replan_max_s",
+        "wall_s",
+    ])
+    .map_err(|e| e.to_string())?;
     for r in rows {
         w.write_record([
             r.index.to_string(),
@@ -276,7 +282,9 @@ fn summary(m: &Manifest, rows: &[EpisodeResult]) -> String {
             let lost = pts
                 .iter()
                 .filter(|p| {
-                    p.rows.get(c.as_str()).is_some_and(|r| r.status == Status::Fell)
+                    p.rows
+                        .get(c.as_str())
+                        .is_some_and(|r| r.status == Status::Fell)
                         && p.rows.iter().any(|(k, r)| k != c && walked(r))
                 })
                 .count();
@@ -303,7 +311,9 @@ fn summary(m: &Manifest, rows: &[EpisodeResult]) -> String {
             let lost: Vec<String> = pts
                 .iter()
                 .filter(|p| {
-                    p.rows.get(c.as_str()).is_some_and(|r| r.status == Status::Fell)
+                    p.rows
+                        .get(c.as_str())
+                        .is_some_and(|r| r.status == Status::Fell)
                         && p.rows.iter().any(|(k, r)| k != c && walked(r))
                 })
                 .map(|p| {
@@ -421,13 +431,12 @@ impl Draw for Heatmap {
                         colour.filled(),
                     )))
                     .map_err(|x| e(&x))?;
-                let style = ("sans-serif", 11)
-                    .into_font()
-                    .color(&BLACK)
-                    .pos(plotters::style::text_anchor::Pos::new(
+                let style = ("sans-serif", 11).into_font().color(&BLACK).pos(
+                    plotters::style::text_anchor::Pos::new(
                         plotters::style::text_anchor::HPos::Center,
                         plotters::style::text_anchor::VPos::Center,
-                    ));
+                    ),
+                );
                 chart
                     .draw_series(std::iter::once(Text::new(
                         label.clone(),
