@@ -1,4 +1,10 @@
-//! The strong hierarchical baseline, `footholds-first`: the same discrete
+//! The strong baselines beside [`super::footholds_first`]'s one-step LQR
+//! tracker (`footholds-first-lqr`) and [`super::controller::Passive`]:
+//!
+//! - [`UnifiedH1`], `unified-h1`: the unified controller with a one-step
+//!   horizon, the once-per-step policy of the compass-gait-on-rough-terrain
+//!   literature.
+//! - [`FootholdsFirstIlqr`], `footholds-first`: the same discrete
 //! foothold search as [`FootholdsFirst`], then the **same box-iLQR over the
 //! same horizon** as the unified controller, all six controls, with the
 //! terrain cost replaced by a foothold-tracking cost on the searched
@@ -12,13 +18,48 @@
 //! multiplies it by `w_terrain` as it would the terrain. Between two targets
 //! the nearest one counts, so a plan keeps the search's order of footholds.
 
-use super::{FootholdsFirst, FootholdsFirstSettings};
+use super::controller::{Controller, Decision, Reaction};
+use super::footholds_first::{FootholdsFirst, FootholdsFirstSettings};
+use super::settings::MpcSettings;
+use super::unified::Unified;
 use crate::cost::FootholdCost;
 use crate::error::Error;
 use crate::gait::Walker;
 use crate::models::compass_gait::{Section, State};
-use crate::mpc::{Decision, MpcSettings, Reaction, Unified};
 use crate::terrain::LocalQuadratic;
+
+/// The unified controller planning one step ahead.
+pub struct UnifiedH1(Unified);
+
+impl UnifiedH1 {
+    /// [`Unified::new`] with `horizon = 1`, every other setting of `mpc`.
+    pub fn new(walker: &Walker, mpc: &MpcSettings) -> Result<UnifiedH1, Error> {
+        Ok(UnifiedH1(Unified::new(
+            walker,
+            &MpcSettings { horizon: 1, ..*mpc },
+        )?))
+    }
+}
+
+impl Controller for UnifiedH1 {
+    fn name(&self) -> &'static str {
+        "unified-h1"
+    }
+    fn decide(&mut self, x: &Section, view: &dyn FootholdCost) -> Result<Decision, Error> {
+        self.0.decide(x, view)
+    }
+    fn reacts_within_step(&self) -> bool {
+        self.0.reacts_within_step()
+    }
+    fn react(
+        &mut self,
+        t: f64,
+        q: &State,
+        view: &dyn FootholdCost,
+    ) -> Result<Option<Reaction>, Error> {
+        self.0.react(t, q, view)
+    }
+}
 
 /// Weight of the foothold-tracking cost `q_foothold` [1/m²]: with the
 /// default `w_terrain = 10` of the default scenario, 2 cm off a target costs
@@ -83,20 +124,32 @@ impl FootholdsFirstIlqr {
         })
     }
 
-    /// Search the footholds on `view` from the measured `x`, then plan to track them.
-    pub fn decide<F: FootholdCost>(&mut self, x: &Section, view: &F) -> Result<Decision, Error> {
-        self.targets.targets = self.search.search(x, view);
-        self.planner.decide(x, &self.targets)
-    }
-
-    /// The unified controller's in-step reaction, scored on the tracking cost.
-    pub fn react(&mut self, t: f64, q: &State) -> Result<Option<Reaction>, Error> {
-        self.planner.react(t, q, &self.targets)
-    }
-
     /// The footholds being tracked.
     pub fn targets(&self) -> &[f64] {
         &self.targets.targets
+    }
+}
+
+impl Controller for FootholdsFirstIlqr {
+    fn name(&self) -> &'static str {
+        "footholds-first"
+    }
+    /// Search the footholds on `view` from the measured `x`, then plan to track them.
+    fn decide(&mut self, x: &Section, view: &dyn FootholdCost) -> Result<Decision, Error> {
+        self.targets.targets = self.search.search(x, &view);
+        self.planner.decide(x, &self.targets)
+    }
+    fn reacts_within_step(&self) -> bool {
+        self.planner.reacts_within_step()
+    }
+    /// The unified controller's in-step reaction, scored on the tracking cost.
+    fn react(
+        &mut self,
+        t: f64,
+        q: &State,
+        _view: &dyn FootholdCost,
+    ) -> Result<Option<Reaction>, Error> {
+        self.planner.react(t, q, &self.targets)
     }
 }
 
