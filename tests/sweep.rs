@@ -1,0 +1,235 @@
+//! `stepwise sweep` end to end: the rows do not depend on `--jobs` or on
+//! sharding, an interrupted sweep resumes to the same rows, a bad spec is one
+//! line naming file, line and key, and the push-limit bisection brackets the
+//! limit of an independent walk.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use stepwise::mpc::{ControllerKind, WalkOutcome, walk};
+use stepwise::scenario::{DEFAULT, Scenario};
+use stepwise::sweep::{SweepError, SweepPlan, run_episode};
+
+fn stepwise(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_stepwise"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// 3 × 2 plants (a grid, one falling), a setup error, noise seeds; two cheap controllers.
+const SPEC: &str = r#"
+name = "small"
+controllers = ["footholds-first-lqr", "passive"]
+[set]
+"walk.steps" = 9
+[[cases]]
+name = "grid"
+[[cases.vary]]
+"plant.l" = [0.9, 1.0, 1.05]
+[[cases.vary]]
+plant.slope = [0.05, 0.06]
+[[cases]]
+name = "bad value"
+[[cases.vary]]
+"plant.mh" = [-1.0]
+[[cases]]
+name = "noise"
+[[cases.vary]]
+"noise.std" = [[0.001, 0.002, 0.002, 0.001]]
+seed = [3]
+"pushes[0].impulse" = [1.0]
+"#;
+
+fn write_spec(dir: &Path, text: &str) -> String {
+    let path = dir.join("spec.toml");
+    std::fs::write(&path, text).unwrap();
+    path.display().to_string()
+}
+
+fn run_ok(args: &[&str]) {
+    let o = stepwise(args);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn csv(dir: &Path) -> Vec<u8> {
+    std::fs::read(dir.join("sweep.csv")).unwrap()
+}
+
+#[test]
+fn rows_are_byte_identical_for_any_jobs_and_any_sharding_and_resume_keeps_finished_rows() {
+    let tmp = tempfile::tempdir().unwrap();
+    let spec = write_spec(tmp.path(), SPEC);
+    let dir = |n: &str| -> PathBuf { tmp.path().join(n) };
+    let s = |p: PathBuf| p.display().to_string();
+    run_ok(&[
+        "sweep",
+        &spec,
+        "--out",
+        &s(dir("j1")),
+        "--jobs",
+        "1",
+        "--quiet",
+    ]);
+    run_ok(&[
+        "sweep",
+        &spec,
+        "--out",
+        &s(dir("j2")),
+        "--jobs",
+        "2",
+        "--quiet",
+    ]);
+    let one = csv(&dir("j1"));
+    assert_eq!(one, csv(&dir("j2")), "--jobs 1 and --jobs 2 differ");
+    let text = String::from_utf8(one.clone()).unwrap();
+    // 6 grid points + 1 bad + 1 noise, × 2 controllers, plus the header.
+    assert_eq!(text.lines().count(), 1 + 8 * 2);
+    assert!(text.contains("setup-error") && text.contains("plant.mh = -1"));
+    assert!(text.contains(",fell,"), "the spec holds a falling plant");
+    for shard in ["0/3", "1/3", "2/3"] {
+        let out = dir(&format!("shard{}", &shard[..1]));
+        run_ok(&[
+            "sweep",
+            &spec,
+            "--out",
+            &s(out),
+            "--shard",
+            shard,
+            "--quiet",
+        ]);
+    }
+    run_ok(&[
+        "sweep",
+        "merge",
+        &s(dir("shard0")),
+        &s(dir("shard1")),
+        &s(dir("shard2")),
+        "--out",
+        &s(dir("merged")),
+    ]);
+    assert_eq!(
+        one,
+        csv(&dir("merged")),
+        "merged shards differ from one run"
+    );
+    assert_eq!(
+        std::fs::read(dir("j1").join("summary.md")).unwrap(),
+        std::fs::read(dir("merged").join("summary.md")).unwrap()
+    );
+    // Merging an incomplete set is refused.
+    let o = stepwise(&["sweep", "merge", &s(dir("shard0")), "--out", &s(dir("m2"))]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing"));
+    // Interrupt: drop some finished rows and the joined files; rerunning needs --resume.
+    let eps = dir("j1").join("episodes");
+    for i in [0, 5, 11] {
+        std::fs::remove_file(eps.join(format!("{i:06}.json"))).unwrap();
+    }
+    std::fs::remove_file(dir("j1").join("sweep.csv")).unwrap();
+    let o = stepwise(&["sweep", &spec, "--out", &s(dir("j1")), "--quiet"]);
+    assert!(!o.status.success(), "a second run must not overwrite rows");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+    let o = stepwise(&[
+        "sweep",
+        &spec,
+        "--out",
+        &s(dir("j1")),
+        "--resume",
+        "--quiet",
+    ]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("(3 run now, 13 kept)"));
+    assert_eq!(one, csv(&dir("j1")), "resumed rows differ");
+    // The heatmap of the grid case, in both formats, and the page embeds it.
+    for ext in ["png", "svg"] {
+        assert!(dir("j1").join(format!("heatmap_0_default.{ext}")).exists());
+    }
+    let html = std::fs::read_to_string(dir("j1").join("report.html")).unwrap();
+    assert!(html.contains("<svg") && html.contains("<table>"));
+}
+
+#[test]
+fn a_variation_of_a_key_the_scenario_does_not_accept_fails_up_front_with_file_line_and_key() {
+    let spec = "name = \"x\"\n[[cases]]\nname = \"c\"\n[[cases.vary]]\n\"plant.leg\" = [1.0]\n";
+    let err = SweepPlan::from_str(spec, "bad.toml", Path::new(".")).unwrap_err();
+    let SweepError::Spec { line, key, .. } = &err else {
+        panic!("{err}")
+    };
+    assert_eq!((*line, key.as_deref()), (Some(5), Some("plant.leg")));
+    assert!(
+        err.to_string().starts_with("bad.toml line 5: plant.leg: "),
+        "{err}"
+    );
+    // A push the scenario does not have.
+    let spec = "[[cases]]\nname = \"c\"\n[[cases.vary]]\n\"pushes[3].time\" = [0.1]\n";
+    let err = SweepPlan::from_str(spec, "bad.toml", Path::new(".")).unwrap_err();
+    assert!(err.to_string().contains("line 4: pushes[3].time"), "{err}");
+    // An unknown controller, and zipped lists of different lengths.
+    let spec = "controllers = [\"unified\", \"mpc\"]\n";
+    let err = SweepPlan::from_str(spec, "bad.toml", Path::new(".")).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("line 1: controllers: unknown controller `mpc`")
+    );
+    let spec =
+        "[[cases]]\nname = \"c\"\n[[cases.vary]]\n\"plant.l\" = [1.0]\n\"plant.m\" = [5.0, 5.1]\n";
+    let err = SweepPlan::from_str(spec, "bad.toml", Path::new(".")).unwrap_err();
+    assert!(
+        err.to_string().contains("line 5: plant.m: zipped lists"),
+        "{err}"
+    );
+}
+
+#[test]
+fn every_size_is_bounded_before_any_episode_runs() {
+    // 1000 × 1000 points: refused while expanding.
+    let list: Vec<String> = (0..1000)
+        .map(|i| format!("{}", 1.0 + i as f64 * 1e-4))
+        .collect();
+    let spec = format!(
+        "[[cases]]\nname = \"big\"\n[[cases.vary]]\n\"plant.l\" = [{0}]\n[[cases.vary]]\n\"plant.m\" = [{0}]\n",
+        list.join(", ")
+    );
+    let err = SweepPlan::from_str(&spec, "big.toml", Path::new(".")).unwrap_err();
+    assert!(err.to_string().contains("100000"), "{err}");
+    // Few episodes of very many steps: refused by the step budget.
+    let spec = "controllers = [\"passive\"]\n[set]\n\"walk.steps\" = 100000\n[[cases]]\nname = \"c\"\n[[cases.vary]]\nseed = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 49, 50, 51, 52, 53, 54, 55, 56, 57, 58, 59, 60, 61, 62, 63, 64, 65, 66, 67, 68, 69, 70, 71, 72, 73, 74, 75, 76, 77, 78, 79, 80, 81, 82, 83, 84, 85, 86, 87, 88, 89, 90, 91, 92, 93, 94, 95, 96, 97, 98, 99, 100, 101, 102, 103, 104, 105, 106, 107, 108, 109, 110, 111, 112, 113, 114, 115, 116, 117, 118, 119, 120, 121, 122, 123, 124, 125, 126, 127, 128, 129, 130, 131, 132, 133, 134, 135, 136, 137, 138, 139, 140, 141, 142, 143, 144, 145, 146, 147, 148, 149, 150, 151, 152, 153, 154, 155, 156, 157, 158, 159, 160, 161, 162, 163, 164, 165, 166, 167, 168, 169, 170, 171, 172, 173, 174, 175, 176, 177, 178, 179, 180, 181, 182, 183, 184, 185, 186, 187, 188, 189, 190, 191, 192, 193, 194, 195, 196, 197, 198, 199, 200, 201]\n";
+    let err = SweepPlan::from_str(spec, "long.toml", Path::new(".")).unwrap_err();
+    assert!(err.to_string().contains("simulated steps"), "{err}");
+}
+
+/// Whether the default walk (12 steps) survives its push at `impulse` [N·s] passively.
+fn passive_survives(impulse: f64) -> bool {
+    let text = DEFAULT.replace("steps = 30", "steps = 12").replace(
+        "impulse = 2.0    # [N·s] forward",
+        &format!("impulse = {impulse:?}"),
+    );
+    let sc = Scenario::from_str(&text, "check", Path::new(".")).unwrap();
+    let w = walk(&sc.setup, &sc.ground, &ControllerKind::Passive, &mut |_| {}).unwrap();
+    matches!(w.outcome, WalkOutcome::Completed { .. })
+}
+
+#[test]
+fn push_limit_bisection_brackets_the_passive_walkers_limit_within_its_tolerance() {
+    let spec = "controllers = [\"passive\"]\n[set]\n\"walk.steps\" = 12\n\
+                [push_limit]\nmax = 8.0\ntolerance = 0.05\ndirections = [\"forward\", \"backward\"]\n";
+    let plan = SweepPlan::from_str(spec, "push.toml", Path::new(".")).unwrap();
+    assert_eq!(plan.episodes.len(), 2);
+    for (i, sign) in [(0, 1.0), (1, -1.0)] {
+        let row = run_episode(&plan, i);
+        let limit = row.push_limit.unwrap();
+        assert_eq!(row.push_limit_reached_max, Some(false));
+        assert!(row.push_walks.unwrap() <= plan.spec.push_limit.as_ref().unwrap().max_walks());
+        // Independent walks on each side of the bracket.
+        assert!(passive_survives(sign * limit), "{sign}: {limit}");
+        assert!(!passive_survives(sign * (limit + 0.05)), "{sign}: {limit}");
+        assert!(
+            limit > 0.5,
+            "the passive walker survives small pushes: {limit}"
+        );
+    }
+}
