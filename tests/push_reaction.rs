@@ -46,7 +46,7 @@ fn completed(w: &Walk) -> bool {
     matches!(w.outcome, WalkOutcome::Completed { .. })
 }
 
-/// Measured on the default scenario (`examples/push_search.rs`): the passive
+/// Measured on the default scenario (the former `examples/push_search.rs`, now `sweeps/push_limit.toml`): the passive
 /// walker survives forward pushes up to 2.75 N·s, footholds-first 3.00, the
 /// unified controller without the reaction 3.25; with it 9.50.
 #[test]
