@@ -5,16 +5,16 @@
 //!   horizon, the once-per-step policy of the compass-gait-on-rough-terrain
 //!   literature.
 //! - [`FootholdsFirstIlqr`], `footholds-first`: the same discrete
-//! foothold search as [`FootholdsFirst`], then the **same box-iLQR over the
-//! same horizon** as the unified controller, all six controls, with the
-//! terrain cost replaced by a foothold-tracking cost on the searched
-//! footholds. Hierarchical (the footholds are fixed before the motion is
-//! planned), but tracked with the best controller the library can build:
-//! warm-started replans, gains as controls, the in-step reaction.
+//!   foothold search as [`FootholdsFirst`], then the **same box-iLQR over the
+//!   same horizon** as the unified controller, all six controls, with the
+//!   terrain cost replaced by a foothold-tracking cost on the searched
+//!   footholds. Hierarchical (the footholds are fixed before the motion is
+//!   planned), but tracked with the best controller the library can build:
+//!   warm-started replans, gains as controls, the in-step reaction.
 //!
 //! Tracking cost on a planned foothold `p` [m]:
 //! `c(p) = q_foothold · min_k (p − f_k)²` with `f_k` the searched footholds
-//! [m] and `q_foothold` [1/m²] ([`TrackingSettings`]); the walking cost
+//! [m] and `q_foothold` [1/m²] ([`Q_FOOTHOLD`]); the walking cost
 //! multiplies it by `w_terrain` as it would the terrain. Between two targets
 //! the nearest one counts, so a plan keeps the search's order of footholds.
 

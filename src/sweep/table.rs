@@ -355,6 +355,9 @@ fn summary(m: &Manifest, rows: &[EpisodeResult]) -> String {
     s
 }
 
+/// Heatmap cells `(ix, iy)` → label and cost (`None`: fell or error).
+type Cells = BTreeMap<(usize, usize), (String, Option<f64>)>;
+
 /// One heatmap: a case with two single-key axes, a panel per controller.
 struct Heatmap {
     title: String,
@@ -363,7 +366,7 @@ struct Heatmap {
     x: Vec<String>,
     y: Vec<String>,
     /// Per controller: cell `(ix, iy)` → its label and value (`None` = fell or error).
-    panels: Vec<(String, BTreeMap<(usize, usize), (String, Option<f64>)>)>,
+    panels: Vec<(String, Cells)>,
     max: f64,
 }
 
@@ -505,7 +508,7 @@ fn heatmaps(m: &Manifest, rows: &[EpisodeResult]) -> Vec<(String, Heatmap)> {
                         if let Some(v) = v {
                             max = max.max(v);
                         }
-                        cells.insert((ix, iy), (cell(Some(&r), false), v));
+                        cells.insert((ix, iy), (cell(Some(r), false), v));
                     }
                     (c.clone(), cells)
                 })
