@@ -1,5 +1,6 @@
 //! `stepwise walk`: the unified MPC walking a scenario (with `--compare`,
-//! also the passive and footholds-first baselines on the same plant,
+//! also the baselines unified-h1, footholds-first, footholds-first-lqr and
+//! passive on the same plant,
 //! terrain and disturbances). Everything is computed in memory first, then
 //! written atomically, so an error leaves nothing half-written.
 //!
