@@ -204,8 +204,12 @@ impl FootholdsFirst {
         let len = |j: usize| (m_min + j) as f64 * d;
         let n = self.horizon;
         let np = n * m_max + 1;
+        // The terrain cost of each grid foothold, once (not once per transition).
+        let terrain: Vec<f64> = (0..np)
+            .map(|p| self.w_terrain * view.cost(f0 + p as f64 * d))
+            .collect();
         let stage = |p: usize, l: f64, l_before: f64| {
-            self.w_terrain * view.cost(f0 + p as f64 * d)
+            terrain[p]
                 + s.w_nominal * (l - self.step_passive).powi(2)
                 + s.w_change * (l - l_before).powi(2)
         };
