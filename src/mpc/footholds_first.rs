@@ -286,8 +286,12 @@ impl FootholdsFirst {
         let len = |j: usize| (m_min + j) as f64 * d;
         let n = self.horizon;
         let np = n * m_max + 1;
+        // The terrain cost of each grid foothold, once (not once per transition).
+        let terrain: Vec<f64> = (0..np)
+            .map(|p| self.w_terrain * view.cost(f0 + p as f64 * d))
+            .collect();
         let stage = |p: usize, l: f64, l_before: f64| {
-            self.w_terrain * view.cost(f0 + p as f64 * d)
+            terrain[p]
                 + s.w_nominal * (l - self.step_passive).powi(2)
                 + s.w_change * (l - l_before).powi(2)
         };
@@ -376,7 +380,7 @@ impl FootholdsFirst {
 
 impl Controller for FootholdsFirst {
     fn name(&self) -> &'static str {
-        "footholds-first"
+        "footholds-first-lqr"
     }
 
     /// Search the footholds on `view`, then track the first one.

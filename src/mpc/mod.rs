@@ -33,6 +33,7 @@
 //! | [`ground`] | the true terrain cost and the view a controller gets at each step |
 //! | [`controller`] | the [`Controller`] interface and the records of what a controller did |
 //! | [`footholds_first`] | the hierarchical baseline (discrete foothold search, then a fixed tracker) |
+//! | [`baselines`] | the strong baselines: footholds-first with the iLQR tracker, the one-step-horizon unified controller |
 //! | [`reaction`] | the in-step push reaction and the recovery guesses |
 //! | [`unified`] | the paper's controller |
 //! | [`run`] | the walk loop |
@@ -54,6 +55,7 @@
 //! [`Ground::view`] builds (the terrain adapter builds the windowed map of
 //! the step).
 
+pub mod baselines;
 pub mod controller;
 pub mod disturbance;
 pub mod footholds_first;

@@ -4,6 +4,7 @@
 //! the step goes into the log. A fall of the plant ends the walk and is a
 //! [`WalkOutcome::Fell`], never an error.
 
+use super::baselines::{FootholdsFirstIlqr, UnifiedH1};
 use super::controller::{Controller, Decision, Passive, Reaction};
 use super::disturbance::{Disturbances, Push, Sensors};
 use super::footholds_first::{FootholdsFirst, FootholdsFirstSettings};
@@ -28,19 +29,49 @@ pub enum ControllerKind {
     Unified,
     /// `u = 0`.
     Passive,
-    /// Footholds by a discrete search, then a fixed tracking controller
-    /// ([`FootholdsFirst`]).
+    /// Footholds by a discrete search, then a fixed one-step LQR tracker
+    /// ([`FootholdsFirst`]): `footholds-first-lqr`.
     FootholdsFirst(FootholdsFirstSettings),
+    /// Footholds by the same search, tracked by the unified controller's
+    /// box-iLQR over the same horizon ([`FootholdsFirstIlqr`]):
+    /// `footholds-first`, the default hierarchical comparison.
+    FootholdsFirstIlqr(FootholdsFirstSettings),
+    /// The unified controller with a one-step horizon ([`UnifiedH1`]): `unified-h1`.
+    UnifiedH1,
 }
 
 impl ControllerKind {
-    /// `unified`, `passive`, `footholds-first`.
+    /// `unified`, `unified-h1`, `footholds-first`, `footholds-first-lqr`, `passive`.
     pub fn name(&self) -> &'static str {
         match self {
             ControllerKind::Unified => "unified",
             ControllerKind::Passive => "passive",
-            ControllerKind::FootholdsFirst(_) => "footholds-first",
+            ControllerKind::FootholdsFirst(_) => "footholds-first-lqr",
+            ControllerKind::FootholdsFirstIlqr(_) => "footholds-first",
+            ControllerKind::UnifiedH1 => "unified-h1",
         }
+    }
+
+    /// Every name [`ControllerKind::from_name`] accepts.
+    pub const NAMES: [&'static str; 5] = [
+        "unified",
+        "unified-h1",
+        "footholds-first",
+        "footholds-first-lqr",
+        "passive",
+    ];
+
+    /// The kind called `name` (see [`ControllerKind::name`]); the
+    /// footholds-first kinds with `settings`.
+    pub fn from_name(name: &str, settings: FootholdsFirstSettings) -> Option<ControllerKind> {
+        Some(match name {
+            "unified" => ControllerKind::Unified,
+            "unified-h1" => ControllerKind::UnifiedH1,
+            "footholds-first" => ControllerKind::FootholdsFirstIlqr(settings),
+            "footholds-first-lqr" => ControllerKind::FootholdsFirst(settings),
+            "passive" => ControllerKind::Passive,
+            _ => return None,
+        })
     }
 
     /// The controller, set up for `walker` (the controller's model) and `settings`.
@@ -55,6 +86,10 @@ impl ControllerKind {
             ControllerKind::FootholdsFirst(fs) => {
                 Box::new(FootholdsFirst::new(walker, settings, fs)?)
             }
+            ControllerKind::FootholdsFirstIlqr(fs) => {
+                Box::new(FootholdsFirstIlqr::new(walker, settings, fs)?)
+            }
+            ControllerKind::UnifiedH1 => Box::new(UnifiedH1::new(walker, settings)?),
         })
     }
 }
