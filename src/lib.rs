@@ -44,6 +44,7 @@
 pub mod baseline;
 pub mod cost;
 pub mod error;
+pub mod foothold_search;
 pub mod gait;
 pub mod hybrid;
 pub mod ilqr;

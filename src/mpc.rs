@@ -37,6 +37,7 @@
 use crate::baseline::{FootholdsFirst, FootholdsFirstSettings};
 use crate::cost::{FootholdCost, WalkingCost, WalkingCostSettings};
 use crate::error::Error;
+use crate::foothold_search::{GlobalOutcome, GlobalSearch, GlobalSearchSettings};
 use crate::gait::Walker;
 use crate::hybrid::HybridModel;
 use crate::ilqr::{Iteration, Settings as SolverSettings, Solver, Status, Tail};
@@ -156,6 +157,9 @@ pub struct MpcSettings {
     /// mismatched or noisy variants of the default walk it turned three
     /// falls into two different ones (`docs/mpc.md`).
     pub model_error_gain: f64,
+    /// The unified controller's global foothold search (issue 11).
+    /// Default [`GlobalSearchSettings::default`] (on).
+    pub global: GlobalSearchSettings,
 }
 
 impl Default for MpcSettings {
@@ -172,6 +176,7 @@ impl Default for MpcSettings {
             recovery_tolerance: 0.02,
             reaction: ReactionSettings::default(),
             model_error_gain: 0.0,
+            global: GlobalSearchSettings::default(),
         }
     }
 }
@@ -220,6 +225,7 @@ impl MpcSettings {
             );
         }
         self.reaction.validate()?;
+        self.global.validate()?;
         self.solver.validate()?;
         self.cost.validate()?;
         Ok(())
@@ -540,6 +546,8 @@ pub struct Replan {
     pub recovery_guess: Option<RecoveryGuess>,
     /// Wall time of the replan [s]. Not deterministic.
     pub time_s: f64,
+    /// What the global foothold search did in this replan.
+    pub global: GlobalOutcome,
 }
 
 /// What a controller decided at a touchdown.
@@ -628,14 +636,28 @@ pub struct Unified {
     /// Model-error estimate: gain, the prediction of the step being taken.
     model_error_gain: f64,
     prediction: Option<Section>,
+    /// The global foothold search, when enabled.
+    global: Option<Box<GlobalSearch>>,
 }
 
 impl Unified {
     pub fn new(walker: &Walker, settings: &MpcSettings) -> Result<Unified, Error> {
         settings.reaction.validate()?;
+        let dynamics = WalkerDynamics::new(walker, &settings.planner)?;
+        let global = match settings.global.enabled {
+            true => Some(Box::new(GlobalSearch::new(
+                &dynamics,
+                &walker.gait().section,
+                settings.horizon,
+                settings.solver,
+                &settings.cost,
+                &settings.global,
+            )?)),
+            false => None,
+        };
         Ok(Unified {
             solver: Solver::new(settings.horizon, settings.solver)?,
-            dynamics: WalkerDynamics::new(walker, &settings.planner)?,
+            dynamics,
             x_ref: walker.gait().section,
             cost: settings.cost,
             tail: settings.tail,
@@ -659,6 +681,7 @@ impl Unified {
             pushed: false,
             model_error_gain: settings.model_error_gain,
             prediction: None,
+            global,
         })
     }
 
@@ -754,6 +777,14 @@ impl Unified {
                 }
             }
         }
+        let mut global = GlobalOutcome::default();
+        if let Some(g) = self.global.as_mut() {
+            (global, status) =
+                g.improve(&x_plan, &mut self.solver, status, &self.dynamics, &cost)?;
+            if global.won {
+                recovery_guess = None;
+            }
+        }
         let time_s = start.elapsed().as_secs_f64();
         let (lower, upper) = self.dynamics.walker().model().bounds().vectors();
         let sol = self.solver.solution();
@@ -796,6 +827,7 @@ impl Unified {
                 cold_restart,
                 recovery_guess: recovery_index,
                 time_s,
+                global,
             }),
         })
     }

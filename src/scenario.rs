@@ -314,6 +314,9 @@ pub struct ScenarioSpec {
     pub noise: Option<NoiseSpec>,
     #[serde(default)]
     pub baselines: BaselinesSpec,
+    /// `[global]`: the unified planner's global foothold search.
+    #[serde(default)]
+    pub global: crate::foothold_search::GlobalSearchSettings,
 }
 
 /// `[local_model]`: [`LocalModelSettings`] whose `nominal_step` may be left
@@ -629,7 +632,11 @@ impl Scenario {
                 recovery_guesses: w.recovery_guesses,
             },
             model_error_gain: w.model_error_gain,
+            global: spec.global,
         };
+        spec.global
+            .validate()
+            .map_err(|e| from_error("global", e))?;
         settings.validate().map_err(|e| from_error("walk", e))?;
         for (i, p) in spec.pushes.iter().enumerate() {
             if !(p.time.is_finite() && (0.0..=3.0).contains(&p.time)) {
