@@ -1,0 +1,116 @@
+//! The global foothold search (issue 11): obstacles whose cost has no slope
+//! where the plan stands — a no-go band wider than a step, a patch revealed
+//! exactly on a planned foothold — and the reach that bounds the search.
+
+use std::path::Path;
+use stepwise::foothold_search::{GlobalSearchSettings, Reachability};
+use stepwise::mpc::{ControllerKind, Walk, WalkOutcome, walk};
+use stepwise::planner::WalkerDynamics;
+use stepwise::scenario::Scenario;
+
+fn scenario(name: &str, global: bool) -> Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(name);
+    let mut sc = Scenario::load(&path).unwrap();
+    sc.setup.settings.global.enabled = global;
+    sc
+}
+
+fn unified(sc: &Scenario, steps: usize) -> Walk {
+    let mut setup = sc.setup.clone();
+    setup.settings.steps = steps;
+    walk(&setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap()
+}
+
+#[test]
+fn a_band_wider_than_a_step_is_crossed_in_one_long_step_only_with_the_global_search() {
+    // Band 5.00–5.65 m, height 10: inside it the cost has no slope.
+    let (start, end) = (5.0, 5.65);
+    let with = unified(&scenario("band_65.toml", true), 13);
+    assert!(
+        matches!(with.outcome, WalkOutcome::Completed { .. }),
+        "{}",
+        with.outcome.describe()
+    );
+    let footholds: Vec<f64> = with.steps.iter().map(|s| s.foothold).collect();
+    assert!(
+        footholds.iter().all(|&f| !(start..=end).contains(&f)),
+        "{footholds:?}"
+    );
+    assert!(
+        footholds.iter().any(|&f| f > end),
+        "the walker got past the band"
+    );
+    assert!(with.steps.iter().all(|s| s.foothold_cost < 0.5));
+    // The gradient alone keeps the passive footholds and steps into the band.
+    let without = unified(&scenario("band_65.toml", false), 13);
+    assert!(
+        without.steps.iter().any(|s| s.foothold_cost > 9.0),
+        "without the global layer the band is not crossed"
+    );
+}
+
+#[test]
+fn a_late_patch_centred_on_a_planned_foothold_is_avoided_with_one_step_to_react() {
+    // Height 3 at 6.4253 m = planned foothold 12, revealed at step 10.
+    let peak = 3.0;
+    let with = unified(&scenario("late_centred.toml", true), 14);
+    assert!(matches!(with.outcome, WalkOutcome::Completed { .. }));
+    let worst = with
+        .steps
+        .iter()
+        .map(|s| s.foothold_cost)
+        .fold(0.0, f64::max);
+    assert!(worst < 0.5 * peak, "worst foothold cost {worst}");
+    let without = unified(&scenario("late_centred.toml", false), 14);
+    let worst = without
+        .steps
+        .iter()
+        .map(|s| s.foothold_cost)
+        .fold(0.0, f64::max);
+    assert!(worst > 0.5 * peak, "on the peak the slope is zero: {worst}");
+}
+
+#[test]
+fn the_walker_reaches_a_longer_single_step_than_it_can_sustain() {
+    let sc = Scenario::default_scenario().unwrap();
+    let s = &sc.setup.settings;
+    let dynamics = WalkerDynamics::new(&sc.setup.walker, &s.planner).unwrap();
+    let x_ref = sc.setup.walker.gait().section;
+    let r = Reachability::measure(&dynamics, &x_ref, &s.cost, s.solver).unwrap();
+    let l = r.passive;
+    assert!(r.one_step.0 < 0.8 * l && r.one_step.1 > 1.25 * l, "{r:?}");
+    assert!(r.sustained.1 < r.one_step.1 && r.sustained.1 > l, "{r:?}");
+    // Every reached length was reached on a feasible plan: a target inside
+    // the reach is hit to within 1 cm.
+    let (t, one, _) = r.table[4];
+    assert!(
+        (t - 1.2 * l).abs() < 1e-12 && (one - t).abs() < 0.01,
+        "{:?}",
+        r.table[4]
+    );
+}
+
+#[test]
+fn bad_global_settings_name_the_field() {
+    let bad = GlobalSearchSettings {
+        trigger_cost: -1.0,
+        ..GlobalSearchSettings::default()
+    };
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("trigger_cost") && e.contains("-1"), "{e}");
+    let text = format!(
+        "{}\n[global]\nguide_iterations = 0\n",
+        stepwise::scenario::DEFAULT
+    );
+    let e = Scenario::from_str(&text, "t.toml", Path::new("."))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("guide_iterations"), "{e}");
+    let text = format!("{}\n[global]\nmax_start = 1\n", stepwise::scenario::DEFAULT);
+    let e = Scenario::from_str(&text, "t.toml", Path::new("."))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("max_start"), "{e}");
+}
