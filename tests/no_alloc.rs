@@ -48,3 +48,77 @@ fn cold_and_warm_solves_do_not_allocate() {
     assert_eq!(cold, 0, "allocations during a cold solve");
     assert_eq!(warm, 0, "allocations during a shifted warm solve");
 }
+
+/// The global foothold search, triggered (a patch centred on a planned foothold, where the
+/// slope is zero), runs its search, guide solve and extra full solve without allocating.
+#[test]
+fn a_triggered_global_search_does_not_allocate() {
+    use stepwise::foothold_search::{GlobalSearch, GlobalSearchSettings};
+    use stepwise::gait::Walker;
+    use stepwise::models::compass_gait::{ControlBounds, Params};
+    use stepwise::planner::{PlannerSettings, WalkerDynamics};
+    const N: usize = 10;
+    let params = Params {
+        slope: 3f64.to_radians(),
+        ..Params::default()
+    };
+    let walker = Walker::new(
+        params,
+        ControlBounds::default(),
+        stepwise::integrate::Settings::accurate(),
+    )
+    .unwrap();
+    let dynamics = WalkerDynamics::new(&walker, &PlannerSettings::default()).unwrap();
+    let mut x0 = walker.gait().section;
+    x0[3] = 0.0;
+    let l = walker.gait().step_length;
+    let bump = GaussianBump {
+        height: 3.0,
+        center: 4.0 * l,
+        width: 0.08,
+    };
+    let settings = Settings {
+        max_iterations: 3,
+        ..Settings::default()
+    };
+    let cost_settings = WalkingCostSettings {
+        w_terrain: 10.0,
+        ..WalkingCostSettings::default()
+    };
+    let cost = WalkingCost::new(walker.gait().section, bump, cost_settings).unwrap();
+    let mut solver = Solver::<4, 6>::new(N, settings).unwrap();
+    let mut global = GlobalSearch::new(
+        &dynamics,
+        &walker.gait().section,
+        N,
+        settings,
+        &cost_settings,
+        &GlobalSearchSettings::default(),
+    )
+    .unwrap();
+    let status = solver
+        .solve(&x0, &[SVector::zeros(); N], &dynamics, &cost)
+        .unwrap()
+        .status;
+    let on_peak = solver.solution().xs[4][3];
+    assert!(
+        (on_peak - 4.0 * l).abs() < 1e-3,
+        "the gradient keeps the foothold on the peak"
+    );
+
+    let before = allocations();
+    let (outcome, status) = global
+        .improve(&x0, &mut solver, status, &dynamics, &cost)
+        .unwrap();
+    let inside = allocations() - before;
+    assert!(
+        outcome.triggered && outcome.starts == 1 && outcome.won,
+        "{outcome:?}"
+    );
+    assert_ne!(status, Status::InitialRolloutFailed);
+    assert!(
+        (solver.solution().xs[4][3] - 4.0 * l).abs() > 0.1,
+        "moved off the peak"
+    );
+    assert_eq!(inside, 0, "allocations in a triggered global search");
+}

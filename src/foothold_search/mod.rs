@@ -169,8 +169,8 @@ impl Cost<4, 6> for Guided<'_> {
     }
     fn stage_expansion(&self, n: usize, x: &Section, u: &SVector<f64, 6>) -> StageExpansion<4, 6> {
         let mut e = self.quadratic.stage_expansion(n, x, u);
-        let (v, g) = self.term(n, x);
-        if g != 0.0 || v != 0.0 || self.targets.get(n).is_some_and(|f| f.is_finite()) {
+        if self.targets.get(n).is_some_and(|f| f.is_finite()) {
+            let (v, g) = self.term(n, x);
             e.l += v;
             e.l_x[3] += g;
             e.l_xx[(3, 3)] += self.weight;
@@ -383,5 +383,50 @@ impl GlobalSearch {
             return Ok((outcome, s));
         }
         Ok((outcome, status))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The guide term's analytic expansion against central differences of its value.
+    #[test]
+    fn guide_expansion_matches_finite_differences() {
+        let quadratic = QuadraticCost {
+            x_ref: Section::new(0.3, 1.5, 1.8, 0.0),
+            q: nalgebra::SMatrix::from_diagonal(&SVector::from([10.0, 1.0, 1.0, 0.0])),
+            r: nalgebra::SMatrix::identity(),
+            q_final: nalgebra::SMatrix::identity() * 100.0,
+        };
+        let targets = [f64::NAN, f64::NAN, 1.1, 1.6];
+        let g = Guided {
+            quadratic: &quadratic,
+            targets: &targets,
+            weight: 1e4,
+        };
+        let x = Section::new(0.31, 1.4, 1.9, 1.05);
+        let u = Controls::from([0.1, 0.2, 1.0, -1.0, 0.5, 0.1]);
+        let h = 1e-5;
+        let dx = |f: &dyn Fn(&Section) -> f64, x: &Section| {
+            let (mut a, mut b) = (*x, *x);
+            a[3] += h;
+            b[3] -= h;
+            (f(&a) - f(&b)) / (2.0 * h)
+        };
+        for n in [1, 2] {
+            let e = g.stage_expansion(n, &x, &u);
+            let value = |x: &Section| g.stage_cost(n, x, &u);
+            let slope = |x: &Section| g.stage_expansion(n, x, &u).l_x[3];
+            assert!((e.l - value(&x)).abs() < 1e-12);
+            assert!((e.l_x[3] - dx(&value, &x)).abs() < 1e-4 * (1.0 + e.l_x[3].abs()));
+            assert!((e.l_xx[(3, 3)] - dx(&slope, &x)).abs() < 1e-4 * (1.0 + e.l_xx[(3, 3)]));
+        }
+        let e = g.final_expansion(&x);
+        let value = |x: &Section| g.final_cost(x);
+        let slope = |x: &Section| g.final_expansion(x).phi_x[3];
+        assert!((e.phi - value(&x)).abs() < 1e-12);
+        assert!((e.phi_x[3] - dx(&value, &x)).abs() < 1e-4 * (1.0 + e.phi_x[3].abs()));
+        assert!((e.phi_xx[(3, 3)] - dx(&slope, &x)).abs() < 1e-4 * (1.0 + e.phi_xx[(3, 3)]));
     }
 }
