@@ -56,6 +56,8 @@ fn bench(c: &mut Criterion) {
         });
     }
 
+    global_search(c);
+
     // One MPC step: per-step cost of a 10-step walk of the default scenario.
     let mut d = Scenario::default_scenario().unwrap();
     d.setup.settings.steps = 10;
@@ -73,6 +75,76 @@ fn bench(c: &mut Criterion) {
         },
     );
     group.finish();
+}
+
+/// The replan with the global foothold search triggered: the default scenario's settings
+/// (3 iterations per replan) with a patch (height 3) centred on the passive foothold 4, where
+/// the slope is zero. Cold: solve from `u = 0` + the search; warm: shifted replan + the search.
+fn global_search(c: &mut Criterion) {
+    use stepwise::cost::GaussianBump;
+    use stepwise::foothold_search::GlobalSearch;
+    let sc = Scenario::default_scenario().unwrap();
+    let s = &sc.setup.settings;
+    let walker = &sc.setup.walker;
+    let dynamics = WalkerDynamics::new(walker, &s.planner).unwrap();
+    let x_ref = walker.gait().section;
+    let bump = GaussianBump {
+        height: 3.0,
+        center: 4.0 * walker.gait().step_length,
+        width: 0.08,
+    };
+    let cost = WalkingCost::new(x_ref, bump, s.cost).unwrap();
+    let x0 = sc.setup.x0;
+    let guess = vec![SVector::<f64, 6>::zeros(); s.horizon];
+    let mut solver = Solver::<4, 6>::new(s.horizon, s.solver).unwrap();
+    let mut global =
+        GlobalSearch::new(&dynamics, &x_ref, s.horizon, s.solver, &s.cost, &s.global).unwrap();
+    c.bench_function("mpc cold 10-step plan + global search (triggered)", |b| {
+        b.iter(|| {
+            let status = solver.solve(&x0, &guess, &dynamics, &cost).unwrap().status;
+            let (outcome, _) = global
+                .improve(&x0, &mut solver, status, &dynamics, &cost)
+                .unwrap();
+            assert!(outcome.triggered);
+            std::hint::black_box(solver.solution().cost)
+        })
+    });
+    // Warm, triggered: the shifted plan that still stands on the peak (the slope there is 0).
+    let status = solver.solve(&x0, &guess, &dynamics, &cost).unwrap().status;
+    let x1 = solver.solution().xs[1];
+    let mut shifted = solver.clone();
+    shifted.shift(Tail::Zero);
+    c.bench_function("mpc warm 10-step replan + global search (triggered)", |b| {
+        b.iter_batched_ref(
+            || (shifted.clone(), global.clone()),
+            |(sv, g)| {
+                let status = sv.solve_warm(&x1, &dynamics, &cost).unwrap().status;
+                let (outcome, _) = g.improve(&x1, sv, status, &dynamics, &cost).unwrap();
+                assert!(outcome.triggered);
+                std::hint::black_box(sv.solution().cost)
+            },
+            BatchSize::SmallInput,
+        )
+    });
+    // Warm, not triggered: after the search moved the plan off the peak.
+    global
+        .improve(&x0, &mut solver, status, &dynamics, &cost)
+        .unwrap();
+    let x1 = solver.solution().xs[1];
+    let mut shifted = solver.clone();
+    shifted.shift(Tail::Zero);
+    c.bench_function("mpc warm 10-step replan + global search (not triggered)", |b| {
+        b.iter_batched_ref(
+            || (shifted.clone(), global.clone()),
+            |(sv, g)| {
+                let status = sv.solve_warm(&x1, &dynamics, &cost).unwrap().status;
+                let (outcome, _) = g.improve(&x1, sv, status, &dynamics, &cost).unwrap();
+                assert!(!outcome.triggered);
+                std::hint::black_box(sv.solution().cost)
+            },
+            BatchSize::SmallInput,
+        )
+    });
 }
 
 criterion_group! {

@@ -1,0 +1,70 @@
+//! The global foothold search (issue 11) on its scenarios, against the
+//! gradient alone (search off) and the baselines:
+//! `cargo run --release --example global_search [-- guide_iterations [trigger_cost]]`.
+//! Prints per scenario and controller: Σ foothold cost, worst foothold cost,
+//! the outcome, replans that triggered the search / where its plan won, and
+//! the largest replan time (wall time: not deterministic).
+use std::path::Path;
+use stepwise::mpc::{ControllerKind, WalkOutcome, walk};
+use stepwise::scenario::Scenario;
+
+const SCENARIOS: [&str; 7] = [
+    "band_55.toml",
+    "band_65.toml",
+    "band_75.toml",
+    "plateau.toml",
+    "late_centred.toml",
+    "late_offset.toml",
+    "default.toml",
+];
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let guide: Option<usize> = args.get(1).map(|s| s.parse()).transpose()?;
+    let trigger: Option<f64> = args.get(2).map(|s| s.parse()).transpose()?;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    println!(
+        "{:<18} {:<16} {:>8} {:>8} {:>9} {:>6} {:>9}  outcome",
+        "scenario", "controller", "Σ cost", "worst", "triggered", "won", "max ms"
+    );
+    for name in SCENARIOS {
+        let sc = Scenario::load(&dir.join(name))?;
+        let runs = [
+            ("unified+global", ControllerKind::Unified, true),
+            ("unified (off)", ControllerKind::Unified, false),
+            (
+                "footholds-first",
+                ControllerKind::FootholdsFirst(sc.footholds_first),
+                false,
+            ),
+            ("passive", ControllerKind::Passive, false),
+        ];
+        for (label, kind, on) in runs {
+            let mut setup = sc.setup.clone();
+            setup.settings.global.enabled = on;
+            if let Some(g) = guide {
+                setup.settings.global.guide_iterations = g;
+            }
+            if let Some(t) = trigger {
+                setup.settings.global.trigger_cost = t;
+            }
+            let w = walk(&setup, &sc.ground, &kind, &mut |_| {})?;
+            let total: f64 = w.steps.iter().map(|s| s.foothold_cost).sum();
+            let worst = w.steps.iter().map(|s| s.foothold_cost).fold(0.0, f64::max);
+            let replans: Vec<_> = w.steps.iter().filter_map(|s| s.replan.as_ref()).collect();
+            let triggered = replans.iter().filter(|r| r.global.triggered).count();
+            let won = replans.iter().filter(|r| r.global.won).count();
+            let max_ms = replans.iter().map(|r| r.time_s).fold(0.0, f64::max) * 1e3;
+            let outcome = match &w.outcome {
+                WalkOutcome::Completed { steps } => format!("walked {steps}"),
+                WalkOutcome::Fell { step, .. } => format!("FELL at step {step}"),
+            };
+            println!(
+                "{:<18} {:<16} {total:8.4} {worst:8.4} {triggered:9} {won:6} {max_ms:9.2}  {outcome}",
+                name.trim_end_matches(".toml"),
+                label
+            );
+        }
+    }
+    Ok(())
+}
