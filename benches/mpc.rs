@@ -99,6 +99,9 @@ fn global_search(c: &mut Criterion) {
     let mut solver = Solver::<4, 6>::new(s.horizon, s.solver).unwrap();
     let mut global =
         GlobalSearch::new(&dynamics, &x_ref, s.horizon, s.solver, &s.cost, &s.global).unwrap();
+    c.bench_function("mpc cold 10-step plan on the peak, no search", |b| {
+        b.iter(|| std::hint::black_box(solver.solve(&x0, &guess, &dynamics, &cost).unwrap().cost))
+    });
     c.bench_function("mpc cold 10-step plan + global search (triggered)", |b| {
         b.iter(|| {
             let status = solver.solve(&x0, &guess, &dynamics, &cost).unwrap().status;
@@ -114,6 +117,13 @@ fn global_search(c: &mut Criterion) {
     let x1 = solver.solution().xs[1];
     let mut shifted = solver.clone();
     shifted.shift(Tail::Zero);
+    c.bench_function("mpc warm 10-step replan on the peak, no search", |b| {
+        b.iter_batched_ref(
+            || shifted.clone(),
+            |sv| std::hint::black_box(sv.solve_warm(&x1, &dynamics, &cost).unwrap().cost),
+            BatchSize::SmallInput,
+        )
+    });
     c.bench_function("mpc warm 10-step replan + global search (triggered)", |b| {
         b.iter_batched_ref(
             || (shifted.clone(), global.clone()),
@@ -133,18 +143,21 @@ fn global_search(c: &mut Criterion) {
     let x1 = solver.solution().xs[1];
     let mut shifted = solver.clone();
     shifted.shift(Tail::Zero);
-    c.bench_function("mpc warm 10-step replan + global search (not triggered)", |b| {
-        b.iter_batched_ref(
-            || (shifted.clone(), global.clone()),
-            |(sv, g)| {
-                let status = sv.solve_warm(&x1, &dynamics, &cost).unwrap().status;
-                let (outcome, _) = g.improve(&x1, sv, status, &dynamics, &cost).unwrap();
-                assert!(!outcome.triggered);
-                std::hint::black_box(sv.solution().cost)
-            },
-            BatchSize::SmallInput,
-        )
-    });
+    c.bench_function(
+        "mpc warm 10-step replan + global search (not triggered)",
+        |b| {
+            b.iter_batched_ref(
+                || (shifted.clone(), global.clone()),
+                |(sv, g)| {
+                    let status = sv.solve_warm(&x1, &dynamics, &cost).unwrap().status;
+                    let (outcome, _) = g.improve(&x1, sv, status, &dynamics, &cost).unwrap();
+                    assert!(!outcome.triggered);
+                    std::hint::black_box(sv.solution().cost)
+                },
+                BatchSize::SmallInput,
+            )
+        },
+    );
 }
 
 criterion_group! {
