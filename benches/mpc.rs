@@ -143,6 +143,13 @@ fn global_search(c: &mut Criterion) {
     let x1 = solver.solution().xs[1];
     let mut shifted = solver.clone();
     shifted.shift(Tail::Zero);
+    c.bench_function("mpc warm 10-step replan off the peak, no search", |b| {
+        b.iter_batched_ref(
+            || shifted.clone(),
+            |sv| std::hint::black_box(sv.solve_warm(&x1, &dynamics, &cost).unwrap().cost),
+            BatchSize::SmallInput,
+        )
+    });
     c.bench_function(
         "mpc warm 10-step replan + global search (not triggered)",
         |b| {
