@@ -74,6 +74,24 @@ fn bench(c: &mut Criterion) {
             })
         },
     );
+    let mut off = d.clone();
+    off.setup.settings.global.enabled = false;
+    group.bench_function(
+        "10 MPC steps on the real walker (default scenario, no push), global search off",
+        |b| {
+            b.iter(|| {
+                std::hint::black_box(
+                    walk(
+                        &off.setup,
+                        &off.ground,
+                        &ControllerKind::Unified,
+                        &mut |_| {},
+                    )
+                    .unwrap(),
+                )
+            })
+        },
+    );
     group.finish();
 }
 

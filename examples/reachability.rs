@@ -30,5 +30,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "one step: {:.4} .. {:.4} m; sustained: {:.4} .. {:.4} m ({:.3} s to measure)",
         r.one_step.0, r.one_step.1, r.sustained.0, r.sustained.1, time
     );
+    let start = std::time::Instant::now();
+    let q =
+        Reachability::measure_one_step(&dynamics, &setup.walker.gait().section, &s.cost, s.solver)?;
+    println!(
+        "quick scan (what the planner uses): one step {:.4} .. {:.4} m ({:.3} s)",
+        q.one_step.0,
+        q.one_step.1,
+        start.elapsed().as_secs_f64()
+    );
     Ok(())
 }

@@ -36,11 +36,15 @@ pub const TARGETS: [f64; 9] = [0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0];
 
 /// Targets of the quick scan the planner runs at set-up (one step only): a
 /// short and a long one beyond the measured one-step reach (full scan on the
-/// default walker: 0.22 .. 0.76 m), ~45 ms instead of ~0.4 s.
+/// default walker: 0.22 .. 0.76 m; quick: 0.32 .. 0.756 m), ~30 ms instead of
+/// ~0.25 s (`cargo run --release --example reachability`).
 pub const QUICK_TARGETS: [f64; 2] = [0.6, 1.6];
 
-/// iLQR iterations per reach solve.
+/// iLQR iterations per solve of the full scan.
 const REACH_ITERATIONS: usize = 40;
+
+/// iLQR iterations per solve of the quick scan.
+pub const QUICK_ITERATIONS: usize = 30;
 
 /// Guide weight of the reach solves [1/m²].
 const REACH_WEIGHT: f64 = 1e4;
@@ -69,7 +73,15 @@ impl Reachability {
         cost: &WalkingCostSettings,
         solver: SolverSettings,
     ) -> Result<Reachability, Error> {
-        Self::scan(dynamics, x_ref, cost, solver, &TARGETS, true)
+        Self::scan(
+            dynamics,
+            x_ref,
+            cost,
+            solver,
+            &TARGETS,
+            REACH_ITERATIONS,
+            true,
+        )
     }
 
     /// The quick scan ([`QUICK_TARGETS`], one step only; `sustained` is
@@ -80,7 +92,15 @@ impl Reachability {
         cost: &WalkingCostSettings,
         solver: SolverSettings,
     ) -> Result<Reachability, Error> {
-        Self::scan(dynamics, x_ref, cost, solver, &QUICK_TARGETS, false)
+        Self::scan(
+            dynamics,
+            x_ref,
+            cost,
+            solver,
+            &QUICK_TARGETS,
+            QUICK_ITERATIONS,
+            false,
+        )
     }
 
     fn scan(
@@ -89,13 +109,14 @@ impl Reachability {
         cost: &WalkingCostSettings,
         solver: SolverSettings,
         fractions: &[f64],
+        iterations: usize,
         sustained_too: bool,
     ) -> Result<Reachability, Error> {
         let n = REACH_HORIZON;
         let mut solver = Solver::new(
             n,
             SolverSettings {
-                max_iterations: REACH_ITERATIONS,
+                max_iterations: iterations,
                 ..solver
             },
         )?;
