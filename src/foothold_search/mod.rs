@@ -321,6 +321,10 @@ impl GlobalSearch {
             .min_by(|&a, &b| last[a].total_cmp(&last[b]))
             .unwrap_or(0);
         let total = last[p];
+        if !total.is_finite() {
+            // Nothing reachable on the grid (or a non-finite cost): no targets.
+            return total;
+        }
         for k in (0..n_steps).rev() {
             self.targets[k + 2] = f0 + p as f64 * d;
             p = self.back[k * stride + p] as usize;
@@ -351,7 +355,12 @@ impl GlobalSearch {
         outcome.triggered = true;
         let model = dynamics.walker().model();
         let f0 = x0[3] + model.step_length(&model.lift(x0));
-        self.search(f0, &cost.terrain.foothold, cost.settings.w_terrain);
+        if !self
+            .search(f0, &cost.terrain.foothold, cost.settings.w_terrain)
+            .is_finite()
+        {
+            return Ok((outcome, status));
+        }
         let guided = Guided {
             quadratic: &cost.quadratic,
             targets: &self.targets,
@@ -428,5 +437,53 @@ mod tests {
         assert!((e.phi - value(&x)).abs() < 1e-12);
         assert!((e.phi_x[3] - dx(&value, &x)).abs() < 1e-4 * (1.0 + e.phi_x[3].abs()));
         assert!((e.phi_xx[(3, 3)] - dx(&slope, &x)).abs() < 1e-4 * (1.0 + e.phi_xx[(3, 3)]));
+    }
+
+    /// A band of constant cost 10 on [2.0, 2.6] m: no searched foothold in it, every step
+    /// within the reach the search was given.
+    #[test]
+    fn the_search_steps_over_a_flat_band_within_the_reach() {
+        struct Band;
+        impl FootholdCost for Band {
+            fn cost(&self, p: f64) -> f64 {
+                if (2.0..=2.6).contains(&p) { 10.0 } else { 0.0 }
+            }
+            fn local(&self, p0: f64) -> crate::cost::LocalQuadratic {
+                crate::cost::LocalQuadratic {
+                    p0,
+                    value: self.cost(p0),
+                    slope: 0.0,
+                    curvature: 0.0,
+                }
+            }
+        }
+        let walker = crate::gait::Walker::default_walker().unwrap();
+        let dynamics =
+            WalkerDynamics::new(&walker, &crate::planner::PlannerSettings::default()).unwrap();
+        let settings = GlobalSearchSettings::default();
+        let mut g = GlobalSearch::new(
+            &dynamics,
+            &walker.gait().section,
+            10,
+            SolverSettings::default(),
+            &WalkingCostSettings::default(),
+            &settings,
+        )
+        .unwrap();
+        let total = g.search(0.5, &Band, 1.0);
+        assert!(total.is_finite() && total < 10.0, "{total}");
+        let (lo, hi) = g.reach.one_step;
+        let t = &g.targets;
+        assert!(t[..2].iter().all(|v| v.is_nan()));
+        let mut last = 0.5;
+        for &f in &t[2..] {
+            assert!(!(2.0..=2.6).contains(&f), "{t:?}");
+            let l = f - last;
+            assert!(
+                l >= lo + settings.reach_margin - 1e-9 && l <= hi - settings.reach_margin + 1e-9
+            );
+            last = f;
+        }
+        assert!(last > 2.6);
     }
 }
