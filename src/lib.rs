@@ -43,6 +43,7 @@
 
 pub mod cost;
 pub mod error;
+pub mod foothold_search;
 pub mod gait;
 pub mod hybrid;
 pub mod ilqr;

@@ -188,6 +188,9 @@ pub struct ScenarioSpec {
     pub noise: Option<NoiseSpec>,
     #[serde(default)]
     pub baselines: BaselinesSpec,
+    /// `[global]`: the unified planner's global foothold search.
+    #[serde(default)]
+    pub global: crate::foothold_search::GlobalSearchSettings,
 }
 
 /// `[local_model]`: [`LocalModelSettings`] whose `nominal_step` may be left
@@ -497,12 +500,16 @@ impl Source<'_> {
             .map_err(|e| self.field("planner.integrator", e))?;
         spec.cost.validate().map_err(|e| self.field("cost", e))?;
         let settings = MpcSettings {
+            global: spec.global,
             solver: spec.solver,
             planner: spec.planner,
             cost: spec.cost,
             reaction: spec.reaction,
             ..spec.walk
         };
+        spec.global
+            .validate()
+            .map_err(|e| self.field("global", e))?;
         settings.validate().map_err(|e| self.field("walk", e))?;
         Ok(settings)
     }

@@ -102,6 +102,8 @@ pub struct Replan {
     pub recovery_guess: Option<RecoveryGuess>,
     /// Wall time of the replan [s]. Not deterministic.
     pub time_s: f64,
+    /// What the global foothold search did in this replan.
+    pub global: crate::foothold_search::GlobalOutcome,
 }
 
 /// Which recovery guess started a replan ([`super::reaction`]'s docs).

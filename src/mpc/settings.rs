@@ -5,6 +5,7 @@
 
 use crate::cost::WalkingCostSettings;
 use crate::error::Error;
+use crate::foothold_search::GlobalSearchSettings;
 use crate::ilqr::{Settings as SolverSettings, Tail};
 use crate::planner::PlannerSettings;
 use serde::{Deserialize, Serialize};
@@ -66,6 +67,10 @@ pub struct MpcSettings {
     /// mismatched or noisy variants of the default walk it turned three
     /// falls into two different ones (`docs/mpc.md`).
     pub model_error_gain: f64,
+    /// The unified controller's global foothold search (scenario
+    /// `[global]`, issue 11). Default [`GlobalSearchSettings::default`] (on).
+    #[serde(skip)]
+    pub global: GlobalSearchSettings,
 }
 
 impl Default for MpcSettings {
@@ -82,6 +87,7 @@ impl Default for MpcSettings {
             recovery_tolerance: 0.02,
             reaction: ReactionSettings::default(),
             model_error_gain: 0.0,
+            global: GlobalSearchSettings::default(),
         }
     }
 }

@@ -18,6 +18,7 @@ use super::reaction::{ReactionProblem, TailPolicy, fill_and_score, recovery_cand
 use super::settings::{MpcSettings, PlanFrom, ReactionSettings};
 use crate::cost::{Cost, FootholdCost, WalkingCost, WalkingCostSettings};
 use crate::error::Error;
+use crate::foothold_search::{GlobalOutcome, GlobalSearch};
 use crate::gait::Walker;
 use crate::ilqr::{Dynamics, Solver, Status, Tail, clamp};
 use crate::models::compass_gait::{Controls, Section, State};
@@ -60,6 +61,8 @@ pub struct Unified {
     /// Model-error estimate: gain, the prediction of the step being taken.
     model_error_gain: f64,
     prediction: Option<Section>,
+    /// The global foothold search, when enabled.
+    global: Option<Box<GlobalSearch>>,
 }
 
 /// How a replan's solves went, fallbacks included.
@@ -72,6 +75,8 @@ struct Attempt {
     recovery: Option<RecoveryGuess>,
     /// The control to apply when no start is feasible.
     fallback_u: Option<Controls>,
+    /// What the global foothold search did.
+    global: GlobalOutcome,
 }
 
 impl Attempt {
@@ -84,9 +89,21 @@ impl Unified {
     pub fn new(walker: &Walker, settings: &MpcSettings) -> Result<Unified, Error> {
         settings.reaction.validate()?;
         let horizon = settings.horizon;
+        let dynamics = WalkerDynamics::new(walker, &settings.planner)?;
+        let global = match settings.global.enabled {
+            true => Some(Box::new(GlobalSearch::new(
+                &dynamics,
+                &walker.gait().section,
+                horizon,
+                settings.solver,
+                &settings.cost,
+                &settings.global,
+            )?)),
+            false => None,
+        };
         Ok(Unified {
             solver: Solver::new(horizon, settings.solver)?,
-            dynamics: WalkerDynamics::new(walker, &settings.planner)?,
+            dynamics,
             x_ref: walker.gait().section,
             cost: settings.cost,
             tail: settings.tail,
@@ -110,6 +127,7 @@ impl Unified {
             pushed: false,
             model_error_gain: settings.model_error_gain,
             prediction: None,
+            global,
         })
     }
 
@@ -142,7 +160,11 @@ impl Unified {
     }
 
     /// Solve from `x`, then fall back start by start while every start falls.
-    fn replan<C: Cost<4, 6>>(&mut self, x: &Section, cost: &C) -> Result<Attempt, Error> {
+    fn replan<F: FootholdCost>(
+        &mut self,
+        x: &Section,
+        cost: &WalkingCost<F>,
+    ) -> Result<Attempt, Error> {
         let warm = !self.cold;
         let reacted = std::mem::take(&mut self.reacted);
         let mut a = Attempt {
@@ -150,6 +172,7 @@ impl Unified {
             cold_restart: false,
             recovery: None,
             fallback_u: None,
+            global: GlobalOutcome::default(),
         };
         if a.failed() && warm && reacted {
             self.restart_from_plan_policy(x, cost, &mut a)?;
@@ -163,6 +186,13 @@ impl Unified {
         }
         if a.failed() {
             self.restart_from_tracker(x, cost, warm && !reacted, &mut a)?;
+        }
+        if let Some(g) = self.global.as_mut() {
+            (a.global, a.status) =
+                g.improve(x, &mut self.solver, a.status, &self.dynamics, cost)?;
+            if a.global.won {
+                a.recovery = None;
+            }
         }
         Ok(a)
     }
@@ -289,6 +319,7 @@ impl Unified {
                 cold_restart: a.cold_restart,
                 recovery_guess: a.recovery,
                 time_s,
+                global: a.global,
             }),
         }
     }
