@@ -242,6 +242,26 @@ impl Walker {
         })
     }
 
+    /// The same walker with other parameters: its passive gait found by
+    /// Newton from this walker's gait (no slope continuation; the full
+    /// continuation of [`Walker::new`] if that fails) and the PD reference
+    /// re-sampled from it. For a controller that re-estimates its model.
+    pub fn with_params(&self, params: Params) -> Result<Walker, Error> {
+        let model = CompassGait::new(params, *self.model.bounds())?;
+        let accurate = Settings::accurate();
+        let s = &self.gait.section;
+        let gait = match newton(&model, &accurate, Vector3::new(s[0], s[1], s[2])) {
+            Some(gait) => gait,
+            None => PassiveGait::find(&params, &accurate)?,
+        };
+        let reference = passive_reference(&model, &gait, &accurate);
+        Ok(Walker {
+            model: model.with_reference(reference),
+            gait,
+            settings: self.settings,
+        })
+    }
+
     /// The default walker: Drake's parameters on a 3° slope, accurate steps.
     pub fn default_walker() -> Result<Walker, Error> {
         Walker::new(

@@ -44,6 +44,7 @@
 pub mod baseline;
 pub mod cost;
 pub mod error;
+pub mod estimate;
 pub mod gait;
 pub mod hybrid;
 pub mod ilqr;
@@ -59,6 +60,7 @@ pub mod reference;
 pub mod report;
 pub mod return_map;
 pub mod scenario;
+pub mod sensitivity;
 pub mod simulate;
 pub mod terrain;
 pub mod viability;

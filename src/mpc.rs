@@ -37,6 +37,7 @@
 use crate::baseline::{FootholdsFirst, FootholdsFirstSettings};
 use crate::cost::{FootholdCost, WalkingCost, WalkingCostSettings};
 use crate::error::Error;
+use crate::estimate::{Adaptation, EstimatorSettings};
 use crate::gait::Walker;
 use crate::hybrid::HybridModel;
 use crate::ilqr::{Iteration, Settings as SolverSettings, Solver, Status, Tail};
@@ -156,6 +157,10 @@ pub struct MpcSettings {
     /// mismatched or noisy variants of the default walk it turned three
     /// falls into two different ones (`docs/mpc.md`).
     pub model_error_gain: f64,
+    /// The unified controller's online parameter estimate, the model it
+    /// replans with, and the margins for what is still unknown
+    /// ([`crate::estimate`]). Default [`EstimatorSettings::default`].
+    pub estimator: EstimatorSettings,
 }
 
 impl Default for MpcSettings {
@@ -172,6 +177,7 @@ impl Default for MpcSettings {
             recovery_tolerance: 0.02,
             reaction: ReactionSettings::default(),
             model_error_gain: 0.0,
+            estimator: EstimatorSettings::default(),
         }
     }
 }
@@ -220,6 +226,7 @@ impl MpcSettings {
             );
         }
         self.reaction.validate()?;
+        self.estimator.validate()?;
         self.solver.validate()?;
         self.cost.validate()?;
         Ok(())
@@ -336,6 +343,11 @@ impl Plant {
         // Reuse the walker's validation of integrator settings.
         controller.with_settings(settings)?;
         Ok(Plant { model, settings })
+    }
+
+    /// Track the controller's new PD reference from the next step on.
+    pub fn set_reference(&mut self, reference: &crate::reference::Reference<4>) {
+        self.model = self.model.clone().with_reference(reference.clone());
     }
 
     /// The plant's model.
@@ -628,6 +640,9 @@ pub struct Unified {
     /// Model-error estimate: gain, the prediction of the step being taken.
     model_error_gain: f64,
     prediction: Option<Section>,
+    /// Parameter estimate and the model rebuilt from it (`None`: off).
+    adaptation: Option<Adaptation>,
+    settings: MpcSettings,
 }
 
 impl Unified {
@@ -659,7 +674,30 @@ impl Unified {
             pushed: false,
             model_error_gain: settings.model_error_gain,
             prediction: None,
+            adaptation: settings
+                .estimator
+                .enabled
+                .then(|| Adaptation::new(walker, &settings.estimator))
+                .transpose()?,
+            settings: *settings,
         })
+    }
+
+    /// The parameter estimate and the controller's current model, if
+    /// estimation is on.
+    pub fn adaptation(&self) -> Option<&Adaptation> {
+        self.adaptation.as_ref()
+    }
+
+    /// The PD reference the controller commands (its model's passive gait):
+    /// the robot tracks this one.
+    pub fn reference(&self) -> &crate::reference::Reference<4> {
+        self.dynamics.walker().model().reference()
+    }
+
+    /// Counts the changes of [`Unified::reference`].
+    pub fn reference_version(&self) -> u64 {
+        self.adaptation.as_ref().map_or(0, |a| a.version())
     }
 
     /// The solver (its last plan).
@@ -675,6 +713,15 @@ impl Unified {
     /// Replan from `x` (measured) on `view` and return the control to apply.
     pub fn decide<F: FootholdCost>(&mut self, x: &Section, view: F) -> Result<Decision, Error> {
         let pushed = std::mem::take(&mut self.pushed);
+        if let Some(adaptation) = self.adaptation.as_mut()
+            && adaptation.observe(x, pushed)
+        {
+            let walker = adaptation.walker();
+            self.dynamics.set_walker(walker)?;
+            self.x_ref = walker.gait().section;
+            self.tracker =
+                FootholdsFirst::new(walker, &self.settings, &FootholdsFirstSettings::default())?;
+        }
         if let Some(predicted) = self.prediction.take().filter(|_| !pushed) {
             let d = self.dynamics.offset() + (x - predicted) * self.model_error_gain;
             self.dynamics.set_offset(d)?;
@@ -778,6 +825,9 @@ impl Unified {
         self.prediction = prediction.filter(|_| self.model_error_gain > 0.0);
         self.predicted = prediction.filter(|_| self.plan_from == PlanFrom::Predicted);
         self.touchdown = Some((*x, u, !failed));
+        if let Some(adaptation) = self.adaptation.as_mut() {
+            adaptation.record(x, &u);
+        }
         let footholds = if failed {
             Vec::new()
         } else {
@@ -1181,8 +1231,11 @@ pub fn walk<G: Ground>(
             Controller::FootholdsFirst(Box::new(FootholdsFirst::new(&setup.walker, s, fs)?))
         }
     };
-    let plant = &setup.plant;
-    let model = plant.model();
+    // The plant tracks the controller's PD reference, which an estimating
+    // controller re-finds with its model.
+    let mut plant = setup.plant.clone();
+    let mut reference_version = 0;
+    let model = setup.plant.model();
     let x_ref = setup.walker.gait().section;
     let mut rng = d.noise.map(|n| ChaCha8Rng::seed_from_u64(n.seed));
     let mut records = Vec::with_capacity(4096);
@@ -1241,6 +1294,12 @@ pub fn walk<G: Ground>(
                 replan: None,
             },
         };
+        if let Controller::Unified(c) = &controller
+            && c.reference_version() != reference_version
+        {
+            plant.set_reference(c.reference());
+            reference_version = c.reference_version();
+        }
         if !decision.footholds.is_empty() {
             walk.plans.push((n, decision.footholds.clone()));
         }

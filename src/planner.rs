@@ -85,6 +85,8 @@ pub struct WalkerDynamics {
     linearizer: Linearizer,
     margins: HardMargins,
     penalty: Penalty,
+    /// The margins and penalty of the settings, before any tightening.
+    base: (HardMargins, Penalty),
     offset: Section,
     lower: Controls,
     upper: Controls,
@@ -130,26 +132,69 @@ impl WalkerDynamics {
         let walker = walker.with_settings(settings.integrator)?;
         let (lower, upper) = walker.model().bounds().vectors();
         let slope = walker.model().params().slope;
+        let margins = HardMargins {
+            slope,
+            clearance: settings.clearance_margin,
+            stance_speed: settings.stance_speed_margin,
+        };
+        let penalty = Penalty {
+            weight: settings.viability_weight,
+            clearance: (settings.clearance_margin, settings.clearance_soft_margin),
+            stance_speed: (
+                settings.stance_speed_margin,
+                settings.stance_speed_soft_margin,
+            ),
+        };
         Ok(WalkerDynamics {
             walker,
             linearizer: settings.linearizer,
-            margins: HardMargins {
-                slope,
-                clearance: settings.clearance_margin,
-                stance_speed: settings.stance_speed_margin,
-            },
-            penalty: Penalty {
-                weight: settings.viability_weight,
-                clearance: (settings.clearance_margin, settings.clearance_soft_margin),
-                stance_speed: (
-                    settings.stance_speed_margin,
-                    settings.stance_speed_soft_margin,
-                ),
-            },
+            margins,
+            penalty,
+            base: (margins, penalty),
             offset: Section::zeros(),
             lower,
             upper,
         })
+    }
+
+    /// Replace the planner's model (an estimated one), keeping the
+    /// integrator settings, lineariser, margins and offset.
+    pub fn set_walker(&mut self, walker: &Walker) -> Result<(), Error> {
+        self.walker = walker.with_settings(*self.walker.settings())?;
+        self.margins.slope = walker.model().params().slope;
+        self.base.0.slope = self.margins.slope;
+        Ok(())
+    }
+
+    /// Raise the hard and soft viability margins by `clearance` [rad] and
+    /// `stance_speed` [rad/s] above their settings' values (margins for
+    /// what the model does not know; `crate::estimate`). Negative or
+    /// non-finite amounts are an `Err`.
+    pub fn set_tightening(&mut self, clearance: f64, stance_speed: f64) -> Result<(), Error> {
+        for (field, value) in [
+            ("tightening.clearance", clearance),
+            ("tightening.stance_speed", stance_speed),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(Error::InvalidParameter {
+                    field,
+                    value,
+                    reason: "must be finite and >= 0",
+                });
+            }
+        }
+        let (base_margins, base_penalty) = self.base;
+        self.margins.clearance = base_margins.clearance + clearance;
+        self.margins.stance_speed = base_margins.stance_speed + stance_speed;
+        self.penalty.clearance = (
+            base_penalty.clearance.0 + clearance,
+            base_penalty.clearance.1 + clearance,
+        );
+        self.penalty.stance_speed = (
+            base_penalty.stance_speed.0 + stance_speed,
+            base_penalty.stance_speed.1 + stance_speed,
+        );
+        Ok(())
     }
 
     /// The walker (planner accuracy).

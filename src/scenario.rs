@@ -314,6 +314,9 @@ pub struct ScenarioSpec {
     pub noise: Option<NoiseSpec>,
     #[serde(default)]
     pub baselines: BaselinesSpec,
+    /// `[estimator]`: the unified controller's parameter estimate and margins.
+    #[serde(default)]
+    pub estimator: crate::estimate::EstimatorSettings,
 }
 
 /// `[local_model]`: [`LocalModelSettings`] whose `nominal_step` may be left
@@ -629,6 +632,7 @@ impl Scenario {
                 recovery_guesses: w.recovery_guesses,
             },
             model_error_gain: w.model_error_gain,
+            estimator: spec.estimator,
         };
         settings.validate().map_err(|e| from_error("walk", e))?;
         for (i, p) in spec.pushes.iter().enumerate() {

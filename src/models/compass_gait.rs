@@ -24,7 +24,7 @@ use crate::error::Error;
 use crate::hybrid::{FallReason, HybridModel, Real};
 use crate::integrate::is_plain_f64;
 use crate::reference::Reference;
-use nalgebra::{Matrix2, SMatrix, SVector, Vector2, Vector4};
+use nalgebra::{SMatrix, SVector, Vector2, Vector4};
 use num_dual::DualSVec64;
 use serde::{Deserialize, Serialize};
 
@@ -314,6 +314,15 @@ impl CompassGait {
         })
     }
 
+    /// Replace the physical parameters, keeping the bounds and the PD
+    /// reference (a model whose parameters are being estimated).
+    pub fn set_params(&mut self, params: Params) -> Result<(), Error> {
+        params.validate()?;
+        self.params = params;
+        self.coefficients = Coefficients::new(&params);
+        Ok(())
+    }
+
     /// The same walker with the PD reference `qᵈ(t)`.
     pub fn with_reference(mut self, reference: Reference<4>) -> Self {
         self.breakpoints = [reference.duration()];
@@ -349,28 +358,22 @@ impl CompassGait {
         Ok(())
     }
 
-    /// Mass matrix of the swing phase (stance toe pinned).
-    fn mass_matrix<T: Real>(&self, q: &SVector<T, 4>) -> Matrix2<T> {
+    /// The mass and length parameters as model scalars (constants for
+    /// `f64`, dual directions for the parameter sensitivities).
+    #[inline(always)]
+    fn phys<T: Real>(&self) -> Phys<T> {
         let Params { m, mh, l, b, .. } = self.params;
-        let a = self.params.a();
-        let c = (q[0] - q[1]).cos();
-        let m12 = c * (-m * l * b);
-        Matrix2::new(
-            T::from(mh * l * l + m * (l * l + a * a)),
-            m12,
-            m12,
-            T::from(m * b * b),
-        )
+        Phys {
+            m: T::from(m),
+            mh: T::from(mh),
+            l: T::from(l),
+            b: T::from(b),
+        }
     }
 
     /// `M⁻¹ r` for the swing mass matrix, in closed form.
     fn solve_mass<T: Real>(&self, q: &SVector<T, 4>, r: &Vector2<T>) -> Vector2<T> {
-        let mm = self.mass_matrix(q);
-        let det = mm[(0, 0)] * mm[(1, 1)] - mm[(0, 1)] * mm[(1, 0)];
-        Vector2::new(
-            (mm[(1, 1)] * r[0] - mm[(0, 1)] * r[1]) / det,
-            (mm[(0, 0)] * r[1] - mm[(1, 0)] * r[0]) / det,
-        )
+        solve_mass(&self.phys(), q, r)
     }
 
     /// Hip torque of the PD law [N·m].
@@ -568,65 +571,92 @@ impl CompassGait {
     pub fn step_length<T: Real>(&self, q_minus: &SVector<T, 4>) -> T {
         ((q_minus[0] - q_minus[1]) * 0.5).sin() * (2.0 * self.params.l)
     }
+}
 
-    /// Generalised impulse of a toe impulse `iota` directed along the leg
-    /// from the toe to the hip: `Jᵀ e ι = [l sin(θsw − θst) ι, 0]` for the
-    /// swing toe (the force passes through the hip, so only the stance
-    /// coordinate feels it).
-    #[inline]
-    fn toe_impulse<T: Real>(&self, q: &SVector<T, 4>, iota: T) -> SVector<T, 4> {
-        let r = Vector2::new((q[1] - q[0]).sin() * iota * self.params.l, T::from(0.0));
-        let dv = self.solve_mass(q, &r);
-        Vector4::new(q[0], q[1], q[2] + dv[0], q[3] + dv[1])
-    }
+/// Leg mass, hip mass, leg length and hip → leg mass distance as model
+/// scalars: the impact map is written once, generic over them, so that its
+/// parameter derivatives come from dual numbers like its state derivatives.
+#[derive(Clone, Copy)]
+struct Phys<T> {
+    m: T,
+    mh: T,
+    l: T,
+    b: T,
+}
 
-    /// Plastic heel strike with the legs swapped: angular momentum of the
-    /// whole walker about the landing toe, and of the trailing leg about the
-    /// hip, are conserved (`Q⁺ v⁺ = Q⁻ v⁻`).
-    fn heel_strike<T: Real>(&self, q: &SVector<T, 4>) -> SVector<T, 4> {
-        let Params { m, mh, l, b, .. } = self.params;
-        let a = self.params.a();
-        let (st, sw) = (q[0], q[1]);
-        let e = |th: T| [th.sin(), th.cos()];
-        let de = |th: T| [th.cos(), -th.sin()];
-        let cross = |r: [T; 2], v: [T; 2]| r[0] * v[1] - r[1] * v[0];
-        let sub = |p: [T; 2], r: [T; 2]| [p[0] - r[0], p[1] - r[1]];
-        let (est, esw, dst, dsw) = (e(st), e(sw), de(st), de(sw));
-        // Positions, stance toe at the origin; the landing toe is `land`.
-        let hip = [est[0] * l, est[1] * l];
-        let trail_mass = [est[0] * a, est[1] * a];
-        let land_mass = [hip[0] - esw[0] * b, hip[1] - esw[1] * b];
-        let land = [hip[0] - esw[0] * l, hip[1] - esw[1] * l];
-        // Momenta before: rates (θ̇st, θ̇sw) of the stance toe-pinned chain.
-        let before = |w_st: T, w_sw: T| {
-            let v_hip = [dst[0] * w_st * l, dst[1] * w_st * l];
-            let v_trail = [dst[0] * w_st * a, dst[1] * w_st * a];
-            let v_land = [v_hip[0] - dsw[0] * w_sw * b, v_hip[1] - dsw[1] * w_sw * b];
-            let about_toe = cross(sub(trail_mass, land), v_trail) * m
-                + cross(sub(hip, land), v_hip) * mh
-                + cross(sub(land_mass, land), v_land) * m;
-            let trail_about_hip = cross(sub(trail_mass, hip), v_trail) * m;
-            [about_toe, trail_about_hip]
-        };
-        // Momenta after: rates (ω_st of the landing leg about its toe, ω_sw of the trailing leg).
-        let after = |w_st: T, w_sw: T| {
-            let v_hip = [dsw[0] * w_st * l, dsw[1] * w_st * l];
-            let v_land = [dsw[0] * w_st * a, dsw[1] * w_st * a];
-            let v_trail = [v_hip[0] - dst[0] * w_sw * b, v_hip[1] - dst[1] * w_sw * b];
-            let about_toe = cross(sub(trail_mass, land), v_trail) * m
-                + cross(sub(hip, land), v_hip) * mh
-                + cross(sub(land_mass, land), v_land) * m;
-            let trail_about_hip = cross(sub(trail_mass, hip), v_trail) * m;
-            [about_toe, trail_about_hip]
-        };
-        let (zero, one) = (T::from(0.0), T::from(1.0));
-        let h_minus = before(q[2], q[3]);
-        let (c0, c1) = (after(one, zero), after(zero, one));
-        let det = c0[0] * c1[1] - c1[0] * c0[1];
-        let w_st = (h_minus[0] * c1[1] - c1[0] * h_minus[1]) / det;
-        let w_sw = (c0[0] * h_minus[1] - h_minus[0] * c0[1]) / det;
-        Vector4::new(sw, st, w_st, w_sw)
-    }
+/// `M⁻¹ r` for the swing mass matrix, in closed form.
+#[inline]
+fn solve_mass<T: Real>(p: &Phys<T>, q: &SVector<T, 4>, r: &Vector2<T>) -> Vector2<T> {
+    let Phys { m, mh, l, b } = *p;
+    let a = l - b;
+    let c = (q[0] - q[1]).cos();
+    let m11 = mh * l * l + m * (l * l + a * a);
+    let m22 = m * b * b;
+    let m12 = c * (-m * l * b);
+    let det = m11 * m22 - m12 * m12;
+    Vector2::new(
+        (m22 * r[0] - m12 * r[1]) / det,
+        (m11 * r[1] - m12 * r[0]) / det,
+    )
+}
+
+/// Generalised impulse of a toe impulse `iota` directed along the leg
+/// from the toe to the hip: `Jᵀ e ι = [l sin(θsw − θst) ι, 0]` for the
+/// swing toe (the force passes through the hip, so only the stance
+/// coordinate feels it).
+#[inline]
+fn toe_impulse<T: Real>(p: &Phys<T>, q: &SVector<T, 4>, iota: T) -> SVector<T, 4> {
+    let r = Vector2::new((q[1] - q[0]).sin() * iota * p.l, T::from(0.0));
+    let dv = solve_mass(p, q, &r);
+    Vector4::new(q[0], q[1], q[2] + dv[0], q[3] + dv[1])
+}
+
+/// Plastic heel strike with the legs swapped: angular momentum of the
+/// whole walker about the landing toe, and of the trailing leg about the
+/// hip, are conserved (`Q⁺ v⁺ = Q⁻ v⁻`).
+fn heel_strike<T: Real>(p: &Phys<T>, q: &SVector<T, 4>) -> SVector<T, 4> {
+    let Phys { m, mh, l, b } = *p;
+    let a = l - b;
+    let (st, sw) = (q[0], q[1]);
+    let e = |th: T| [th.sin(), th.cos()];
+    let de = |th: T| [th.cos(), -th.sin()];
+    let cross = |r: [T; 2], v: [T; 2]| r[0] * v[1] - r[1] * v[0];
+    let sub = |p: [T; 2], r: [T; 2]| [p[0] - r[0], p[1] - r[1]];
+    let (est, esw, dst, dsw) = (e(st), e(sw), de(st), de(sw));
+    // Positions, stance toe at the origin; the landing toe is `land`.
+    let hip = [est[0] * l, est[1] * l];
+    let trail_mass = [est[0] * a, est[1] * a];
+    let land_mass = [hip[0] - esw[0] * b, hip[1] - esw[1] * b];
+    let land = [hip[0] - esw[0] * l, hip[1] - esw[1] * l];
+    // Momenta before: rates (θ̇st, θ̇sw) of the stance toe-pinned chain.
+    let before = |w_st: T, w_sw: T| {
+        let v_hip = [dst[0] * w_st * l, dst[1] * w_st * l];
+        let v_trail = [dst[0] * w_st * a, dst[1] * w_st * a];
+        let v_land = [v_hip[0] - dsw[0] * w_sw * b, v_hip[1] - dsw[1] * w_sw * b];
+        let about_toe = cross(sub(trail_mass, land), v_trail) * m
+            + cross(sub(hip, land), v_hip) * mh
+            + cross(sub(land_mass, land), v_land) * m;
+        let trail_about_hip = cross(sub(trail_mass, hip), v_trail) * m;
+        [about_toe, trail_about_hip]
+    };
+    // Momenta after: rates (ω_st of the landing leg about its toe, ω_sw of the trailing leg).
+    let after = |w_st: T, w_sw: T| {
+        let v_hip = [dsw[0] * w_st * l, dsw[1] * w_st * l];
+        let v_land = [dsw[0] * w_st * a, dsw[1] * w_st * a];
+        let v_trail = [v_hip[0] - dst[0] * w_sw * b, v_hip[1] - dst[1] * w_sw * b];
+        let about_toe = cross(sub(trail_mass, land), v_trail) * m
+            + cross(sub(hip, land), v_hip) * mh
+            + cross(sub(land_mass, land), v_land) * m;
+        let trail_about_hip = cross(sub(trail_mass, hip), v_trail) * m;
+        [about_toe, trail_about_hip]
+    };
+    let (zero, one) = (T::from(0.0), T::from(1.0));
+    let h_minus = before(q[2], q[3]);
+    let (c0, c1) = (after(one, zero), after(zero, one));
+    let det = c0[0] * c1[1] - c1[0] * c0[1];
+    let w_st = (h_minus[0] * c1[1] - c1[0] * h_minus[1]) / det;
+    let w_sw = (c0[0] * h_minus[1] - h_minus[0] * c0[1]) / det;
+    Vector4::new(sw, st, w_st, w_sw)
 }
 
 impl HybridModel<4, 4, 6> for CompassGait {
@@ -729,9 +759,10 @@ impl HybridModel<4, 4, 6> for CompassGait {
     }
 
     fn reset<T: Real>(&self, q_minus: &SVector<T, 4>, u: &SVector<T, 6>) -> SVector<T, 4> {
-        let q = self.toe_impulse(q_minus, u[0]);
-        let q = self.heel_strike(&q);
-        self.toe_impulse(&q, u[1])
+        let p = self.phys();
+        let q = toe_impulse(&p, q_minus, u[0]);
+        let q = heel_strike(&p, &q);
+        toe_impulse(&p, &q, u[1])
     }
 
     fn reset_jacobians(
@@ -805,6 +836,163 @@ impl HybridModel<4, 4, 6> for CompassGait {
         d_x[(3, 0)] = 2.0 * self.params.l * (x[0] - self.params.slope).cos();
         d_x[(3, 3)] = 1.0;
         (d_q, d_x)
+    }
+}
+
+/// Names of the estimable parameters `θ`, in order (see [`Params::theta`]).
+pub const PARAM_NAMES: [&str; 5] = ["slope", "l", "b", "mh", "m"];
+
+impl Params {
+    /// `θ = [γ, l, b, mh, m]` [rad, m, m, kg, kg].
+    pub fn theta(&self) -> SVector<f64, 5> {
+        SVector::from([self.slope, self.l, self.b, self.mh, self.m])
+    }
+
+    /// These parameters with `θ` replaced (gravity kept).
+    pub fn with_theta(&self, theta: &SVector<f64, 5>) -> Params {
+        Params {
+            slope: theta[0],
+            l: theta[1],
+            b: theta[2],
+            mh: theta[3],
+            m: theta[4],
+            g: self.g,
+        }
+    }
+}
+
+impl CompassGait {
+    /// `∂q̈/∂θ` at fixed `(t, q, u)` and fixed PD reference, rows `θ̈st`,
+    /// `θ̈sw`: `M⁻¹ (∂r/∂k − (∂M/∂k) q̈)` for the five coefficients
+    /// `k = (m11, m22, mlb, g1, g2)` of [`Coefficients`], chained with
+    /// `∂k/∂θ`. The slope does not enter the flow (angles are from the true
+    /// vertical).
+    fn accel_param_partials(&self, t: f64, q: &State, u: &Controls) -> [[f64; 5]; 2] {
+        let Coefficients {
+            m11,
+            m22,
+            mlb,
+            g1,
+            g2,
+        } = self.coefficients;
+        let Params { m, mh, l, b, g, .. } = self.params;
+        let a = l - b;
+        let tau = self.hip_torque(t, q, u);
+        let (s_st, _) = sin_cos_f64(q[0]);
+        let (s_sw, _) = sin_cos_f64(q[1]);
+        let (s, c) = (q[0] - q[1]).sin_cos();
+        let m12 = -mlb * c;
+        let inv_det = 1.0 / (m11 * m22 - m12 * m12);
+        let (i11, i12, i22) = (m22 * inv_det, -m12 * inv_det, m11 * inv_det);
+        let (v_st2, v_sw2) = (q[2] * q[2], q[3] * q[3]);
+        let r0 = -tau + mlb * s * v_sw2 + g1 * s_st;
+        let r1 = tau - mlb * s * v_st2 - g2 * s_sw;
+        let acc = [i11 * r0 + i12 * r1, i12 * r0 + i22 * r1];
+        // ∂r/∂k − (∂M/∂k) q̈ for k = m11, m22, mlb, g1, g2.
+        let rhs = [
+            [-acc[0], 0.0],
+            [0.0, -acc[1]],
+            [s * v_sw2 + c * acc[1], -s * v_st2 + c * acc[0]],
+            [s_st, 0.0],
+            [0.0, -s_sw],
+        ];
+        let d_k: [[f64; 2]; 5] = rhs.map(|r| [i11 * r[0] + i12 * r[1], i12 * r[0] + i22 * r[1]]);
+        // ∂k/∂θ, θ = (γ, l, b, mh, m); rows k.
+        let k_theta = [
+            [
+                0.0,
+                2.0 * mh * l + 2.0 * m * (l + a),
+                -2.0 * m * a,
+                l * l,
+                l * l + a * a,
+            ],
+            [0.0, 0.0, 2.0 * m * b, 0.0, b * b],
+            [0.0, m * b, m * l, 0.0, l * b],
+            [0.0, (mh + 2.0 * m) * g, -m * g, l * g, (a + l) * g],
+            [0.0, 0.0, m * g, 0.0, b * g],
+        ];
+        let mut out = [[0.0; 5]; 2];
+        for (row, o) in out.iter_mut().enumerate() {
+            for (j, oj) in o.iter_mut().enumerate() {
+                *oj = (0..5).map(|k| d_k[k][row] * k_theta[k][j]).sum();
+            }
+        }
+        out
+    }
+}
+
+impl crate::sensitivity::ParametricModel<4, 4, 6, 5> for CompassGait {
+    fn param_names(&self) -> [&'static str; 5] {
+        PARAM_NAMES
+    }
+
+    fn param_vector(&self) -> SVector<f64, 5> {
+        self.params.theta()
+    }
+
+    fn flow_param_sensitivity(
+        &self,
+        t: f64,
+        q: &State,
+        u: &Controls,
+        s_p: &SMatrix<f64, 4, 5>,
+    ) -> SMatrix<f64, 4, 5> {
+        let p = self.accel_partials(t, q, u);
+        let mut ds = propagate_sensitivity(&p, s_p, false);
+        let f_p = self.accel_param_partials(t, q, u);
+        for j in 0..5 {
+            ds[(2, j)] += f_p[0][j];
+            ds[(3, j)] += f_p[1][j];
+        }
+        ds
+    }
+
+    /// The lift `[x0, 2γ − x0, x1, x2]` and the impact map with `θ` as
+    /// dual directions (the map is closed-form algebra).
+    fn initial_param_sensitivity(&self, x: &Section, u: &Controls) -> SMatrix<f64, 4, 5> {
+        type D5 = DualSVec64<5>;
+        let theta = self.params.theta();
+        let th: [D5; 5] = std::array::from_fn(|i| D5::from_re(theta[i]).derivative(i));
+        let phys = Phys {
+            l: th[1],
+            b: th[2],
+            mh: th[3],
+            m: th[4],
+        };
+        let c = |v: f64| D5::from_re(v);
+        let q_minus = Vector4::new(c(x[0]), th[0] * 2.0 - x[0], c(x[1]), c(x[2]));
+        let q = toe_impulse(&phys, &q_minus, c(u[0]));
+        let q = heel_strike(&phys, &q);
+        let q_plus = toe_impulse(&phys, &q, c(u[1]));
+        let mut s = SMatrix::<f64, 4, 5>::zeros();
+        for i in 0..4 {
+            let d = q_plus[i]
+                .eps
+                .unwrap_generic(nalgebra::Const::<5>, nalgebra::U1);
+            for j in 0..5 {
+                s[(i, j)] = d[j];
+            }
+        }
+        s
+    }
+
+    /// The strike branch `2γ − θst − θsw` moves with the slope; the
+    /// legs-passing branch does not depend on `θ`.
+    fn guard_param_gradient(&self, q: &State) -> SVector<f64, 5> {
+        let mut g = SVector::<f64, 5>::zeros();
+        if self.strike_branch(q) {
+            g[0] = 2.0;
+        }
+        g
+    }
+
+    /// `p' = p + 2 l sin(x0 − γ)`.
+    fn project_param_jacobian(&self, _q_next: &State, x: &Section) -> SMatrix<f64, 4, 5> {
+        let (s, c) = (x[0] - self.params.slope).sin_cos();
+        let mut d = SMatrix::<f64, 4, 5>::zeros();
+        d[(3, 0)] = -2.0 * self.params.l * c;
+        d[(3, 1)] = 2.0 * s;
+        d
     }
 }
 

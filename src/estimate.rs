@@ -1,0 +1,434 @@
+//! Online estimation of the walker's physical parameters from the
+//! step-to-step transitions the controller observes, and the controller's
+//! model rebuilt from the estimate.
+//!
+//! Symbols and units:
+//! - `θ = [γ, l, b, mh, m]` [rad, m, m, kg, kg] (slope, leg length, hip →
+//!   leg mass, hip mass, leg mass), `θ̂` its estimate, `θ₀` the nominal
+//!   model's (the prior mean), `P` the estimate's covariance;
+//! - `x_n` the measured section state at touchdown `n`, `u_n` the control
+//!   applied in the step from it; `e = x_{n+1} − P(x_n, u_n; θ̂)` the
+//!   innovation; `A`, `C = ∂P/∂θ` ([`crate::sensitivity`]);
+//! - `N = diag(sensor_std²)` the assumed measurement noise, `R = A N Aᵀ + N`
+//!   the innovation's noise (both ends of the transition are measured),
+//!   `Q = diag(process_std²)` the parameters' random walk per step.
+//!
+//! The filter is an extended Kalman filter on `θ` (the state is measured):
+//! `P ← P + Q`; `S = H P Hᵀ + R`, `K = P Hᵀ S⁻¹`, `θ̂ ← θ̂ + K e`,
+//! `P ← (I − K H) P (I − K H)ᵀ + K R Kᵀ` (Joseph form), with `H = C`
+//! restricted to the estimated parameters. Guards against drift:
+//! the covariance of each parameter is bounded by its prior variance (a
+//! parameter the data do not excite cannot wind up its covariance, so a
+//! late burst of data cannot throw it), each estimate stays within
+//! `max_relative_change` of the nominal value (and `b < l`, `γ ≥ 0`), and a
+//! transition whose normalised innovation `eᵀ S⁻¹ e` exceeds `gate` (a slip,
+//! a push the controller missed) is not used. A step with a detected push is
+//! not used either.
+//!
+//! The controller's model ([`Adaptation`]) is rebuilt from `θ̂` when it has
+//! moved by more than `rebuild_tolerance` (relative) since the last
+//! rebuild: its passive gait is found by Newton from the current one and the
+//! PD reference re-sampled ([`Walker::with_params`]), between replans. The
+//! new reference is the controller's command: the plant must track it
+//! ([`crate::mpc`] hands it over with the control).
+
+use crate::error::Error;
+use crate::gait::Walker;
+use crate::models::compass_gait::{CompassGait, Controls, PARAM_NAMES, Params, Section};
+use crate::return_map::ReturnMap;
+use nalgebra::{SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+
+/// Parameter vector `θ = [γ, l, b, mh, m]`.
+pub type Theta = SVector<f64, 5>;
+
+/// Which parameters are estimated (the others stay at the model's value).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatedParameters {
+    /// Slope γ. Default true.
+    pub slope: bool,
+    /// Leg length l. Default true.
+    pub l: bool,
+    /// Hip → leg mass distance b. Default true.
+    pub b: bool,
+    /// Hip mass mh. Default true.
+    pub mh: bool,
+    /// Leg mass m. Default true.
+    pub m: bool,
+}
+
+impl Default for EstimatedParameters {
+    fn default() -> Self {
+        EstimatedParameters {
+            slope: true,
+            l: true,
+            b: true,
+            mh: true,
+            m: true,
+        }
+    }
+}
+
+impl EstimatedParameters {
+    /// 1 for an estimated parameter, 0 otherwise, in the order of `θ`.
+    pub fn mask(&self) -> Theta {
+        let f = |b: bool| if b { 1.0 } else { 0.0 };
+        Theta::from([f(self.slope), f(self.l), f(self.b), f(self.mh), f(self.m)])
+    }
+}
+
+/// Settings of the parameter estimator and of the margins for what it has
+/// not yet pinned down.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorSettings {
+    /// Estimate the parameters and replan with the estimated model.
+    /// Default false.
+    pub enabled: bool,
+    /// Which parameters. Default all five.
+    pub parameters: EstimatedParameters,
+    /// Prior standard deviation of `[γ, l, b, mh, m]` about the model's
+    /// values, also the bound on each one's covariance
+    /// [rad, m, m, kg, kg]. Default [0.01, 0.05, 0.05, 1.0, 0.5].
+    pub prior_std: [f64; 5],
+    /// Random walk of the parameters per step [rad, m, m, kg, kg].
+    /// Default [1e-4, 5e-4, 5e-4, 1e-2, 5e-3].
+    pub process_std: [f64; 5],
+    /// Assumed sensor noise of `[θst, θ̇st, θ̇sw, p]` [rad, rad/s, rad/s, m].
+    /// Default [5e-4, 1e-3, 1e-3, 5e-4].
+    pub sensor_std: [f64; 4],
+    /// Each estimate stays within this fraction of the model's value
+    /// (the slope within this fraction of max(γ₀, 0.05 rad)) [–].
+    /// Default 0.3.
+    pub max_relative_change: f64,
+    /// Rebuild the controller's model when some `|θ̂ᵢ − θᵢ(model)|` exceeds
+    /// this fraction of its prior std [–]. Default 0.02.
+    pub rebuild_tolerance: f64,
+    /// Transitions whose normalised innovation `eᵀ S⁻¹ e` exceeds this are
+    /// not used [–] (χ² with 4 degrees of freedom: 18.5 at 99.9 %).
+    /// Default 100.
+    pub gate: f64,
+    /// Tighten the planner's viability margins by this many standard
+    /// deviations of each margin under the predicted state spread [–];
+    /// 0 turns the margins off. Default 0.
+    pub margin_sigmas: f64,
+}
+
+impl Default for EstimatorSettings {
+    fn default() -> Self {
+        EstimatorSettings {
+            enabled: false,
+            parameters: EstimatedParameters::default(),
+            prior_std: [0.01, 0.05, 0.05, 1.0, 0.5],
+            process_std: [1e-4, 5e-4, 5e-4, 1e-2, 5e-3],
+            sensor_std: [5e-4, 1e-3, 1e-3, 5e-4],
+            max_relative_change: 0.3,
+            rebuild_tolerance: 0.02,
+            gate: 100.0,
+            margin_sigmas: 0.0,
+        }
+    }
+}
+
+impl EstimatorSettings {
+    /// Check ranges; the error names the field and value.
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |field, value, reason| {
+            Err(Error::InvalidParameter {
+                field,
+                value,
+                reason,
+            })
+        };
+        for (i, &v) in self.prior_std.iter().enumerate() {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(
+                    prior_field(i),
+                    v,
+                    "prior_std must be finite and > 0 for every parameter",
+                );
+            }
+        }
+        for &v in &self.process_std {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad("process_std", v, "must be finite and >= 0");
+            }
+        }
+        for &v in &self.sensor_std {
+            if !(v.is_finite() && v >= 0.0 && v <= 1.0) {
+                return bad("sensor_std", v, "must be in [0, 1]");
+            }
+        }
+        if !(self.max_relative_change.is_finite()
+            && self.max_relative_change > 0.0
+            && self.max_relative_change < 0.9)
+        {
+            return bad(
+                "max_relative_change",
+                self.max_relative_change,
+                "must be in (0, 0.9)",
+            );
+        }
+        if !(self.rebuild_tolerance.is_finite() && self.rebuild_tolerance >= 0.0) {
+            return bad(
+                "rebuild_tolerance",
+                self.rebuild_tolerance,
+                "must be finite and >= 0",
+            );
+        }
+        if !(self.gate.is_finite() && self.gate > 0.0) {
+            return bad("gate", self.gate, "must be finite and > 0");
+        }
+        if !(self.margin_sigmas.is_finite() && (0.0..=10.0).contains(&self.margin_sigmas)) {
+            return bad("margin_sigmas", self.margin_sigmas, "must be in [0, 10]");
+        }
+        Ok(())
+    }
+}
+
+fn prior_field(i: usize) -> &'static str {
+    [
+        "prior_std[0]",
+        "prior_std[1]",
+        "prior_std[2]",
+        "prior_std[3]",
+        "prior_std[4]",
+    ][i]
+}
+
+/// What one observed transition did to the estimate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Update {
+    /// The transition was used (a regular predicted step, inside the gate).
+    pub used: bool,
+    /// `e = x_{n+1} − P(x_n, u_n; θ̂)` before the update (zero if the
+    /// prediction fell).
+    pub innovation: Section,
+    /// `eᵀ S⁻¹ e` [–].
+    pub nis: f64,
+}
+
+/// The extended Kalman filter on `θ` (module docs).
+#[derive(Clone, Debug)]
+pub struct Estimator {
+    settings: EstimatorSettings,
+    nominal: Theta,
+    theta: Theta,
+    cov: SMatrix<f64, 5, 5>,
+    mask: Theta,
+    /// The model at `θ̂`, tracking the controller's PD reference.
+    model: CompassGait,
+    integrator: crate::integrate::Settings,
+}
+
+impl Estimator {
+    /// A filter at the walker's parameters with the prior covariance,
+    /// predicting with the walker's reference and integrator settings.
+    pub fn new(walker: &Walker, settings: &EstimatorSettings) -> Result<Estimator, Error> {
+        settings.validate()?;
+        let mask = settings.parameters.mask();
+        let nominal = walker.model().params().theta();
+        let prior = Theta::from(settings.prior_std).component_mul(&mask);
+        Ok(Estimator {
+            settings: *settings,
+            nominal,
+            theta: nominal,
+            cov: SMatrix::from_diagonal(&prior.component_mul(&prior)),
+            mask,
+            model: walker.model().clone(),
+            integrator: *walker.settings(),
+        })
+    }
+
+    /// `θ̂`.
+    pub fn theta(&self) -> &Theta {
+        &self.theta
+    }
+
+    /// `P`.
+    pub fn covariance(&self) -> &SMatrix<f64, 5, 5> {
+        &self.cov
+    }
+
+    /// The parameters at `θ̂`.
+    pub fn params(&self) -> Params {
+        self.model.params().with_theta(&self.theta)
+    }
+
+    /// Predict with `model`'s PD reference from now on (the controller's
+    /// command changed).
+    pub fn set_reference(&mut self, walker: &Walker) {
+        self.model = walker.model().clone();
+        // The walker's parameters are an earlier θ̂: keep the current one.
+        let _ = self.model.set_params(self.params());
+    }
+
+    /// One transition `x_prev → x` under the applied control `u`, all
+    /// measured or known to the controller.
+    pub fn observe(&mut self, x_prev: &Section, u: &Controls, x: &Section) -> Update {
+        let none = Update {
+            used: false,
+            innovation: Section::zeros(),
+            nis: 0.0,
+        };
+        if !x_prev
+            .iter()
+            .chain(x.iter())
+            .chain(u.iter())
+            .all(|v| v.is_finite())
+        {
+            return none;
+        }
+        let q = Theta::from(self.settings.process_std).component_mul(&self.mask);
+        self.cov += SMatrix::from_diagonal(&q.component_mul(&q));
+        let map = ReturnMap::new(&self.model, self.integrator);
+        let (outcome, jac) = map.linearize_params::<4, 4, 6, 5>(x_prev, u);
+        let (Some(step), Some(jac)) = (outcome.impact(), jac) else {
+            return none;
+        };
+        let e = x - step.x_next;
+        let h = jac.c * SMatrix::<f64, 5, 5>::from_diagonal(&self.mask);
+        let std = Section::from(self.settings.sensor_std);
+        // A floor for the model's own integration error and round-off.
+        let n = SMatrix::<f64, 4, 4>::from_diagonal(&std.component_mul(&std).add_scalar(1e-14));
+        let r = jac.a * n * jac.a.transpose() + n;
+        let s = h * self.cov * h.transpose() + r;
+        let Some(s_inv) = s.try_inverse() else {
+            return none;
+        };
+        let nis = (e.transpose() * s_inv * e)[(0, 0)];
+        if !(nis.is_finite() && nis <= self.settings.gate) {
+            return Update {
+                used: false,
+                innovation: e,
+                nis,
+            };
+        }
+        let k = self.cov * h.transpose() * s_inv;
+        let ikh = SMatrix::<f64, 5, 5>::identity() - k * h;
+        self.theta += k * e;
+        self.cov = ikh * self.cov * ikh.transpose() + k * r * k.transpose();
+        self.cov = (self.cov + self.cov.transpose()) * 0.5;
+        self.bound();
+        // Bounded above, θ̂ is a physical walker.
+        let _ = self.model.set_params(self.params());
+        Update {
+            used: true,
+            innovation: e,
+            nis,
+        }
+    }
+
+    /// Physical bounds on `θ̂` and the prior bound on each variance.
+    fn bound(&mut self) {
+        let rel = self.settings.max_relative_change;
+        for i in 0..5 {
+            let scale = if i == 0 {
+                self.nominal[0].max(0.05)
+            } else {
+                self.nominal[i].abs()
+            };
+            let (lo, hi) = (self.nominal[i] - rel * scale, self.nominal[i] + rel * scale);
+            self.theta[i] = self.theta[i].clamp(lo.max(0.0), hi);
+            let var = (self.settings.prior_std[i] * self.mask[i]).powi(2);
+            if self.cov[(i, i)] > var && var > 0.0 {
+                let f = (var / self.cov[(i, i)]).sqrt();
+                for j in 0..5 {
+                    self.cov[(i, j)] *= f;
+                    self.cov[(j, i)] *= f;
+                }
+            }
+        }
+        // The leg mass must lie on the leg.
+        self.theta[2] = self.theta[2].min(0.95 * self.theta[1]);
+    }
+}
+
+/// The controller's side: the estimator, the model the planner uses (rebuilt
+/// from the estimate) and the last transition's start.
+#[derive(Clone, Debug)]
+pub struct Adaptation {
+    estimator: Estimator,
+    walker: Walker,
+    last: Option<(Section, Controls)>,
+    version: u64,
+    rebuild_error: Option<Error>,
+}
+
+impl Adaptation {
+    pub fn new(walker: &Walker, settings: &EstimatorSettings) -> Result<Adaptation, Error> {
+        Ok(Adaptation {
+            estimator: Estimator::new(walker, settings)?,
+            walker: walker.clone(),
+            last: None,
+            version: 0,
+            rebuild_error: None,
+        })
+    }
+
+    pub fn estimator(&self) -> &Estimator {
+        &self.estimator
+    }
+
+    /// The controller's current model (estimated parameters, their passive
+    /// gait and PD reference).
+    pub fn walker(&self) -> &Walker {
+        &self.walker
+    }
+
+    /// Counts the rebuilds of [`Adaptation::walker`].
+    pub fn version(&self) -> u64 {
+        self.version
+    }
+
+    /// The last rebuild that failed (no passive gait for the estimate: the
+    /// previous model is kept), if any.
+    pub fn rebuild_error(&self) -> Option<&Error> {
+        self.rebuild_error.as_ref()
+    }
+
+    /// The control `u` applied from the measured touchdown state `x`.
+    pub fn record(&mut self, x: &Section, u: &Controls) {
+        self.last = Some((*x, *u));
+    }
+
+    /// At the touchdown measured as `x`: update the estimate with the step
+    /// just taken (unless `pushed`) and rebuild the model if the estimate
+    /// moved enough. `true` when the model was rebuilt.
+    pub fn observe(&mut self, x: &Section, pushed: bool) -> bool {
+        let Some((x_prev, u)) = self.last.take() else {
+            return false;
+        };
+        if pushed {
+            return false;
+        }
+        self.estimator.observe(&x_prev, &u, x);
+        let s = &self.estimator.settings;
+        let built = self.walker.model().params().theta();
+        let moved = (0..5).any(|i| {
+            (self.estimator.theta[i] - built[i]).abs() > s.rebuild_tolerance * s.prior_std[i]
+        });
+        if !moved {
+            return false;
+        }
+        match self.walker.with_params(self.estimator.params()) {
+            Ok(walker) => {
+                self.walker = walker;
+                self.estimator.set_reference(&self.walker);
+                self.version += 1;
+                self.rebuild_error = None;
+                true
+            }
+            Err(e) => {
+                self.rebuild_error = Some(e);
+                false
+            }
+        }
+    }
+}
+
+/// Names of `θ`'s components, for outputs.
+pub fn parameter_names() -> [&'static str; 5] {
+    PARAM_NAMES
+}

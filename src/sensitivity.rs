@@ -1,0 +1,218 @@
+//! Sensitivities of the return map to the model's physical parameters,
+//! `C = ∂P/∂θ`, from the same forward pass as `A = ∂P/∂x` and `B = ∂P/∂u`
+//! (the derivation is in `docs/model.md`, "Parameter sensitivities").
+//!
+//! Symbols: `θ` the parameter vector (dimension `NP`; for the compass gait
+//! `[γ, l, b, mh, m]` in [rad, m, m, kg, kg]), `S_θ = ∂q/∂θ` along the swing,
+//! `F_θ = ∂f/∂θ`, `φ_θ = ∂φ/∂θ`, `D_θ = ∂D/∂θ`, `t_c` the impact time.
+//!
+//! One step, with the PD reference `qᵈ(t)` held fixed (it is the
+//! controller's command to the robot, not a property of the robot):
+//!
+//! ```text
+//! S_θ(0) = M_q D⁻¹_θ + M_θ            (lift and impact at fixed x, u)
+//! Ṡ_θ   = F_q S_θ + F_θ
+//! ∂t_c/∂θ = −(∇φ·S_θ + φ_θ) / (∇φ·q̇⁻)  (the guard 2γ − θst − θsw moves with γ)
+//! C = D_q (S_θ + q̇⁻ ∂t_c/∂θ) + D_θ
+//! ```
+//!
+//! This is a separate entry point ([`ReturnMap::linearize_params`]): the
+//! planner's `A`/`B` pass ([`crate::linearize`]) is untouched and keeps its
+//! speed.
+
+use crate::hybrid::HybridModel;
+use crate::integrate::{self, Ending, OdeState, Problem};
+use crate::return_map::{Primary, ReturnMap, StepOutcome};
+use nalgebra::{SMatrix, SVector};
+
+/// A hybrid model whose flow, guard, reset, lift and projection depend on
+/// `NP` physical parameters, with the partial derivatives the sensitivity
+/// pass needs. Every method is at fixed state and controls.
+pub trait ParametricModel<const NQ: usize, const NX: usize, const NU: usize, const NP: usize>:
+    HybridModel<NQ, NX, NU>
+{
+    /// Names of the parameters, in order.
+    fn param_names(&self) -> [&'static str; NP];
+
+    /// The parameter vector `θ`.
+    fn param_vector(&self) -> SVector<f64, NP>;
+
+    /// `F_q S_θ + F_θ`, the variational right-hand side of the parameter
+    /// columns.
+    fn flow_param_sensitivity(
+        &self,
+        t: f64,
+        q: &SVector<f64, NQ>,
+        u: &SVector<f64, NU>,
+        s_p: &SMatrix<f64, NQ, NP>,
+    ) -> SMatrix<f64, NQ, NP>;
+
+    /// `S_θ(0) = ∂M(D⁻¹(x; θ), u; θ)/∂θ` at fixed `x`, `u`.
+    fn initial_param_sensitivity(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> SMatrix<f64, NQ, NP>;
+
+    /// `φ_θ`: the guard's (active branch's) explicit parameter derivative.
+    fn guard_param_gradient(&self, q: &SVector<f64, NQ>) -> SVector<f64, NP>;
+
+    /// `D_θ`: the projection's explicit parameter derivative.
+    fn project_param_jacobian(
+        &self,
+        q_next: &SVector<f64, NQ>,
+        x: &SVector<f64, NX>,
+    ) -> SMatrix<f64, NX, NP>;
+}
+
+/// The step's Jacobians with respect to state, controls and parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParamJacobians<const NX: usize, const NU: usize, const NP: usize> {
+    /// `∂P/∂x`.
+    pub a: SMatrix<f64, NX, NX>,
+    /// `∂P/∂u`.
+    pub b: SMatrix<f64, NX, NU>,
+    /// `∂P/∂θ`.
+    pub c: SMatrix<f64, NX, NP>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct State<const NQ: usize, const NX: usize, const NU: usize, const NP: usize> {
+    q: SVector<f64, NQ>,
+    s_x: SMatrix<f64, NQ, NX>,
+    s_u: SMatrix<f64, NQ, NU>,
+    s_p: SMatrix<f64, NQ, NP>,
+}
+
+fn axpy_slice(y: &mut [f64], a: f64, x: &[f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
+    }
+}
+
+impl<const NQ: usize, const NX: usize, const NU: usize, const NP: usize> OdeState
+    for State<NQ, NX, NU, NP>
+{
+    type T = f64;
+    fn zero() -> Self {
+        State {
+            q: SVector::zeros(),
+            s_x: SMatrix::zeros(),
+            s_u: SMatrix::zeros(),
+            s_p: SMatrix::zeros(),
+        }
+    }
+    fn axpy(&mut self, a: f64, x: &Self) {
+        axpy_slice(self.q.as_mut_slice(), a, x.q.as_slice());
+        axpy_slice(self.s_x.as_mut_slice(), a, x.s_x.as_slice());
+        axpy_slice(self.s_u.as_mut_slice(), a, x.s_u.as_slice());
+        axpy_slice(self.s_p.as_mut_slice(), a, x.s_p.as_slice());
+    }
+    // Error control on the primary state only, as the A/B pass: the
+    // sensitivities ride on the same steps.
+    fn error_mean_squares<const S: usize, const R: usize>(
+        k: &[Self; S],
+        e: &[[f64; S]; R],
+        h: f64,
+        y0: &Self,
+        y1: &Self,
+        rtol: f64,
+        atol: f64,
+    ) -> [f64; R] {
+        let kq: [SVector<f64, NQ>; S] = std::array::from_fn(|j| k[j].q);
+        <SVector<f64, NQ> as OdeState>::error_mean_squares(&kq, e, h, &y0.q, &y1.q, rtol, atol)
+    }
+}
+
+impl<const NQ: usize, const NX: usize, const NU: usize, const NP: usize> Primary<NQ>
+    for State<NQ, NX, NU, NP>
+{
+    fn primary(&self) -> SVector<f64, NQ> {
+        self.q
+    }
+}
+
+struct Variational<'a, M, const NQ: usize, const NX: usize, const NU: usize, const NP: usize> {
+    model: &'a M,
+    u: SVector<f64, NU>,
+}
+
+impl<M, const NQ: usize, const NX: usize, const NU: usize, const NP: usize> Problem
+    for Variational<'_, M, NQ, NX, NU, NP>
+where
+    M: ParametricModel<NQ, NX, NU, NP>,
+{
+    type Y = State<NQ, NX, NU, NP>;
+    fn rhs(&self, t: f64, y: &State<NQ, NX, NU, NP>) -> State<NQ, NX, NU, NP> {
+        let (q, s_x, s_u) = self
+            .model
+            .flow_sensitivity(t, &y.q, &self.u, &y.s_x, &y.s_u);
+        let s_p = self.model.flow_param_sensitivity(t, &y.q, &self.u, &y.s_p);
+        State { q, s_x, s_u, s_p }
+    }
+    fn guard(&self, y: &State<NQ, NX, NU, NP>) -> f64 {
+        self.model.guard(&y.q)
+    }
+    fn guard_rate(&self, y: &State<NQ, NX, NU, NP>, y_dot: &State<NQ, NX, NU, NP>) -> f64 {
+        self.model.guard_rate(&y.q, &y_dot.q)
+    }
+    fn check(&self, y: &State<NQ, NX, NU, NP>) -> Option<crate::hybrid::FallReason> {
+        self.model.check_swing(&y.q)
+    }
+    fn breakpoints(&self) -> &[f64] {
+        self.model.breakpoints()
+    }
+}
+
+impl<M> ReturnMap<'_, M> {
+    /// One step with `A = ∂P/∂x`, `B = ∂P/∂u` and `C = ∂P/∂θ` (module
+    /// docs); the Jacobians are `None` unless the step is a regular
+    /// touchdown.
+    #[allow(clippy::type_complexity)]
+    pub fn linearize_params<const NQ: usize, const NX: usize, const NU: usize, const NP: usize>(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (StepOutcome<NQ, NX>, Option<ParamJacobians<NX, NU, NP>>)
+    where
+        M: ParametricModel<NQ, NX, NU, NP>,
+    {
+        let model = self.model;
+        let q_minus = model.lift(x);
+        let (m_q, m_u) = model.reset_jacobians(&q_minus, u);
+        let q_plus = model.reset(&q_minus, u);
+        let y0 = State {
+            q: q_plus,
+            s_x: m_q * model.lift_jacobian(x),
+            s_u: m_u,
+            s_p: model.initial_param_sensitivity(x, u),
+        };
+        let problem = Variational::<M, NQ, NX, NU, NP> { model, u: *u };
+        let ending = integrate::integrate(&problem, y0, &self.settings, None);
+        let jacobians = match &ending {
+            Ending::Event { y, y_dot, .. } => {
+                let grad = model.guard_gradient(&y.q);
+                let rate = grad.dot(&y_dot.q);
+                let dt_dx = -(grad.transpose() * y.s_x) / rate;
+                let dt_du = -(grad.transpose() * y.s_u) / rate;
+                let dt_dp = -(grad.transpose() * y.s_p
+                    + model.guard_param_gradient(&y.q).transpose())
+                    / rate;
+                let (d_q, d_x) = model.project_jacobians(&y.q, x);
+                Some(ParamJacobians {
+                    a: d_q * (y.s_x + y_dot.q * dt_dx) + d_x,
+                    b: d_q * (y.s_u + y_dot.q * dt_du),
+                    c: d_q * (y.s_p + y_dot.q * dt_dp) + model.project_param_jacobian(&y.q, x),
+                })
+            }
+            _ => None,
+        };
+        let outcome = self.finish::<NQ, NX, NU, _>(x, q_plus, ending);
+        let jacobians = if outcome.impact().is_some() {
+            jacobians
+        } else {
+            None
+        };
+        (outcome, jacobians)
+    }
+}
