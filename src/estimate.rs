@@ -109,6 +109,9 @@ pub struct EstimatorSettings {
     /// not used [–] (χ² with 4 degrees of freedom: 18.5 at 99.9 %).
     /// Default 100.
     pub gate: f64,
+    /// Gauss–Newton iterations of the iterated EKF per transition (each one
+    /// sensitivity pass) [–], in 1..=20. Default 4.
+    pub iterations: usize,
     /// Tighten the planner's viability margins by this many standard
     /// deviations of each margin under the predicted state spread [–];
     /// 0 turns the margins off. Default 0.
@@ -126,6 +129,7 @@ impl Default for EstimatorSettings {
             max_relative_change: 0.3,
             rebuild_tolerance: 0.02,
             gate: 100.0,
+            iterations: 4,
             margin_sigmas: 0.0,
         }
     }
@@ -179,6 +183,9 @@ impl EstimatorSettings {
         }
         if !(self.gate.is_finite() && self.gate > 0.0) {
             return bad("gate", self.gate, "must be finite and > 0");
+        }
+        if !(1..=20).contains(&self.iterations) {
+            return bad("iterations", self.iterations as f64, "must be in 1..=20");
         }
         if !(self.margin_sigmas.is_finite() && (0.0..=10.0).contains(&self.margin_sigmas)) {
             return bad("margin_sigmas", self.margin_sigmas, "must be in [0, 10]");
@@ -282,32 +289,64 @@ impl Estimator {
         }
         let q = Theta::from(self.settings.process_std).component_mul(&self.mask);
         self.cov += SMatrix::from_diagonal(&q.component_mul(&q));
-        let map = ReturnMap::new(&self.model, self.integrator);
-        let (outcome, jac) = map.linearize_params::<4, 4, 6, 5>(x_prev, u);
-        let (Some(step), Some(jac)) = (outcome.impact(), jac) else {
-            return none;
-        };
-        let e = x - step.x_next;
-        let h = jac.c * SMatrix::<f64, 5, 5>::from_diagonal(&self.mask);
         let std = Section::from(self.settings.sensor_std);
         // A floor for the model's own integration error and round-off.
         let n = SMatrix::<f64, 4, 4>::from_diagonal(&std.component_mul(&std).add_scalar(1e-14));
-        let r = jac.a * n * jac.a.transpose() + n;
-        let s = h * self.cov * h.transpose() + r;
-        let Some(s_inv) = s.try_inverse() else {
+        let mask = SMatrix::<f64, 5, 5>::from_diagonal(&self.mask);
+        // Iterated EKF (Gauss–Newton on the MAP estimate of this step):
+        // relinearise at θᵢ, θᵢ₊₁ = θ̂ + Kᵢ (eᵢ − Hᵢ (θ̂ − θᵢ)).
+        let prior = self.theta;
+        let mut theta_i = prior;
+        let mut first: Option<(Section, f64)> = None;
+        let mut gain = None;
+        for _ in 0..self.settings.iterations {
+            let _ = self
+                .model
+                .set_params(self.model.params().with_theta(&theta_i));
+            let map = ReturnMap::new(&self.model, self.integrator);
+            let (outcome, jac) = map.linearize_params::<4, 4, 6, 5>(x_prev, u);
+            let (Some(step), Some(jac)) = (outcome.impact(), jac) else {
+                break;
+            };
+            let e = x - step.x_next;
+            let h = jac.c * mask;
+            let r = jac.a * n * jac.a.transpose() + n;
+            let s = h * self.cov * h.transpose() + r;
+            let Some(s_inv) = s.try_inverse() else {
+                break;
+            };
+            if first.is_none() {
+                let nis = (e.transpose() * s_inv * e)[(0, 0)];
+                first = Some((e, nis));
+                if !(nis.is_finite() && nis <= self.settings.gate) {
+                    break;
+                }
+            }
+            let k = self.cov * h.transpose() * s_inv;
+            let next = prior + k * (e - h * (prior - theta_i));
+            let done = ((next - theta_i).component_div(&Theta::from(self.settings.prior_std)))
+                .amax()
+                < 1e-6;
+            theta_i = next;
+            gain = Some((k, h, r));
+            if done {
+                break;
+            }
+        }
+        let Some((innovation, nis)) = first else {
+            let _ = self.model.set_params(self.params());
             return none;
         };
-        let nis = (e.transpose() * s_inv * e)[(0, 0)];
-        if !(nis.is_finite() && nis <= self.settings.gate) {
+        let Some((k, h, r)) = gain.filter(|_| nis.is_finite() && nis <= self.settings.gate) else {
+            let _ = self.model.set_params(self.params());
             return Update {
                 used: false,
-                innovation: e,
+                innovation,
                 nis,
             };
-        }
-        let k = self.cov * h.transpose() * s_inv;
+        };
         let ikh = SMatrix::<f64, 5, 5>::identity() - k * h;
-        self.theta += k * e;
+        self.theta = theta_i;
         self.cov = ikh * self.cov * ikh.transpose() + k * r * k.transpose();
         self.cov = (self.cov + self.cov.transpose()) * 0.5;
         self.bound();
@@ -315,7 +354,7 @@ impl Estimator {
         let _ = self.model.set_params(self.params());
         Update {
             used: true,
-            innovation: e,
+            innovation,
             nis,
         }
     }
