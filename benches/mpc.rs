@@ -5,9 +5,11 @@
 //! plant step at rtol 1e-12 + logging). Run: `cargo bench --bench mpc`.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 use stepwise::cost::WalkingCost;
+use stepwise::estimate::{Adaptation, EstimatorSettings};
 use stepwise::ilqr::{Solver, Tail};
+use stepwise::models::compass_gait::Params;
 use stepwise::mpc::{ControllerKind, Ground, walk};
 use stepwise::planner::WalkerDynamics;
 use stepwise::scenario::Scenario;
@@ -54,6 +56,80 @@ fn bench(c: &mut Criterion) {
                 BatchSize::SmallInput,
             )
         });
+    }
+
+    // The estimator and the margins on: the planner's model rebuilt from an
+    // estimate (leg 0.98 m) and its viability margins tightened by the
+    // prior's spread (the largest tightening, as at the first step).
+    {
+        let sc = Scenario::paper_with_default_planner().unwrap();
+        let s = &sc.setup.settings;
+        let walker = &sc.setup.walker;
+        let estimated = walker
+            .with_params(Params {
+                l: 0.98,
+                ..*walker.model().params()
+            })
+            .unwrap();
+        let mut dynamics = WalkerDynamics::new(&estimated, &s.planner).unwrap();
+        let no_rebuild = EstimatorSettings {
+            rebuild_tolerance: 1e9,
+            ..EstimatorSettings::default()
+        };
+        let mut adaptation = Adaptation::new(&estimated, &no_rebuild).unwrap();
+        let soft = (
+            s.planner.clearance_soft_margin,
+            s.planner.stance_speed_soft_margin,
+        );
+        let k = SMatrix::<f64, 6, 4>::zeros();
+        let (dc, ds) = adaptation.tightening(&dynamics, &k, s.horizon, hard);
+        dynamics.set_tightening(dc, ds).unwrap();
+        let view = sc.ground.view(0, 0.0);
+        let cost = WalkingCost::new(estimated.gait().section, &view, s.cost).unwrap();
+        let x0 = sc.setup.x0;
+        let guess = vec![SVector::<f64, 6>::zeros(); s.horizon];
+        let mut solver = Solver::<4, 6>::new(s.horizon, s.solver).unwrap();
+        solver.solve(&x0, &guess, &dynamics, &cost).unwrap();
+        let x1 = solver.solution().xs[1];
+        let mut shifted = solver.clone();
+        shifted.shift(Tail::Zero);
+        c.bench_function(
+            "mpc warm 10-step replan, default planner, estimated model + margins",
+            |b| {
+                b.iter_batched_ref(
+                    || shifted.clone(),
+                    |s| std::hint::black_box(s.solve_warm(&x1, &dynamics, &cost).unwrap().cost),
+                    BatchSize::SmallInput,
+                )
+            },
+        );
+        let u = solver.solution().us[0];
+        let x1_plant = walker.step(&x0, &u).unwrap().impact().unwrap().x_next;
+        c.bench_function(
+            "estimate update between replans (iterated EKF) + margins' spread",
+            |b| {
+                b.iter(|| {
+                    adaptation.record(&x0, &u);
+                    std::hint::black_box(adaptation.observe(&x1_plant, false));
+                    std::hint::black_box(adaptation.tightening(&dynamics, &k, s.horizon, hard))
+                })
+            },
+        );
+        c.bench_function(
+            "model rebuild from the estimate (passive gait by Newton + reference)",
+            |b| {
+                b.iter(|| {
+                    std::hint::black_box(
+                        estimated
+                            .with_params(Params {
+                                l: 0.97,
+                                ..*estimated.model().params()
+                            })
+                            .unwrap(),
+                    )
+                })
+            },
+        );
     }
 
     // One MPC step: per-step cost of a 10-step walk of the default scenario.

@@ -35,7 +35,10 @@
 use crate::error::Error;
 use crate::gait::Walker;
 use crate::models::compass_gait::{CompassGait, Controls, PARAM_NAMES, Params, Section};
+use crate::planner::WalkerDynamics;
 use crate::return_map::ReturnMap;
+use crate::sensitivity::ParamJacobians;
+use crate::viability::Margins;
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -84,7 +87,7 @@ impl EstimatedParameters {
 #[serde(deny_unknown_fields, default)]
 pub struct EstimatorSettings {
     /// Estimate the parameters and replan with the estimated model.
-    /// Default false.
+    /// Default true (`docs/mpc.md`, "Estimating the model").
     pub enabled: bool,
     /// Which parameters. Default all five.
     pub parameters: EstimatedParameters,
@@ -114,14 +117,15 @@ pub struct EstimatorSettings {
     pub iterations: usize,
     /// Tighten the planner's viability margins by this many standard
     /// deviations of each margin under the predicted state spread [–];
-    /// 0 turns the margins off. Default 0.
+    /// 0 turns the margins off. Default 1 (1 and 2 walk the same 18
+    /// mismatch cases of `examples/mismatch.rs`; 1 costs less nominally).
     pub margin_sigmas: f64,
 }
 
 impl Default for EstimatorSettings {
     fn default() -> Self {
         EstimatorSettings {
-            enabled: false,
+            enabled: true,
             parameters: EstimatedParameters::default(),
             prior_std: [0.01, 0.05, 0.05, 1.0, 0.5],
             process_std: [1e-4, 5e-4, 5e-4, 1e-2, 5e-3],
@@ -130,7 +134,7 @@ impl Default for EstimatorSettings {
             rebuild_tolerance: 0.02,
             gate: 100.0,
             iterations: 4,
-            margin_sigmas: 0.0,
+            margin_sigmas: 1.0,
         }
     }
 }
@@ -393,6 +397,9 @@ pub struct Adaptation {
     last: Option<(Section, Controls)>,
     version: u64,
     rebuild_error: Option<Error>,
+    /// At the model's passive gait: `A`, `B`, `C` and the gradients of the
+    /// viability margins (computed once per model).
+    gait_linearization: Option<(ParamJacobians<4, 6, 5>, Margins)>,
 }
 
 impl Adaptation {
@@ -403,6 +410,7 @@ impl Adaptation {
             last: None,
             version: 0,
             rebuild_error: None,
+            gait_linearization: None,
         })
     }
 
@@ -439,7 +447,7 @@ impl Adaptation {
         let Some((x_prev, u)) = self.last.take() else {
             return false;
         };
-        if pushed {
+        if pushed || !self.estimator.settings.enabled {
             return false;
         }
         self.estimator.observe(&x_prev, &u, x);
@@ -454,6 +462,7 @@ impl Adaptation {
         match self.walker.with_params(self.estimator.params()) {
             Ok(walker) => {
                 self.walker = walker;
+                self.gait_linearization = None;
                 self.estimator.set_reference(&self.walker);
                 self.version += 1;
                 self.rebuild_error = None;
@@ -464,6 +473,81 @@ impl Adaptation {
                 false
             }
         }
+    }
+}
+
+impl Adaptation {
+    /// How far to raise the planner's viability margins `(clearance [rad],
+    /// stance speed [rad/s])` for what is still unknown: `κ σ` of each
+    /// margin, `κ = margin_sigmas`, with `σ² = m_xᵀ Σₖ m_x` the largest over
+    /// the horizon of the state spread predicted through the closed-loop
+    /// linearisation at the model's passive gait,
+    /// `[δx; δθ]ₖ₊₁ = [[A + B K, C], [0, I]] [δx; δθ]ₖ + [w; 0]`, from
+    /// `Σ₀ = blkdiag(N, P)` with `W = N` (`N` the assumed sensor noise, `P`
+    /// the estimate's covariance: a parameter error is a bias that persists
+    /// over the horizon, not white noise). Each amount is capped at half the
+    /// gap between the passive gait's margin and the hard margin `hard`, so
+    /// that the passive gait stays feasible (it may enter the penalty's
+    /// zone while the estimate is young: then the planner steers away from
+    /// the passive gait's own margins). `(0, 0)` when the margins are off or
+    /// the gait cannot be linearised.
+    pub fn tightening(
+        &mut self,
+        dynamics: &WalkerDynamics,
+        k: &SMatrix<f64, 6, 4>,
+        horizon: usize,
+        hard: (f64, f64),
+    ) -> (f64, f64) {
+        let kappa = self.estimator.settings.margin_sigmas;
+        if kappa == 0.0 {
+            return (0.0, 0.0);
+        }
+        if self.gait_linearization.is_none() {
+            let x = self.walker.gait().section;
+            let u = Controls::zeros();
+            let (_, jac) = self
+                .walker
+                .return_map()
+                .linearize_params::<4, 4, 6, 5>(&x, &u);
+            let margins = dynamics.linearize_with_margins(&x, &u).map(|m| m.2);
+            self.gait_linearization = jac.zip(margins);
+        }
+        let Some((jac, margins)) = self.gait_linearization.as_ref() else {
+            return (0.0, 0.0);
+        };
+        let a_cl = jac.a + jac.b * k;
+        let std = Section::from(self.estimator.settings.sensor_std);
+        let n = SMatrix::<f64, 4, 4>::from_diagonal(&std.component_mul(&std));
+        let mut a_bar = SMatrix::<f64, 9, 9>::identity();
+        a_bar.fixed_view_mut::<4, 4>(0, 0).copy_from(&a_cl);
+        a_bar.fixed_view_mut::<4, 5>(0, 4).copy_from(&jac.c);
+        let mut sigma = SMatrix::<f64, 9, 9>::zeros();
+        sigma.fixed_view_mut::<4, 4>(0, 0).copy_from(&n);
+        sigma
+            .fixed_view_mut::<5, 5>(4, 4)
+            .copy_from(&self.estimator.cov);
+        let mut worst = [0.0f64; 2];
+        for _ in 0..horizon {
+            sigma = a_bar * sigma * a_bar.transpose();
+            let mut top = sigma.fixed_view_mut::<4, 4>(0, 0);
+            top += n;
+            let s_x: SMatrix<f64, 4, 4> = sigma.fixed_view::<4, 4>(0, 0).into();
+            for (w, m) in worst
+                .iter_mut()
+                .zip([margins.clearance, margins.stance_speed])
+            {
+                if let Some(m) = m {
+                    *w = w.max((m.m_x.transpose() * s_x * m.m_x)[(0, 0)].max(0.0).sqrt());
+                }
+            }
+        }
+        let cap = |m: Option<crate::viability::Margin>, h: f64| {
+            m.map_or(0.0, |m| (0.5 * (m.value - h)).max(0.0))
+        };
+        (
+            (kappa * worst[0]).min(cap(margins.clearance, hard.0)),
+            (kappa * worst[1]).min(cap(margins.stance_speed, hard.1)),
+        )
     }
 }
 

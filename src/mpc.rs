@@ -674,9 +674,7 @@ impl Unified {
             pushed: false,
             model_error_gain: settings.model_error_gain,
             prediction: None,
-            adaptation: settings
-                .estimator
-                .enabled
+            adaptation: (settings.estimator.enabled || settings.estimator.margin_sigmas > 0.0)
                 .then(|| Adaptation::new(walker, &settings.estimator))
                 .transpose()?,
             settings: *settings,
@@ -721,6 +719,17 @@ impl Unified {
             self.x_ref = walker.gait().section;
             self.tracker =
                 FootholdsFirst::new(walker, &self.settings, &FootholdsFirstSettings::default())?;
+        }
+        if let Some(adaptation) = self.adaptation.as_mut() {
+            let k = if self.cold {
+                nalgebra::SMatrix::zeros()
+            } else {
+                self.solver.solution().k_fb[0]
+            };
+            let p = &self.settings.planner;
+            let hard = (p.clearance_margin, p.stance_speed_margin);
+            let (dc, ds) = adaptation.tightening(&self.dynamics, &k, self.guess.len(), hard);
+            self.dynamics.set_tightening(dc, ds)?;
         }
         if let Some(predicted) = self.prediction.take().filter(|_| !pushed) {
             let d = self.dynamics.offset() + (x - predicted) * self.model_error_gain;

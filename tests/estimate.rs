@@ -66,6 +66,18 @@ fn check(plant_keys: &str, index: usize, truth: f64, noise: [f64; 4]) {
     }
 }
 
+/// Data that carry no model error do not move the estimate (no drift in
+/// the directions the walk does not excite).
+#[test]
+fn the_estimate_stays_at_the_model_when_the_plant_is_the_model() {
+    let sc = Scenario::default_scenario().unwrap();
+    let nominal = sc.setup.walker.model().params().theta();
+    let theta = estimate_after("", [0.0; 4], 10, 1);
+    let rel = (theta - nominal).component_div(&nominal).amax();
+    println!("relative drift {rel:e}");
+    assert!(rel < 1e-5, "{}", theta.transpose());
+}
+
 const NOISE: [f64; 4] = [0.0005, 0.001, 0.001, 0.0005];
 
 #[test]
@@ -78,4 +90,38 @@ fn leg_length_of_a_short_legged_plant_is_within_one_percent_in_ten_steps() {
 fn slope_of_a_steeper_ramp_is_within_one_percent_in_ten_steps() {
     check("slope = 0.060", 0, 0.060, [0.0; 4]);
     check("slope = 0.060", 0, 0.060, NOISE);
+}
+
+mod counting_alloc;
+
+/// Between replans the estimate's update and the margins' spread allocate
+/// nothing (only a model rebuild does, and it is rare: here it is kept off
+/// by a large `rebuild_tolerance`).
+#[test]
+fn the_estimate_update_and_the_margins_do_not_allocate() {
+    use stepwise::estimate::{Adaptation, EstimatorSettings};
+    use stepwise::models::compass_gait::Controls;
+    use stepwise::planner::{PlannerSettings, WalkerDynamics};
+    let sc = Scenario::default_scenario().unwrap();
+    let walker = &sc.setup.walker;
+    let settings = EstimatorSettings {
+        rebuild_tolerance: 1e9,
+        ..EstimatorSettings::default()
+    };
+    let mut adaptation = Adaptation::new(walker, &settings).unwrap();
+    let dynamics = WalkerDynamics::new(walker, &PlannerSettings::default()).unwrap();
+    let x0 = walker.gait().section;
+    let u = Controls::from([0.0, 0.3, 5.0, -2.0, 0.5, 0.0]);
+    let x1 = walker.step(&x0, &u).unwrap().impact().unwrap().x_next;
+    let k = nalgebra::SMatrix::<f64, 6, 4>::zeros();
+    // First call: the gait's linearisation is cached (stack only, too).
+    adaptation.tightening(&dynamics, &k, 10, (0.01, 0.2));
+    adaptation.record(&x0, &u);
+    let before = counting_alloc::allocations();
+    let rebuilt = adaptation.observe(&x1, false);
+    let (dc, ds) = adaptation.tightening(&dynamics, &k, 10, (0.01, 0.2));
+    let allocated = counting_alloc::allocations() - before;
+    assert!(!rebuilt);
+    assert!(dc > 0.0 && ds > 0.0, "({dc}, {ds})");
+    assert_eq!(allocated, 0);
 }

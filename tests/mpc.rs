@@ -35,7 +35,17 @@ fn default_short(steps: usize) -> Scenario {
 
 #[test]
 fn flat_zero_cost_terrain_without_disturbance_stays_passive() {
-    let setup = WalkSetup::passive_start(short(6)).unwrap();
+    // The model is the plant: without the estimate's margins (which steer
+    // away from the edges of a model not yet confirmed) nothing to correct.
+    let settings = MpcSettings {
+        estimator: stepwise::estimate::EstimatorSettings {
+            enabled: false,
+            margin_sigmas: 0.0,
+            ..Default::default()
+        },
+        ..short(6)
+    };
+    let setup = WalkSetup::passive_start(settings).unwrap();
     let w = run(&setup, &Static(Flat), &ControllerKind::Unified);
     assert_eq!(w.outcome, WalkOutcome::Completed { steps: 6 });
     for s in &w.steps {
