@@ -77,10 +77,7 @@ fn bench(c: &mut Criterion) {
             ..EstimatorSettings::default()
         };
         let mut adaptation = Adaptation::new(&estimated, &no_rebuild).unwrap();
-        let soft = (
-            s.planner.clearance_soft_margin,
-            s.planner.stance_speed_soft_margin,
-        );
+        let hard = (s.planner.clearance_margin, s.planner.stance_speed_margin);
         let k = SMatrix::<f64, 6, 4>::zeros();
         let (dc, ds) = adaptation.tightening(&dynamics, &k, s.horizon, hard);
         dynamics.set_tightening(dc, ds).unwrap();

@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use stepwise::estimate::Theta;
 use stepwise::models::compass_gait::{PARAM_NAMES, Section};
-use stepwise::mpc::{Ground, Unified};
+use stepwise::mpc::{Controller, Ground, Unified};
 use stepwise::scenario::{DEFAULT, Scenario};
 
 fn normal(rng: &mut ChaCha8Rng) -> f64 {
@@ -32,7 +32,7 @@ fn estimate_after(plant_keys: &str, noise: [f64; 4], transitions: usize, seed: u
         let foothold =
             x_meas[3] + model.step_length(&stepwise::hybrid::HybridModel::lift(&model, &x_meas));
         let decision = controller
-            .decide(&x_meas, sc.ground.view(n, foothold))
+            .decide(&x_meas, &sc.ground.view(n, foothold))
             .unwrap();
         if n == transitions {
             break;
