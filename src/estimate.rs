@@ -164,7 +164,7 @@ impl EstimatorSettings {
             }
         }
         for &v in &self.sensor_std {
-            if !(v.is_finite() && v >= 0.0 && v <= 1.0) {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
                 return bad("sensor_std", v, "must be in [0, 1]");
             }
         }
