@@ -56,7 +56,7 @@ fn run(base: &str, plant: &str, estimator: &str, kind: &str) -> Result<String, S
 fn main() -> Result<(), String> {
     let kappa: f64 = std::env::args()
         .nth(1)
-        .map_or(Ok(1.0), |a| a.parse())
+        .map_or(Ok(3.0), |a| a.parse())
         .map_err(|e| format!("MARGIN_SIGMAS: {e}"))?;
     let variants = [
         (

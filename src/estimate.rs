@@ -117,8 +117,9 @@ pub struct EstimatorSettings {
     pub iterations: usize,
     /// Tighten the planner's viability margins by this many standard
     /// deviations of each margin under the predicted state spread [–];
-    /// 0 turns the margins off. Default 1 (1 and 2 walk the same 18
-    /// mismatch cases of `examples/mismatch.rs`; 1 costs less nominally).
+    /// 0 turns the margins off. Default 3 (1, 2 and 3 walk the 18
+    /// mismatch cases of `examples/mismatch.rs`; with sensor noise only 3
+    /// also walks a plant with hip mass 9 kg: `docs/mpc.md`).
     pub margin_sigmas: f64,
 }
 
@@ -134,7 +135,7 @@ impl Default for EstimatorSettings {
             rebuild_tolerance: 0.02,
             gate: 100.0,
             iterations: 4,
-            margin_sigmas: 1.0,
+            margin_sigmas: 3.0,
         }
     }
 }
