@@ -1,5 +1,5 @@
 //! The unified controller's online parameter estimate on mismatched plants:
-//! the default walk's terrain and controller (no push), the plant's
+//! the default walk's terrain and controller (no push, margins off), the plant's
 //! parameters differing from the model's, sensor noise as in
 //! `examples/robustness.rs`.
 
@@ -19,7 +19,11 @@ fn normal(rng: &mut ChaCha8Rng) -> f64 {
 /// `θ̂` after `transitions` observed steps of the default walk on a plant
 /// set by the `[plant]` keys, with noise of std `noise` on every measurement.
 fn estimate_after(plant_keys: &str, noise: [f64; 4], transitions: usize, seed: u64) -> Theta {
-    let text = format!("{DEFAULT}\n[plant]\n{plant_keys}\n[estimator]\nenabled = true\n");
+    // The margins off: this is about the estimate (with them on, slope 0.060
+    // and noise seed 3 falls at step 2: `docs/mpc.md`).
+    let text = format!(
+        "{DEFAULT}\n[plant]\n{plant_keys}\n[estimator]\nenabled = true\nmargin_sigmas = 0\n"
+    );
     let sc = Scenario::from_str(&text, "mismatch", std::path::Path::new(".")).unwrap();
     let mut controller = Unified::new(&sc.setup.walker, &sc.setup.settings).unwrap();
     let mut plant = sc.setup.plant.clone();
