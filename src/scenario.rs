@@ -497,6 +497,9 @@ impl Source<'_> {
             .validate()
             .map_err(|e| self.field("planner.integrator", e))?;
         spec.cost.validate().map_err(|e| self.field("cost", e))?;
+        spec.estimator
+            .validate()
+            .map_err(|e| self.field("estimator", e))?;
         let settings = MpcSettings {
             solver: spec.solver,
             planner: spec.planner,

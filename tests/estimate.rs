@@ -129,3 +129,24 @@ fn the_estimate_update_and_the_margins_do_not_allocate() {
     assert!(dc > 0.0 && ds > 0.0, "({dc}, {ds})");
     assert_eq!(allocated, 0);
 }
+
+/// A bad `[estimator]` value or key is a one-line error naming it.
+#[test]
+fn a_bad_estimator_setting_is_an_error_naming_the_key() {
+    let load = |keys: &str| {
+        let text = format!("{DEFAULT}\n[estimator]\n{keys}\n");
+        Scenario::from_str(&text, "bad.toml", std::path::Path::new("."))
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default()
+    };
+    let gate = load("gate = -1.0");
+    assert!(
+        gate.contains("estimator.gate") && gate.contains("-1"),
+        "{gate}"
+    );
+    let sigmas = load("margin_sigmas = 11");
+    assert!(sigmas.contains("estimator.margin_sigmas"), "{sigmas}");
+    let unknown = load("forgetting = 0.9");
+    assert!(unknown.contains("forgetting"), "{unknown}");
+}
