@@ -117,9 +117,9 @@ pub struct EstimatorSettings {
     pub iterations: usize,
     /// Tighten the planner's viability margins by this many standard
     /// deviations of each margin under the predicted state spread [–];
-    /// 0 turns the margins off. Default 3 (1, 2 and 3 walk the 18
-    /// mismatch cases of `examples/mismatch.rs`; with sensor noise only 3
-    /// also walks a plant with hip mass 9 kg: `docs/mpc.md`).
+    /// 0 turns the margins off. Default 3: with the estimate it walks the
+    /// 18 mismatch cases of `examples/mismatch.rs`; with sensor noise it
+    /// fell once in 12 hard runs, as 1 did (`docs/mpc.md`).
     pub margin_sigmas: f64,
 }
 
