@@ -43,6 +43,7 @@
 
 pub mod cost;
 pub mod error;
+pub mod estimate;
 pub mod foothold_search;
 pub mod gait;
 pub mod hybrid;
@@ -60,6 +61,7 @@ pub mod reference;
 pub mod report;
 pub mod return_map;
 pub mod scenario;
+pub mod sensitivity;
 pub mod simulate;
 pub mod sweep;
 pub mod terrain;

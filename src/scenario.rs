@@ -191,6 +191,9 @@ pub struct ScenarioSpec {
     /// `[global]`: the unified planner's global foothold search.
     #[serde(default)]
     pub global: crate::foothold_search::GlobalSearchSettings,
+    /// `[estimator]`: the unified controller's parameter estimate and margins.
+    #[serde(default)]
+    pub estimator: crate::estimate::EstimatorSettings,
 }
 
 /// `[local_model]`: [`LocalModelSettings`] whose `nominal_step` may be left
@@ -499,12 +502,16 @@ impl Source<'_> {
             .validate()
             .map_err(|e| self.field("planner.integrator", e))?;
         spec.cost.validate().map_err(|e| self.field("cost", e))?;
+        spec.estimator
+            .validate()
+            .map_err(|e| self.field("estimator", e))?;
         let settings = MpcSettings {
             global: spec.global,
             solver: spec.solver,
             planner: spec.planner,
             cost: spec.cost,
             reaction: spec.reaction,
+            estimator: spec.estimator,
             ..spec.walk
         };
         spec.global

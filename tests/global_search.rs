@@ -51,25 +51,50 @@ fn a_band_wider_than_a_step_is_crossed_in_one_long_step_only_with_the_global_sea
     );
 }
 
+/// `late_centred.toml` with its patch (height 3, revealed at step 10) moved
+/// to `center` [m].
+fn late_patch_at(center: f64, global: bool, estimator: bool) -> Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/late_centred.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("center = 6.4253", &format!("center = {center}"));
+    let mut sc = Scenario::from_str(&text, "late_centred.toml", Path::new(".")).unwrap();
+    sc.setup.settings.global.enabled = global;
+    if !estimator {
+        sc.setup.settings.estimator.enabled = false;
+        sc.setup.settings.estimator.margin_sigmas = 0.0;
+    }
+    sc
+}
+
 #[test]
 fn a_late_patch_centred_on_a_planned_foothold_is_avoided_with_one_step_to_react() {
-    // Height 3 at 6.4253 m = planned foothold 12, revealed at step 10.
+    // Where the controller itself plans foothold 12 at step 9 (the patch far
+    // off the map), so that the revealed patch's slope there is zero. With
+    // a fixed model (no estimate, no margins) the plan stays exactly there,
+    // so the gradient alone sees nothing; the global layer steps off.
     let peak = 3.0;
-    let with = unified(&scenario("late_centred.toml", true), 14);
-    assert!(matches!(with.outcome, WalkOutcome::Completed { .. }));
-    let worst = with
-        .steps
-        .iter()
-        .map(|s| s.foothold_cost)
-        .fold(0.0, f64::max);
-    assert!(worst < 0.5 * peak, "worst foothold cost {worst}");
-    let without = unified(&scenario("late_centred.toml", false), 14);
-    let worst = without
-        .steps
-        .iter()
-        .map(|s| s.foothold_cost)
-        .fold(0.0, f64::max);
-    assert!(worst > 0.5 * peak, "on the peak the slope is zero: {worst}");
+    let worst = |w: &Walk| w.steps.iter().map(|s| s.foothold_cost).fold(0.0, f64::max);
+    for estimator in [false, true] {
+        let blind = unified(&late_patch_at(100.0, false, estimator), 10);
+        let (_, plan) = blind.plans.iter().find(|(n, _)| *n == 9).unwrap();
+        let center = plan[12 - 9];
+        let with = unified(&late_patch_at(center, true, estimator), 14);
+        assert!(matches!(with.outcome, WalkOutcome::Completed { .. }));
+        assert!(
+            worst(&with) < 0.5 * peak,
+            "worst foothold cost {}",
+            worst(&with)
+        );
+        if !estimator {
+            let without = unified(&late_patch_at(center, false, estimator), 14);
+            assert!(
+                worst(&without) > 0.5 * peak,
+                "on the peak the slope is zero: {}",
+                worst(&without)
+            );
+        }
+    }
 }
 
 #[test]

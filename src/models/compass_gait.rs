@@ -23,7 +23,7 @@
 use crate::error::Error;
 use crate::hybrid::{FallReason, HybridModel, Real, is_plain_f64};
 use crate::reference::Reference;
-use nalgebra::{Matrix2, SMatrix, SVector, Vector2, Vector4};
+use nalgebra::{SMatrix, SVector, Vector2, Vector4};
 use num_dual::DualSVec64;
 use serde::{Deserialize, Serialize};
 
@@ -314,6 +314,15 @@ impl CompassGait {
         })
     }
 
+    /// Replace the physical parameters, keeping the bounds and the PD
+    /// reference (a model whose parameters are being estimated).
+    pub fn set_params(&mut self, params: Params) -> Result<(), Error> {
+        params.validate()?;
+        self.params = params;
+        self.coefficients = Coefficients::new(&params);
+        Ok(())
+    }
+
     /// The same walker with the PD reference `qᵈ(t)`.
     pub fn with_reference(mut self, reference: Reference<4>) -> Self {
         self.breakpoints = [reference.duration()];
@@ -349,28 +358,22 @@ impl CompassGait {
         Ok(())
     }
 
-    /// Mass matrix of the swing phase (stance toe pinned).
-    fn mass_matrix<T: Real>(&self, q: &SVector<T, 4>) -> Matrix2<T> {
+    /// The mass and length parameters as model scalars (constants for
+    /// `f64`, dual directions for the parameter sensitivities).
+    #[inline(always)]
+    fn phys<T: Real>(&self) -> Phys<T> {
         let Params { m, mh, l, b, .. } = self.params;
-        let a = self.params.a();
-        let c = (q[0] - q[1]).cos();
-        let m12 = c * (-m * l * b);
-        Matrix2::new(
-            T::from(mh * l * l + m * (l * l + a * a)),
-            m12,
-            m12,
-            T::from(m * b * b),
-        )
+        Phys {
+            m: T::from(m),
+            mh: T::from(mh),
+            l: T::from(l),
+            b: T::from(b),
+        }
     }
 
     /// `M⁻¹ r` for the swing mass matrix, in closed form.
     fn solve_mass<T: Real>(&self, q: &SVector<T, 4>, r: &Vector2<T>) -> Vector2<T> {
-        let mm = self.mass_matrix(q);
-        let det = mm[(0, 0)] * mm[(1, 1)] - mm[(0, 1)] * mm[(1, 0)];
-        Vector2::new(
-            (mm[(1, 1)] * r[0] - mm[(0, 1)] * r[1]) / det,
-            (mm[(0, 0)] * r[1] - mm[(1, 0)] * r[0]) / det,
-        )
+        solve_mass(&self.phys(), q, r)
     }
 
     /// Hip torque of the PD law `τ = −[kp1 kp2 kd1 kd2]·(q − qᵈ(t))` [N·m].
@@ -568,65 +571,92 @@ impl CompassGait {
     pub fn step_length<T: Real>(&self, q_minus: &SVector<T, 4>) -> T {
         ((q_minus[0] - q_minus[1]) * 0.5).sin() * (2.0 * self.params.l)
     }
+}
 
-    /// Generalised impulse of a toe impulse `iota` directed along the leg
-    /// from the toe to the hip: `Jᵀ e ι = [l sin(θsw − θst) ι, 0]` for the
-    /// swing toe (the force passes through the hip, so only the stance
-    /// coordinate feels it).
-    #[inline]
-    fn toe_impulse<T: Real>(&self, q: &SVector<T, 4>, iota: T) -> SVector<T, 4> {
-        let r = Vector2::new((q[1] - q[0]).sin() * iota * self.params.l, T::from(0.0));
-        let dv = self.solve_mass(q, &r);
-        Vector4::new(q[0], q[1], q[2] + dv[0], q[3] + dv[1])
-    }
+/// Leg mass, hip mass, leg length and hip → leg mass distance as model
+/// scalars: the impact map is written once, generic over them, so that its
+/// parameter derivatives come from dual numbers like its state derivatives.
+#[derive(Clone, Copy)]
+struct Phys<T> {
+    m: T,
+    mh: T,
+    l: T,
+    b: T,
+}
 
-    /// Plastic heel strike with the legs swapped: angular momentum of the
-    /// whole walker about the landing toe, and of the trailing leg about the
-    /// hip, are conserved (`Q⁺ v⁺ = Q⁻ v⁻`).
-    fn heel_strike<T: Real>(&self, q: &SVector<T, 4>) -> SVector<T, 4> {
-        let Params { m, mh, l, b, .. } = self.params;
-        let a = self.params.a();
-        let (st, sw) = (q[0], q[1]);
-        let e = |th: T| [th.sin(), th.cos()];
-        let de = |th: T| [th.cos(), -th.sin()];
-        let cross = |r: [T; 2], v: [T; 2]| r[0] * v[1] - r[1] * v[0];
-        let sub = |p: [T; 2], r: [T; 2]| [p[0] - r[0], p[1] - r[1]];
-        let (est, esw, dst, dsw) = (e(st), e(sw), de(st), de(sw));
-        // Positions, stance toe at the origin; the landing toe is `land`.
-        let hip = [est[0] * l, est[1] * l];
-        let trail_mass = [est[0] * a, est[1] * a];
-        let land_mass = [hip[0] - esw[0] * b, hip[1] - esw[1] * b];
-        let land = [hip[0] - esw[0] * l, hip[1] - esw[1] * l];
-        // Momenta before: rates (θ̇st, θ̇sw) of the stance toe-pinned chain.
-        let before = |w_st: T, w_sw: T| {
-            let v_hip = [dst[0] * w_st * l, dst[1] * w_st * l];
-            let v_trail = [dst[0] * w_st * a, dst[1] * w_st * a];
-            let v_land = [v_hip[0] - dsw[0] * w_sw * b, v_hip[1] - dsw[1] * w_sw * b];
-            let about_toe = cross(sub(trail_mass, land), v_trail) * m
-                + cross(sub(hip, land), v_hip) * mh
-                + cross(sub(land_mass, land), v_land) * m;
-            let trail_about_hip = cross(sub(trail_mass, hip), v_trail) * m;
-            [about_toe, trail_about_hip]
-        };
-        // Momenta after: rates (ω_st of the landing leg about its toe, ω_sw of the trailing leg).
-        let after = |w_st: T, w_sw: T| {
-            let v_hip = [dsw[0] * w_st * l, dsw[1] * w_st * l];
-            let v_land = [dsw[0] * w_st * a, dsw[1] * w_st * a];
-            let v_trail = [v_hip[0] - dst[0] * w_sw * b, v_hip[1] - dst[1] * w_sw * b];
-            let about_toe = cross(sub(trail_mass, land), v_trail) * m
-                + cross(sub(hip, land), v_hip) * mh
-                + cross(sub(land_mass, land), v_land) * m;
-            let trail_about_hip = cross(sub(trail_mass, hip), v_trail) * m;
-            [about_toe, trail_about_hip]
-        };
-        let (zero, one) = (T::from(0.0), T::from(1.0));
-        let h_minus = before(q[2], q[3]);
-        let (c0, c1) = (after(one, zero), after(zero, one));
-        let det = c0[0] * c1[1] - c1[0] * c0[1];
-        let w_st = (h_minus[0] * c1[1] - c1[0] * h_minus[1]) / det;
-        let w_sw = (c0[0] * h_minus[1] - h_minus[0] * c0[1]) / det;
-        Vector4::new(sw, st, w_st, w_sw)
-    }
+/// `M⁻¹ r` for the swing mass matrix, in closed form.
+#[inline]
+fn solve_mass<T: Real>(p: &Phys<T>, q: &SVector<T, 4>, r: &Vector2<T>) -> Vector2<T> {
+    let Phys { m, mh, l, b } = *p;
+    let a = l - b;
+    let c = (q[0] - q[1]).cos();
+    let m11 = mh * l * l + m * (l * l + a * a);
+    let m22 = m * b * b;
+    let m12 = c * (-m * l * b);
+    let det = m11 * m22 - m12 * m12;
+    Vector2::new(
+        (m22 * r[0] - m12 * r[1]) / det,
+        (m11 * r[1] - m12 * r[0]) / det,
+    )
+}
+
+/// Generalised impulse of a toe impulse `iota` directed along the leg
+/// from the toe to the hip: `Jᵀ e ι = [l sin(θsw − θst) ι, 0]` for the
+/// swing toe (the force passes through the hip, so only the stance
+/// coordinate feels it).
+#[inline]
+fn toe_impulse<T: Real>(p: &Phys<T>, q: &SVector<T, 4>, iota: T) -> SVector<T, 4> {
+    let r = Vector2::new((q[1] - q[0]).sin() * iota * p.l, T::from(0.0));
+    let dv = solve_mass(p, q, &r);
+    Vector4::new(q[0], q[1], q[2] + dv[0], q[3] + dv[1])
+}
+
+/// Plastic heel strike with the legs swapped: angular momentum of the
+/// whole walker about the landing toe, and of the trailing leg about the
+/// hip, are conserved (`Q⁺ v⁺ = Q⁻ v⁻`).
+fn heel_strike<T: Real>(p: &Phys<T>, q: &SVector<T, 4>) -> SVector<T, 4> {
+    let Phys { m, mh, l, b } = *p;
+    let a = l - b;
+    let (st, sw) = (q[0], q[1]);
+    let e = |th: T| [th.sin(), th.cos()];
+    let de = |th: T| [th.cos(), -th.sin()];
+    let cross = |r: [T; 2], v: [T; 2]| r[0] * v[1] - r[1] * v[0];
+    let sub = |p: [T; 2], r: [T; 2]| [p[0] - r[0], p[1] - r[1]];
+    let (est, esw, dst, dsw) = (e(st), e(sw), de(st), de(sw));
+    // Positions, stance toe at the origin; the landing toe is `land`.
+    let hip = [est[0] * l, est[1] * l];
+    let trail_mass = [est[0] * a, est[1] * a];
+    let land_mass = [hip[0] - esw[0] * b, hip[1] - esw[1] * b];
+    let land = [hip[0] - esw[0] * l, hip[1] - esw[1] * l];
+    // Momenta before: rates (θ̇st, θ̇sw) of the stance toe-pinned chain.
+    let before = |w_st: T, w_sw: T| {
+        let v_hip = [dst[0] * w_st * l, dst[1] * w_st * l];
+        let v_trail = [dst[0] * w_st * a, dst[1] * w_st * a];
+        let v_land = [v_hip[0] - dsw[0] * w_sw * b, v_hip[1] - dsw[1] * w_sw * b];
+        let about_toe = cross(sub(trail_mass, land), v_trail) * m
+            + cross(sub(hip, land), v_hip) * mh
+            + cross(sub(land_mass, land), v_land) * m;
+        let trail_about_hip = cross(sub(trail_mass, hip), v_trail) * m;
+        [about_toe, trail_about_hip]
+    };
+    // Momenta after: rates (ω_st of the landing leg about its toe, ω_sw of the trailing leg).
+    let after = |w_st: T, w_sw: T| {
+        let v_hip = [dsw[0] * w_st * l, dsw[1] * w_st * l];
+        let v_land = [dsw[0] * w_st * a, dsw[1] * w_st * a];
+        let v_trail = [v_hip[0] - dst[0] * w_sw * b, v_hip[1] - dst[1] * w_sw * b];
+        let about_toe = cross(sub(trail_mass, land), v_trail) * m
+            + cross(sub(hip, land), v_hip) * mh
+            + cross(sub(land_mass, land), v_land) * m;
+        let trail_about_hip = cross(sub(trail_mass, hip), v_trail) * m;
+        [about_toe, trail_about_hip]
+    };
+    let (zero, one) = (T::from(0.0), T::from(1.0));
+    let h_minus = before(q[2], q[3]);
+    let (c0, c1) = (after(one, zero), after(zero, one));
+    let det = c0[0] * c1[1] - c1[0] * c0[1];
+    let w_st = (h_minus[0] * c1[1] - c1[0] * h_minus[1]) / det;
+    let w_sw = (c0[0] * h_minus[1] - h_minus[0] * c0[1]) / det;
+    Vector4::new(sw, st, w_st, w_sw)
 }
 
 impl HybridModel<4, 4, 6> for CompassGait {
@@ -729,9 +759,10 @@ impl HybridModel<4, 4, 6> for CompassGait {
     }
 
     fn reset<T: Real>(&self, q_minus: &SVector<T, 4>, u: &SVector<T, 6>) -> SVector<T, 4> {
-        let q = self.toe_impulse(q_minus, u[0]);
-        let q = self.heel_strike(&q);
-        self.toe_impulse(&q, u[1])
+        let p = self.phys();
+        let q = toe_impulse(&p, q_minus, u[0]);
+        let q = heel_strike(&p, &q);
+        toe_impulse(&p, &q, u[1])
     }
 
     fn reset_jacobians(
@@ -807,6 +838,9 @@ impl HybridModel<4, 4, 6> for CompassGait {
         (d_q, d_x)
     }
 }
+
+mod params;
+pub use params::PARAM_NAMES;
 
 #[cfg(test)]
 mod tests {

@@ -27,6 +27,14 @@ pub trait Controller {
         false
     }
 
+    /// The PD reference `qᵈ(t)` the controller commands, with a version
+    /// that changes whenever the reference does (an estimating controller
+    /// re-finds its model's passive gait). The robot tracks it from the
+    /// next step on. Default `None`: the reference the plant was built with.
+    fn reference(&self) -> Option<(u64, &crate::reference::Reference<4>)> {
+        None
+    }
+
     /// A push was detected: `t` [s] after the step's impact the measured
     /// full state is `q`. The controls for the rest of the swing (only the
     /// gains can still act) and what the search did; `None` keeps the

@@ -50,6 +50,12 @@ impl Plant {
         Ok(Plant { model, settings })
     }
 
+    /// Track the controller's new PD reference from the next step on (the
+    /// reference is the controller's command, not a property of the robot).
+    pub fn set_reference(&mut self, reference: &crate::reference::Reference<4>) {
+        self.model = self.model.clone().with_reference(reference.clone());
+    }
+
     /// The plant's model.
     pub fn model(&self) -> &CompassGait {
         &self.model

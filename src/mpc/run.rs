@@ -165,6 +165,12 @@ pub fn walk_with<G: Ground>(
         let x_meas = run.sensors.section(&run.x);
         let view = ground.view(n, run.perceived_foothold(&x_meas));
         let decision = controller.decide(&x_meas, &view)?;
+        if let Some((version, reference)) = controller.reference()
+            && version != run.reference_version
+        {
+            run.plant.set_reference(reference);
+            run.reference_version = version;
+        }
         if !decision.footholds.is_empty() {
             run.walk.plans.push((n, decision.footholds.clone()));
         }
@@ -187,6 +193,10 @@ struct Run<'a> {
     sensors: Sensors,
     /// The integrator records of the step being taken (reused).
     records: Vec<StepRecord<State>>,
+    /// The robot, tracking the controller's PD reference of version
+    /// `reference_version` (0: the one it was built with).
+    plant: Plant,
+    reference_version: u64,
     /// True section state at the coming touchdown, and the time [s].
     x: Section,
     t: f64,
@@ -201,6 +211,8 @@ impl<'a> Run<'a> {
             reveals,
             sensors: Sensors::new(setup.disturbances.noise),
             records: Vec::with_capacity(4096),
+            plant: setup.plant.clone(),
+            reference_version: 0,
             x: setup.x0,
             t: 0.0,
             walk: Walk {
@@ -264,7 +276,7 @@ impl<'a> Run<'a> {
         view: &dyn FootholdCost,
     ) -> Result<(PlantStep, Option<Reaction>), Error> {
         let setup = self.setup;
-        let plant = &setup.plant;
+        let plant = &self.plant;
         let push: Option<&Push> = setup.disturbances.push_at(n);
         let mut reaction: Option<Result<Option<Reaction>, Error>> = None;
         let ps = match push {

@@ -5,6 +5,7 @@
 
 use crate::cost::WalkingCostSettings;
 use crate::error::Error;
+use crate::estimate::EstimatorSettings;
 use crate::foothold_search::GlobalSearchSettings;
 use crate::ilqr::{Settings as SolverSettings, Tail};
 use crate::planner::PlannerSettings;
@@ -71,6 +72,12 @@ pub struct MpcSettings {
     /// `[global]`, issue 11). Default [`GlobalSearchSettings::default`] (on).
     #[serde(skip)]
     pub global: GlobalSearchSettings,
+    /// The unified controller's online parameter estimate, the model it
+    /// replans with, and the margins for what is still unknown (scenario
+    /// `[estimator]`, [`crate::estimate`]). Default
+    /// [`EstimatorSettings::default`].
+    #[serde(skip)]
+    pub estimator: EstimatorSettings,
 }
 
 impl Default for MpcSettings {
@@ -88,6 +95,7 @@ impl Default for MpcSettings {
             reaction: ReactionSettings::default(),
             model_error_gain: 0.0,
             global: GlobalSearchSettings::default(),
+            estimator: EstimatorSettings::default(),
         }
     }
 }
@@ -137,6 +145,7 @@ impl MpcSettings {
             );
         }
         self.reaction.validate()?;
+        self.estimator.validate()?;
         self.solver.validate()?;
         self.planner.validate()?;
         self.cost.validate()?;

@@ -18,6 +18,7 @@ use super::reaction::{ReactionProblem, TailPolicy, fill_and_score, recovery_cand
 use super::settings::{MpcSettings, PlanFrom, ReactionSettings};
 use crate::cost::{Cost, FootholdCost, WalkingCost, WalkingCostSettings};
 use crate::error::Error;
+use crate::estimate::Adaptation;
 use crate::foothold_search::{GlobalOutcome, GlobalSearch};
 use crate::gait::Walker;
 use crate::ilqr::{Dynamics, Solver, Status, Tail, clamp};
@@ -63,6 +64,9 @@ pub struct Unified {
     prediction: Option<Section>,
     /// The global foothold search, when enabled.
     global: Option<Box<GlobalSearch>>,
+    /// Parameter estimate and the model rebuilt from it (`None`: off).
+    adaptation: Option<Adaptation>,
+    settings: MpcSettings,
 }
 
 /// How a replan's solves went, fallbacks included.
@@ -128,7 +132,49 @@ impl Unified {
             model_error_gain: settings.model_error_gain,
             prediction: None,
             global,
+            adaptation: (settings.estimator.enabled || settings.estimator.margin_sigmas > 0.0)
+                .then(|| Adaptation::new(walker, &settings.estimator))
+                .transpose()?,
+            settings: *settings,
         })
+    }
+
+    /// The parameter estimate and the controller's current model, if
+    /// estimation or the margins are on.
+    pub fn adaptation(&self) -> Option<&Adaptation> {
+        self.adaptation.as_ref()
+    }
+
+    /// The PD reference the controller commands (its model's passive gait).
+    pub fn reference(&self) -> &crate::reference::Reference<4> {
+        self.dynamics.walker().model().reference()
+    }
+
+    /// At a touchdown (`pushed`: a push was detected in the step just
+    /// taken): update the parameter estimate, rebuild the planner's model
+    /// from it when it moved ([`crate::estimate`]), and tighten the
+    /// viability margins by the spread of what is still unknown. Between
+    /// replans: the solve itself is untouched.
+    fn adapt(&mut self, x: &Section, pushed: bool) -> Result<(), Error> {
+        let Some(adaptation) = self.adaptation.as_mut() else {
+            return Ok(());
+        };
+        if adaptation.observe(x, pushed) {
+            let walker = adaptation.walker();
+            self.dynamics.set_walker(walker)?;
+            self.x_ref = walker.gait().section;
+            self.tracker =
+                FootholdsFirst::new(walker, &self.settings, &FootholdsFirstSettings::default())?;
+        }
+        let k = if self.cold {
+            SMatrix::zeros()
+        } else {
+            self.solver.solution().k_fb[0]
+        };
+        let p = &self.settings.planner;
+        let hard = (p.clearance_margin, p.stance_speed_margin);
+        let (dc, ds) = adaptation.tightening(&self.dynamics, &k, self.guess.len(), hard);
+        self.dynamics.set_tightening(dc, ds)
     }
 
     /// The solver (its last plan).
@@ -301,6 +347,9 @@ impl Unified {
         self.prediction = prediction.filter(|_| self.model_error_gain > 0.0);
         self.predicted = prediction.filter(|_| self.plan_from == PlanFrom::Predicted);
         self.touchdown = Some((*x, u, !failed));
+        if let Some(adaptation) = self.adaptation.as_mut() {
+            adaptation.record(x, &u);
+        }
         let footholds = if failed {
             Vec::new()
         } else {
@@ -400,6 +449,7 @@ impl Controller for Unified {
 
     /// Replan from `x` (measured) on `view` and return the control to apply.
     fn decide(&mut self, x: &Section, view: &dyn FootholdCost) -> Result<Decision, Error> {
+        self.adapt(x, self.pushed)?;
         self.update_model_error(x)?;
         let cost = WalkingCost::new(self.x_ref, view, self.cost)?;
         let x_plan = self.planning_start(x);
@@ -411,6 +461,11 @@ impl Controller for Unified {
 
     fn reacts_within_step(&self) -> bool {
         self.reaction.enabled
+    }
+
+    fn reference(&self) -> Option<(u64, &crate::reference::Reference<4>)> {
+        let version = self.adaptation.as_ref()?.version();
+        Some((version, Unified::reference(self)))
     }
 
     /// React within the current step to a push detected at `t` [s] after
