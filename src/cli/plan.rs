@@ -12,8 +12,9 @@
 use clap::Args;
 use std::path::PathBuf;
 use stepwise::mpc::Ground;
-use stepwise::output::{csv_bytes, write_atomic};
+use stepwise::output::write_atomic;
 use stepwise::paper::plan_experiment;
+use stepwise::report::walk_files::plan_files;
 use stepwise::scenario::Scenario;
 
 #[derive(Args)]
@@ -34,34 +35,7 @@ pub fn run(args: PlanArgs) -> Result<(), String> {
     .map_err(|e| e.to_string())?;
     let ex = plan_experiment(&sc).map_err(|e| e.to_string())?;
     let plan = &ex.plan;
-    let json = serde_json::to_vec_pretty(&serde_json::json!({
-        "scenario": sc.spec.name,
-        "file": sc.file,
-        "horizon": sc.setup.settings.horizon,
-        "status": format!("{:?}", plan.status),
-        "iterations": plan.iterations,
-        "footholds_settled_after": plan.footholds_settled_after,
-        "nominal_terrain_cost": ex.nominal_terrain_cost,
-        "optimised_terrain_cost": ex.optimised_terrain_cost,
-        "final_deviation": ex.final_deviation,
-        "cost": plan.history.last().map(|h| h.cost),
-    }))
-    .map_err(|e| e.to_string())?;
-    let files = [
-        (
-            "footholds.csv",
-            csv_bytes(&ex.footholds).map_err(|e| e.to_string())?,
-        ),
-        (
-            "iterations.csv",
-            csv_bytes(&ex.iterations).map_err(|e| e.to_string())?,
-        ),
-        (
-            "steps.csv",
-            csv_bytes(&ex.steps).map_err(|e| e.to_string())?,
-        ),
-        ("plan.json", json),
-    ];
+    let files = plan_files(&sc, &ex).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     for (name, bytes) in &files {
         let path = args.out.join(name);

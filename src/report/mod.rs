@@ -18,6 +18,7 @@
 //! e.g. `runs[0].frames[12].theta_st`.
 
 mod html;
+pub mod walk_files;
 
 pub use html::{render_html, write_html};
 
