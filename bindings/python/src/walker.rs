@@ -60,6 +60,9 @@ fn controls(obj: &Bound<'_, PyAny>) -> PyResult<Controls> {
     Ok(Controls::from_column_slice(&v))
 }
 
+/// The Jacobians `A` (4, 4) and `B` (4, 6) as numpy arrays.
+type AB<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
+
 fn array1<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, v)
 }
@@ -169,7 +172,7 @@ impl CompassGait {
         x: &Bound<'py, PyAny>,
         u: &Bound<'py, PyAny>,
         method: &str,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+    ) -> PyResult<AB<'py>> {
         let m = Linearizer::from_name(method).ok_or_else(|| {
             value_error(format!(
                 "method '{method}': expected analytic, forward, central or dual"

@@ -89,7 +89,7 @@ def test_fixed_point_and_jacobians_give_the_cli_numbers_to_the_last_bit(cli, wal
 
 
 def test_walk_releases_the_gil():
-    """Another thread keeps running while the default walk (~0.1 s) walks."""
+    """Another thread keeps running while the default scenario walks."""
     import threading
     import time
 
@@ -106,12 +106,12 @@ def test_walk_releases_the_gil():
     t.start()
     time.sleep(0.01)
     start = time.perf_counter()
-    stepwise.walk(sc)
+    while time.perf_counter() - start < 0.1:  # a few walks of ~0.03-0.1 s each
+        stepwise.walk(sc)
     end = time.perf_counter()
     done.set()
     t.join()
     during = [x for x in ticks if start < x < end]
     # Held, the GIL would let the thread tick at most once or twice (the
     # interpreter's switch interval is 5 ms); released, about once a ms.
-    assert end - start > 0.03
     assert len(during) >= 0.25 * (end - start) / 0.001, (end - start, len(during))
