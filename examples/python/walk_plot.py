@@ -26,10 +26,11 @@ def main() -> int:
     out = sys.argv[1] if len(sys.argv) > 1 else "walk.png"
     res = stepwise.walk(stepwise.Scenario.default())
     tr, st = res.trajectory, res.steps
-    slope = stepwise.CompassGait().params["slope"]
-    # Hip in world coordinates: the toe at ramp distance s, the hip l = 1 m up the stance leg.
+    params = stepwise.CompassGait().params  # the default scenario's model: Drake's, 3°
+    slope, l = params["slope"], params["l"]
+    # World coordinates: the stance toe at ramp distance s, the hip l up the stance leg.
     toe_x, toe_y = tr["stance_toe"] * np.cos(slope), -tr["stance_toe"] * np.sin(slope)
-    hip_x, hip_y = toe_x + np.sin(tr["theta_st"]), toe_y + np.cos(tr["theta_st"])
+    hip_x, hip_y = toe_x + l * np.sin(tr["theta_st"]), toe_y + l * np.cos(tr["theta_st"])
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6))
     ax1.plot(hip_x, hip_y - toe_y, label="hip height above the stance toe [m]")
     ax1.set_xlabel("hip x [m]")
