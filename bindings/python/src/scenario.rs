@@ -307,10 +307,18 @@ pub fn walk(
             })?,
         },
     };
-    if names.is_empty() {
+    if names.is_empty() || names.len() > 3 {
         return Err(value_error(format!(
-            "controller: empty list; expected {CONTROLLERS}"
+            "controller: {} entries; expected 1 to 3 of {CONTROLLERS}",
+            names.len()
         )));
+    }
+    if let Some((_, dup)) = names
+        .iter()
+        .enumerate()
+        .find(|(i, n)| names[..*i].contains(n))
+    {
+        return Err(value_error(format!("controller '{dup}': listed twice")));
     }
     let sc = &scenario.sc;
     let kinds = names

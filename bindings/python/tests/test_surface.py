@@ -132,3 +132,11 @@ def test_walk_rejects_an_unknown_controller():
     sc = stepwise.Scenario.from_str("[walk]\nsteps = 2\n")
     with pytest.raises(stepwise.StepwiseError, match="controller 'lqr': expected unified, footholds-first or passive"):
         stepwise.walk(sc, controller="lqr")
+
+
+def test_walk_takes_one_to_three_distinct_controllers():
+    sc = stepwise.Scenario.from_str("[walk]\nsteps = 2\n")
+    with pytest.raises(stepwise.StepwiseError, match="controller: 0 entries; expected 1 to 3"):
+        stepwise.walk(sc, controller=[])
+    with pytest.raises(stepwise.StepwiseError, match="controller 'passive': listed twice"):
+        stepwise.walk(sc, controller=["passive", "passive"])
