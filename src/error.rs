@@ -1,44 +1,17 @@
 //! Typed errors. Every variant carries the offending field and value.
 //! A fall of the walker is not an error (see `return_map::StepOutcome`).
 //!
-//! Also the two helpers every error message uses: [`fmt_value`] (numbers a
-//! person can read: exponent notation for the very large and very small)
-//! and [`ensure_fits`] (refuse an input that sets a size — iterations,
-//! steps, samples, repeats, grid cells — when what it implies exceeds a
-//! documented limit, before any of the work is done).
+//! Also [`ensure_fits`], which every input that sets a size goes through
+//! (refuse an input — iterations, steps, samples, repeats, grid cells —
+//! when what it implies exceeds a documented limit, before any of the work
+//! is done). Numbers in messages are shown with [`crate::numbers`].
 
-use std::fmt;
+pub use crate::numbers::{Value, ceil_3_digits, fmt_value};
 use thiserror::Error;
 
 /// Largest buffer one input may size [bytes]: 256 MiB. A sweep runs many
 /// episodes side by side; one of them must not take the machine's memory.
 pub const MAX_BUFFER_BYTES: f64 = 256.0 * 1024.0 * 1024.0;
-
-/// `v` for a message: as Rust prints it when `1e-5 ≤ |v| < 1e9` (or 0,
-/// NaN, ±inf), in exponent notation otherwise (`1e308`, not 309 digits).
-pub fn fmt_value(v: f64) -> String {
-    if v == 0.0 || !v.is_finite() || (1e-5..1e9).contains(&v.abs()) {
-        format!("{v}")
-    } else {
-        format!("{v:e}")
-    }
-}
-
-/// `v > 0` rounded up to three significant digits (a limit to quote).
-pub fn ceil_3_digits(v: f64) -> f64 {
-    let unit = 10f64.powf(v.log10().floor() - 2.0);
-    (v / unit).ceil() * unit
-}
-
-/// A number shown with [`fmt_value`] (for `{}` in messages).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Value(pub f64);
-
-impl fmt::Display for Value {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&fmt_value(self.0))
-    }
-}
 
 /// An input that implies more work or memory than its documented limit.
 #[derive(Debug, Error, Clone, PartialEq)]

@@ -53,6 +53,7 @@ pub mod integrate;
 pub mod linearize;
 pub mod models;
 pub mod mpc;
+pub mod numbers;
 pub mod output;
 pub mod paper;
 pub mod planner;

@@ -21,6 +21,7 @@ use crate::mpc::{
     Disturbances, FootholdsFirstSettings, MpcSettings, Plant, Push, ReactionSettings, SensorNoise,
     Slip, TerrainGround, WalkSetup, start_state,
 };
+use crate::numbers::fmt_value;
 use crate::planner::PlannerSettings;
 use crate::terrain::{LocalModelSettings, PerceptionWindow, TerrainError, TerrainSpec};
 use serde::Deserialize;
@@ -257,15 +258,6 @@ const TABLES: [&str; 13] = [
     "noise",
 ];
 
-/// A number as an error shows it: exponent notation when very large or small.
-fn show(v: f64) -> String {
-    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
-        format!("{v:e}")
-    } else {
-        v.to_string()
-    }
-}
-
 /// A scenario ready to walk.
 #[derive(Clone, Debug)]
 pub struct Scenario {
@@ -434,7 +426,7 @@ impl Source<'_> {
                 field,
                 value,
                 reason,
-            } => self.invalid(&format!("{table}.{field}"), show(value), reason),
+            } => self.invalid(&format!("{table}.{field}"), fmt_value(value), reason),
             other => self.model(other),
         }
     }
@@ -560,12 +552,12 @@ impl Source<'_> {
         if !start.first_foothold.is_finite() {
             return Err(self.invalid(
                 "start.first_foothold",
-                show(start.first_foothold),
+                fmt_value(start.first_foothold),
                 "must be finite",
             ));
         }
         if let Some(v) = start.offset.iter().find(|v| !v.is_finite()) {
-            return Err(self.invalid("start.offset", show(*v), "must be finite"));
+            return Err(self.invalid("start.offset", fmt_value(*v), "must be finite"));
         }
         Ok(())
     }
@@ -610,7 +602,7 @@ impl Source<'_> {
         match x0.iter().find(|v| !v.is_finite()) {
             Some(v) => Err(self.invalid(
                 "start.offset",
-                show(*v),
+                fmt_value(*v),
                 "gives a start state that is not finite",
             )),
             None => Ok(x0),

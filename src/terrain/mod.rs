@@ -69,7 +69,7 @@ pub enum TerrainError {
     #[error("{at}: {message}")]
     Parse { at: String, message: String },
     /// A point or generated value is unusable (NaN, infinite, negative cost).
-    #[error("{at}: {field} = {} {reason}", crate::error::Value(*.value))]
+    #[error("{at}: {field} = {} {reason}", crate::numbers::Value(*.value))]
     InvalidValue {
         at: String,
         field: &'static str,
@@ -101,7 +101,7 @@ pub enum TerrainError {
         needed: usize,
     },
     /// A setting or argument is outside its documented range.
-    #[error("invalid {field} = {}: {reason}", crate::error::Value(*.value))]
+    #[error("invalid {field} = {}: {reason}", crate::numbers::Value(*.value))]
     InvalidParameter {
         field: String,
         value: f64,

@@ -12,7 +12,7 @@
 use super::TerrainError;
 use super::local::LocalModelSettings;
 use super::map::TerrainMap;
-use crate::error::Value;
+use crate::numbers::Value;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
