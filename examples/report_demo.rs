@@ -248,6 +248,7 @@ fn main() -> std::process::ExitCode {
         kind: "push".into(),
         magnitude: 4.0,
         label: "push +4 N\u{b7}s".into(),
+        s: None,
     };
     let (tu, tp) = (push_t(&unified), push_t(&passive));
     let slip_t = unified
@@ -261,6 +262,7 @@ fn main() -> std::process::ExitCode {
         kind: "slip".into(),
         magnitude: 0.03,
         label: "slip 3 cm".into(),
+        s: None,
     };
     let s: Vec<f64> = (0..=400).map(|i| i as f64 * 0.05).collect();
     let data = ReportData {

@@ -61,6 +61,7 @@ fn synthetic(steps: usize, names: &[&str]) -> ReportData {
                     kind: "push".into(),
                     magnitude: 4.0,
                     label: "push 4 N·s".into(),
+                    s: None,
                 }],
                 series: ["foothold cost", "deviation", "energy"]
                     .iter()

@@ -1,6 +1,7 @@
 //! `fixed-point`, `step`, `simulate` and `linearize`: the return map of the
 //! compass gait from the command line.
 
+use super::util::z;
 use clap::Args;
 use serde_json::{Value, json};
 use std::path::PathBuf;
@@ -113,6 +114,7 @@ pub struct FixedPointArgs {
 pub fn fixed_point(args: FixedPointArgs) -> Result<(), String> {
     let walker = args.model.walker()?;
     let g = walker.gait();
+    let largest = g.eigenvalues.iter().map(|c| c.norm()).fold(0.0, f64::max);
     if args.json {
         return print_json(&json!({
             "slope": g.slope,
@@ -121,6 +123,8 @@ pub fn fixed_point(args: FixedPointArgs) -> Result<(), String> {
             "period": g.period,
             "step_length": g.step_length,
             "eigenvalues": complex_pairs(g),
+            "stable": largest < 1.0,
+            "largest_eigenvalue_modulus": largest,
         }));
     }
     let v = |s: &[f64]| {
@@ -149,6 +153,13 @@ pub fn fixed_point(args: FixedPointArgs) -> Result<(), String> {
         .collect();
     println!("  return-map eigenvalues: {}", eig.join(", "));
     println!("  fixed-point residual {:.1e}", g.residual);
+    if largest < 1.0 {
+        println!("  stable: largest |λ| = {largest:.6} < 1");
+    } else {
+        println!(
+            "  UNSTABLE: largest |λ| = {largest:.6} ≥ 1, so a small error grows from step to step (the passive walker cannot keep this gait)"
+        );
+    }
     Ok(())
 }
 
@@ -229,6 +240,7 @@ pub struct SimulateArgs {
 }
 
 pub fn simulate_cmd(args: SimulateArgs) -> Result<(), String> {
+    super::util::check_out_dir(&args.out)?;
     let walker = args.model.walker()?;
     let (x, u) = args.point.resolve(&walker)?;
     let sim = simulate(&walker, &x, &u, args.steps, args.dt).map_err(|e| e.to_string())?;
@@ -248,13 +260,13 @@ pub fn simulate_cmd(args: SimulateArgs) -> Result<(), String> {
         println!(
             "{:>4} {:>10.5} {:>9.5} {:>12.8} {:>12.8} {:>12.8} {:>9.5} {:>9.5}  {}",
             r.step,
-            r.t_end,
-            r.period,
-            r.theta_st,
-            r.dtheta_st,
-            r.dtheta_sw,
-            r.step_length,
-            r.foothold,
+            z(r.t_end, 5),
+            z(r.period, 5),
+            z(r.theta_st, 8),
+            z(r.dtheta_st, 8),
+            z(r.dtheta_sw, 8),
+            z(r.step_length, 5),
+            z(r.foothold, 5),
             r.outcome
         );
     }

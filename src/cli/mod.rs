@@ -5,6 +5,7 @@ mod gait;
 mod paper;
 mod plan;
 mod terrain;
+mod util;
 mod walk;
 
 use clap::{Parser, Subcommand};

@@ -9,6 +9,7 @@
 //! step), `plan.json` (status, iterations, footholds settled after; no
 //! timings, so the bytes are reproducible).
 
+use super::util::z;
 use clap::Args;
 use std::path::PathBuf;
 use stepwise::mpc::Ground;
@@ -27,6 +28,7 @@ pub struct PlanArgs {
 }
 
 pub fn run(args: PlanArgs) -> Result<(), String> {
+    super::util::check_out_dir(&args.out)?;
     let sc = match &args.scenario {
         Some(p) => Scenario::load(p),
         None => Scenario::paper(),
@@ -71,7 +73,10 @@ pub fn run(args: PlanArgs) -> Result<(), String> {
     for it in &ex.iterations {
         println!(
             "{:>4} {:>10.5} {:>10.5} {:>10.4}",
-            it.iteration, it.cost, it.terrain_cost, it.step_size
+            it.iteration,
+            z(it.cost, 5),
+            z(it.terrain_cost, 5),
+            z(it.step_size, 4)
         );
     }
     println!(
@@ -82,10 +87,10 @@ pub fn run(args: PlanArgs) -> Result<(), String> {
         println!(
             "{:>4} {:>10.4} {:>10.4} {:>10.4} {:>10.4}",
             s.step,
-            s.nominal_foothold,
-            s.foothold,
-            sc.ground.cost(s.nominal_foothold),
-            sc.ground.cost(s.foothold)
+            z(s.nominal_foothold, 4),
+            z(s.foothold, 4),
+            z(sc.ground.cost(s.nominal_foothold), 4),
+            z(sc.ground.cost(s.foothold), 4)
         );
     }
     println!(

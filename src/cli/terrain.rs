@@ -38,8 +38,13 @@ enum ModelArg {
 #[derive(Args)]
 struct ShowArgs {
     /// Terrain map: a CSV cloud (`s,cost`) or a TOML spec (`.toml`).
-    #[arg(long, value_name = "FILE")]
-    map: PathBuf,
+    #[arg(long, value_name = "FILE", required_unless_present = "scenario")]
+    map: Option<PathBuf>,
+    /// Instead of --map: a scenario file's terrain (every timed update
+    /// applied) and its perception window (from the first foothold, or the
+    /// map start; --window overrides it).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["map", "at_step"])]
+    scenario: Option<PathBuf>,
     /// Footholds at which to draw the local quadratics [m], comma-separated.
     #[arg(
         long,
@@ -132,7 +137,15 @@ fn load_map(path: &Path, at_step: Option<usize>) -> Result<TerrainMap, String> {
 
 fn show(a: ShowArgs) -> Result<(), String> {
     let format = image_format(&a.out).map_err(|e| e.to_string())?;
-    let map = load_map(&a.map, a.at_step)?;
+    let (map, scenario_window, source) = match (&a.scenario, &a.map) {
+        (Some(path), _) => {
+            let sc = stepwise::scenario::Scenario::load(path).map_err(|e| e.to_string())?;
+            let window = sc.ground.window().copied();
+            (sc.ground.truth().clone(), window, path.clone())
+        }
+        (None, Some(path)) => (load_map(path, a.at_step)?, None, path.clone()),
+        (None, None) => return Err("terrain show: give --map FILE or --scenario FILE".into()),
+    };
     let model = match a.model {
         ModelArg::Paper => LocalModelKind::PaperEq14 { psi: a.psi },
         ModelArg::Lsq => LocalModelKind::ClampedLeastSquares,
@@ -177,7 +190,7 @@ fn show(a: ShowArgs) -> Result<(), String> {
         }
     };
     let window = match a.window {
-        None => None,
+        None => scenario_window.map(|w| w.bounds(a.footholds.first().copied().unwrap_or(lo))),
         Some(l) if l.is_finite() && l > 0.0 => {
             let start = a.footholds.first().copied().unwrap_or(lo);
             Some((start, start + l))
@@ -188,13 +201,35 @@ fn show(a: ShowArgs) -> Result<(), String> {
     fig.window = window;
     fig.range = range;
     fig.title = a.title.unwrap_or_else(|| {
-        a.map
+        source
             .file_name()
             .map(|n| format!("Terrain cost: {}", n.to_string_lossy()))
             .unwrap_or_else(|| "Terrain cost".into())
     });
     let bytes = fig.render(format).map_err(|e| e.to_string())?;
-    write_atomically(&a.out, |f| f.write_all(&bytes))
+    write_atomically(&a.out, |f| f.write_all(&bytes))?;
+    let (x0, x1) = range.unwrap_or((lo, hi));
+    let off: Vec<String> = a
+        .footholds
+        .iter()
+        .filter(|&&p| p < x0 || p > x1)
+        .map(|p| p.to_string())
+        .collect();
+    println!(
+        "wrote {} ({} bytes): {} map points, {} of {} footholds drawn",
+        a.out.display(),
+        bytes.len(),
+        map.len(),
+        a.footholds.len() - off.len(),
+        a.footholds.len()
+    );
+    if !off.is_empty() {
+        println!(
+            "footholds outside the drawn range [{x0}, {x1}] m, not drawn: {}",
+            off.join(", ")
+        );
+    }
+    Ok(())
 }
 
 fn generate(a: GenerateArgs) -> Result<(), String> {
@@ -208,7 +243,15 @@ fn generate(a: GenerateArgs) -> Result<(), String> {
             .at_step(step)
             .clone(),
     };
-    write_atomically(&a.out, |f| map.write_csv(std::io::BufWriter::new(f)))
+    write_atomically(&a.out, |f| map.write_csv(std::io::BufWriter::new(f)))?;
+    let (lo, hi) = map.range();
+    println!(
+        "wrote {} ({} points, s from {lo} to {hi} m, {} bytes)",
+        a.out.display(),
+        map.len(),
+        std::fs::metadata(&a.out).map_or(0, |m| m.len())
+    );
+    Ok(())
 }
 
 /// Write through a temporary file in the target's folder, then rename.

@@ -8,6 +8,7 @@
 //! scenario gives the same bytes — and `timings.csv` (wall times of the
 //! replans; the only non-deterministic file).
 
+use super::util::z;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
@@ -296,6 +297,7 @@ pub fn run_data(w: &Walk, summary: &WalkSummary) -> RunData {
                 kind: e.kind.name().into(),
                 magnitude: e.magnitude,
                 label: e.label.clone(),
+                s: None,
             })
             .collect(),
         series: vec![
@@ -320,6 +322,7 @@ fn terrain_profile(m: &TerrainMap) -> TerrainProfile {
 }
 
 pub fn run(args: WalkArgs) -> Result<(), String> {
+    super::util::check_out_dir(&args.out)?;
     let sc = load(&args.scenario)?;
     let kinds = if args.compare {
         vec![
@@ -363,7 +366,7 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
                 bar.suspend(|| {
                     println!(
                         "{:>4} {:>8.3} {:>9.4} {:>9.4} {:>7.3} {:>7.3} {:>8.2} {:>8.2} {:>5} {:>9}  {}{}{}",
-                        s.step, s.t_start, s.foothold, s.foothold_cost, s.u[0], s.u[1], s.u[2], s.u[4], it, ms, st,
+                        s.step, z(s.t_start, 3), z(s.foothold, 4), z(s.foothold_cost, 4), z(s.u[0], 3), z(s.u[1], 3), z(s.u[2], 2), z(s.u[4], 2), it, ms, st,
                         marks,
                         if s.outcome == "impact" { String::new() } else { format!(" {}", s.outcome) }
                     )
@@ -460,7 +463,13 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
         runs: walks
             .iter()
             .zip(&summaries)
-            .map(|(w, s)| run_data(w, s))
+            .map(|(w, s)| {
+                let mut run = run_data(w, s);
+                for d in run.disturbances.iter_mut().filter(|d| d.kind == "obstacle") {
+                    d.s = sc.ground.update_position(d.step);
+                }
+                run
+            })
             .collect(),
     };
     let html = report::render_html(&data).map_err(e)?;

@@ -93,6 +93,30 @@ impl TerrainGround {
     pub fn truth(&self) -> &TerrainMap {
         self.timeline.at_step(usize::MAX)
     }
+
+    /// The perception window, if one is set.
+    pub fn window(&self) -> Option<&PerceptionWindow> {
+        self.window.as_ref()
+    }
+
+    /// Where the updates that become known at `step` change the cost most
+    /// (the position of the obstacle, for the report) [m]; `None` when no
+    /// update is known at `step` or it changes nothing.
+    pub fn update_position(&self, step: usize) -> Option<f64> {
+        let after = self.timeline.at_step(step);
+        let before = match step.checked_sub(1) {
+            Some(k) => self.timeline.at_step(k),
+            None => self.timeline.base(),
+        };
+        let (mut best, mut at) = (0.0, None);
+        for (&s, &c) in after.s().iter().zip(after.costs()) {
+            let d = (c - before.cost(s)).abs();
+            if d > best {
+                (best, at) = (d, Some(s));
+            }
+        }
+        at
+    }
 }
 
 /// The planner's view of a [`TerrainGround`] at one step.

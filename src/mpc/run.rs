@@ -256,7 +256,7 @@ impl<'a> Run<'a> {
         }
         if let Some(r) = reaction.as_ref().filter(|r| r.changed()) {
             let label = format!(
-                "in-step reaction: gains [{:.1}, {:.1}, {:.1}, {:.1}]",
+                "in-step reaction: kp1 {:.1}, kp2 {:.1} N·m/rad, kd1 {:.1}, kd2 {:.1} N·m·s/rad",
                 r.u[2], r.u[3], r.u[4], r.u[5]
             );
             self.event(n, self.t + r.time, EventKind::Reaction, 0.0, label);

@@ -145,6 +145,11 @@ pub struct Disturbance {
     pub magnitude: f64,
     /// Text shown beside the marker, e.g. `"push 4 N·s"`.
     pub label: String,
+    /// Where along the ground it is [m], if it has a place of its own (an
+    /// `obstacle`: the updated feature); the marker is drawn there instead
+    /// of at the walker. Omitted from the JSON when `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub s: Option<f64>,
 }
 
 /// One per-step curve.
@@ -331,6 +336,9 @@ impl RunData {
         for (i, d) in self.disturbances.iter().enumerate() {
             finite(|| format!("{at}.disturbances[{i}].t"), d.t)?;
             finite(|| format!("{at}.disturbances[{i}].magnitude"), d.magnitude)?;
+            if let Some(x) = d.s {
+                finite(|| format!("{at}.disturbances[{i}].s"), x)?;
+            }
         }
         for (i, s) in self.series.iter().enumerate() {
             let x = format!("{at}.series[{i}].x");

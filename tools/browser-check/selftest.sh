@@ -33,5 +33,11 @@ expect_fail blank-canvas.html "is blank"
 expect_fail network.html "network request"
 expect_pass "$here/fixtures/good.html"
 if [[ $# -ge 1 ]]; then expect_pass "$1"; fi
+# the report's label layout: labels never overlap each other or the readout
+if msg="$(node "$here/layout-test.js" "$here/../../src/report/assets/report.js" 2>&1)"; then
+  echo "selftest: ok: $msg"
+else
+  echo "selftest: FAIL: $msg"; status=1
+fi
 [[ $status -eq 0 ]] && echo "selftest: all cases behave" || echo "selftest: FAILED"
 exit $status

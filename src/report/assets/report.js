@@ -29,11 +29,41 @@
   function kindColor(kind) { return KIND_COLORS[kind] || '#ea580c'; }
   function fmt(v, digits) {
     if (!isFinite(v)) return String(v);
+    if (Math.abs(v) < 1e-12) v = 0; // round-off (e.g. -6.8e-81) reads 0
     var a = Math.abs(v);
     if (a !== 0 && (a < 1e-3 || a >= 1e5)) return v.toExponential(2);
     var out = v.toFixed(digits === undefined ? 2 : digits);
     return /^-0(\.0*)?$/.test(out) ? out.slice(1) : out;
   }
+  // LAYOUT-BEGIN (pure; tools/browser-check/layout-test.js runs it in node)
+  // Places text boxes {x, y, w, h} (x = centre, y = baseline) so that none
+  // overlaps another or a reserved rectangle {x0, y0, x1, y1}: each box keeps
+  // its x and moves up (then, if it would leave the top, down) in steps of its
+  // height until it is free. Returns the boxes with their new y, in order.
+  function layoutLabels(boxes, reserved, top) {
+    var placed = [];
+    function rect(b, y) { return { x0: b.x - b.w / 2, y0: y - b.h, x1: b.x + b.w / 2, y1: y + 3 }; }
+    function hits(r) {
+      var all = reserved.concat(placed.map(function (p) { return p.r; }));
+      for (var k = 0; k < all.length; k++) {
+        var o = all[k];
+        if (r.x0 < o.x1 && o.x0 < r.x1 && r.y0 < o.y1 && o.y0 < r.y1) return true;
+      }
+      return false;
+    }
+    return boxes.map(function (b) {
+      var y = b.y, step = b.h + 4, tries = 0;
+      while (hits(rect(b, y)) && tries < 60) {
+        y -= step;
+        if (y - b.h < (top || 0)) { y = b.y + step * (tries + 1); }
+        tries++;
+      }
+      var out = { x: b.x, y: y, w: b.w, h: b.h, r: rect(b, y) };
+      placed.push(out);
+      return { x: b.x, y: y, w: b.w, h: b.h };
+    });
+  }
+  // LAYOUT-END
   function ground(s) { return { x: s * COS_G, y: -s * SIN_G }; }
   function setupCanvas(canvas) {
     var dpr = window.devicePixelRatio || 1;
@@ -55,6 +85,9 @@
     r.footholds.forEach(function (f) { cMin = Math.min(cMin, f.cost); cMax = Math.max(cMax, f.cost); });
   });
   if (!isFinite(cMin)) { cMin = 0; cMax = 1; }
+  // Costs are >= 0: a round-off minimum (-6.8e-81) or any minimum below 1 %
+  // of the maximum starts the scale at 0.
+  if (cMin > -1e-9 * (1 + Math.abs(cMax)) && cMin < 0.01 * Math.abs(cMax)) cMin = 0;
   if (cMax - cMin < 1e-12) cMax = cMin + 1;
   function costColor(c, alpha) {
     var u = Math.min(1, Math.max(0, (c - cMin) / (cMax - cMin))) * (COST_STOPS.length - 1);
@@ -306,7 +339,7 @@
     ctx.fill();
     ctx.stroke();
     // disturbance flashes
-    var flashing = 0;
+    var flashing = 0, labels = [];
     run.disturbances.forEach(function (d) {
       var age = state.t - d.t;
       if (age < 0 || age > FLASH_S) return;
@@ -317,9 +350,12 @@
       ctx.strokeStyle = col;
       ctx.fillStyle = col;
       ctx.lineWidth = 3;
-      var at = d.kind === 'slip' || d.kind === 'obstacle' ? p.toe : p.hip;
+      // An obstacle is drawn where the updated feature lies along the ground
+      // (d.s), a slip at the stance toe, anything else at the hip.
+      var at = d.kind === 'obstacle' && typeof d.s === 'number' ? ground(d.s)
+        : d.kind === 'slip' || d.kind === 'obstacle' ? p.toe : p.hip;
       var dir = d.magnitude < 0 ? -1 : 1, len = 0.45 * L * scale;
-      var ax = X(at.x), ay = Y(at.y) - (at === p.toe ? 8 : 0);
+      var ax = X(at.x), ay = Y(at.y) - (at === p.hip ? 0 : 8);
       if (d.kind === 'push' || d.kind === 'slip') {
         var x0 = ax - dir * (len + 14), x1 = ax - dir * 14;
         ctx.beginPath();
@@ -337,17 +373,34 @@
         ctx.arc(ax, ay, 16 + 20 * age / FLASH_S, 0, 2 * Math.PI);
         ctx.stroke();
       }
-      ctx.font = 'bold 13px system-ui, sans-serif';
-      ctx.textAlign = 'center';
-      ctx.fillText(d.label, ax, ay - 22);
       ctx.restore();
+      ctx.font = 'bold 13px system-ui, sans-serif';
+      var tw = ctx.measureText(d.label).width;
+      // keep the label inside the canvas horizontally
+      var lx = Math.min(W - 6 - tw / 2, Math.max(6 + tw / 2, ax));
+      labels.push({ x: lx, y: ay - 22, w: tw + 6, h: 15, text: d.label, col: col, alpha: alpha });
     });
     // overlay text
     ctx.fillStyle = '#374151';
     ctx.font = '12px system-ui, sans-serif';
     ctx.textAlign = 'left';
-    ctx.fillText('t = ' + fmt(state.t - tStart) + ' s   \u03b8st = ' +
-      fmt(f.theta_st, 3) + '   \u03b8sw = ' + fmt(f.theta_sw, 3) + ' rad', 10, 18);
+    var readout = 't = ' + fmt(state.t - tStart) + ' s   \u03b8st = ' +
+      fmt(f.theta_st, 3) + '   \u03b8sw = ' + fmt(f.theta_sw, 3) + ' rad';
+    ctx.fillText(readout, 10, 18);
+    // disturbance labels: never over each other or the readout
+    var reserved = [{ x0: 4, y0: 0, x1: 16 + ctx.measureText(readout).width, y1: 24 }];
+    layoutLabels(labels, reserved, 26).forEach(function (b, k) {
+      var lb = labels[k];
+      ctx.save();
+      ctx.globalAlpha = lb.alpha;
+      ctx.font = 'bold 13px system-ui, sans-serif';
+      ctx.textAlign = 'center';
+      ctx.fillStyle = 'rgba(255,255,255,0.85)';
+      ctx.fillRect(b.x - b.w / 2, b.y - 12, b.w, 15);
+      ctx.fillStyle = lb.col;
+      ctx.fillText(lb.text, b.x, b.y);
+      ctx.restore();
+    });
     var ended = state.t > run.frames[run.frames.length - 1].t + 1e-9;
     if (ended) {
       ctx.font = 'bold 15px system-ui, sans-serif';
