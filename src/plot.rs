@@ -397,7 +397,7 @@ mod tests {
             .map(|i| (i as f64 / 10.0, i as f64 / 10.0))
             .collect();
         let p = legend_placement(
-            &[line.clone()],
+            std::slice::from_ref(&line),
             (0.0, 1.0),
             (0.0, 1.0),
             (800.0, 400.0),
@@ -416,7 +416,7 @@ mod tests {
             .collect();
         let fh = 60.0 / 400.0;
         let p = legend_placement(
-            &[pts.clone()],
+            std::slice::from_ref(&pts),
             (0.0, 1.0),
             (0.0, 1.0),
             (800.0, 400.0),

@@ -85,6 +85,17 @@ impl<'a> Figure<'a> {
     }
 }
 
+/// `st`, `nd`, `rd` or `th` after `n` (2nd, 11th, 23rd).
+fn ordinal_suffix(n: usize) -> &'static str {
+    match (n % 10, n % 100) {
+        (_, 11..=13) => "th",
+        (1, _) => "st",
+        (2, _) => "nd",
+        (3, _) => "rd",
+        _ => "th",
+    }
+}
+
 /// Can an axis span `[a, b]`: finite, `a < b`, and wider than 1e-9 of its
 /// ends (so that tick positions differ in `f64`).
 fn drawable(a: f64, b: f64) -> bool {
@@ -183,7 +194,11 @@ impl crate::plot::Draw for Figure<'_> {
         }
 
         let cloud_label = if stride > 1 {
-            format!("cost cloud (every {stride}th of {} points)", s.len())
+            format!(
+                "cost cloud (every {stride}{} of {} points)",
+                ordinal_suffix(stride),
+                s.len()
+            )
         } else {
             format!("cost cloud ({} points)", s.len())
         };
