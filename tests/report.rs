@@ -319,3 +319,26 @@ fn downsampling_keeps_every_step_boundary() {
     assert!(thin.windows(2).all(|w| w[0].t <= w[1].t));
     assert_eq!(downsample_frames(&fine, 0.0).len(), fine.len());
 }
+
+#[test]
+fn a_disturbance_place_along_the_ground_is_optional_and_checked() {
+    // Without `s` the JSON has no such key (older pages and data unchanged).
+    let data = small();
+    let page = render_html(&data).unwrap();
+    let json: serde_json::Value = serde_json::from_str(embedded_json(&page)).unwrap();
+    let d = &json["runs"][0]["disturbances"][0];
+    assert!(d.is_object() && d.get("s").is_none(), "{d}");
+    // With it, it is embedded for the page to draw the marker there.
+    let mut data = small();
+    data.runs[0].disturbances[0].kind = "obstacle".into();
+    data.runs[0].disturbances[0].s = Some(7.25);
+    let page = render_html(&data).unwrap();
+    let json: serde_json::Value = serde_json::from_str(embedded_json(&page)).unwrap();
+    assert_eq!(json["runs"][0]["disturbances"][0]["s"], 7.25);
+    // And it must be finite.
+    data.runs[0].disturbances[0].s = Some(f64::NAN);
+    assert_eq!(
+        field_of(render_html(&data).unwrap_err()),
+        "runs[0].disturbances[0].s"
+    );
+}
