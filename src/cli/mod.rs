@@ -6,6 +6,7 @@ mod paper;
 mod plan;
 mod sweep;
 mod terrain;
+mod util;
 mod walk;
 
 use clap::{Parser, Subcommand};

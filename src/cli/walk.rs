@@ -9,6 +9,7 @@
 //! scenario gives the same bytes — and `timings.csv` (wall times of the
 //! replans; the only non-deterministic file).
 
+use super::util::z;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -79,6 +80,7 @@ fn e(err: impl std::fmt::Display) -> String {
 }
 
 pub fn run(args: WalkArgs) -> Result<(), String> {
+    super::util::check_out_dir(&args.out)?;
     let sc = load(&args.scenario)?;
     let names: Vec<&str> = if !args.controllers.is_empty() {
         args.controllers.iter().map(String::as_str).collect()
@@ -131,7 +133,7 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
                 bar.suspend(|| {
                     println!(
                         "{:>4} {:>8.3} {:>9.4} {:>9.4} {:>7.3} {:>7.3} {:>8.2} {:>8.2} {:>5} {:>9}  {}{}{}",
-                        s.step, s.t_start, s.foothold, s.foothold_cost, s.u[0], s.u[1], s.u[2], s.u[4], it, ms, st,
+                        s.step, z(s.t_start, 3), z(s.foothold, 4), z(s.foothold_cost, 4), z(s.u[0], 3), z(s.u[1], 3), z(s.u[2], 2), z(s.u[4], 2), it, ms, st,
                         marks,
                         if s.outcome == "impact" { String::new() } else { format!(" {}", s.outcome) }
                     )

@@ -266,6 +266,7 @@ pub fn run_data(w: &Walk, summary: &WalkSummary) -> RunData {
                 kind: e.kind.name().into(),
                 magnitude: e.magnitude,
                 label: e.label.clone(),
+                s: None,
             })
             .collect(),
         series: vec![
@@ -375,7 +376,14 @@ pub fn walk_files(sc: &Scenario, walks: &[Walk]) -> Result<(Vec<WalkSummary>, Fi
         runs: walks
             .iter()
             .zip(&summaries)
-            .map(|(w, s)| run_data(w, s))
+            .map(|(w, s)| {
+                let mut run = run_data(w, s);
+                // Obstacle markers at the updated feature, not at the walker.
+                for d in run.disturbances.iter_mut().filter(|d| d.kind == "obstacle") {
+                    d.s = sc.ground.update_position(d.step);
+                }
+                run
+            })
             .collect(),
     };
     let html = report::render_html(&data)?;
