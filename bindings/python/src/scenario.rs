@@ -282,12 +282,15 @@ impl PlanResult {
     }
 }
 
-const CONTROLLERS: &str = "unified, footholds-first or passive";
+/// The controller names, as `stepwise walk --controllers` takes them.
+fn controllers() -> String {
+    ControllerKind::NAMES.join(", ")
+}
 
-/// Walk `scenario` with `controller` ("unified", "footholds-first",
-/// "passive", or a list of them: ["unified", "footholds-first", "passive"]
-/// is `stepwise walk --compare`), all on the same plant, terrain and
-/// disturbances. A fall is an outcome (summary["runs"][i]["fell"]).
+/// Walk `scenario` with `controller` (one of "unified", "unified-h1",
+/// "footholds-first", "footholds-first-lqr", "passive", or a list of them:
+/// all five in that order is `stepwise walk --compare`), all on the same
+/// plant, terrain and disturbances. A fall is an outcome (summary["runs"][i]["fell"]).
 /// Releases the GIL while walking.
 #[pyfunction]
 #[pyo3(signature = (scenario, controller=None))]
@@ -302,15 +305,18 @@ pub fn walk(
             Ok(s) => vec![s],
             Err(_) => c.extract::<Vec<String>>().map_err(|_| {
                 value_error(format!(
-                    "controller: expected {CONTROLLERS}, or a list of them"
+                    "controller: expected one of {}, or a list of them",
+                    controllers()
                 ))
             })?,
         },
     };
-    if names.is_empty() || names.len() > 3 {
+    if names.is_empty() || names.len() > ControllerKind::NAMES.len() {
         return Err(value_error(format!(
-            "controller: {} entries; expected 1 to 3 of {CONTROLLERS}",
-            names.len()
+            "controller: {} entries; expected 1 to {} of {}",
+            names.len(),
+            ControllerKind::NAMES.len(),
+            controllers()
         )));
     }
     if let Some((_, dup)) = names
@@ -323,13 +329,13 @@ pub fn walk(
     let sc = &scenario.sc;
     let kinds = names
         .iter()
-        .map(|n| match n.as_str() {
-            "unified" => Ok(ControllerKind::Unified),
-            "footholds-first" => Ok(ControllerKind::FootholdsFirst(sc.footholds_first)),
-            "passive" => Ok(ControllerKind::Passive),
-            other => Err(value_error(format!(
-                "controller '{other}': expected {CONTROLLERS}"
-            ))),
+        .map(|n| {
+            ControllerKind::from_name(n, sc.footholds_first).ok_or_else(|| {
+                value_error(format!(
+                    "controller '{n}': expected one of {}",
+                    controllers()
+                ))
+            })
         })
         .collect::<PyResult<Vec<_>>>()?;
     let files = py.detach(|| -> Result<Files, String> {

@@ -130,13 +130,13 @@ def test_a_bad_scenario_raises_with_file_line_and_key():
 
 def test_walk_rejects_an_unknown_controller():
     sc = stepwise.Scenario.from_str("[walk]\nsteps = 2\n")
-    with pytest.raises(stepwise.StepwiseError, match="controller 'lqr': expected unified, footholds-first or passive"):
+    with pytest.raises(stepwise.StepwiseError, match="controller 'lqr': expected one of unified, unified-h1, footholds-first, footholds-first-lqr, passive"):
         stepwise.walk(sc, controller="lqr")
 
 
-def test_walk_takes_one_to_three_distinct_controllers():
+def test_walk_takes_one_to_five_distinct_controllers():
     sc = stepwise.Scenario.from_str("[walk]\nsteps = 2\n")
-    with pytest.raises(stepwise.StepwiseError, match="controller: 0 entries; expected 1 to 3"):
+    with pytest.raises(stepwise.StepwiseError, match="controller: 0 entries; expected 1 to 5"):
         stepwise.walk(sc, controller=[])
     with pytest.raises(stepwise.StepwiseError, match="controller 'passive': listed twice"):
         stepwise.walk(sc, controller=["passive", "passive"])

@@ -36,14 +36,16 @@ def test_walk_exposes_the_summary_and_the_step_columns(short):
 
 
 def test_walk_compare_runs_each_controller_in_order(short):
-    res = stepwise.walk(stepwise.Scenario.from_toml(short), controller=["unified", "footholds-first", "passive"])
-    assert [r["controller"] for r in res.summary["runs"]] == ["unified", "footholds-first", "passive"]
+    names = ["unified", "unified-h1", "footholds-first", "footholds-first-lqr", "passive"]
+    res = stepwise.walk(stepwise.Scenario.from_toml(short), controller=names)
+    assert [r["controller"] for r in res.summary["runs"]] == names
 
 
 def test_walk_writes_the_same_bytes_as_the_cli(cli, short, tmp_path):
     subprocess.run([cli, "walk", "--compare", "--quiet", "--scenario", str(short), "--out", str(tmp_path / "cli")],
                    check=True, capture_output=True)
-    res = stepwise.walk(stepwise.Scenario.from_toml(short), controller=["unified", "footholds-first", "passive"])
+    names = ["unified", "unified-h1", "footholds-first", "footholds-first-lqr", "passive"]
+    res = stepwise.walk(stepwise.Scenario.from_toml(short), controller=names)
     res.write(tmp_path / "py")
     for name in res.files:
         if name == "timings.csv":  # wall times
