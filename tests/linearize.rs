@@ -155,9 +155,15 @@ proptest! {
         let w = default_walker();
         let x = w.gait().section + Section::new(d0, d1, d2, p);
         let u = Controls::from([i1, i2, kp1, kp2, kd1, kd2]);
-        let analytic = jacobians(&w, Linearizer::Analytic, &x, &u);
+        let (outcome, analytic) = w.linearize(Linearizer::Analytic, &x, &u).unwrap();
         prop_assume!(analytic.is_some()); // a fall has no Jacobian
         let analytic = analytic.unwrap();
+        // A touchdown with the legs nearly together is where Drake's witness
+        // switches branch (legs crossing ↔ toe on the ramp): the map is not
+        // differentiable there, and the linearisers differentiate different
+        // branches (found: legs 3 mm apart after 0.30 s, gains near ±6).
+        let q_minus = outcome.impact().unwrap().q_minus;
+        prop_assume!((q_minus[0] - q_minus[1]).abs() > 0.05);
         let dual = jacobians(&w, Linearizer::Dual, &x, &u).unwrap();
         let central = jacobians(&w, Linearizer::CentralDifference, &x, &u).unwrap();
         prop_assert!(relative_disagreement(&analytic, &dual) <= 1e-9, "dual {:e}", relative_disagreement(&analytic, &dual));
@@ -189,4 +195,32 @@ fn the_analytic_jacobian_predicts_a_nearby_step() {
         "{:e}",
         (predicted - actual).amax()
     );
+}
+
+/// The case the property test found (a touchdown 3 mm from legs-together)
+/// is where the map stops being differentiable: the one-sided slopes seen by
+/// central differences are far from either one-pass derivative.
+#[test]
+fn a_touchdown_with_the_legs_together_is_not_differentiable() {
+    let w = default_walker();
+    let x = w.gait().section
+        + Section::new(
+            -0.015680686550190878,
+            0.09087739178235285,
+            -0.155568007465778,
+            0.0,
+        );
+    let u = Controls::from([
+        0.21955360047977604,
+        0.05770263946007441,
+        6.545700631457062,
+        -5.783923109938279,
+        -1.6674424300795903,
+        1.7922071550009588,
+    ]);
+    let (outcome, analytic) = w.linearize(Linearizer::Analytic, &x, &u).unwrap();
+    let q_minus = outcome.impact().unwrap().q_minus;
+    assert!((q_minus[0] - q_minus[1]).abs() < 0.01, "legs together");
+    let central = jacobians(&w, Linearizer::CentralDifference, &x, &u).unwrap();
+    assert!(relative_disagreement(&analytic.unwrap(), &central) > 0.1);
 }
