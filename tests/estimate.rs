@@ -35,6 +35,8 @@ fn estimate_after(plant_keys: &str, noise: [f64; 4], transitions: usize, seed: u
         let model = controller.adaptation().unwrap().walker().model().clone();
         let foothold =
             x_meas[3] + model.step_length(&stepwise::hybrid::HybridModel::lift(&model, &x_meas));
+        // The controller centres its view with its estimated model, not the plant's.
+        assert_eq!(controller.next_foothold(&x_meas), Some(foothold));
         let decision = controller
             .decide(&x_meas, &sc.ground.view(n, foothold))
             .unwrap();

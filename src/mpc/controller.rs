@@ -35,6 +35,14 @@ pub trait Controller {
         None
     }
 
+    /// Where the controller believes the stance foot of the coming step will
+    /// be [m], from the measured section state `x` and its own (estimated)
+    /// model; the ground centres the controller's view there. Default
+    /// `None`: with the model the controller was set up with.
+    fn next_foothold(&self, _x: &Section) -> Option<f64> {
+        None
+    }
+
     /// A push was detected: `t` [s] after the step's impact the measured
     /// full state is `q`. The controls for the rest of the swing (only the
     /// gains can still act) and what the search did; `None` keeps the

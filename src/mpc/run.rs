@@ -163,7 +163,10 @@ pub fn walk_with<G: Ground>(
     for n in 0..setup.settings.steps {
         run.disturb_touchdown(n);
         let x_meas = run.sensors.section(&run.x);
-        let view = ground.view(n, run.perceived_foothold(&x_meas));
+        let centre = controller
+            .next_foothold(&x_meas)
+            .unwrap_or_else(|| run.perceived_foothold(&x_meas));
+        let view = ground.view(n, centre);
         let decision = controller.decide(&x_meas, &view)?;
         if let Some((version, reference)) = controller.reference()
             && version != run.reference_version
@@ -258,8 +261,9 @@ impl<'a> Run<'a> {
         }
     }
 
-    /// Where the controller believes its next foothold is, from what it
-    /// measured and its own model (the centre of its perception window).
+    /// The next foothold from what the controller measured and the model it
+    /// was set up with (the centre of its view unless the controller has a
+    /// newer model of its own, [`Controller::next_foothold`]).
     fn perceived_foothold(&self, x_meas: &Section) -> f64 {
         let model = self.setup.walker.model();
         x_meas[3] + model.step_length(&model.lift(x_meas))

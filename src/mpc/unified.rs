@@ -21,6 +21,7 @@ use crate::error::Error;
 use crate::estimate::Adaptation;
 use crate::foothold_search::{GlobalOutcome, GlobalSearch};
 use crate::gait::Walker;
+use crate::hybrid::HybridModel;
 use crate::ilqr::{Dynamics, Solver, Status, Tail, clamp};
 use crate::models::compass_gait::{Controls, Section, State};
 use crate::planner::WalkerDynamics;
@@ -457,6 +458,11 @@ impl Controller for Unified {
         let attempt = self.replan(&x_plan, &cost)?;
         let time_s = start.elapsed().as_secs_f64();
         Ok(self.commit(x, attempt, time_s))
+    }
+
+    fn next_foothold(&self, x: &Section) -> Option<f64> {
+        let model = self.dynamics.walker().model();
+        Some(x[3] + model.step_length(&model.lift(x)))
     }
 
     fn reacts_within_step(&self) -> bool {
