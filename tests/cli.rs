@@ -1,18 +1,7 @@
 //! The command line: stable JSON keys, one-line errors, non-zero exits.
 
-use std::process::Command;
-
-fn stepwise(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_stepwise"))
-        .args(args)
-        .output()
-        .expect("run stepwise");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
-}
+mod common;
+use common::stepwise;
 
 fn json(args: &[&str]) -> serde_json::Value {
     let (code, stdout, stderr) = stepwise(args);

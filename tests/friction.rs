@@ -5,19 +5,9 @@
 //! reaction's gains.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn stepwise(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_stepwise"))
-        .args(args)
-        .output()
-        .expect("run stepwise");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
-}
+mod common;
+use common::stepwise;
 
 fn scratch(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("stepwise-friction-{}-{name}", std::process::id()));

@@ -71,3 +71,16 @@ pub fn without_times(mut w: stepwise::mpc::Walk) -> stepwise::mpc::Walk {
     }
     w
 }
+
+/// Run the `stepwise` binary: exit code, stdout, stderr.
+pub fn stepwise(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_stepwise"))
+        .args(args)
+        .output()
+        .expect("run stepwise");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
