@@ -115,8 +115,9 @@ impl<const NQ: usize, const NX: usize, const NU: usize> Primary<NQ> for Sensitiv
     }
 }
 
+/// `y += a·x` over two equally long slices (the sensitivity states' stage sums).
 #[inline]
-fn axpy_slice(y: &mut [f64], a: f64, x: &[f64]) {
+pub(crate) fn axpy_slice(y: &mut [f64], a: f64, x: &[f64]) {
     for (yi, xi) in y.iter_mut().zip(x) {
         *yi += a * xi;
     }

@@ -22,6 +22,7 @@
 
 use crate::hybrid::HybridModel;
 use crate::integrate::{self, Ending, OdeState, Problem};
+use crate::linearize::axpy_slice;
 use crate::return_map::{Primary, ReturnMap, StepOutcome};
 use nalgebra::{SMatrix, SVector};
 
@@ -82,12 +83,6 @@ struct State<const NQ: usize, const NX: usize, const NU: usize, const NP: usize>
     s_x: SMatrix<f64, NQ, NX>,
     s_u: SMatrix<f64, NQ, NU>,
     s_p: SMatrix<f64, NQ, NP>,
-}
-
-fn axpy_slice(y: &mut [f64], a: f64, x: &[f64]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += a * xi;
-    }
 }
 
 impl<const NQ: usize, const NX: usize, const NU: usize, const NP: usize> OdeState
