@@ -20,7 +20,8 @@
 //! the covariance of each parameter is bounded by its prior variance (a
 //! parameter the data do not excite cannot wind up its covariance, so a
 //! late burst of data cannot throw it), each estimate stays within
-//! `max_relative_change` of the nominal value (and `b < l`, `γ ≥ 0`), and a
+//! `max_relative_change` of the nominal value (the slope within
+//! `max_slope_change`; and `b < l`, `γ ≥ 0`), and a
 //! transition whose normalised innovation `eᵀ S⁻¹ e` exceeds `gate` (a slip,
 //! a push the controller missed) is not used. A step with a detected push is
 //! not used either.
@@ -101,10 +102,13 @@ pub struct EstimatorSettings {
     /// Assumed sensor noise of `[θst, θ̇st, θ̇sw, p]` [rad, rad/s, rad/s, m].
     /// Default [5e-4, 1e-3, 1e-3, 5e-4].
     pub sensor_std: [f64; 4],
-    /// Each estimate stays within this fraction of the model's value
-    /// (the slope within this fraction of max(γ₀, 0.05 rad)) [–].
-    /// Default 0.3.
+    /// Each of `l, b, mh, m` stays within this fraction of the model's
+    /// value [–]. Default 0.3.
     pub max_relative_change: f64,
+    /// The slope estimate stays within this of the model's slope [rad], in
+    /// (0, 0.5]. Default 0.05 (2.9°; a relative bound would pin a model on
+    /// level ground at level ground).
+    pub max_slope_change: f64,
     /// Rebuild the controller's model when some `|θ̂ᵢ − θᵢ(model)|` exceeds
     /// this fraction of its prior std [–]. Default 0.02.
     pub rebuild_tolerance: f64,
@@ -132,6 +136,7 @@ impl Default for EstimatorSettings {
             process_std: [1e-4, 5e-4, 5e-4, 1e-2, 5e-3],
             sensor_std: [5e-4, 1e-3, 1e-3, 5e-4],
             max_relative_change: 0.3,
+            max_slope_change: 0.05,
             rebuild_tolerance: 0.02,
             gate: 100.0,
             iterations: 4,
@@ -179,6 +184,16 @@ impl EstimatorSettings {
                 "must be in (0, 0.9)",
             );
         }
+        if !(self.max_slope_change.is_finite()
+            && self.max_slope_change > 0.0
+            && self.max_slope_change <= 0.5)
+        {
+            return bad(
+                "max_slope_change",
+                self.max_slope_change,
+                "must be in (0, 0.5]",
+            );
+        }
         if !(self.rebuild_tolerance.is_finite() && self.rebuild_tolerance >= 0.0) {
             return bad(
                 "rebuild_tolerance",
@@ -221,6 +236,37 @@ pub struct Update {
     pub nis: f64,
 }
 
+/// Halvings of a Gauss–Newton step of the iterated EKF before it gives up.
+const MAX_HALVINGS: usize = 6;
+
+/// The prediction of one transition at some `θ`: innovation `e`, `H = C`
+/// (estimated columns), `R` and `R⁻¹`.
+#[derive(Clone, Copy, Debug)]
+struct Linearized {
+    e: Section,
+    h: SMatrix<f64, 4, 5>,
+    r: SMatrix<f64, 4, 4>,
+    r_inv: Option<SMatrix<f64, 4, 4>>,
+}
+
+impl Linearized {
+    fn s_inv(&self, cov: &SMatrix<f64, 5, 5>) -> Option<SMatrix<f64, 4, 4>> {
+        (self.h * cov * self.h.transpose() + self.r).try_inverse()
+    }
+
+    /// `eᵀ S⁻¹ e`.
+    fn nis(&self, cov: &SMatrix<f64, 5, 5>) -> Option<f64> {
+        self.s_inv(cov)
+            .map(|s_inv| (self.e.transpose() * s_inv * self.e)[(0, 0)])
+    }
+
+    /// `K = P Hᵀ S⁻¹`.
+    fn gain(&self, cov: &SMatrix<f64, 5, 5>) -> Option<SMatrix<f64, 5, 4>> {
+        self.s_inv(cov)
+            .map(|s_inv| cov * self.h.transpose() * s_inv)
+    }
+}
+
 /// The extended Kalman filter on `θ` (module docs).
 #[derive(Clone, Debug)]
 pub struct Estimator {
@@ -256,6 +302,11 @@ impl Estimator {
     /// `θ̂`.
     pub fn theta(&self) -> &Theta {
         &self.theta
+    }
+
+    /// The settings it was built with.
+    pub fn settings(&self) -> &EstimatorSettings {
+        &self.settings
     }
 
     /// `P`.
@@ -298,51 +349,81 @@ impl Estimator {
         // A floor for the model's own integration error and round-off.
         let n = SMatrix::<f64, 4, 4>::from_diagonal(&std.component_mul(&std).add_scalar(1e-14));
         let mask = SMatrix::<f64, 5, 5>::from_diagonal(&self.mask);
-        // Iterated EKF (Gauss–Newton on the MAP estimate of this step):
-        // relinearise at θᵢ, θᵢ₊₁ = θ̂ + Kᵢ (eᵢ − Hᵢ (θ̂ − θᵢ)).
         let prior = self.theta;
+        let Some(mut at) = self.linearize_at(&prior, x_prev, u, x, &n, &mask) else {
+            let _ = self.model.set_params(self.params());
+            return none;
+        };
+        let innovation = at.e;
+        let Some(nis) = at.nis(&self.cov).filter(|nis| nis.is_finite()) else {
+            let _ = self.model.set_params(self.params());
+            return none;
+        };
+        if nis > self.settings.gate {
+            let _ = self.model.set_params(self.params());
+            return Update {
+                used: false,
+                innovation,
+                nis,
+            };
+        }
+        // Iterated EKF: Gauss–Newton on the MAP estimate of this step,
+        // θᵢ₊₁ = θ̂ + Kᵢ (eᵢ − Hᵢ (θ̂ − θᵢ)), damped: a Gauss–Newton step
+        // that does not lower the MAP objective (the return map is far from
+        // linear in θ over a prior's width) is halved until it does, and
+        // only iterates whose prediction was evaluated are kept.
+        let estimated = self.mask;
+        let p_inv = (self.cov + SMatrix::from_diagonal(&estimated.map(|m| 1.0 - m)))
+            .try_inverse()
+            .unwrap_or_else(SMatrix::zeros);
+        // `R` held at its value at θ̂ (as the gain's is): the objective of
+        // one least-squares problem, not of one per iterate.
+        let r_inv = at.r_inv;
+        let objective = |theta: &Theta, at: &Linearized| {
+            let d = (theta - prior).component_mul(&estimated);
+            r_inv.map(|r_inv| (d.transpose() * p_inv * d + at.e.transpose() * r_inv * at.e)[(0, 0)])
+        };
         let mut theta_i = prior;
-        let mut first: Option<(Section, f64)> = None;
-        let mut gain = None;
+        let mut j_i = objective(&theta_i, &at).unwrap_or(f64::INFINITY);
         for _ in 0..self.settings.iterations {
-            let _ = self
-                .model
-                .set_params(self.model.params().with_theta(&theta_i));
-            let map = ReturnMap::new(&self.model, self.integrator);
-            let (outcome, jac) = map.linearize_params::<4, 4, 6, 5>(x_prev, u);
-            let (Some(step), Some(jac)) = (outcome.impact(), jac) else {
+            let Some(k) = at.gain(&self.cov) else {
                 break;
             };
-            let e = x - step.x_next;
-            let h = jac.c * mask;
-            let r = jac.a * n * jac.a.transpose() + n;
-            let s = h * self.cov * h.transpose() + r;
-            let Some(s_inv) = s.try_inverse() else {
-                break;
-            };
-            if first.is_none() {
-                let nis = (e.transpose() * s_inv * e)[(0, 0)];
-                first = Some((e, nis));
-                if !(nis.is_finite() && nis <= self.settings.gate) {
+            let step = prior + k * (at.e - at.h * (prior - theta_i)) - theta_i;
+            let mut accepted = None;
+            let mut alpha = 1.0;
+            for _ in 0..MAX_HALVINGS {
+                let trial = theta_i + step * alpha;
+                if let Some(next) = self.linearize_at(&trial, x_prev, u, x, &n, &mask)
+                    && let next = (Linearized {
+                        r: at.r,
+                        r_inv,
+                        ..next
+                    })
+                    && let Some(j) = objective(&trial, &next).filter(|j| *j < j_i)
+                {
+                    accepted = Some((trial, next, j));
                     break;
                 }
+                alpha *= 0.5;
             }
-            let k = self.cov * h.transpose() * s_inv;
-            let next = prior + k * (e - h * (prior - theta_i));
-            let done = ((next - theta_i).component_div(&Theta::from(self.settings.prior_std)))
+            let Some((trial, next, j)) = accepted else {
+                break;
+            };
+            let done = ((trial - theta_i).component_div(&Theta::from(self.settings.prior_std)))
                 .amax()
                 < 1e-6;
-            theta_i = next;
-            gain = Some((k, h, r));
+            (theta_i, at, j_i) = (trial, next, j);
             if done {
                 break;
             }
         }
-        let Some((innovation, nis)) = first else {
-            let _ = self.model.set_params(self.params());
-            return none;
-        };
-        let Some((k, h, r)) = gain.filter(|_| nis.is_finite() && nis <= self.settings.gate) else {
+        // A transition no nearby θ explains (the step took another branch:
+        // an early touchdown, a slip the controller missed) says nothing a
+        // linearisation could use; folding it in would collapse `P` about a
+        // wrong θ̂, and the gate would then refuse every later transition.
+        let k = at.gain(&self.cov).filter(|_| j_i <= self.settings.gate);
+        let Some(k) = k else {
             let _ = self.model.set_params(self.params());
             return Update {
                 used: false,
@@ -350,6 +431,7 @@ impl Estimator {
                 nis,
             };
         };
+        let (h, r) = (at.h, at.r);
         let ikh = SMatrix::<f64, 5, 5>::identity() - k * h;
         self.theta = theta_i;
         self.cov = ikh * self.cov * ikh.transpose() + k * r * k.transpose();
@@ -364,16 +446,41 @@ impl Estimator {
         }
     }
 
+    /// The prediction of `x_prev → x` under `u` at `θ`: innovation and its
+    /// Jacobians, or `None` when `θ` is not a walker or the step falls.
+    fn linearize_at(
+        &mut self,
+        theta: &Theta,
+        x_prev: &Section,
+        u: &Controls,
+        x: &Section,
+        n: &SMatrix<f64, 4, 4>,
+        mask: &SMatrix<f64, 5, 5>,
+    ) -> Option<Linearized> {
+        self.model
+            .set_params(self.model.params().with_theta(theta))
+            .ok()?;
+        let map = ReturnMap::new(&self.model, self.integrator);
+        let (outcome, jac) = map.linearize_params::<4, 4, 6, 5>(x_prev, u);
+        let (step, jac) = (outcome.impact()?, jac?);
+        let r = jac.a * n * jac.a.transpose() + n;
+        Some(Linearized {
+            e: x - step.x_next,
+            h: jac.c * mask,
+            r,
+            r_inv: r.try_inverse(),
+        })
+    }
+
     /// Physical bounds on `θ̂` and the prior bound on each variance.
     fn bound(&mut self) {
         let rel = self.settings.max_relative_change;
         for i in 0..5 {
-            let scale = if i == 0 {
-                self.nominal[0].max(0.05)
-            } else {
-                self.nominal[i].abs()
+            let change = match i {
+                0 => self.settings.max_slope_change,
+                _ => rel * self.nominal[i].abs(),
             };
-            let (lo, hi) = (self.nominal[i] - rel * scale, self.nominal[i] + rel * scale);
+            let (lo, hi) = (self.nominal[i] - change, self.nominal[i] + change);
             self.theta[i] = self.theta[i].clamp(lo.max(0.0), hi);
             let var = (self.settings.prior_std[i] * self.mask[i]).powi(2);
             if self.cov[(i, i)] > var && var > 0.0 {

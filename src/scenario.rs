@@ -195,6 +195,9 @@ pub struct ScenarioSpec {
     /// `[estimator]`: the unified controller's parameter estimate and margins.
     #[serde(default)]
     pub estimator: crate::estimate::EstimatorSettings,
+    /// `[robust]`: the unified controller's safety filter.
+    #[serde(default)]
+    pub robust: crate::mpc::RobustSettings,
 }
 
 /// `[local_model]`: [`LocalModelSettings`] whose `nominal_step` may be left
@@ -242,7 +245,7 @@ fn exactly<'de, D: serde::Deserializer<'de>, const N: usize>(d: D) -> Result<[f6
 
 /// Tables of the file that must be tables (serde would also read a
 /// struct from an array: `walk = [1, 2]` as `steps = 1, horizon = 2`).
-const TABLES: [&str; 13] = [
+const TABLES: [&str; 16] = [
     "walk",
     "reaction",
     "start",
@@ -256,6 +259,9 @@ const TABLES: [&str; 13] = [
     "local_model",
     "plant",
     "noise",
+    "global",
+    "estimator",
+    "robust",
 ];
 
 /// A scenario ready to walk.
@@ -497,6 +503,9 @@ impl Source<'_> {
         spec.estimator
             .validate()
             .map_err(|e| self.field("estimator", e))?;
+        spec.robust
+            .validate()
+            .map_err(|e| self.field("robust", e))?;
         let settings = MpcSettings {
             global: spec.global,
             solver: spec.solver,
@@ -504,6 +513,7 @@ impl Source<'_> {
             cost: spec.cost,
             reaction: spec.reaction,
             estimator: spec.estimator,
+            robust: spec.robust,
             ..spec.walk
         };
         spec.global

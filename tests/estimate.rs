@@ -92,6 +92,13 @@ fn leg_length_of_a_short_legged_plant_is_within_one_percent_in_ten_steps() {
     check("l = 0.95", 1, 0.95, NOISE);
 }
 
+/// 4° against 3°: further than 30 % of the model's slope (a relative bound
+/// would stop the estimate at 3.9°).
+#[test]
+fn a_slope_one_degree_steeper_is_within_one_percent_in_ten_steps() {
+    check("slope = 0.0698", 0, 0.0698, [0.0; 4]);
+}
+
 #[test]
 fn slope_of_a_steeper_ramp_is_within_one_percent_in_ten_steps() {
     check("slope = 0.060", 0, 0.060, [0.0; 4]);

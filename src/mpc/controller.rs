@@ -120,6 +120,8 @@ pub struct Replan {
     pub time_s: f64,
     /// What the global foothold search did in this replan.
     pub global: crate::foothold_search::GlobalOutcome,
+    /// What the safety filter did to the committed control, when it ran.
+    pub safety: Option<super::robust::SafetyCheck>,
 }
 
 /// Which recovery guess started a replan ([`super::reaction`]'s docs).

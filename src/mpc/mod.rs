@@ -35,6 +35,7 @@
 //! | [`footholds_first`] | the hierarchical baseline (discrete foothold search, then a fixed tracker) |
 //! | [`baselines`] | the strong baselines: footholds-first with the iLQR tracker, the one-step-horizon unified controller |
 //! | [`reaction`] | the in-step push reaction and the recovery guesses |
+//! | [`robust`] | the safety filter: the committed step tried on the models the estimate still allows |
 //! | [`unified`] | the paper's controller |
 //! | [`run`] | the walk loop |
 //! | [`log`] | the record of a walk and its summary |
@@ -64,6 +65,7 @@ pub mod log;
 pub mod open_loop;
 pub mod plant;
 pub mod reaction;
+pub mod robust;
 pub mod run;
 pub mod settings;
 pub mod unified;
@@ -76,6 +78,7 @@ pub use log::{Event, EventKind, Sample, StepLog, Walk, WalkOutcome, WalkSummary,
 pub use open_loop::{OpenLoopPlan, open_loop_plan};
 pub use plant::{Plant, PlantStep};
 pub use reaction::{GAIN_PRESETS, recovery_candidates};
+pub use robust::{Robust, RobustSettings, SafetyCheck};
 pub use run::{ControllerKind, WalkSetup, start_state, walk, walk_with};
 pub use settings::{
     MAX_DETECTION_DELAY, MAX_EVALUATIONS, MAX_STEPS, MpcSettings, PlanFrom, ReactionSettings,

@@ -3,6 +3,7 @@
 //! `[walk]` table is [`MpcSettings`]' own keys; its nested settings are the
 //! `[solver]`, `[planner]`, `[cost]` and `[reaction]` tables.
 
+use super::robust::RobustSettings;
 use crate::cost::WalkingCostSettings;
 use crate::error::Error;
 use crate::estimate::EstimatorSettings;
@@ -78,6 +79,11 @@ pub struct MpcSettings {
     /// [`EstimatorSettings::default`].
     #[serde(skip)]
     pub estimator: EstimatorSettings,
+    /// The unified controller's safety filter: the committed step tried on
+    /// the models the estimate still allows (scenario `[robust]`,
+    /// [`super::robust`]). Default [`RobustSettings::default`] (on).
+    #[serde(skip)]
+    pub robust: RobustSettings,
 }
 
 impl Default for MpcSettings {
@@ -96,6 +102,7 @@ impl Default for MpcSettings {
             model_error_gain: 0.0,
             global: GlobalSearchSettings::default(),
             estimator: EstimatorSettings::default(),
+            robust: RobustSettings::default(),
         }
     }
 }
@@ -146,6 +153,7 @@ impl MpcSettings {
         }
         self.reaction.validate()?;
         self.estimator.validate()?;
+        self.robust.validate()?;
         self.solver.validate()?;
         self.planner.validate()?;
         self.cost.validate()?;

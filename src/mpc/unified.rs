@@ -15,6 +15,7 @@
 use super::controller::{Controller, Decision, Reaction, RecoveryGuess, Replan, Score};
 use super::footholds_first::{FootholdsFirst, FootholdsFirstSettings};
 use super::reaction::{ReactionProblem, TailPolicy, fill_and_score, recovery_candidates};
+use super::robust::Robust;
 use super::settings::{MpcSettings, PlanFrom, ReactionSettings};
 use crate::cost::{Cost, FootholdCost, WalkingCost, WalkingCostSettings};
 use crate::error::Error;
@@ -67,6 +68,9 @@ pub struct Unified {
     global: Option<Box<GlobalSearch>>,
     /// Parameter estimate and the model rebuilt from it (`None`: off).
     adaptation: Option<Adaptation>,
+    /// The safety filter on the sigma models of the estimate (`None`: off,
+    /// or no estimate to take them from).
+    robust: Option<Robust>,
     settings: MpcSettings,
 }
 
@@ -106,6 +110,12 @@ impl Unified {
             )?)),
             false => None,
         };
+        let adaptation = (settings.estimator.enabled || settings.estimator.margin_sigmas > 0.0)
+            .then(|| Adaptation::new(walker, &settings.estimator))
+            .transpose()?;
+        let robust = (settings.robust.enabled && adaptation.is_some())
+            .then(|| Robust::new(&settings.robust, &settings.planner))
+            .transpose()?;
         Ok(Unified {
             solver: Solver::new(horizon, settings.solver)?,
             dynamics,
@@ -133,9 +143,8 @@ impl Unified {
             model_error_gain: settings.model_error_gain,
             prediction: None,
             global,
-            adaptation: (settings.estimator.enabled || settings.estimator.margin_sigmas > 0.0)
-                .then(|| Adaptation::new(walker, &settings.estimator))
-                .transpose()?,
+            adaptation,
+            robust,
             settings: *settings,
         })
     }
@@ -175,6 +184,13 @@ impl Unified {
         let p = &self.settings.planner;
         let hard = (p.clearance_margin, p.stance_speed_margin);
         let (dc, ds) = adaptation.tightening(&self.dynamics, &k, self.guess.len(), hard);
+        if let Some(robust) = self.robust.as_mut() {
+            robust.update(
+                adaptation.estimator(),
+                adaptation.walker(),
+                adaptation.version(),
+            );
+        }
         self.dynamics.set_tightening(dc, ds)
     }
 
@@ -343,6 +359,14 @@ impl Unified {
                 clamp(&(u0 + sol.k_fb[0] * (x - sol.xs[0])), &lower, &upper),
             )
         };
+        let (u, safety) = match self.robust.as_ref() {
+            Some(robust) => {
+                let plan = (!failed).then_some(sol);
+                let (u, check) = robust.filter(x, &u, plan, &self.tracker, &self.dynamics);
+                (u, Some(check))
+            }
+            None => (u, None),
+        };
         let wants = self.plan_from == PlanFrom::Predicted || self.model_error_gain > 0.0;
         let prediction = wants.then(|| self.dynamics.step(x, &u)).flatten();
         self.prediction = prediction.filter(|_| self.model_error_gain > 0.0);
@@ -370,6 +394,7 @@ impl Unified {
                 recovery_guess: a.recovery,
                 time_s,
                 global: a.global,
+                safety,
             }),
         }
     }

@@ -1,0 +1,149 @@
+//! What the controller does before its estimate knows the plant: the damped
+//! iterated EKF on one transition, the transitions it must not use, and the
+//! safety filter that tries the committed step on the sigma models.
+
+use std::path::Path;
+use stepwise::estimate::{Estimator, EstimatorSettings};
+use stepwise::gait::Walker;
+use stepwise::models::compass_gait::{Controls, Params};
+use stepwise::mpc::{ControllerKind, WalkOutcome, walk};
+use stepwise::scenario::{DEFAULT, Scenario};
+
+/// The default walk's aggressive first control (the unified plan's step 0).
+fn first_control() -> Controls {
+    Controls::from([0.0, 0.58, 1.12, 0.62, 5.05, 1.74])
+}
+
+/// The model's passive start, one step of a plant with `params` under `u`,
+/// and an estimator at the model.
+fn one_transition(
+    params: Params,
+    u: &Controls,
+) -> (
+    Estimator,
+    stepwise::models::compass_gait::Section,
+    stepwise::models::compass_gait::Section,
+) {
+    let model = Walker::default_walker().unwrap();
+    let plant = model.with_params(params).unwrap();
+    // The plant tracks the controller's reference, not its own gait's.
+    let plant_model = plant
+        .model()
+        .clone()
+        .with_reference(model.model().reference().clone());
+    let x0 = model.gait().section;
+    let map = stepwise::return_map::ReturnMap::new(&plant_model, *model.settings());
+    let x1 = map.step::<4, 4, 6>(&x0, u).impact().unwrap().x_next;
+    (
+        Estimator::new(&model, &EstimatorSettings::default()).unwrap(),
+        x0,
+        x1,
+    )
+}
+
+#[test]
+fn one_aggressive_step_on_a_steeper_ramp_gives_its_slope_to_a_tenth_of_a_degree() {
+    // 3.5° against the model's 3°: the step lands 0.66 rad/s off the
+    // prediction, far outside where one Gauss–Newton step is accurate.
+    let truth = 0.0611;
+    let params = Params {
+        slope: truth,
+        ..*Walker::default_walker().unwrap().model().params()
+    };
+    let (mut estimator, x0, x1) = one_transition(params, &first_control());
+    let update = estimator.observe(&x0, &first_control(), &x1);
+    let slope = estimator.theta()[0];
+    println!(
+        "innovation {:.3}, slope {slope:.5}",
+        update.innovation.norm()
+    );
+    assert!(update.used);
+    assert!(update.innovation.norm() > 0.3);
+    assert!((slope - truth).abs() < 0.0017, "slope {slope}");
+}
+
+#[test]
+fn a_transition_no_nearby_model_explains_is_not_used() {
+    let model = Walker::default_walker().unwrap();
+    let (mut estimator, x0, mut x1) = one_transition(*model.model().params(), &Controls::zeros());
+    // Touchdown 0.3 rad/s off in both rates and 5 cm further on: no
+    // parameter within the prior produces that from the passive gait.
+    x1[1] += 0.3;
+    x1[2] -= 0.3;
+    x1[3] += 0.05;
+    let before = *estimator.covariance();
+    let update = estimator.observe(&x0, &Controls::zeros(), &x1);
+    assert!(!update.used, "nis {}", update.nis);
+    // Only the parameters' random walk was added.
+    let after = estimator.covariance();
+    assert!((0..5).all(|i| after[(i, i)] >= before[(i, i)]), "{after}");
+    assert_eq!(estimator.theta(), &model.model().params().theta());
+}
+
+fn rough_with(keys: &str) -> Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/rough.toml");
+    let text = std::fs::read_to_string(&path).unwrap() + "\n" + keys;
+    Scenario::from_str(&text, "rough.toml", path.parent().unwrap()).unwrap()
+}
+
+#[test]
+fn the_safety_filter_keeps_the_walker_up_where_the_plan_of_the_nominal_model_falls() {
+    // A plant 1° steeper than the model: the first plan, optimal for the
+    // model, leaves the plant with no viable second step.
+    let plant = "[plant]\nslope = 0.06981317007977318\n";
+    let on = rough_with(plant);
+    let off = rough_with(&format!("{plant}[robust]\nenabled = false\n"));
+    let run =
+        |sc: &Scenario| walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap();
+    let (with, without) = (run(&on), run(&off));
+    assert_eq!(with.outcome, WalkOutcome::Completed { steps: 30 });
+    assert!(
+        matches!(without.outcome, WalkOutcome::Fell { .. }),
+        "{}",
+        without.outcome.describe()
+    );
+    let first = with.steps[0].replan.as_ref().unwrap().safety.unwrap();
+    assert!(first.backed_off(), "{first:?}");
+    assert!(first.survived > first.survived_plan, "{first:?}");
+}
+
+#[test]
+fn once_the_estimate_has_converged_the_filter_leaves_the_plan_alone() {
+    let sc = Scenario::default_scenario().unwrap();
+    let w = walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap();
+    let checks: Vec<_> = w
+        .steps
+        .iter()
+        .filter_map(|s| s.replan.as_ref()?.safety)
+        .collect();
+    assert_eq!(checks.len(), w.steps.len());
+    // Late in the walk no direction of `P` is still wide: nothing to check.
+    assert!(
+        checks[20..]
+            .iter()
+            .all(|c| c.models == 0 && !c.backed_off()),
+        "{checks:?}"
+    );
+    // Early on, while it is, the sigma models are walked.
+    assert_eq!(checks[0].models, 10);
+}
+
+#[test]
+fn a_bad_robust_setting_is_an_error_naming_the_key() {
+    let load = |keys: &str| {
+        let text = format!("{DEFAULT}\n[robust]\n{keys}\n");
+        Scenario::from_str(&text, "bad.toml", Path::new("."))
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default()
+    };
+    let depth = load("depth = 0");
+    assert!(
+        depth.contains("robust.depth") && depth.contains('0'),
+        "{depth}"
+    );
+    let sigmas = load("sigmas = -1");
+    assert!(sigmas.contains("robust.sigmas"), "{sigmas}");
+    let unknown = load("samples = 3");
+    assert!(unknown.contains("samples"), "{unknown}");
+}
