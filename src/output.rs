@@ -1,6 +1,11 @@
 //! Writing results: every file is written atomically (a temporary file
 //! beside the target, synced, then renamed over it), so a reader never sees
 //! half a file and a failed run leaves nothing half-written.
+//!
+//! CSV and JSON are made here so that every file follows one convention:
+//! a zero is written without a sign (`0.0`, never `-0.0`; numbers are
+//! otherwise the shortest round-trip form), and a CSV column with a unit
+//! names it as a suffix (`docs/report.md`, "Files and columns").
 
 use std::io::Write;
 use std::path::Path;
@@ -27,7 +32,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     result
 }
 
-/// Render rows as CSV (header first) into memory.
+/// Render rows as CSV (header first) into memory, zeros without a sign.
 pub fn csv_bytes<R: serde::Serialize>(
     rows: impl IntoIterator<Item = R>,
 ) -> Result<Vec<u8>, csv::Error> {
@@ -35,7 +40,81 @@ pub fn csv_bytes<R: serde::Serialize>(
     for row in rows {
         writer.serialize(row)?;
     }
-    writer
+    let bytes = writer
+        .into_inner()
+        .map_err(|e| csv::Error::from(e.into_error()))?;
+    // serde offers no hook on a float alone, so a `-0.0` is mended as a cell.
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .from_reader(bytes.as_slice());
+    let mut mended = csv::Writer::from_writer(Vec::with_capacity(bytes.len()));
+    let mut record = csv::StringRecord::new();
+    while reader.read_record(&mut record)? {
+        mended.write_record(record.iter().map(unsigned_zero_cell))?;
+    }
+    mended
         .into_inner()
         .map_err(|e| csv::Error::from(e.into_error()))
+}
+
+/// A cell that is a negative zero as its positive twin (`-0.0` → `0.0`,
+/// `-0` → `0`); every other cell as it is.
+pub fn unsigned_zero_cell(cell: &str) -> &str {
+    match cell {
+        "-0.0" => "0.0",
+        "-0" => "0",
+        other => other,
+    }
+}
+
+/// `value` as pretty JSON, every negative zero made positive (keys in
+/// serde_json's map order, i.e. sorted).
+pub fn json_bytes<T: serde::Serialize>(value: &T) -> Result<Vec<u8>, serde_json::Error> {
+    let mut v = serde_json::to_value(value)?;
+    unsigned_zeros(&mut v);
+    serde_json::to_vec_pretty(&v)
+}
+
+fn unsigned_zeros(v: &mut serde_json::Value) {
+    match v {
+        serde_json::Value::Number(n) if n.as_f64() == Some(0.0) && n.is_f64() => {
+            *v = serde_json::Value::from(0.0);
+        }
+        serde_json::Value::Array(items) => items.iter_mut().for_each(unsigned_zeros),
+        serde_json::Value::Object(map) => map.values_mut().for_each(unsigned_zeros),
+        _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(serde::Serialize)]
+    struct Row {
+        name: &'static str,
+        x_m: f64,
+        y: Option<f64>,
+    }
+
+    #[test]
+    fn a_negative_zero_is_written_as_zero_and_nothing_else_changes() {
+        let rows = [
+            Row {
+                name: "x",
+                x_m: -0.0,
+                y: Some(-0.0),
+            },
+            Row {
+                name: "a,b",
+                x_m: -1e-300,
+                y: None,
+            },
+        ];
+        let text = String::from_utf8(csv_bytes(rows).unwrap()).unwrap();
+        assert_eq!(text, "name,x_m,y\nx,0.0,0.0\n\"a,b\",-1e-300,\n");
+        let json = json_bytes(&serde_json::json!({"a": [-0.0, -2.0], "b": {"c": -0.0}})).unwrap();
+        let text = String::from_utf8(json).unwrap();
+        assert!(!text.contains("-0.0") && text.contains("-2.0"), "{text}");
+    }
 }

@@ -263,12 +263,16 @@ use crate::mpc::{Ground, OpenLoopPlan, deviation, open_loop_plan};
 use crate::plot::{LineChart, Series};
 use crate::scenario::Scenario;
 
-/// A foothold of the plan after one iteration (iteration 0 = passive nominal).
+/// A foothold of the plan after one iteration (iteration 0 = passive
+/// nominal): the stance toe of step `step` (placed by touchdown `step`),
+/// numbered as in `stepwise walk`'s files. CSV columns carry their units
+/// (`foothold_m`).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FootRow {
     pub iteration: usize,
     pub step: usize,
     /// Stance-toe position along the ramp [m].
+    #[serde(rename = "foothold_m")]
     pub foothold: f64,
     /// True terrain cost there.
     pub terrain_cost: f64,
@@ -285,34 +289,62 @@ pub struct IterRow {
     pub expected_reduction: f64,
 }
 
-/// One step of the final plan beside the passive nominal.
+/// One step of the final plan beside the passive nominal: the section
+/// state `x_n` just before touchdown `n` (so `p` is the trailing toe, the
+/// foothold of step `n − 1`), the controls of step `n` and the foothold
+/// of step `n` (`x_{n+1}`'s toe). The last row is the state the horizon
+/// ends in, without controls or foothold. CSV columns carry their units.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct StepRow {
     pub step: usize,
+    #[serde(rename = "nominal_theta_st_rad")]
     pub nominal_theta_st: f64,
+    #[serde(rename = "nominal_dtheta_st_rad_per_s")]
     pub nominal_dtheta_st: f64,
+    #[serde(rename = "nominal_dtheta_sw_rad_per_s")]
     pub nominal_dtheta_sw: f64,
-    pub nominal_foothold: f64,
+    #[serde(rename = "nominal_p_m")]
+    pub nominal_p: f64,
+    /// The passive nominal's foothold of step `n` [m].
+    #[serde(rename = "nominal_foothold_m")]
+    pub nominal_foothold: Option<f64>,
+    #[serde(rename = "theta_st_rad")]
     pub theta_st: f64,
+    #[serde(rename = "dtheta_st_rad_per_s")]
     pub dtheta_st: f64,
+    #[serde(rename = "dtheta_sw_rad_per_s")]
     pub dtheta_sw: f64,
-    pub foothold: f64,
+    #[serde(rename = "p_m")]
+    pub p: f64,
+    /// The plan's foothold of step `n` [m].
+    #[serde(rename = "foothold_m")]
+    pub foothold: Option<f64>,
+    #[serde(rename = "i1_N_s")]
     pub i1: Option<f64>,
+    #[serde(rename = "i2_N_s")]
     pub i2: Option<f64>,
+    #[serde(rename = "kp1_N_m_per_rad")]
     pub kp1: Option<f64>,
+    #[serde(rename = "kp2_N_m_per_rad")]
     pub kp2: Option<f64>,
+    #[serde(rename = "kd1_N_m_s_per_rad")]
     pub kd1: Option<f64>,
+    #[serde(rename = "kd2_N_m_s_per_rad")]
     pub kd2: Option<f64>,
     /// Weighted distance from the passive gait's section state.
     pub deviation: f64,
     /// `deviation` over its largest value along the plan (Fig. 8b).
     pub deviation_scaled: f64,
     /// Kinetic energy just before the touchdown [J].
+    #[serde(rename = "kinetic_energy_J")]
     pub kinetic_energy: f64,
     /// Total mechanical energy just before the touchdown [J] and its
     /// deviation from the passive nominal's at the same step (Fig. 8c).
+    #[serde(rename = "energy_J")]
     pub energy: f64,
+    #[serde(rename = "energy_nominal_J")]
     pub energy_nominal: f64,
+    #[serde(rename = "energy_deviation_J")]
     pub energy_deviation: f64,
 }
 
@@ -341,9 +373,10 @@ pub fn plan_experiment(sc: &Scenario) -> Result<PlanExperiment, Error> {
         .iter()
         .enumerate()
         .flat_map(|(k, xs)| {
+            // x_n's toe is the foothold of step n − 1.
             xs.iter().enumerate().skip(1).map(move |(n, x)| FootRow {
                 iteration: k,
-                step: n,
+                step: n - 1,
                 foothold: x[3],
                 terrain_cost: cost(x[3]),
             })
@@ -383,11 +416,13 @@ pub fn plan_experiment(sc: &Scenario) -> Result<PlanExperiment, Error> {
                 nominal_theta_st: xn[0],
                 nominal_dtheta_st: xn[1],
                 nominal_dtheta_sw: xn[2],
-                nominal_foothold: xn[3],
+                nominal_p: xn[3],
+                nominal_foothold: nominal.get(n + 1).map(|x| x[3]),
                 theta_st: x[0],
                 dtheta_st: x[1],
                 dtheta_sw: x[2],
-                foothold: x[3],
+                p: x[3],
+                foothold: best.get(n + 1).map(|x| x[3]),
                 i1: u.map(|u| u[0]),
                 i2: u.map(|u| u[1]),
                 kp1: u.map(|u| u[2]),
@@ -475,14 +510,14 @@ impl PlanExperiment {
     pub fn fig8a(&self) -> LineChart {
         let last = self.plan.states.len() - 1;
         let horizon = self.steps.len() - 1;
-        let mut series: Vec<Series> = (1..=horizon)
+        let mut series: Vec<Series> = (0..horizon)
             .filter(|&n| {
                 self.footholds
                     .iter()
                     .any(|f| f.step == n && f.terrain_cost > 1e-3)
             })
             .map(|n| Series {
-                name: format!("foothold {n}"),
+                name: format!("foothold of step {n}"),
                 points: (0..=last)
                     .filter_map(|k| {
                         self.footholds

@@ -12,42 +12,64 @@ use crate::models::compass_gait::{Controls, Section, State};
 use crate::return_map::StepOutcome;
 use serde::Serialize;
 
-/// One sample of the continuous trajectory.
+/// One sample of the continuous trajectory. CSV columns carry their
+/// units (`t_s`, `theta_st_rad`, …, `foothold_m`, `energy_J`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Sample {
     /// Time since the start [s].
+    #[serde(rename = "t_s")]
     pub t: f64,
     /// Step index (0 for the first swing).
     pub step: usize,
+    #[serde(rename = "theta_st_rad")]
     pub theta_st: f64,
+    #[serde(rename = "theta_sw_rad")]
     pub theta_sw: f64,
+    #[serde(rename = "dtheta_st_rad_per_s")]
     pub dtheta_st: f64,
+    #[serde(rename = "dtheta_sw_rad_per_s")]
     pub dtheta_sw: f64,
-    /// Stance-toe position along the ramp [m].
+    /// Stance-toe position along the ramp [m]: the foothold of `step`.
+    #[serde(rename = "foothold_m")]
     pub p: f64,
     /// Total mechanical energy [J].
+    #[serde(rename = "energy_J")]
     pub energy: f64,
 }
 
-/// One completed (or failed) step.
+/// One step, numbered as `stepwise walk` numbers them: step `n` begins at
+/// touchdown `n`, and its row holds the section state just before that
+/// touchdown (so `p` is the trailing toe, the foothold of step `n − 1`),
+/// the step length there, the foothold of step `n` (its stance toe) and
+/// how the swing ended. After the last step, if it ended in a touchdown, one
+/// more row holds that touchdown's state (no duration or outcome).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct StepRow {
     pub step: usize,
-    /// Time of the touchdown ending the step, since the start [s].
-    pub t_end: f64,
-    /// Duration of the swing [s].
-    pub period: f64,
-    /// Section state at the touchdown.
+    /// Time of touchdown `step`, since the start [s].
+    #[serde(rename = "t_start_s")]
+    pub t_start: f64,
+    /// Duration of the swing [s] (up to the fall for a falling step).
+    #[serde(rename = "duration_s")]
+    pub duration: Option<f64>,
+    /// Section state just before touchdown `step`.
+    #[serde(rename = "theta_st_rad")]
     pub theta_st: f64,
+    #[serde(rename = "dtheta_st_rad_per_s")]
     pub dtheta_st: f64,
+    #[serde(rename = "dtheta_sw_rad_per_s")]
     pub dtheta_sw: f64,
-    /// Stance-toe position during this step [m].
+    /// The trailing (old stance) toe just before touchdown `step` [m].
+    #[serde(rename = "p_m")]
     pub p: f64,
-    /// Distance between the toes at the touchdown [m].
+    /// Distance between the toes at touchdown `step` [m].
+    #[serde(rename = "step_length_m")]
     pub step_length: f64,
-    /// Where the swing toe landed [m].
+    /// Stance toe of step `step`: where touchdown `step` put the foot [m].
+    #[serde(rename = "foothold_m")]
     pub foothold: f64,
-    /// `impact`, `fell: …` or `no_impact`.
+    /// How the swing ended: `impact`, `fell: …` or `no_impact` (empty in
+    /// the closing row).
     pub outcome: String,
 }
 
@@ -88,8 +110,24 @@ pub fn simulate(
     let map = walker.return_map();
     let mut sim = Simulation::default();
     let (mut x, mut t_start) = (*x0, 0.0);
+    let row = |n: usize, t_start: f64, x: &Section| {
+        let step_length = model.step_length(&crate::hybrid::HybridModel::lift(model, x));
+        StepRow {
+            step: n,
+            t_start,
+            duration: None,
+            theta_st: x[0],
+            dtheta_st: x[1],
+            dtheta_sw: x[2],
+            p: x[3],
+            step_length,
+            foothold: x[3] + step_length,
+            outcome: String::new(),
+        }
+    };
     for n in 0..steps {
-        let p = x[3] + model.step_length(&crate::hybrid::HybridModel::lift(model, &x));
+        let mut this = row(n, t_start, &x);
+        let p = this.foothold;
         let mut next_sample = ((t_start / dt).ceil() as usize).max(sim.samples.len());
         let mut record = |r: &StepRecord<State>| {
             while (next_sample as f64) * dt < t_start + r.t1 {
@@ -109,37 +147,21 @@ pub fn simulate(
             }
         };
         let outcome = map.step_observed(&x, u, Some(&mut record));
-        let (period, row_x, step_length, label) = match &outcome {
-            StepOutcome::Impact(s) => (
-                s.time,
-                s.x_next,
-                model.step_length(&s.q_minus),
-                outcome.label(),
-            ),
-            StepOutcome::Fell { time, q, .. } | StepOutcome::NoImpact { time, q } => (
-                *time,
-                Section::new(q[0], q[2], q[3], p),
-                f64::NAN,
-                outcome.label(),
-            ),
+        let period = match &outcome {
+            StepOutcome::Impact(s) => s.time,
+            StepOutcome::Fell { time, .. } | StepOutcome::NoImpact { time, .. } => *time,
         };
-        sim.steps.push(StepRow {
-            step: n,
-            t_end: t_start + period,
-            period,
-            theta_st: row_x[0],
-            dtheta_st: row_x[1],
-            dtheta_sw: row_x[2],
-            p,
-            step_length,
-            foothold: p + step_length,
-            outcome: label,
-        });
+        this.duration = Some(period);
+        this.outcome = outcome.label();
+        sim.steps.push(this);
         let StepOutcome::Impact(s) = outcome else {
             break;
         };
         x = s.x_next;
         t_start += period;
+        if n + 1 == steps {
+            sim.steps.push(row(steps, t_start, &x));
+        }
     }
     Ok(sim)
 }
@@ -149,7 +171,7 @@ const ROW_BYTES: f64 = (std::mem::size_of::<StepRow>() + 64) as f64;
 
 /// Refuse `steps` and `dt` when the output they can imply exceeds
 /// [`MAX_BUFFER_BYTES`]: a swing lasts at most `t_max`, so `steps` steps
-/// give at most `steps · t_max / dt` samples and `steps` rows.
+/// give at most `steps · t_max / dt` samples and `steps + 1` rows.
 fn check_size(steps: usize, dt: f64, t_max: f64) -> Result<(), Error> {
     let n = steps as f64;
     let sample = std::mem::size_of::<Sample>() as f64;
@@ -157,10 +179,10 @@ fn check_size(steps: usize, dt: f64, t_max: f64) -> Result<(), Error> {
     ensure_fits(
         "steps",
         n,
-        n * ROW_BYTES,
+        (n + 1.0) * ROW_BYTES,
         MAX_BUFFER_BYTES,
         "bytes of step rows",
-        || (MAX_BUFFER_BYTES / ROW_BYTES).floor(),
+        || (MAX_BUFFER_BYTES / ROW_BYTES).floor() - 1.0,
     )?;
     ensure_fits(
         "dt",

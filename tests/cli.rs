@@ -70,7 +70,11 @@ fn simulate_writes_the_trajectory_and_the_steps() {
     let (code, _, stderr) = stepwise(&["simulate", "--steps", "3", "--out", dir.to_str().unwrap()]);
     assert_eq!(code, 0, "{stderr}");
     let steps = std::fs::read_to_string(dir.join("steps.csv")).unwrap();
-    assert_eq!(steps.lines().count(), 4, "header + 3 steps");
+    assert_eq!(
+        steps.lines().count(),
+        5,
+        "header, 3 steps and the touchdown the last one ended in"
+    );
     let traj = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
     assert!(traj.lines().count() > 200, "3 × 0.73 s at 10 ms");
     std::fs::remove_dir_all(dir).ok();

@@ -29,8 +29,8 @@ def main() -> int:
     params = stepwise.CompassGait().params  # the default scenario's model: Drake's, 3°
     slope, l = params["slope"], params["l"]
     # World coordinates: the stance toe at ramp distance s, the hip l up the stance leg.
-    toe_x, toe_y = tr["stance_toe"] * np.cos(slope), -tr["stance_toe"] * np.sin(slope)
-    hip_x, hip_y = toe_x + l * np.sin(tr["theta_st"]), toe_y + l * np.cos(tr["theta_st"])
+    toe_x, toe_y = tr["foothold_m"] * np.cos(slope), -tr["foothold_m"] * np.sin(slope)
+    hip_x, hip_y = toe_x + l * np.sin(tr["theta_st_rad"]), toe_y + l * np.cos(tr["theta_st_rad"])
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6))
     ax1.plot(hip_x, hip_y - toe_y, label="hip height above the stance toe [m]")
     ax1.set_xlabel("hip x [m]")

@@ -9,7 +9,7 @@ use stepwise::gait::{PassiveGait, Walker};
 use stepwise::integrate::Settings;
 use stepwise::linearize::{Linearizer, relative_disagreement};
 use stepwise::models::compass_gait::{CONTROL_NAMES, ControlBounds, Controls, Params, Section};
-use stepwise::output::{csv_bytes, write_atomic};
+use stepwise::output::{csv_bytes, json_bytes, write_atomic};
 use stepwise::paper::{Timings, time_linearisers};
 use stepwise::return_map::{Jacobians, StepOutcome};
 use stepwise::simulate::simulate;
@@ -91,10 +91,8 @@ fn parse_list(flag: &str, text: &str, n: usize) -> Result<Vec<f64>, String> {
 }
 
 fn print_json(value: &Value) -> Result<(), String> {
-    println!(
-        "{}",
-        serde_json::to_string_pretty(value).map_err(|e| e.to_string())?
-    );
+    let bytes = json_bytes(value).map_err(|e| e.to_string())?;
+    println!("{}", String::from_utf8_lossy(&bytes));
     Ok(())
 }
 
@@ -252,22 +250,29 @@ pub fn simulate_cmd(args: SimulateArgs) -> Result<(), String> {
         let path = args.out.join(name);
         write_atomic(&path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
+    // One row per step, numbered as `walk` numbers them: the state just
+    // before the touchdown that begins the step, and that step's foothold.
     println!(
         "{:>4} {:>10} {:>9} {:>12} {:>12} {:>12} {:>9} {:>9}  outcome",
-        "step", "t_end", "period", "θst", "θ̇st", "θ̇sw", "length", "foothold"
+        "step", "t_start", "duration", "θst", "θ̇st", "θ̇sw", "length", "foothold"
     );
     for r in &sim.steps {
         println!(
-            "{:>4} {:>10.5} {:>9.5} {:>12.8} {:>12.8} {:>12.8} {:>9.5} {:>9.5}  {}",
+            "{:>4} {:>10.5} {:>9} {:>12.8} {:>12.8} {:>12.8} {:>9.5} {:>9.5}  {}",
             r.step,
-            z(r.t_end, 5),
-            z(r.period, 5),
+            z(r.t_start, 5),
+            r.duration
+                .map_or("—".to_string(), |d| format!("{:.5}", z(d, 5))),
             z(r.theta_st, 8),
             z(r.dtheta_st, 8),
             z(r.dtheta_sw, 8),
             z(r.step_length, 5),
             z(r.foothold, 5),
-            r.outcome
+            if r.outcome.is_empty() {
+                "(where the last step ended)"
+            } else {
+                &r.outcome
+            }
         );
     }
     println!(

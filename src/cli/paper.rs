@@ -5,7 +5,7 @@
 use clap::Args;
 use std::path::{Path, PathBuf};
 use stepwise::gait::Walker;
-use stepwise::output::{csv_bytes, write_atomic};
+use stepwise::output::{csv_bytes, json_bytes, write_atomic};
 use stepwise::paper::{PlanExperiment, plan_experiment, table_i};
 use stepwise::plot::{Draw, ImageFormat, render};
 use stepwise::scenario::Scenario;
@@ -45,9 +45,7 @@ pub fn run(args: PaperArgs) -> Result<(), String> {
     write(
         dir,
         "table_i.json",
-        serde_json::to_string_pretty(&table)
-            .map_err(|e| e.to_string())?
-            .as_bytes(),
+        &json_bytes(&table).map_err(|e| e.to_string())?,
     )?;
     md.push_str("## Table I — linearisers of the return map (one step of the compass gait)\n\n");
     md.push_str(&table.markdown());

@@ -57,14 +57,18 @@ pub fn run(args: PlanArgs) -> Result<(), String> {
         "{:>4} {:>10} {:>10} {:>10} {:>10}",
         "step", "nominal", "optimised", "c(nom)", "c(opt)"
     );
-    for s in ex.steps.iter().skip(1) {
+    // The foothold of each step (its stance toe), as in `walk`'s files.
+    for s in &ex.steps {
+        let (Some(nominal), Some(optimised)) = (s.nominal_foothold, s.foothold) else {
+            continue;
+        };
         println!(
             "{:>4} {:>10.4} {:>10.4} {:>10.4} {:>10.4}",
             s.step,
-            z(s.nominal_foothold, 4),
-            z(s.foothold, 4),
-            z(sc.ground.cost(s.nominal_foothold), 4),
-            z(sc.ground.cost(s.foothold), 4)
+            z(nominal, 4),
+            z(optimised, 4),
+            z(sc.ground.cost(nominal), 4),
+            z(sc.ground.cost(optimised), 4)
         );
     }
     println!(

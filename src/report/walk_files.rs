@@ -8,10 +8,15 @@
 //! one scenario (one per controller). [`plan_files`]: `footholds.csv`,
 //! `iterations.csv`, `steps.csv`, `plan.json` of one open-loop plan.
 //! Units are those of the log ([`crate::mpc`]): angles [rad], rates
-//! [rad/s], positions along the ramp [m], times [s], impulses [N·s].
+//! [rad/s], positions along the ramp [m], times [s], impulses [N·s]; each
+//! column with a unit names it as a suffix (`theta_st_rad`, `foothold_m`,
+//! `i1_N_s`, `kp1_N_m_per_rad`; `docs/report.md`). Step `n` begins at
+//! touchdown `n`; `foothold_m` of step `n` is its stance toe, `p_m` the
+//! section state's toe just before that touchdown (the foothold of step
+//! `n − 1`).
 
 use crate::mpc::{StepLog, Walk, WalkSummary};
-use crate::output::csv_bytes;
+use crate::output::{csv_bytes, json_bytes};
 use crate::paper::PlanExperiment;
 use crate::report::{
     self, Disturbance, Foothold, Frame, ModelInfo, Plan, ReportData, ReportError, RunData, Series,
@@ -47,32 +52,38 @@ pub const WALK_FILES: [&str; 7] = [
     "report.html",
 ];
 
+/// One row of `steps.csv`: step `n` begins at touchdown `n` (`t_start`);
+/// `x` is the section state just before that touchdown, so `p_m` is the
+/// trailing toe (the foothold of step `n − 1`) and `foothold_m` the stance
+/// toe of step `n` (`p_m` + the step length).
 #[derive(Serialize)]
+#[allow(non_snake_case)] // column names carry SI unit symbols (N, J)
 struct StepRow<'a> {
     controller: &'a str,
     step: usize,
-    t_start: f64,
-    duration: f64,
-    theta_st: f64,
-    dtheta_st: f64,
-    dtheta_sw: f64,
-    p: f64,
-    meas_theta_st: f64,
-    meas_dtheta_st: f64,
-    meas_dtheta_sw: f64,
-    meas_p: f64,
-    i1: f64,
-    i2: f64,
-    kp1: f64,
-    kp2: f64,
-    kd1: f64,
-    kd2: f64,
-    foothold: f64,
+    t_start_s: f64,
+    duration_s: f64,
+    theta_st_rad: f64,
+    dtheta_st_rad_per_s: f64,
+    dtheta_sw_rad_per_s: f64,
+    p_m: f64,
+    meas_theta_st_rad: f64,
+    meas_dtheta_st_rad_per_s: f64,
+    meas_dtheta_sw_rad_per_s: f64,
+    meas_p_m: f64,
+    i1_N_s: f64,
+    i2_N_s: f64,
+    kp1_N_m_per_rad: f64,
+    kp2_N_m_per_rad: f64,
+    kd1_N_m_s_per_rad: f64,
+    kd2_N_m_s_per_rad: f64,
+    foothold_m: f64,
     foothold_cost: f64,
-    energy: f64,
-    energy_deviation: f64,
+    energy_J: f64,
+    energy_deviation_J: f64,
+    /// max of `|x − x_ref|` over `θst, θ̇st, θ̇sw`: rad and rad/s mixed.
     deviation: f64,
-    torque_sq: f64,
+    torque_sq_N2_m2_s: f64,
     outcome: &'a str,
     status: String,
     iterations: Option<usize>,
@@ -80,32 +91,33 @@ struct StepRow<'a> {
     cold_restart: Option<bool>,
     /// In-step reaction to a push: when the new gains act [s after the
     /// impact] and the gains applied from then on (empty without one).
-    reaction_time: Option<f64>,
-    reaction_kp1: Option<f64>,
-    reaction_kp2: Option<f64>,
-    reaction_kd1: Option<f64>,
-    reaction_kd2: Option<f64>,
+    reaction_time_s: Option<f64>,
+    reaction_kp1_N_m_per_rad: Option<f64>,
+    reaction_kp2_N_m_per_rad: Option<f64>,
+    reaction_kd1_N_m_s_per_rad: Option<f64>,
+    reaction_kd2_N_m_s_per_rad: Option<f64>,
 }
 
+/// One row of `trajectory.csv`; `foothold_m` is the stance toe of `step`.
 #[derive(Serialize)]
 struct TrajRow<'a> {
     controller: &'a str,
-    t: f64,
+    t_s: f64,
     step: usize,
-    stance_toe: f64,
-    theta_st: f64,
-    theta_sw: f64,
-    dtheta_st: f64,
-    dtheta_sw: f64,
+    foothold_m: f64,
+    theta_st_rad: f64,
+    theta_sw_rad: f64,
+    dtheta_st_rad_per_s: f64,
+    dtheta_sw_rad_per_s: f64,
 }
 
 #[derive(Serialize)]
 struct PlanRow<'a> {
     controller: &'a str,
     step: usize,
-    /// Predicted stance toe of step `step + k`.
+    /// Predicted stance toe (foothold) of step `step + k`.
     k: usize,
-    foothold: f64,
+    foothold_m: f64,
 }
 
 #[derive(Serialize)]
@@ -138,38 +150,38 @@ fn step_rows<'a>(w: &'a Walk) -> impl Iterator<Item = StepRow<'a>> {
     w.steps.iter().map(move |s| StepRow {
         controller: &w.controller,
         step: s.step,
-        t_start: s.t_start,
-        duration: s.duration,
-        theta_st: s.x[0],
-        dtheta_st: s.x[1],
-        dtheta_sw: s.x[2],
-        p: s.x[3],
-        meas_theta_st: s.x_measured[0],
-        meas_dtheta_st: s.x_measured[1],
-        meas_dtheta_sw: s.x_measured[2],
-        meas_p: s.x_measured[3],
-        i1: s.u[0],
-        i2: s.u[1],
-        kp1: s.u[2],
-        kp2: s.u[3],
-        kd1: s.u[4],
-        kd2: s.u[5],
-        foothold: s.foothold,
+        t_start_s: s.t_start,
+        duration_s: s.duration,
+        theta_st_rad: s.x[0],
+        dtheta_st_rad_per_s: s.x[1],
+        dtheta_sw_rad_per_s: s.x[2],
+        p_m: s.x[3],
+        meas_theta_st_rad: s.x_measured[0],
+        meas_dtheta_st_rad_per_s: s.x_measured[1],
+        meas_dtheta_sw_rad_per_s: s.x_measured[2],
+        meas_p_m: s.x_measured[3],
+        i1_N_s: s.u[0],
+        i2_N_s: s.u[1],
+        kp1_N_m_per_rad: s.u[2],
+        kp2_N_m_per_rad: s.u[3],
+        kd1_N_m_s_per_rad: s.u[4],
+        kd2_N_m_s_per_rad: s.u[5],
+        foothold_m: s.foothold,
         foothold_cost: s.foothold_cost,
-        energy: s.energy,
-        energy_deviation: s.energy_deviation,
+        energy_J: s.energy,
+        energy_deviation_J: s.energy_deviation,
         deviation: s.deviation,
-        torque_sq: s.torque_sq,
+        torque_sq_N2_m2_s: s.torque_sq,
         outcome: &s.outcome,
         status: status_name(s),
         iterations: s.replan.as_ref().map(|r| r.iterations),
         plan_cost: s.replan.as_ref().map(|r| r.cost),
         cold_restart: s.replan.as_ref().map(|r| r.cold_restart),
-        reaction_time: s.reaction.as_ref().map(|r| r.time),
-        reaction_kp1: s.reaction.as_ref().map(|r| r.u[2]),
-        reaction_kp2: s.reaction.as_ref().map(|r| r.u[3]),
-        reaction_kd1: s.reaction.as_ref().map(|r| r.u[4]),
-        reaction_kd2: s.reaction.as_ref().map(|r| r.u[5]),
+        reaction_time_s: s.reaction.as_ref().map(|r| r.time),
+        reaction_kp1_N_m_per_rad: s.reaction.as_ref().map(|r| r.u[2]),
+        reaction_kp2_N_m_per_rad: s.reaction.as_ref().map(|r| r.u[3]),
+        reaction_kd1_N_m_s_per_rad: s.reaction.as_ref().map(|r| r.u[4]),
+        reaction_kd2_N_m_s_per_rad: s.reaction.as_ref().map(|r| r.u[5]),
     })
 }
 
@@ -302,22 +314,22 @@ pub fn walk_files(sc: &Scenario, walks: &[Walk]) -> Result<(Vec<WalkSummary>, Fi
     let traj_csv = csv_bytes(walks.iter().flat_map(|w| {
         w.samples.iter().map(move |s| TrajRow {
             controller: &w.controller,
-            t: s.t,
+            t_s: s.t,
             step: s.step,
-            stance_toe: s.stance_toe,
-            theta_st: s.q[0],
-            theta_sw: s.q[1],
-            dtheta_st: s.q[2],
-            dtheta_sw: s.q[3],
+            foothold_m: s.stance_toe,
+            theta_st_rad: s.q[0],
+            theta_sw_rad: s.q[1],
+            dtheta_st_rad_per_s: s.q[2],
+            dtheta_sw_rad_per_s: s.q[3],
         })
     }))?;
     let plans_csv = csv_bytes(walks.iter().flat_map(|w| {
         w.plans.iter().flat_map(move |(n, f)| {
-            f.iter().enumerate().map(move |(k, &foothold)| PlanRow {
+            f.iter().enumerate().map(move |(k, &foothold_m)| PlanRow {
                 controller: &w.controller,
                 step: *n,
                 k,
-                foothold,
+                foothold_m,
             })
         })
     }))?;
@@ -351,7 +363,7 @@ pub fn walk_files(sc: &Scenario, walks: &[Walk]) -> Result<(Vec<WalkSummary>, Fi
             })
         })
     }))?;
-    let summary_json = serde_json::to_vec_pretty(&serde_json::json!({
+    let summary_json = json_bytes(&serde_json::json!({
         "scenario": sc.spec.name,
         "file": sc.file,
         "seed": sc.spec.seed,
@@ -406,7 +418,7 @@ pub fn walk_files(sc: &Scenario, walks: &[Walk]) -> Result<(Vec<WalkSummary>, Fi
 /// reproducible).
 pub fn plan_files(sc: &Scenario, ex: &PlanExperiment) -> Result<Files, FilesError> {
     let plan = &ex.plan;
-    let json = serde_json::to_vec_pretty(&serde_json::json!({
+    let json = json_bytes(&serde_json::json!({
         "scenario": sc.spec.name,
         "file": sc.file,
         "horizon": sc.setup.settings.horizon,

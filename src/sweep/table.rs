@@ -56,8 +56,9 @@ pub struct Outputs {
     pub html: String,
 }
 
+/// Shortest round-trip form, zero without a sign.
 fn num(v: f64) -> String {
-    format!("{v:?}")
+    format!("{:?}", crate::numbers::unsigned_zero(v))
 }
 
 fn opt<T: ToString>(v: &Option<T>) -> String {
@@ -77,8 +78,8 @@ fn csv(m: &Manifest, rows: &[EpisodeResult]) -> Result<Vec<u8>, String> {
             "steps_walked",
             "foothold_cost_sum",
             "foothold_cost_worst",
-            "impulse_sum",
-            "torque_sq_sum",
+            "impulse_sum_N_s",
+            "torque_sq_sum_N2_m2_s",
             "effort_cost",
             "replans_not_converged",
             "reactions",
@@ -86,7 +87,7 @@ fn csv(m: &Manifest, rows: &[EpisodeResult]) -> Result<Vec<u8>, String> {
         .map(String::from),
     );
     if m.push_limit {
-        header.extend(["direction", "push_limit", "reached_max", "walks"].map(String::from));
+        header.extend(["direction", "push_limit_N_s", "reached_max", "walks"].map(String::from));
     }
     header.push("message".into());
     w.write_record(&header).map_err(|e| e.to_string())?;

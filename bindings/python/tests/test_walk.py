@@ -26,11 +26,11 @@ def test_walk_exposes_the_summary_and_the_step_columns(short):
     steps = res.steps
     n = len(steps["step"])
     assert n == run["steps_walked"] and n > 0
-    assert steps["step"].dtype == np.int64 and steps["theta_st"].dtype == np.float64
+    assert steps["step"].dtype == np.int64 and steps["theta_st_rad"].dtype == np.float64
     assert list(steps["controller"]) == ["unified"] * n
     assert all(v.shape == (n,) for v in steps.values())
     traj = res.trajectory
-    assert np.all(np.diff(traj["t"]) >= 0) and traj["theta_st"].dtype == np.float64
+    assert np.all(np.diff(traj["t_s"]) >= 0) and traj["theta_st_rad"].dtype == np.float64
     assert set(res.files) == {"steps.csv", "trajectory.csv", "plans.csv", "iterations.csv",
                               "timings.csv", "summary.json", "report.html"}
 
