@@ -198,10 +198,10 @@ fn the_analytic_jacobian_predicts_a_nearby_step() {
 }
 
 /// The case the property test found (a touchdown 3 mm from legs-together)
-/// is where the map stops being differentiable: the one-sided slopes seen by
-/// central differences are far from either one-pass derivative.
+/// is where the map stops being differentiable. It is the mid-stance scuff,
+/// a fall (`tests/physics.rs`), so no lineariser offers a Jacobian there.
 #[test]
-fn a_touchdown_with_the_legs_together_is_not_differentiable() {
+fn a_touchdown_with_the_legs_together_is_a_fall_without_a_jacobian() {
     let w = default_walker();
     let x = w.gait().section
         + Section::new(
@@ -218,9 +218,8 @@ fn a_touchdown_with_the_legs_together_is_not_differentiable() {
         -1.6674424300795903,
         1.7922071550009588,
     ]);
-    let (outcome, analytic) = w.linearize(Linearizer::Analytic, &x, &u).unwrap();
-    let q_minus = outcome.impact().unwrap().q_minus;
-    assert!((q_minus[0] - q_minus[1]).abs() < 0.01, "legs together");
-    let central = jacobians(&w, Linearizer::CentralDifference, &x, &u).unwrap();
-    assert!(relative_disagreement(&analytic.unwrap(), &central) > 0.1);
+    for method in [Linearizer::Analytic, Linearizer::Dual] {
+        let (outcome, jac) = w.linearize(method, &x, &u).unwrap();
+        assert!(outcome.impact().is_none() && jac.is_none(), "{method:?}");
+    }
 }

@@ -224,6 +224,81 @@ fn mid_stance_foot_scuff_is_ignored() {
     );
 }
 
+/// The swing toe grazes the ramp as the legs pass each other (the corner of
+/// Drake's witness, `θst ≈ θsw ≈ γ`). The property test of the linearisers
+/// found this state: its toe meets the ramp 3 mm ahead of the stance toe.
+/// That is the mid-stance scuff, not a step: within 3e-5 rad of it the
+/// walker either strikes with its legs not yet passed or clears the ramp
+/// and takes a full step.
+#[test]
+fn the_swing_toe_grazing_the_ramp_as_the_legs_pass_is_a_strike_at_mid_stance() {
+    let w = walker(Params::default().slope, Settings::accurate());
+    let model = w.model();
+    let slope = model.params().slope;
+    let x = w.gait().section
+        + Section::new(
+            -0.015680686550190878,
+            0.09087739178235285,
+            -0.155568007465778,
+            0.0,
+        );
+    let u = Controls::from([
+        0.21955360047977604,
+        0.05770263946007441,
+        6.545700631457062,
+        -5.783923109938279,
+        -1.6674424300795903,
+        1.7922071550009588,
+    ]);
+    let StepOutcome::Fell { reason, time, q } = w.return_map().step(&x, &u) else {
+        panic!("a legs-together touchdown must not be a step")
+    };
+    assert_eq!(reason, FallReason::StrikeAtMidStance);
+    assert!((time - 0.30).abs() < 0.01, "at mid-stance, t = {time}");
+    let hip_angle = q[0] - q[1];
+    assert!(
+        (0.0..CompassGait::MIN_STRIKE_HIP_ANGLE).contains(&hip_angle),
+        "legs together: θst − θsw = {hip_angle}"
+    );
+    assert!(
+        (q[0] - slope).abs() < 0.01 && (q[1] - slope).abs() < 0.01,
+        "both legs at the ramp normal"
+    );
+    assert!(model.step_length(&q) < 0.005, "{} m", model.step_length(&q));
+    // Its neighbours: a little less stance angle strikes before the legs
+    // pass, a little more clears the ramp and steps a full stride.
+    let nudged = |d: f64| {
+        w.return_map()
+            .step(&(x + Section::new(d, 0.0, 0.0, 0.0)), &u)
+    };
+    assert!(matches!(
+        nudged(-3e-5),
+        StepOutcome::Fell {
+            reason: FallReason::StrikeAtMidStance,
+            ..
+        }
+    ));
+    let StepOutcome::Impact(full) = nudged(3e-5) else {
+        panic!("the toe clears the ramp and the step goes on")
+    };
+    assert!(model.step_length(&full.q_minus) > 0.5);
+}
+
+#[test]
+fn a_regular_strike_is_a_step_however_the_gains_shape_it() {
+    // The floor on the inter-leg angle is far below a real strike: the
+    // passive gait's legs are 0.54 rad apart at touchdown.
+    let w = walker(Params::default().slope, Settings::accurate());
+    let g = w.gait();
+    assert!(g.x_minus[0] - g.x_minus[1] > 50.0 * CompassGait::MIN_STRIKE_HIP_ANGLE);
+    assert!(
+        w.return_map()
+            .step(&g.section, &Controls::zeros())
+            .impact()
+            .is_some()
+    );
+}
+
 #[test]
 fn a_backward_step_is_never_a_strike() {
     // The swing leg is thrown backwards: its toe meets the ramp behind the

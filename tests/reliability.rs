@@ -335,7 +335,10 @@ fn the_legs_together_fixed_point_of_a_level_ramp_is_not_a_gait() {
     let msg = PassiveGait::find(&level, &Settings::accurate())
         .unwrap_err()
         .to_string();
-    assert!(msg.contains("degenerate legs-together"), "{msg}");
+    // The legs-together point is a strike at mid-stance in the return map
+    // (`CompassGait::MIN_STRIKE_HIP_ANGLE`), so Newton finds no fixed point;
+    // were it to land there, the gait's own floor would refuse it.
+    assert!(msg.contains("none found at slope 0 rad"), "{msg}");
     // A gentle but real downhill slope still has its gait (a 14 cm step).
     let gentle = Params {
         slope: 0.001,

@@ -300,6 +300,15 @@ pub struct CompassGait {
 }
 
 impl CompassGait {
+    /// Smallest inter-leg angle `θst − θsw` of a touchdown that is a heel
+    /// strike [rad] (a 1 cm step on a 1 m leg). With equal legs and point
+    /// feet the swing toe is level with the ramp when the legs pass each
+    /// other at `θ = γ` (the corner of Drake's witness); a strike closer
+    /// than this is that scuff at mid-stance, not a step: a state 3e-5 rad
+    /// away either falls there or takes a full 0.53 m step instead
+    /// (`tests/physics.rs`).
+    pub const MIN_STRIKE_HIP_ANGLE: f64 = 0.01;
+
     /// A walker with a zero PD reference. Use the passive gait (`gait::PassiveGait`)
     /// to find its passive gait and [`CompassGait::with_reference`] to track it.
     pub fn new(params: Params, bounds: ControlBounds) -> Result<Self, Error> {
@@ -755,7 +764,8 @@ impl HybridModel<4, 4, 6> for CompassGait {
     }
 
     fn check_touchdown(&self, q_minus: &State) -> Option<FallReason> {
-        (!self.strike_branch(q_minus)).then_some(FallReason::StrikeAtMidStance)
+        let legs_together = q_minus[0] - q_minus[1] < Self::MIN_STRIKE_HIP_ANGLE;
+        (!self.strike_branch(q_minus) || legs_together).then_some(FallReason::StrikeAtMidStance)
     }
 
     fn reset<T: Real>(&self, q_minus: &SVector<T, 4>, u: &SVector<T, 6>) -> SVector<T, 4> {
