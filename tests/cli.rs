@@ -98,3 +98,22 @@ fn bad_input_gives_one_line_naming_the_field_and_a_non_zero_exit() {
         assert!(stderr.contains(needle), "{args:?}: {stderr}");
     }
 }
+
+#[test]
+fn a_reader_that_stops_early_gets_one_line_and_exit_1_not_a_panic() {
+    use std::process::{Command, Stdio};
+    // `stepwise linearize --method all | head -0`: the pipe is closed before
+    // the first line is printed.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_stepwise"))
+        .args(["linearize", "--method", "all"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("standard output was closed"), "{stderr}");
+}

@@ -233,3 +233,32 @@ fn push_limit_bisection_brackets_the_passive_walkers_limit_within_its_tolerance(
         );
     }
 }
+
+/// The CLI keeps every finished episode as JSON and makes `sweep.csv` from
+/// those files; the numbers must survive that to the last bit (they did not
+/// before serde_json's exact float parsing: `3.2676014002295907e-13` came
+/// back as `…591e-13`).
+#[test]
+fn the_csv_holds_each_episodes_numbers_to_the_last_bit() {
+    let seen: f64 = serde_json::from_str("3.2676014002295907e-13").unwrap();
+    assert_eq!(seen, 3.2676014002295907e-13);
+    let tmp = tempfile::tempdir().unwrap();
+    let spec = write_spec(tmp.path(), SPEC);
+    let out = tmp.path().join("cli");
+    run_ok(&[
+        "sweep",
+        &spec,
+        "--out",
+        &out.display().to_string(),
+        "--quiet",
+    ]);
+    let plan = SweepPlan::load(Path::new(&spec)).unwrap();
+    let rows: Vec<_> = (0..plan.episodes.len())
+        .map(|i| run_episode(&plan, i))
+        .collect();
+    let direct = stepwise::sweep::outputs(&stepwise::sweep::Manifest::of(&plan), &rows).unwrap();
+    assert_eq!(
+        String::from_utf8(direct.csv).unwrap(),
+        String::from_utf8(csv(&out)).unwrap()
+    );
+}

@@ -18,6 +18,7 @@ u = [ι1, ι2, kp1, kp2, kd1, kd2] (6,): toe impulses [N·s] and hip PD gains
     >>> A, B = w.linearize(g.section, np.zeros(6), method="analytic")
     >>> res = stepwise.walk(stepwise.Scenario.default())
     >>> res.summary["runs"][0]["steps_walked"]
+    >>> rows = stepwise.sweep("sweeps/push_limit.toml").rows   # stepwise sweep's CSV rows
 
 Bad input raises StepwiseError (a ValueError) with the command line's
 message; a fall of the walker is an outcome, never an exception.
@@ -30,8 +31,11 @@ from ._native import (
     Scenario,
     StepResult,
     StepwiseError,
+    Sweep,
+    SweepResult,
     WalkResult,
     plan,
+    sweep,
     walk,
 )
 
@@ -42,7 +46,10 @@ __all__ = [
     "Scenario",
     "StepResult",
     "StepwiseError",
+    "Sweep",
+    "SweepResult",
     "WalkResult",
     "plan",
+    "sweep",
     "walk",
 ]

@@ -45,7 +45,28 @@ enum Command {
     Sweep(sweep::SweepArgs),
 }
 
+/// A reader that closes our standard output early (`stepwise … | head`)
+/// makes `println!` panic; end with one line and exit 1 instead of a
+/// backtrace (what was asked for may not have been written in full).
+fn exit_quietly_on_a_closed_stdout() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let message = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if message.starts_with("failed printing to stdout") && message.contains("Broken pipe") {
+            eprintln!("error: standard output was closed before stepwise finished writing to it");
+            std::process::exit(1);
+        }
+        default(info);
+    }));
+}
+
 pub fn run() -> ExitCode {
+    exit_quietly_on_a_closed_stdout();
     let cli = Cli::parse();
     let result: Result<(), String> = match cli.command {
         Command::FixedPoint(args) => gait::fixed_point(args),

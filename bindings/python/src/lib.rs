@@ -8,10 +8,11 @@
 //! `u = [ι1, ι2, kp1, kp2, kd1, kd2]` (6,) [N·s, N·s, N·m/rad, N·m/rad,
 //! N·m·s/rad, N·m·s/rad]. Settings cross as TOML text (or a dict turned
 //! into TOML) through the library's own serde path. Long calls (building a
-//! walker or a scenario, `walk`, `plan`) release the GIL.
+//! walker or a scenario, `walk`, `plan`, `sweep`) release the GIL.
 
 mod errors;
 mod scenario;
+mod sweep;
 mod walker;
 
 use pyo3::prelude::*;
@@ -27,6 +28,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<scenario::PlanResult>()?;
     m.add_function(wrap_pyfunction!(scenario::walk, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::plan, m)?)?;
+    m.add_class::<sweep::Sweep>()?;
+    m.add_class::<sweep::SweepResult>()?;
+    m.add_function(wrap_pyfunction!(sweep::sweep, m)?)?;
     m.add_function(wrap_pyfunction!(walker::time_rust_step, m)?)?;
     Ok(())
 }

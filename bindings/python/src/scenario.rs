@@ -126,7 +126,7 @@ impl Scenario {
 
 /// A CSV file as a dict of columns: integers as int64, other numbers as
 /// float64 with empty cells NaN, anything else as a numpy str array.
-fn table<'py>(py: Python<'py>, bytes: &[u8]) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn table<'py>(py: Python<'py>, bytes: &[u8]) -> PyResult<Bound<'py, PyDict>> {
     let mut reader = csv::Reader::from_reader(bytes);
     let header: Vec<String> = reader
         .headers()
@@ -173,18 +173,20 @@ fn table<'py>(py: Python<'py>, bytes: &[u8]) -> PyResult<Bound<'py, PyDict>> {
     Ok(d)
 }
 
-fn file<'a>(files: &'a Files, name: &str) -> &'a [u8] {
+/// The bytes of file `name` in `files` (empty when absent).
+pub(crate) fn file<'a, N: AsRef<str>>(files: &'a [(N, Vec<u8>)], name: &str) -> &'a [u8] {
     files
         .iter()
-        .find(|(n, _)| *n == name)
+        .find(|(n, _)| n.as_ref() == name)
         .map(|(_, b)| b.as_slice())
         .unwrap_or_default()
 }
 
-fn write_files(files: &Files, dir: &Path) -> PyResult<()> {
+/// Write `files` into `dir` (created if missing), each atomically.
+pub(crate) fn write_files<N: AsRef<str>>(files: &[(N, Vec<u8>)], dir: &Path) -> PyResult<()> {
     std::fs::create_dir_all(dir).map_err(|e| os_error(dir, e))?;
     for (name, bytes) in files {
-        let path = dir.join(name);
+        let path = dir.join(name.as_ref());
         write_atomic(&path, bytes).map_err(|e| os_error(&path, e))?;
     }
     Ok(())
@@ -239,10 +241,14 @@ impl WalkResult {
     }
 }
 
-fn files_dict<'py>(py: Python<'py>, files: &Files) -> PyResult<Bound<'py, PyDict>> {
+/// `files` as a dict name → bytes.
+pub(crate) fn files_dict<'py, N: AsRef<str>>(
+    py: Python<'py>,
+    files: &[(N, Vec<u8>)],
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (name, bytes) in files {
-        d.set_item(name, PyBytes::new(py, bytes))?;
+        d.set_item(name.as_ref(), PyBytes::new(py, bytes))?;
     }
     Ok(d)
 }
