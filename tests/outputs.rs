@@ -11,7 +11,7 @@ use std::path::Path;
 
 /// Columns without a unit: counts, labels, costs (dimensionless), and the
 /// deviation, a maximum over rad and rad/s alike.
-const UNITLESS: [&str; 19] = [
+const UNITLESS: [&str; 31] = [
     "controller",
     "step",
     "k",
@@ -31,6 +31,18 @@ const UNITLESS: [&str; 19] = [
     "deviation_scaled",
     "episode",
     "message",
+    "scenario",
+    "case",
+    "fell_step",
+    "steps_walked",
+    "foothold_cost_sum",
+    "foothold_cost_worst",
+    "effort_cost",
+    "replans_not_converged",
+    "reactions",
+    "direction",
+    "reached_max",
+    "walks",
 ];
 
 const UNITS: [&str; 9] = [
@@ -82,12 +94,28 @@ fn outputs(dir: &Path) {
     run(&["simulate", "--steps", "4", "--out", &d("simulate")]);
 }
 
+/// A two-point sweep of two controllers, into `dir/sweep`.
+fn sweep(dir: &Path) {
+    let spec = dir.join("spec.toml");
+    std::fs::write(
+        &spec,
+        "controllers = [\"passive\", \"footholds-first-lqr\"]\n[set]\n\"walk.steps\" = 3\n\
+         [[cases]]\nname = \"leg\"\n[[cases.vary]]\n\"plant.l\" = [0.98, 1.02]\n",
+    )
+    .unwrap();
+    let out = dir.join("sweep").display().to_string();
+    run(&["sweep", spec.to_str().unwrap(), "--out", &out, "--quiet"]);
+}
+
 #[test]
 fn every_column_with_a_unit_names_it_and_no_cell_is_a_negative_zero() {
     let tmp = tempfile::tempdir().unwrap();
     outputs(tmp.path());
+    sweep(tmp.path());
+    let paper = tmp.path().join("paper").display().to_string();
+    run(&["paper", "--repeat", "3", "--out", &paper]);
     let mut files = 0;
-    for sub in ["walk", "plan", "simulate"] {
+    for sub in ["walk", "plan", "simulate", "sweep", "paper"] {
         for entry in std::fs::read_dir(tmp.path().join(sub)).unwrap() {
             let path = entry.unwrap().path();
             if path.extension().is_none_or(|e| e != "csv") {
@@ -96,7 +124,8 @@ fn every_column_with_a_unit_names_it_and_no_cell_is_a_negative_zero() {
             files += 1;
             let (header, rows) = read(&path);
             for col in &header {
-                let unit = UNITS.iter().any(|u| col.ends_with(u));
+                // A sweep's varied keys keep their scenario names.
+                let unit = UNITS.iter().any(|u| col.ends_with(u)) || col.contains('.');
                 assert!(
                     unit || UNITLESS.contains(&col.as_str()),
                     "{}: column {col} names no unit",
@@ -114,7 +143,7 @@ fn every_column_with_a_unit_names_it_and_no_cell_is_a_negative_zero() {
             }
         }
     }
-    assert_eq!(files, 5 + 3 + 2);
+    assert_eq!(files, 5 + 3 + 2 + 2 + 3);
 }
 
 #[test]
