@@ -161,7 +161,10 @@ proptest! {
         // A touchdown with the legs nearly together is where Drake's witness
         // switches branch (legs crossing ↔ toe on the ramp): the map is not
         // differentiable there, and the linearisers differentiate different
-        // branches (found: legs 3 mm apart after 0.30 s, gains near ±6).
+        // branches (found: legs 3 mm apart after 0.30 s, gains near ±6; that
+        // one is now a fall, below `CompassGait::MIN_STRIKE_HIP_ANGLE`). The
+        // margin kept here is wider than that floor: a strike a few cm from
+        // the corner is still within a small perturbation of it.
         let q_minus = outcome.impact().unwrap().q_minus;
         prop_assume!((q_minus[0] - q_minus[1]).abs() > 0.05);
         let dual = jacobians(&w, Linearizer::Dual, &x, &u).unwrap();
