@@ -163,8 +163,8 @@ proptest! {
         // differentiable there, and the linearisers differentiate different
         // branches (found: legs 3 mm apart after 0.30 s, gains near ±6; that
         // one is now a fall, below `CompassGait::MIN_STRIKE_HIP_ANGLE`). The
-        // margin kept here is wider than that floor: a strike a few cm from
-        // the corner is still within a small perturbation of it.
+        // margin kept here (0.05 rad) is wider than that floor; whether the
+        // linearisers agree on strikes between the two was not measured.
         let q_minus = outcome.impact().unwrap().q_minus;
         prop_assume!((q_minus[0] - q_minus[1]).abs() > 0.05);
         let dual = jacobians(&w, Linearizer::Dual, &x, &u).unwrap();
