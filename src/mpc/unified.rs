@@ -343,7 +343,9 @@ impl Unified {
 
     /// The control to apply and the record of the replan; remembers the
     /// touchdown and the predictions the next replan needs.
-    fn commit(&mut self, x: &Section, a: Attempt, time_s: f64) -> Decision {
+    /// `start`: when the replan began (its recorded time includes the
+    /// safety filter).
+    fn commit(&mut self, x: &Section, a: Attempt, start: Instant) -> Decision {
         let (lower, upper) = self.dynamics.walker().model().bounds().vectors();
         let sol = self.solver.solution();
         let failed = a.failed();
@@ -367,6 +369,7 @@ impl Unified {
             }
             None => (u, None),
         };
+        let time_s = start.elapsed().as_secs_f64();
         let wants = self.plan_from == PlanFrom::Predicted || self.model_error_gain > 0.0;
         let prediction = wants.then(|| self.dynamics.step(x, &u)).flatten();
         self.prediction = prediction.filter(|_| self.model_error_gain > 0.0);
@@ -481,8 +484,7 @@ impl Controller for Unified {
         let x_plan = self.planning_start(x);
         let start = Instant::now();
         let attempt = self.replan(&x_plan, &cost)?;
-        let time_s = start.elapsed().as_secs_f64();
-        Ok(self.commit(x, attempt, time_s))
+        Ok(self.commit(x, attempt, start))
     }
 
     fn next_foothold(&self, x: &Section) -> Option<f64> {
