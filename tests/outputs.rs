@@ -11,7 +11,7 @@ use std::path::Path;
 
 /// Columns without a unit: counts, labels, costs (dimensionless), and the
 /// deviation, a maximum over rad and rad/s alike.
-const UNITLESS: [&str; 31] = [
+const UNITLESS: [&str; 35] = [
     "controller",
     "step",
     "k",
@@ -20,6 +20,10 @@ const UNITLESS: [&str; 31] = [
     "outcome",
     "status",
     "cold_restart",
+    "safety_models",
+    "safety_survived_plan",
+    "safety_survived",
+    "safety_alpha",
     "plan_cost",
     "cost",
     "terrain_cost",

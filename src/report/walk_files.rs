@@ -89,6 +89,13 @@ struct StepRow<'a> {
     iterations: Option<usize>,
     plan_cost: Option<f64>,
     cold_restart: Option<bool>,
+    /// The safety filter (`mpc::robust`): sigma models walked, how many the
+    /// plan's control and the committed one survived, and the blend toward
+    /// the passive tracker committed (0 = the plan's; empty for `u = 0`).
+    safety_models: Option<usize>,
+    safety_survived_plan: Option<usize>,
+    safety_survived: Option<usize>,
+    safety_alpha: Option<f64>,
     /// In-step reaction to a push: when the new gains act [s after the
     /// impact] and the gains applied from then on (empty without one).
     reaction_time_s: Option<f64>,
@@ -177,12 +184,20 @@ fn step_rows<'a>(w: &'a Walk) -> impl Iterator<Item = StepRow<'a>> {
         iterations: s.replan.as_ref().map(|r| r.iterations),
         plan_cost: s.replan.as_ref().map(|r| r.cost),
         cold_restart: s.replan.as_ref().map(|r| r.cold_restart),
+        safety_models: safety(s).map(|c| c.models),
+        safety_survived_plan: safety(s).map(|c| c.survived_plan),
+        safety_survived: safety(s).map(|c| c.survived),
+        safety_alpha: safety(s).and_then(|c| c.alpha),
         reaction_time_s: s.reaction.as_ref().map(|r| r.time),
         reaction_kp1_N_m_per_rad: s.reaction.as_ref().map(|r| r.u[2]),
         reaction_kp2_N_m_per_rad: s.reaction.as_ref().map(|r| r.u[3]),
         reaction_kd1_N_m_s_per_rad: s.reaction.as_ref().map(|r| r.u[4]),
         reaction_kd2_N_m_s_per_rad: s.reaction.as_ref().map(|r| r.u[5]),
     })
+}
+
+fn safety(s: &crate::mpc::StepLog) -> Option<crate::mpc::SafetyCheck> {
+    s.replan.as_ref()?.safety
 }
 
 /// The report's run for one walk.
