@@ -169,10 +169,13 @@ fn bench(c: &mut Criterion) {
 
 /// The replan with the global foothold search triggered: the default scenario's settings
 /// (3 iterations per replan) with a patch (height 3) centred on the passive foothold 4, where
-/// the slope is zero. Cold: solve from `u = 0` + the search; warm: shifted replan + the search.
+/// the slope is zero. Cold: solve from `u = 0` + the layer; warm: shifted replan + the layer,
+/// at the default budget (`[global] budget_iterations`, `guide_iterations`) and at the budget
+/// the 0.65 m band needs (13, 10).
 fn global_search(c: &mut Criterion) {
     use stepwise::cost::GaussianBump;
-    use stepwise::foothold_search::GlobalSearch;
+    use stepwise::foothold_search::{GlobalSearch, GlobalSearchSettings};
+    use stepwise::mpc::{FootholdsFirst, FootholdsFirstSettings};
     let sc = Scenario::default_scenario().unwrap();
     let s = &sc.setup.settings;
     let walker = &sc.setup.walker;
@@ -184,23 +187,36 @@ fn global_search(c: &mut Criterion) {
         width: 0.08,
     };
     let cost = WalkingCost::new(x_ref, bump, s.cost).unwrap();
+    let tracker = FootholdsFirst::new(walker, s, &FootholdsFirstSettings::default()).unwrap();
+    let track = |x: &stepwise::models::compass_gait::Section, l: f64| tracker.track(x, l);
     let x0 = sc.setup.x0;
     let guess = vec![SVector::<f64, 6>::zeros(); s.horizon];
     let mut solver = Solver::<4, 6>::new(s.horizon, s.solver).unwrap();
-    let mut global =
-        GlobalSearch::new(&dynamics, &x_ref, s.horizon, s.solver, &s.cost, &s.global).unwrap();
+    let layer = |g: &GlobalSearchSettings| {
+        GlobalSearch::new(&dynamics, &x_ref, s.horizon, s.solver, &s.cost, g).unwrap()
+    };
+    let mut global = layer(&s.global);
+    let big = layer(&GlobalSearchSettings {
+        budget_iterations: 13,
+        guide_iterations: 10,
+        ..s.global
+    });
     c.bench_function("mpc cold 10-step plan on the peak, no search", |b| {
         b.iter(|| std::hint::black_box(solver.solve(&x0, &guess, &dynamics, &cost).unwrap().cost))
     });
     c.bench_function("mpc cold 10-step plan + global search (triggered)", |b| {
-        b.iter(|| {
-            let status = solver.solve(&x0, &guess, &dynamics, &cost).unwrap().status;
-            let (outcome, _) = global
-                .improve(&x0, &mut solver, status, &dynamics, &cost)
-                .unwrap();
-            assert!(outcome.triggered);
-            std::hint::black_box(solver.solution().cost)
-        })
+        b.iter_batched_ref(
+            || global.clone(),
+            |g| {
+                let status = solver.solve(&x0, &guess, &dynamics, &cost).unwrap().status;
+                let (outcome, _) = g
+                    .improve(&x0, &mut solver, status, &dynamics, &cost, &track)
+                    .unwrap();
+                assert!(outcome.triggered);
+                std::hint::black_box(solver.solution().cost)
+            },
+            BatchSize::SmallInput,
+        )
     });
     // Warm, triggered: the shifted plan that still stands on the peak (the slope there is 0).
     let status = solver.solve(&x0, &guess, &dynamics, &cost).unwrap().status;
@@ -214,22 +230,30 @@ fn global_search(c: &mut Criterion) {
             BatchSize::SmallInput,
         )
     });
-    c.bench_function("mpc warm 10-step replan + global search (triggered)", |b| {
-        b.iter_batched_ref(
-            || (shifted.clone(), global.clone()),
-            |(sv, g)| {
-                let status = sv.solve_warm(&x1, &dynamics, &cost).unwrap().status;
-                let (outcome, _) = g.improve(&x1, sv, status, &dynamics, &cost).unwrap();
-                assert!(outcome.triggered);
-                std::hint::black_box(sv.solution().cost)
+    for (label, g0) in [("", &global), (", budget 13", &big)] {
+        c.bench_function(
+            &format!("mpc warm 10-step replan + global search (triggered{label})"),
+            |b| {
+                b.iter_batched_ref(
+                    || (shifted.clone(), g0.clone()),
+                    |(sv, g)| {
+                        let status = sv.solve_warm(&x1, &dynamics, &cost).unwrap().status;
+                        let (outcome, _) = g
+                            .improve(&x1, sv, status, &dynamics, &cost, &track)
+                            .unwrap();
+                        assert!(outcome.triggered);
+                        std::hint::black_box(sv.solution().cost)
+                    },
+                    BatchSize::SmallInput,
+                )
             },
-            BatchSize::SmallInput,
-        )
-    });
-    // Warm, not triggered: after the search moved the plan off the peak.
-    global
-        .improve(&x0, &mut solver, status, &dynamics, &cost)
+        );
+    }
+    // Warm, not triggered: after the layer moved the plan off the peak.
+    let (outcome, _) = global
+        .improve(&x0, &mut solver, status, &dynamics, &cost, &track)
         .unwrap();
+    assert!(outcome.won);
     let x1 = solver.solution().xs[1];
     let mut shifted = solver.clone();
     shifted.shift(Tail::Zero);
@@ -247,8 +271,10 @@ fn global_search(c: &mut Criterion) {
                 || (shifted.clone(), global.clone()),
                 |(sv, g)| {
                     let status = sv.solve_warm(&x1, &dynamics, &cost).unwrap().status;
-                    let (outcome, _) = g.improve(&x1, sv, status, &dynamics, &cost).unwrap();
-                    assert!(!outcome.triggered);
+                    let (outcome, _) = g
+                        .improve(&x1, sv, status, &dynamics, &cost, &track)
+                        .unwrap();
+                    assert!(!outcome.triggered, "{outcome:?}");
                     std::hint::black_box(sv.solution().cost)
                 },
                 BatchSize::SmallInput,

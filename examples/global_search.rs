@@ -1,6 +1,6 @@
 //! The global foothold search (issue 11) on its scenarios, against the
 //! gradient alone (search off) and the baselines:
-//! `cargo run --release --example global_search [-- guide_iterations [trigger_cost]]`.
+//! `cargo run --release --example global_search [-- budget_iterations [guide_iterations [trigger_cost]]]`.
 //! Prints per scenario and controller: Σ foothold cost, worst foothold cost,
 //! the outcome, replans that triggered the search / where its plan won, and
 //! the largest replan time (wall time: not deterministic).
@@ -20,8 +20,9 @@ const SCENARIOS: [&str; 7] = [
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let guide: Option<usize> = args.get(1).map(|s| s.parse()).transpose()?;
-    let trigger: Option<f64> = args.get(2).map(|s| s.parse()).transpose()?;
+    let budget: Option<usize> = args.get(1).map(|s| s.parse()).transpose()?;
+    let guide: Option<usize> = args.get(2).map(|s| s.parse()).transpose()?;
+    let trigger: Option<f64> = args.get(3).map(|s| s.parse()).transpose()?;
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     println!(
         "{:<18} {:<16} {:>8} {:>8} {:>9} {:>6} {:>9}  outcome",
@@ -42,6 +43,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for (label, kind, on) in runs {
             let mut setup = sc.setup.clone();
             setup.settings.global.enabled = on;
+            if let Some(b) = budget {
+                setup.settings.global.budget_iterations = b;
+            }
             if let Some(g) = guide {
                 setup.settings.global.guide_iterations = g;
             }

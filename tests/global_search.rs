@@ -23,32 +23,74 @@ fn unified(sc: &Scenario, steps: usize) -> Walk {
     walk(&setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap()
 }
 
+/// Bands of no slope inside, height 10, one long step wide: `band_55` at the
+/// default real-time budget, `band_65` at the budget it needs (13 iterations,
+/// 10 of them the guide's; `docs/planner.md`).
 #[test]
 fn a_band_wider_than_a_step_is_crossed_in_one_long_step_only_with_the_global_search() {
-    // Band 5.00–5.65 m, height 10: inside it the cost has no slope.
-    let (start, end) = (5.0, 5.65);
-    let with = unified(&scenario("band_65.toml", true), 13);
-    assert!(
-        matches!(with.outcome, WalkOutcome::Completed { .. }),
-        "{}",
-        with.outcome.describe()
-    );
-    let footholds: Vec<f64> = with.steps.iter().map(|s| s.foothold).collect();
-    assert!(
-        footholds.iter().all(|&f| !(start..=end).contains(&f)),
-        "{footholds:?}"
-    );
-    assert!(
-        footholds.iter().any(|&f| f > end),
-        "the walker got past the band"
-    );
-    assert!(with.steps.iter().all(|s| s.foothold_cost < 0.5));
-    // The gradient alone keeps the passive footholds and steps into the band.
-    let without = unified(&scenario("band_65.toml", false), 13);
-    assert!(
-        without.steps.iter().any(|s| s.foothold_cost > 9.0),
-        "without the global layer the band is not crossed"
-    );
+    for (name, (start, end), budget) in [
+        ("band_55.toml", (5.0, 5.55), None),
+        ("band_65.toml", (5.0, 5.65), Some((13, 10))),
+    ] {
+        let mut sc = scenario(name, true);
+        if let Some((b, g)) = budget {
+            sc.setup.settings.global.budget_iterations = b;
+            sc.setup.settings.global.guide_iterations = g;
+        }
+        let with = unified(&sc, 13);
+        assert!(
+            matches!(with.outcome, WalkOutcome::Completed { .. }),
+            "{name}: {}",
+            with.outcome.describe()
+        );
+        let footholds: Vec<f64> = with.steps.iter().map(|s| s.foothold).collect();
+        assert!(
+            footholds.iter().all(|&f| !(start..=end).contains(&f)),
+            "{name}: {footholds:?}"
+        );
+        assert!(
+            footholds.iter().any(|&f| f > end),
+            "{name}: got past the band"
+        );
+        assert!(with.steps.iter().all(|s| s.foothold_cost < 0.5), "{name}");
+        // The layer never spends more than its budget in a replan.
+        let b = sc.setup.settings.global.budget_iterations;
+        assert!(
+            with.steps
+                .iter()
+                .filter_map(|s| s.replan.as_ref())
+                .all(|r| r.global.iterations <= b),
+            "{name}: over the budget"
+        );
+        // A plan that won keeps the controller's own iteration limit.
+        let limit = sc.setup.settings.solver.max_iterations;
+        assert!(
+            with.steps
+                .iter()
+                .filter_map(|s| s.replan.as_ref())
+                .all(|r| r.iterations <= limit),
+            "{name}: the incumbent's limit changed"
+        );
+        // The gradient alone keeps the passive footholds and steps into the band.
+        let without = unified(&scenario(name, false), 13);
+        assert!(
+            without.steps.iter().any(|s| s.foothold_cost > 9.0),
+            "{name}: without the global layer the band is not crossed"
+        );
+    }
+}
+
+/// Beyond the reach (0.75 m): the layer searches when the band comes into
+/// view and after each plan of its own that won, not again on the same map
+/// with the same verdict; the walker steps into the band, as without it.
+#[test]
+fn an_unreachable_band_is_not_searched_again_on_the_same_map() {
+    let w = unified(&scenario("band_75.toml", true), 20);
+    let replans: Vec<_> = w.steps.iter().filter_map(|s| s.replan.as_ref()).collect();
+    let triggered = replans.iter().filter(|r| r.global.triggered).count();
+    let won = replans.iter().filter(|r| r.global.won).count();
+    assert!(triggered >= 1 && triggered <= 1 + won, "{triggered} {won}");
+    assert!(matches!(w.outcome, WalkOutcome::Completed { .. }));
 }
 
 /// `late_centred.toml` with its patch (height 3, revealed at step 10) moved

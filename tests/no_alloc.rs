@@ -106,9 +106,17 @@ fn a_triggered_global_search_does_not_allocate() {
         "the gradient keeps the foothold on the peak"
     );
 
+    let mpc = stepwise::mpc::MpcSettings::default();
+    let tracker = stepwise::mpc::FootholdsFirst::new(
+        &walker,
+        &mpc,
+        &stepwise::mpc::FootholdsFirstSettings::default(),
+    )
+    .unwrap();
+    let track = |x: &stepwise::models::compass_gait::Section, l: f64| tracker.track(x, l);
     let before = allocations();
     let (outcome, status) = global
-        .improve(&x0, &mut solver, status, &dynamics, &cost)
+        .improve(&x0, &mut solver, status, &dynamics, &cost, &track)
         .unwrap();
     let inside = allocations() - before;
     assert!(

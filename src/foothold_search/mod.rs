@@ -1,52 +1,67 @@
 //! The global layer of the unified planner (issue 11): footholds the
-//! gradient cannot find.
+//! gradient cannot find, within a real-time budget.
 //!
 //! The unified iLQR moves footholds by the local slope of the terrain cost.
 //! Inside a flat no-go band, on a plateau, or exactly on top of a patch that
-//! slope is zero and the plan stays where it is. This layer adds **one more
-//! start** beside the incumbent (shifted) plan:
+//! slope is zero and the plan stays where it is. This layer keeps **one
+//! candidate plan** beside the incumbent (shifted) plan:
 //!
-//! 1. **Trigger**: a planned foothold of the incumbent sits on a cost of at
-//!    least `trigger_cost`, or the incumbent is infeasible.
+//! 1. **Trigger on what changed**: the incumbent is infeasible, or a planned
+//!    foothold `x_n[3]`, `n ≥ 2`, sits on a cost `c ≥ trigger_cost` *and*
+//!    either the map the controller sees changed since the last replan (new
+//!    terrain revealed, a timed update: [`grid`]) or the incumbent was not on
+//!    high cost at the last replan. The same map with the same verdict is
+//!    not searched again.
 //! 2. **Search** (discrete, over what the controller sees): a dynamic
-//!    programme over footholds on a grid of spacing `step_spacing`, with step
-//!    lengths inside the walker's one-step reach ([`Reachability`], measured
-//!    on the planner's model), minimising
-//!    `Σ_k w_terrain c(f_k) + w_nominal (L_k − L*)²`.
-//! 3. **Guess through the model**: an iLQR solve with all six controls on the
-//!    walking cost's quadratic part plus `½ guide_weight (p_n − f_n)²`, which
-//!    pulls the planned footholds onto the searched ones (no terrain slope is
-//!    needed to get there).
-//! 4. **Full unified solve** on the true cost from that guess, in a second,
-//!    preallocated solver. The plan with the lower true cost among the
-//!    feasible ones wins; the winner is left in the controller's solver.
+//!    programme over footholds on a grid of spacing `step_spacing`, step
+//!    lengths inside the walker's one-step reach ([`Reachability`]),
+//!    minimising `J = Σ_k w_terrain c(f_k) + w_nominal (L_k − L*)²`. A
+//!    candidate starts only when the search beats the incumbent's own
+//!    footholds by `w_terrain · trigger_cost` in `J`.
+//! 3. **Guide through the model**: iLQR with all six controls on the
+//!    walking cost's quadratic part plus `½ guide_weight (p_n − f_n)²`
+//!    ([`guide`]), `guide_iterations` in all.
+//! 4. **Full unified solve** on the true cost from the guide's controls,
+//!    the solver's `max_iterations` in all. Then the feasible plan with the
+//!    lower true cost wins and is left in the controller's solver.
+//!
+//! **Budget**: steps 3–4 spend at most `budget_iterations` iLQR iterations
+//! per replan. A candidate that is not finished is kept and moves one step
+//! with the plan (its controls shifted, like the incumbent's warm start, and
+//! its targets with them); the next replan continues it from the measured
+//! state. When the first foothold the controls can still move (`x_2[3]`) is
+//! the costly one there is no next replan: the candidate is finished in this
+//! one (guide `budget − 1` iterations, one full iteration). Counting
+//! iterations, not wall time, keeps a replan deterministic (same inputs,
+//! same bytes). Everything is allocated in [`GlobalSearch::new`];
+//! [`GlobalSearch::improve`] does not allocate (`tests/no_alloc.rs`).
+//!
+//! **Model**: the search's `L*` is the passive step of the model the
+//! controller plans with (its estimate, when it has one); the reach is
+//! measured once, on the model at set-up, and scaled by the ratio of the two
+//! passive steps.
 //!
 //! Symbols: `f_k` searched footholds [m] (`f_0 = x_1[3]`, fixed by the step
 //! being taken), `L_k = f_k − f_{k−1}` step lengths [m], `L*` the passive
 //! step [m], `p_n = x_n[3]` planned footholds [m], `c` the terrain cost [–].
 //! The plan's foothold `x_{n+1}[3]` is set by `u_{n−1}` (through the stance
-//! angle at touchdown `n`), so the search covers `f_1 … f_{N−1}`.
-//!
-//! The budget is counted in iterations, not wall time, so a replan stays
-//! deterministic: at most `guide_iterations` + the solver's
-//! `max_iterations` extra iterations per triggered replan. Everything is
-//! allocated in [`GlobalSearch::new`]; [`GlobalSearch::improve`] does not
-//! allocate (`tests/no_alloc.rs`).
+//! angle at touchdown `n`), so the search covers `f_1 … f_{N−1}` =
+//! `x_2[3] … x_N[3]`.
 
+mod grid;
+mod guide;
 mod reach;
 
 pub use reach::{REACH_HORIZON, Reachability};
 
-use crate::cost::{
-    Cost, FinalExpansion, FootholdCost, QuadraticCost, StageExpansion, WalkingCost,
-    WalkingCostSettings,
-};
+use crate::cost::{FootholdCost, WalkingCost, WalkingCostSettings};
 use crate::error::Error;
 use crate::hybrid::HybridModel;
 use crate::ilqr::{Settings as SolverSettings, Solver, Status};
 use crate::models::compass_gait::{Controls, Section};
 use crate::planner::WalkerDynamics;
-use nalgebra::SVector;
+use grid::{Grid, objective};
+use guide::Guided;
 
 /// Settings of the global foothold search. Defaults in `Default`.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -55,10 +70,14 @@ pub struct GlobalSearchSettings {
     /// Run the layer. Default true.
     pub enabled: bool,
     /// Trigger: a planned foothold of the incumbent on a terrain cost `c` of
-    /// at least this [–]. Default 0.5.
+    /// at least this [–]; a candidate must beat the incumbent by
+    /// `w_terrain` times this in the search's `J`. Default 0.5.
     pub trigger_cost: f64,
-    /// Extra starts per replan (0 or 1 in this version). Default 1.
+    /// Candidate plans kept (0 or 1 in this version). Default 1.
     pub max_starts: usize,
+    /// iLQR iterations the layer may spend in one replan, the guide's and
+    /// the full solve's together (≥ 2). Default 3.
+    pub budget_iterations: usize,
     /// Grid spacing of the search [m]. Default 0.01.
     pub step_spacing: f64,
     /// Weight on `(L − L*)²` in the search [1/m²]. Default 10.
@@ -68,7 +87,8 @@ pub struct GlobalSearchSettings {
     pub reach_margin: f64,
     /// Weight of the guide term `½ w (p_n − f_n)²` [1/m²]. Default 1e4.
     pub guide_weight: f64,
-    /// iLQR iterations of the guide solve. Default 10.
+    /// The guide's share of `budget_iterations` (at least 1, less than the
+    /// budget); the full solve gets the rest. Default 2.
     pub guide_iterations: usize,
 }
 
@@ -78,11 +98,12 @@ impl Default for GlobalSearchSettings {
             enabled: true,
             trigger_cost: 0.5,
             max_starts: 1,
+            budget_iterations: 3,
             step_spacing: 0.01,
             w_nominal: 10.0,
             reach_margin: 0.02,
             guide_weight: 1e4,
-            guide_iterations: 10,
+            guide_iterations: 2,
         }
     }
 }
@@ -103,6 +124,13 @@ impl GlobalSearchSettings {
         if self.max_starts > 1 {
             return bad("max_starts", self.max_starts as f64, "must be 0 or 1");
         }
+        if !(2..=1000).contains(&self.budget_iterations) {
+            return bad(
+                "budget_iterations",
+                self.budget_iterations as f64,
+                "must be in 2..=1000 (a guide and a full iteration)",
+            );
+        }
         if !(self.step_spacing >= 1e-3 && self.step_spacing <= 0.1) {
             return bad(
                 "step_spacing",
@@ -121,11 +149,11 @@ impl GlobalSearchSettings {
                 return bad(field, v, "must be finite and >= 0");
             }
         }
-        if !(1..=1000).contains(&self.guide_iterations) {
+        if !(1..self.budget_iterations).contains(&self.guide_iterations) {
             return bad(
                 "guide_iterations",
                 self.guide_iterations as f64,
-                "must be in 1..=1000",
+                "must be at least 1 and less than budget_iterations",
             );
         }
         Ok(())
@@ -135,80 +163,36 @@ impl GlobalSearchSettings {
 /// What the layer did in one replan.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct GlobalOutcome {
-    /// The layer was triggered.
+    /// The search ran (a new candidate, or new targets for one in flight).
     pub triggered: bool,
-    /// Extra full solves run.
+    /// A candidate was worked on (0 or 1).
     pub starts: usize,
-    /// The extra start's plan replaced the incumbent.
+    /// The candidate's plan replaced the incumbent.
     pub won: bool,
+    /// iLQR iterations the layer spent in this replan (≤ the budget).
+    pub iterations: usize,
 }
 
-/// The walking cost's quadratic part plus `½ w (x_n[3] − f_n)²` on the
-/// stages with a target (`targets[n]` finite).
-struct Guided<'a> {
-    quadratic: &'a QuadraticCost<4, 6>,
-    targets: &'a [f64],
-    weight: f64,
-}
-
-impl Guided<'_> {
-    fn term(&self, n: usize, x: &Section) -> (f64, f64) {
-        match self.targets.get(n) {
-            Some(&f) if f.is_finite() => {
-                let d = x[3] - f;
-                (0.5 * self.weight * d * d, self.weight * d)
-            }
-            _ => (0.0, 0.0),
-        }
-    }
-}
-
-impl Cost<4, 6> for Guided<'_> {
-    fn stage_cost(&self, n: usize, x: &Section, u: &SVector<f64, 6>) -> f64 {
-        self.quadratic.stage_cost(n, x, u) + self.term(n, x).0
-    }
-    fn stage_expansion(&self, n: usize, x: &Section, u: &SVector<f64, 6>) -> StageExpansion<4, 6> {
-        let mut e = self.quadratic.stage_expansion(n, x, u);
-        if self.targets.get(n).is_some_and(|f| f.is_finite()) {
-            let (v, g) = self.term(n, x);
-            e.l += v;
-            e.l_x[3] += g;
-            e.l_xx[(3, 3)] += self.weight;
-        }
-        e
-    }
-    fn final_cost(&self, x: &Section) -> f64 {
-        self.quadratic.final_cost(x) + self.term(self.targets.len() - 1, x).0
-    }
-    fn final_expansion(&self, x: &Section) -> FinalExpansion<4> {
-        let mut e = self.quadratic.final_expansion(x);
-        let n = self.targets.len() - 1;
-        if self.targets[n].is_finite() {
-            let (v, g) = self.term(n, x);
-            e.phi += v;
-            e.phi_x[3] += g;
-            e.phi_xx[(3, 3)] += self.weight;
-        }
-        e
-    }
-}
-
-/// The global layer's workspace: the reach table, the search's tables, the
-/// guide and the extra solver. Set up once per controller.
+/// The global layer's workspace: the reach table, the grid, the candidate's
+/// two solvers. Set up once per controller.
 #[derive(Clone, Debug)]
 pub struct GlobalSearch {
     settings: GlobalSearchSettings,
     reach: Reachability,
-    step_passive: f64,
+    grid: Grid,
     /// `targets[n]`: the searched foothold for `x_n[3]` (NaN: free).
     targets: Vec<f64>,
-    /// DP tables `value[k * np + p]`, `back[k * np + p]` (previous grid index).
-    value: Vec<f64>,
-    back: Vec<u32>,
-    np: usize,
     zeros: Vec<Controls>,
+    /// The candidate's seed (the tracker's controls).
+    policy: Vec<Controls>,
     guide: Solver<4, 6>,
     extra: Solver<4, 6>,
+    /// The incumbent was on high cost at the last replan.
+    was_high: bool,
+    /// The last seed fell in the model.
+    seed_fell: bool,
+    /// The candidate won at the last replan.
+    last_won: bool,
 }
 
 impl GlobalSearch {
@@ -227,22 +211,29 @@ impl GlobalSearch {
             max_iterations: settings.guide_iterations,
             ..solver
         };
+        let full_settings = SolverSettings {
+            max_iterations: settings.budget_iterations - settings.guide_iterations,
+            ..solver
+        };
         let reach = Reachability::measure_one_step(dynamics, x_ref, cost, solver)?;
-        let guide = Solver::new(horizon, guide_settings)?;
-        let step_passive = reach.passive;
-        let m_max = ((reach.one_step.1 / settings.step_spacing).ceil() as usize).max(1);
-        let np = horizon.saturating_sub(1) * m_max + 1;
+        // Room for a model whose passive step is up to 1.5× the measured one.
+        let grid = Grid::new(
+            settings.step_spacing,
+            horizon.saturating_sub(1),
+            1.5 * reach.one_step.1,
+        );
         Ok(GlobalSearch {
             settings: *settings,
             reach,
-            step_passive,
+            grid,
             targets: vec![f64::NAN; horizon + 1],
-            value: vec![f64::INFINITY; horizon.max(1) * np],
-            back: vec![u32::MAX; horizon.max(1) * np],
-            np,
             zeros: vec![Controls::zeros(); horizon],
-            guide,
-            extra: Solver::new(horizon, solver)?,
+            policy: vec![Controls::zeros(); horizon],
+            guide: Solver::new(horizon, guide_settings)?,
+            extra: Solver::new(horizon, full_settings)?,
+            was_high: false,
+            seed_fell: false,
+            last_won: false,
         })
     }
 
@@ -257,85 +248,58 @@ impl GlobalSearch {
         &self.targets
     }
 
-    /// Whether the incumbent plan in `solver` (with `status`) asks for the
-    /// layer on `cost`'s terrain.
-    fn triggered<F: FootholdCost>(
+    /// The search's `L*` and reach `[lo, hi]` on the planner's current model
+    /// (walking cost `cost`, whose `x_ref` is that model's gait).
+    fn step_and_reach<F: FootholdCost>(
         &self,
-        solver: &Solver<4, 6>,
-        status: Status,
+        dynamics: &WalkerDynamics,
         cost: &WalkingCost<F>,
-    ) -> bool {
-        status == Status::InitialRolloutFailed
-            || solver.solution().xs[2..]
-                .iter()
-                .any(|x| cost.terrain.foothold.cost(x[3]) >= self.settings.trigger_cost)
+    ) -> (f64, (f64, f64)) {
+        let model = dynamics.walker().model();
+        let step = model.step_length(&model.lift(&cost.quadratic.x_ref));
+        let step = match step.is_finite() && step > 0.0 {
+            true => step,
+            false => self.reach.passive,
+        };
+        let scale = step / self.reach.passive;
+        let m = self.settings.reach_margin;
+        let lo = self.reach.one_step.0 * scale + m;
+        let hi = (self.reach.one_step.1 * scale - m).max(lo);
+        (step, (lo, hi))
     }
 
-    /// The dynamic programme from `f0` (the foothold of the step being
-    /// taken) on `view`: fills `targets[2..=N]`. Returns its cost.
-    fn search<F: FootholdCost>(&mut self, f0: f64, view: &F, w_terrain: f64) -> f64 {
-        let s = &self.settings;
-        let d = s.step_spacing;
-        let n_steps = self.targets.len().saturating_sub(2);
+    /// Search from `f0` into `targets[2..]`; whether the optimum beats the
+    /// incumbent's footholds `xs` (or the incumbent is infeasible).
+    #[allow(clippy::too_many_arguments)]
+    fn search<F: FootholdCost>(
+        &mut self,
+        f0: f64,
+        xs: Option<&[Section]>,
+        step: f64,
+        reach: (f64, f64),
+        cost: &WalkingCost<F>,
+    ) -> bool {
+        let (w_t, w_n) = (cost.settings.w_terrain, self.settings.w_nominal);
         self.targets.fill(f64::NAN);
-        if n_steps == 0 {
-            return 0.0;
+        let best = self
+            .grid
+            .search(f0, reach, step, w_t, w_n, &mut self.targets[2..]);
+        if !best.is_finite() {
+            self.targets.fill(f64::NAN);
+            return false;
         }
-        let lo = self.reach.one_step.0 + s.reach_margin;
-        let hi = (self.reach.one_step.1 - s.reach_margin).max(lo);
-        let m_min = ((lo / d).ceil() as usize).max(1);
-        let m_max = ((hi / d).floor() as usize).max(m_min);
-        let np = self.np.min(n_steps * m_max + 1);
-        let stage = |p: usize, m: usize| {
-            let l = m as f64 * d;
-            w_terrain * view.cost(f0 + p as f64 * d) + s.w_nominal * (l - self.step_passive).powi(2)
-        };
-        let stride = self.np;
-        self.value[..n_steps * stride].fill(f64::INFINITY);
-        self.back[..n_steps * stride].fill(u32::MAX);
-        for m in m_min..=m_max.min(np - 1) {
-            self.value[m] = stage(m, m);
-            self.back[m] = 0;
-        }
-        for k in 1..n_steps {
-            let (done, rest) = self.value.split_at_mut(k * stride);
-            let prev = &done[(k - 1) * stride..];
-            let cur = &mut rest[..stride];
-            let back = &mut self.back[k * stride..(k + 1) * stride];
-            for p2 in m_min..np {
-                let mut best = (f64::INFINITY, u32::MAX);
-                for m in m_min..=m_max.min(p2) {
-                    let v = prev[p2 - m];
-                    if v < best.0 {
-                        best = (v, (p2 - m) as u32);
-                    }
-                }
-                if best.0.is_finite() {
-                    cur[p2] = best.0 + stage(p2, p2 - best.1 as usize);
-                    back[p2] = best.1;
-                }
-            }
-        }
-        let last = &self.value[(n_steps - 1) * stride..(n_steps - 1) * stride + np];
-        let mut p = (0..np)
-            .min_by(|&a, &b| last[a].total_cmp(&last[b]))
-            .unwrap_or(0);
-        let total = last[p];
-        if !total.is_finite() {
-            // Nothing reachable on the grid (or a non-finite cost): no targets.
-            return total;
-        }
-        for k in (0..n_steps).rev() {
-            self.targets[k + 2] = f0 + p as f64 * d;
-            p = self.back[k * stride + p] as usize;
-        }
-        total
+        let Some(xs) = xs else { return true };
+        let view = &cost.terrain.foothold;
+        let incumbent = objective(xs[1..].iter().map(|x| x[3]), view, w_t, w_n, step);
+        incumbent - best >= w_t * self.settings.trigger_cost
     }
 
     /// Run the layer after the incumbent replan (status `status`, plan in
-    /// `solver`) from `x0`: if triggered, search, guide, solve in the extra
-    /// solver and swap it in when it is feasible and cheaper on the true
-    /// cost. Returns what happened and the status of the plan now held.
+    /// `solver`) from `x0`; see the module docs. `track(x, l)` is a cheap
+    /// step-length tracker (the footholds-first LQR): the control from `x`
+    /// for a next step of `l` [m], which seeds the candidate. Returns what
+    /// happened and the status of the plan now held.
+    #[allow(clippy::too_many_arguments)]
     pub fn improve<F: FootholdCost>(
         &mut self,
         x0: &Section,
@@ -343,101 +307,118 @@ impl GlobalSearch {
         status: Status,
         dynamics: &WalkerDynamics,
         cost: &WalkingCost<F>,
+        track: &dyn Fn(&Section, f64) -> Controls,
     ) -> Result<(GlobalOutcome, Status), Error> {
         let mut outcome = GlobalOutcome::default();
-        if !self.settings.enabled
-            || self.settings.max_starts == 0
-            || self.targets.len() < 3
-            || !self.triggered(solver, status, cost)
-        {
+        if !self.settings.enabled || self.settings.max_starts == 0 || self.targets.len() < 3 {
+            return Ok((outcome, status));
+        }
+        let horizon = self.targets.len() - 1;
+        let view = &cost.terrain.foothold;
+        let infeasible = status == Status::InitialRolloutFailed;
+        let xs = &solver.solution().xs;
+        let trigger = self.settings.trigger_cost;
+        let high = infeasible || (2..=horizon).any(|n| view.cost(xs[n][3]) >= trigger);
+        let model = dynamics.walker().model();
+        let f0 = x0[3] + model.step_length(&model.lift(x0));
+        let changed = self.grid.sample(f0, view);
+        let was_high = std::mem::replace(&mut self.was_high, high);
+        let last_won = std::mem::take(&mut self.last_won);
+        if !high || !(infeasible || changed || !was_high || last_won) {
+            // Nothing costly ahead, or the same map, plan and verdict as at
+            // the last replan.
             return Ok((outcome, status));
         }
         outcome.triggered = true;
-        let model = dynamics.walker().model();
-        let f0 = x0[3] + model.step_length(&model.lift(x0));
-        if !self
-            .search(f0, &cost.terrain.foothold, cost.settings.w_terrain)
-            .is_finite()
-        {
+        let (step, reach) = self.step_and_reach(dynamics, cost);
+        let incumbent = (!infeasible).then_some(&xs[..]);
+        if !self.search(f0, incumbent, step, reach, cost) {
             return Ok((outcome, status));
+        }
+        outcome.starts = 1;
+        // The last candidate won and still not all is clear: continue from
+        // it (the incumbent now); otherwise seed from the tracker.
+        if !last_won {
+            self.seed(x0, step, dynamics, track);
+        }
+        if last_won || self.seed_fell {
+            // (Or the tracker falls in the model: guide from the incumbent.)
+            let from = match infeasible {
+                true => &self.zeros,
+                false => &solver.solution().us,
+            };
+            self.policy.copy_from_slice(from);
         }
         let guided = Guided {
             quadratic: &cost.quadratic,
             targets: &self.targets,
             weight: self.settings.guide_weight,
         };
-        // The guide starts from the incumbent's controls when it has a plan.
-        let guess = if status == Status::InitialRolloutFailed {
-            &self.zeros
-        } else {
-            &solver.solution().us
-        };
-        let g = self.guide.solve(x0, guess, dynamics, &guided)?.status;
-        if g == Status::InitialRolloutFailed {
+        let g = self.guide.solve(x0, &self.policy, dynamics, &guided)?;
+        outcome.iterations += g.iterations;
+        if g.status == Status::InitialRolloutFailed {
             return Ok((outcome, status));
         }
-        outcome.starts = 1;
         let s = self
             .extra
-            .solve(x0, &self.guide.solution().us, dynamics, cost)?
-            .status;
-        let incumbent = if status == Status::InitialRolloutFailed {
-            f64::INFINITY
-        } else {
-            solver.solution().cost
+            .solve(x0, &self.guide.solution().us, dynamics, cost)?;
+        outcome.iterations += s.iterations;
+        let s = s.status;
+        let incumbent = match infeasible {
+            true => f64::INFINITY,
+            false => solver.solution().cost,
         };
         if s != Status::InitialRolloutFailed && self.extra.solution().cost < incumbent {
+            // The controller's solver and the extra one trade plans and keep
+            // their own iteration limits.
+            let (mine, theirs) = (
+                self.extra.settings().max_iterations,
+                solver.settings().max_iterations,
+            );
             std::mem::swap(solver, &mut self.extra);
+            solver.set_max_iterations(theirs)?;
+            self.extra.set_max_iterations(mine)?;
             outcome.won = true;
+            self.last_won = true;
             return Ok((outcome, s));
         }
         Ok((outcome, status))
+    }
+
+    /// The candidate's seed in `policy`: the tracker aimed at the searched
+    /// footholds through the model (`u_n` sets the step from `x_{n+1}[3]`
+    /// to `x_{n+2}[3]`; `u = 0` past the targets).
+    fn seed(
+        &mut self,
+        x0: &Section,
+        step: f64,
+        dynamics: &WalkerDynamics,
+        track: &dyn Fn(&Section, f64) -> Controls,
+    ) {
+        let model = dynamics.walker().model();
+        let mut x = *x0;
+        self.seed_fell = false;
+        for n in 0..self.policy.len() {
+            let next = x[3] + model.step_length(&model.lift(&x));
+            let l = match self.targets.get(n + 2) {
+                Some(&f) if f.is_finite() => f - next,
+                _ => step,
+            };
+            self.policy[n] = track(&x, l);
+            match crate::ilqr::Dynamics::step(dynamics, &x, &self.policy[n]) {
+                Some(next) => x = next,
+                None => {
+                    self.seed_fell = true;
+                    return;
+                }
+            }
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The guide term's analytic expansion against central differences of its value.
-    #[test]
-    fn guide_expansion_matches_finite_differences() {
-        let quadratic = QuadraticCost {
-            x_ref: Section::new(0.3, 1.5, 1.8, 0.0),
-            q: nalgebra::SMatrix::from_diagonal(&SVector::from([10.0, 1.0, 1.0, 0.0])),
-            r: nalgebra::SMatrix::identity(),
-            q_final: nalgebra::SMatrix::identity() * 100.0,
-        };
-        let targets = [f64::NAN, f64::NAN, 1.1, 1.6];
-        let g = Guided {
-            quadratic: &quadratic,
-            targets: &targets,
-            weight: 1e4,
-        };
-        let x = Section::new(0.31, 1.4, 1.9, 1.05);
-        let u = Controls::from([0.1, 0.2, 1.0, -1.0, 0.5, 0.1]);
-        let h = 1e-5;
-        let dx = |f: &dyn Fn(&Section) -> f64, x: &Section| {
-            let (mut a, mut b) = (*x, *x);
-            a[3] += h;
-            b[3] -= h;
-            (f(&a) - f(&b)) / (2.0 * h)
-        };
-        for n in [1, 2] {
-            let e = g.stage_expansion(n, &x, &u);
-            let value = |x: &Section| g.stage_cost(n, x, &u);
-            let slope = |x: &Section| g.stage_expansion(n, x, &u).l_x[3];
-            assert!((e.l - value(&x)).abs() < 1e-12);
-            assert!((e.l_x[3] - dx(&value, &x)).abs() < 1e-4 * (1.0 + e.l_x[3].abs()));
-            assert!((e.l_xx[(3, 3)] - dx(&slope, &x)).abs() < 1e-4 * (1.0 + e.l_xx[(3, 3)]));
-        }
-        let e = g.final_expansion(&x);
-        let value = |x: &Section| g.final_cost(x);
-        let slope = |x: &Section| g.final_expansion(x).phi_x[3];
-        assert!((e.phi - value(&x)).abs() < 1e-12);
-        assert!((e.phi_x[3] - dx(&value, &x)).abs() < 1e-4 * (1.0 + e.phi_x[3].abs()));
-        assert!((e.phi_xx[(3, 3)] - dx(&slope, &x)).abs() < 1e-4 * (1.0 + e.phi_xx[(3, 3)]));
-    }
 
     /// A band of constant cost 10 on [2.0, 2.6] m: no searched foothold in it, every step
     /// within the reach the search was given.
@@ -461,17 +442,24 @@ mod tests {
         let dynamics =
             WalkerDynamics::new(&walker, &crate::planner::PlannerSettings::default()).unwrap();
         let settings = GlobalSearchSettings::default();
+        let x_ref = walker.gait().section;
         let mut g = GlobalSearch::new(
             &dynamics,
-            &walker.gait().section,
+            &x_ref,
             10,
             SolverSettings::default(),
             &WalkingCostSettings::default(),
             &settings,
         )
         .unwrap();
-        let total = g.search(0.5, &Band, 1.0);
-        assert!(total.is_finite() && total < 10.0, "{total}");
+        let cost = WalkingCost::new(x_ref, Band, WalkingCostSettings::default()).unwrap();
+        let (step, reach) = g.step_and_reach(&dynamics, &cost);
+        assert!(
+            (step - g.reach.passive).abs() < 1e-12,
+            "the model at set-up"
+        );
+        assert!(g.grid.sample(0.5, &Band));
+        assert!(g.search(0.5, None, step, reach, &cost));
         let (lo, hi) = g.reach.one_step;
         let t = &g.targets;
         assert!(t[..2].iter().all(|v| v.is_nan()));
@@ -480,7 +468,8 @@ mod tests {
             assert!(!(2.0..=2.6).contains(&f), "{t:?}");
             let l = f - last;
             assert!(
-                l >= lo + settings.reach_margin - 1e-9 && l <= hi - settings.reach_margin + 1e-9
+                l >= lo + settings.reach_margin - 1e-9 && l <= hi - settings.reach_margin + 1e-9,
+                "{l} {t:?}"
             );
             last = f;
         }

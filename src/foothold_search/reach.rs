@@ -20,7 +20,7 @@
 //! reach is the range over all feasible solves: a lower bound on the true
 //! reach (iLQR is local), measured, not assumed.
 
-use super::Guided;
+use super::guide::Guided;
 use crate::cost::{WalkingCost, WalkingCostSettings};
 use crate::error::Error;
 use crate::hybrid::HybridModel;

@@ -88,6 +88,20 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         &self.settings
     }
 
+    /// Change the iteration limit of the next solves (e.g. an iteration
+    /// budget that differs between uses of one solver). Allocates nothing:
+    /// the history keeps at most as many iterations as the limit at
+    /// construction.
+    pub fn set_max_iterations(&mut self, max_iterations: usize) -> Result<(), SetupError> {
+        Settings {
+            max_iterations,
+            ..self.settings
+        }
+        .validate()?;
+        self.settings.max_iterations = max_iterations;
+        Ok(())
+    }
+
     /// The last solution (or the held plan before any solve).
     pub fn solution(&self) -> &Solution<NX, NU> {
         &self.solution

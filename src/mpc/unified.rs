@@ -235,8 +235,10 @@ impl Unified {
             self.restart_from_tracker(x, cost, warm && !reacted, &mut a)?;
         }
         if let Some(g) = self.global.as_mut() {
+            let tracker = &self.tracker;
+            let track = |x: &Section, l: f64| tracker.track(x, l);
             (a.global, a.status) =
-                g.improve(x, &mut self.solver, a.status, &self.dynamics, cost)?;
+                g.improve(x, &mut self.solver, a.status, &self.dynamics, cost, &track)?;
             if a.global.won {
                 a.recovery = None;
             }
