@@ -170,8 +170,8 @@ fn bench(c: &mut Criterion) {
 /// The replan with the global foothold search triggered: the default scenario's settings
 /// (3 iterations per replan) with a patch (height 3) centred on the passive foothold 4, where
 /// the slope is zero. Cold: solve from `u = 0` + the layer; warm: shifted replan + the layer,
-/// at the default budget (`[global] budget_iterations`, `guide_iterations`) and at the budget
-/// the 0.65 m band needs (13, 10).
+/// at the default budget (`[global] budget_iterations` 3, `guide_iterations` 2) and at the
+/// previous session's fixed work (13, 10).
 fn global_search(c: &mut Criterion) {
     use stepwise::cost::GaussianBump;
     use stepwise::foothold_search::{GlobalSearch, GlobalSearchSettings};

@@ -2,14 +2,16 @@
 //! gradient alone (search off) and the baselines:
 //! `cargo run --release --example global_search [-- budget_iterations [guide_iterations [trigger_cost]]]`.
 //! Prints per scenario and controller: Σ foothold cost, worst foothold cost,
-//! the outcome, replans that triggered the search / where its plan won, and
-//! the largest replan time (wall time: not deterministic).
+//! the outcome, replans that triggered the search / where its plan won, the
+//! most iterations the layer spent in one replan, and the largest replan
+//! time (wall time: not deterministic).
 use std::path::Path;
 use stepwise::mpc::{ControllerKind, WalkOutcome, walk};
 use stepwise::scenario::Scenario;
 
-const SCENARIOS: [&str; 7] = [
+const SCENARIOS: [&str; 8] = [
     "band_55.toml",
+    "late_band.toml",
     "band_65.toml",
     "band_75.toml",
     "plateau.toml",
@@ -25,19 +27,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let trigger: Option<f64> = args.get(3).map(|s| s.parse()).transpose()?;
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     println!(
-        "{:<18} {:<16} {:>8} {:>8} {:>9} {:>6} {:>9}  outcome",
-        "scenario", "controller", "Σ cost", "worst", "triggered", "won", "max ms"
+        "{:<14} {:<19} {:>8} {:>8} {:>9} {:>4} {:>7} {:>7}  outcome",
+        "scenario", "controller", "Σ cost", "worst", "triggered", "won", "max it", "max ms"
     );
     for name in SCENARIOS {
         let sc = Scenario::load(&dir.join(name))?;
+        let ff = sc.footholds_first;
         let runs = [
             ("unified+global", ControllerKind::Unified, true),
             ("unified (off)", ControllerKind::Unified, false),
             (
                 "footholds-first",
-                ControllerKind::FootholdsFirst(sc.footholds_first),
+                ControllerKind::FootholdsFirstIlqr(ff),
                 false,
             ),
+            (
+                "footholds-first-lqr",
+                ControllerKind::FootholdsFirst(ff),
+                false,
+            ),
+            ("unified-h1", ControllerKind::UnifiedH1, false),
             ("passive", ControllerKind::Passive, false),
         ];
         for (label, kind, on) in runs {
@@ -58,13 +67,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let replans: Vec<_> = w.steps.iter().filter_map(|s| s.replan.as_ref()).collect();
             let triggered = replans.iter().filter(|r| r.global.triggered).count();
             let won = replans.iter().filter(|r| r.global.won).count();
+            let max_it = replans
+                .iter()
+                .map(|r| r.global.iterations)
+                .max()
+                .unwrap_or(0);
             let max_ms = replans.iter().map(|r| r.time_s).fold(0.0, f64::max) * 1e3;
             let outcome = match &w.outcome {
                 WalkOutcome::Completed { steps } => format!("walked {steps}"),
                 WalkOutcome::Fell { step, .. } => format!("FELL at step {step}"),
             };
             println!(
-                "{:<18} {:<16} {total:8.4} {worst:8.4} {triggered:9} {won:6} {max_ms:9.2}  {outcome}",
+                "{:<14} {:<19} {total:8.4} {worst:8.4} {triggered:9} {won:4} {max_it:7} {max_ms:7.2}  {outcome}",
                 name.trim_end_matches(".toml"),
                 label
             );

@@ -23,20 +23,16 @@ fn unified(sc: &Scenario, steps: usize) -> Walk {
     walk(&setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap()
 }
 
-/// Bands of no slope inside, height 10, one long step wide: `band_55` at the
-/// default real-time budget, `band_65` at the budget it needs (13 iterations,
-/// 10 of them the guide's; `docs/planner.md`).
+/// Bands of no slope inside, height 10, one long step wide, seen ahead or
+/// revealed four steps before (`late_band`), at the default real-time budget.
 #[test]
 fn a_band_wider_than_a_step_is_crossed_in_one_long_step_only_with_the_global_search() {
-    for (name, (start, end), budget) in [
-        ("band_55.toml", (5.0, 5.55), None),
-        ("band_65.toml", (5.0, 5.65), Some((13, 10))),
+    for (name, (start, end)) in [
+        ("band_55.toml", (5.0, 5.55)),
+        ("band_65.toml", (5.0, 5.65)),
+        ("late_band.toml", (5.0, 5.55)),
     ] {
-        let mut sc = scenario(name, true);
-        if let Some((b, g)) = budget {
-            sc.setup.settings.global.budget_iterations = b;
-            sc.setup.settings.global.guide_iterations = g;
-        }
+        let sc = scenario(name, true);
         let with = unified(&sc, 13);
         assert!(
             matches!(with.outcome, WalkOutcome::Completed { .. }),
@@ -80,16 +76,29 @@ fn a_band_wider_than_a_step_is_crossed_in_one_long_step_only_with_the_global_sea
     }
 }
 
-/// Beyond the reach (0.75 m): the layer searches when the band comes into
-/// view and after each plan of its own that won, not again on the same map
-/// with the same verdict; the walker steps into the band, as without it.
+/// The layer runs only where a planned foothold is costly: never on the
+/// default walk, whose patches the gradient sees (its plan is the same bit
+/// for bit with the layer off), and within its budget where it does.
 #[test]
-fn an_unreachable_band_is_not_searched_again_on_the_same_map() {
+fn the_layer_stays_out_where_the_gradient_sees_the_cost() {
+    let with = unified(&scenario("default.toml", true), 30);
+    let without = unified(&scenario("default.toml", false), 30);
+    assert!(with.steps.iter().all(|s| {
+        let g = s.replan.as_ref().unwrap().global;
+        !g.triggered && g.iterations == 0
+    }));
+    let footholds = |w: &Walk| w.steps.iter().map(|s| s.foothold).collect::<Vec<_>>();
+    assert_eq!(footholds(&with), footholds(&without));
+    // Beyond the reach (0.75 m) it tries every replan the band is ahead,
+    // each time within the budget, and the walker steps in, as without it.
     let w = unified(&scenario("band_75.toml", true), 20);
-    let replans: Vec<_> = w.steps.iter().filter_map(|s| s.replan.as_ref()).collect();
-    let triggered = replans.iter().filter(|r| r.global.triggered).count();
-    let won = replans.iter().filter(|r| r.global.won).count();
-    assert!(triggered >= 1 && triggered <= 1 + won, "{triggered} {won}");
+    let b = GlobalSearchSettings::default().budget_iterations;
+    assert!(w.steps.iter().any(|s| s.foothold_cost > 9.0));
+    assert!(
+        w.steps
+            .iter()
+            .all(|s| s.replan.as_ref().unwrap().global.iterations <= b)
+    );
     assert!(matches!(w.outcome, WalkOutcome::Completed { .. }));
 }
 

@@ -91,15 +91,19 @@ impl Grid {
         let (old_origin, had) = (self.origin, self.sampled);
         self.origin = (f0 / self.d).floor() as i64 + 1;
         self.sampled = true;
-        let mut changed = !had;
+        // A first sample has nothing to compare with: no change.
+        let mut changed = false;
         for p in 0..self.np {
             let c = view.cost(self.position(p));
             self.cost[p] = c;
             let q = self.origin + p as i64 - old_origin;
             let before = match usize::try_from(q) {
-                Ok(q) if had && q < self.np => self.previous[q],
+                Ok(q) if q < self.np => self.previous[q],
                 _ => 0.0,
             };
+            if !had {
+                continue;
+            }
             // A NaN cost (never from a valid map) counts as a change too.
             changed |= (c - before).abs() > CHANGE_TOLERANCE || c.is_nan();
         }
@@ -210,7 +214,7 @@ mod tests {
     fn the_search_optimum_is_scored_like_any_sequence_and_beats_the_passive_one() {
         let mut g = Grid::new(0.01, 6, 0.75);
         let view = Band(2.0, 2.6);
-        assert!(g.sample(0.5, &view), "a first sample is a change");
+        assert!(!g.sample(0.5, &view), "a first sample is no change");
         let mut out = [0.0; 6];
         let j = g.search(0.5, (0.3, 0.74), 0.535, 10.0, 10.0, &mut out);
         let again = objective(
@@ -237,7 +241,7 @@ mod tests {
     #[test]
     fn the_map_changes_only_when_its_cost_does() {
         let mut g = Grid::new(0.01, 6, 0.75);
-        assert!(g.sample(0.5, &Band(20.0, 20.6)));
+        assert!(!g.sample(0.5, &Band(20.0, 20.6)));
         assert!(!g.sample(1.035, &Band(20.0, 20.6)), "same map, next step");
         assert!(g.sample(1.57, &Band(4.0, 4.2)), "a band revealed");
         assert!(!g.sample(1.57, &Band(4.0, 4.2)));

@@ -73,6 +73,11 @@ pub struct GlobalSearchSettings {
     /// at least this [–]; a candidate must beat the incumbent by
     /// `w_terrain` times this in the search's `J`. Default 0.5.
     pub trigger_cost: f64,
+    /// A costly foothold is blind to the gradient where the planner's local
+    /// terrain model has a slope of at most this [1/m]. Default 5 (a
+    /// default patch, height 3 and width 0.08 m, is blind within 1.1 cm of
+    /// its top; at 3 cm off it the gradient alone moves the foot off).
+    pub blind_slope: f64,
     /// Candidate plans kept (0 or 1 in this version). Default 1.
     pub max_starts: usize,
     /// iLQR iterations the layer may spend in one replan, the guide's and
@@ -97,6 +102,7 @@ impl Default for GlobalSearchSettings {
         GlobalSearchSettings {
             enabled: true,
             trigger_cost: 0.5,
+            blind_slope: 5.0,
             max_starts: 1,
             budget_iterations: 3,
             step_spacing: 0.01,
@@ -142,6 +148,7 @@ impl GlobalSearchSettings {
             return bad("reach_margin", self.reach_margin, "must be in [0, 0.2] m");
         }
         for (field, v) in [
+            ("blind_slope", self.blind_slope),
             ("w_nominal", self.w_nominal),
             ("guide_weight", self.guide_weight),
         ] {
@@ -187,12 +194,8 @@ pub struct GlobalSearch {
     policy: Vec<Controls>,
     guide: Solver<4, 6>,
     extra: Solver<4, 6>,
-    /// The incumbent was on high cost at the last replan.
-    was_high: bool,
     /// The last seed fell in the model.
     seed_fell: bool,
-    /// The candidate won at the last replan.
-    last_won: bool,
 }
 
 impl GlobalSearch {
@@ -231,9 +234,7 @@ impl GlobalSearch {
             policy: vec![Controls::zeros(); horizon],
             guide: Solver::new(horizon, guide_settings)?,
             extra: Solver::new(horizon, full_settings)?,
-            was_high: false,
             seed_fell: false,
-            last_won: false,
         })
     }
 
@@ -318,15 +319,21 @@ impl GlobalSearch {
         let infeasible = status == Status::InitialRolloutFailed;
         let xs = &solver.solution().xs;
         let trigger = self.settings.trigger_cost;
-        let high = infeasible || (2..=horizon).any(|n| view.cost(xs[n][3]) >= trigger);
+        let (mut high, mut blind) = (infeasible, infeasible);
+        for x in &xs[2..=horizon] {
+            if view.cost(x[3]) >= trigger {
+                high = true;
+                // Costly where the planner's local model has (almost) no
+                // slope: the gradient cannot move it off.
+                blind |= view.local(x[3]).slope.abs() <= self.settings.blind_slope;
+            }
+        }
         let model = dynamics.walker().model();
         let f0 = x0[3] + model.step_length(&model.lift(x0));
         let changed = self.grid.sample(f0, view);
-        let was_high = std::mem::replace(&mut self.was_high, high);
-        let last_won = std::mem::take(&mut self.last_won);
-        if !high || !(infeasible || changed || !was_high || last_won) {
-            // Nothing costly ahead, or the same map, plan and verdict as at
-            // the last replan.
+        if !(blind || (high && changed)) {
+            // Nothing costly ahead that the gradient cannot see, and no new
+            // terrain under a costly plan.
             return Ok((outcome, status));
         }
         outcome.triggered = true;
@@ -336,13 +343,9 @@ impl GlobalSearch {
             return Ok((outcome, status));
         }
         outcome.starts = 1;
-        // The last candidate won and still not all is clear: continue from
-        // it (the incumbent now); otherwise seed from the tracker.
-        if !last_won {
-            self.seed(x0, step, dynamics, track);
-        }
-        if last_won || self.seed_fell {
-            // (Or the tracker falls in the model: guide from the incumbent.)
+        self.seed(x0, step, dynamics, track);
+        if self.seed_fell {
+            // The tracker falls in the model: guide from the incumbent.
             let from = match infeasible {
                 true => &self.zeros,
                 false => &solver.solution().us,
@@ -379,7 +382,6 @@ impl GlobalSearch {
             solver.set_max_iterations(theirs)?;
             self.extra.set_max_iterations(mine)?;
             outcome.won = true;
-            self.last_won = true;
             return Ok((outcome, s));
         }
         Ok((outcome, status))
