@@ -1,6 +1,8 @@
 //! The global foothold search (issue 11) on its scenarios, against the
 //! gradient alone (search off) and the baselines:
-//! `cargo run --release --example global_search [-- budget_iterations [guide_iterations [trigger_cost]]]`.
+//! `cargo run --release --example global_search [-- budget_iterations [guide_iterations [trigger_cost [local_model_kind]]]]`
+//! (`-` keeps a default; the kind is `clamped_expansion`, `clamped_least_squares` or
+//! `paper_eq14`, set as the scenario's `[local_model] model`).
 //! Prints per scenario and controller: Σ foothold cost, worst foothold cost,
 //! the outcome, replans that triggered the search / where its plan won, the
 //! most iterations the layer spent in one replan, and the largest replan
@@ -22,16 +24,25 @@ const SCENARIOS: [&str; 8] = [
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let budget: Option<usize> = args.get(1).map(|s| s.parse()).transpose()?;
-    let guide: Option<usize> = args.get(2).map(|s| s.parse()).transpose()?;
-    let trigger: Option<f64> = args.get(3).map(|s| s.parse()).transpose()?;
+    let arg = |i: usize| args.get(i).filter(|s| s.as_str() != "-");
+    let budget: Option<usize> = arg(1).map(|s| s.parse()).transpose()?;
+    let guide: Option<usize> = arg(2).map(|s| s.parse()).transpose()?;
+    let trigger: Option<f64> = arg(3).map(|s| s.parse()).transpose()?;
+    let kind = arg(4);
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     println!(
         "{:<14} {:<19} {:>8} {:>8} {:>9} {:>4} {:>7} {:>7}  outcome",
         "scenario", "controller", "Σ cost", "worst", "triggered", "won", "max it", "max ms"
     );
     for name in SCENARIOS {
-        let sc = Scenario::load(&dir.join(name))?;
+        let sc = match kind {
+            None => Scenario::load(&dir.join(name))?,
+            Some(k) => {
+                let text = std::fs::read_to_string(dir.join(name))?
+                    + &format!("\n[local_model]\nmodel = {{ kind = \"{k}\" }}\n");
+                Scenario::from_str(&text, name, &dir)?
+            }
+        };
         let ff = sc.footholds_first;
         let runs = [
             ("unified+global", ControllerKind::Unified, true),

@@ -460,7 +460,7 @@ mod tests {
             (step - g.reach.passive).abs() < 1e-12,
             "the model at set-up"
         );
-        assert!(g.grid.sample(0.5, &Band));
+        assert!(!g.grid.sample(0.5, &Band), "a first sample is no change");
         assert!(g.search(0.5, None, step, reach, &cost));
         let (lo, hi) = g.reach.one_step;
         let t = &g.targets;
