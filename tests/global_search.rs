@@ -184,6 +184,23 @@ fn bad_global_settings_name_the_field() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("guide_iterations"), "{e}");
+    let bad = GlobalSearchSettings {
+        guide_iterations: 3,
+        ..GlobalSearchSettings::default()
+    };
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("guide_iterations") && e.contains("budget_iterations"),
+        "{e}"
+    );
+    let text = format!(
+        "{}\n[global]\nbudget_iterations = 1\n",
+        stepwise::scenario::DEFAULT
+    );
+    let e = Scenario::from_str(&text, "t.toml", Path::new("."))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("budget_iterations"), "{e}");
     let text = format!("{}\n[global]\nmax_start = 1\n", stepwise::scenario::DEFAULT);
     let e = Scenario::from_str(&text, "t.toml", Path::new("."))
         .unwrap_err()
