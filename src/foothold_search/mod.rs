@@ -460,6 +460,25 @@ mod tests {
             (step - g.reach.passive).abs() < 1e-12,
             "the model at set-up"
         );
+        // A rebuilt model (shorter legs, as an estimate would give): L* is its
+        // passive step, the reach scaled by the ratio of the passive steps.
+        let short = walker
+            .with_params(crate::models::compass_gait::Params {
+                l: 0.95,
+                ..*walker.model().params()
+            })
+            .unwrap();
+        let short_dynamics =
+            WalkerDynamics::new(&short, &crate::planner::PlannerSettings::default()).unwrap();
+        let short_cost =
+            WalkingCost::new(short.gait().section, Band, WalkingCostSettings::default()).unwrap();
+        let (short_step, short_reach) = g.step_and_reach(&short_dynamics, &short_cost);
+        assert!((short_step - short.gait().step_length).abs() < 1e-9);
+        assert!(short_step < step);
+        let scale = short_step / step;
+        let m = settings.reach_margin;
+        assert!((short_reach.1 - ((reach.1 + m) * scale - m)).abs() < 1e-12);
+        assert!((short_reach.0 - ((reach.0 - m) * scale + m)).abs() < 1e-12);
         assert!(!g.grid.sample(0.5, &Band), "a first sample is no change");
         assert!(g.search(0.5, None, step, reach, &cost));
         let (lo, hi) = g.reach.one_step;
