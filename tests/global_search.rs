@@ -23,32 +23,83 @@ fn unified(sc: &Scenario, steps: usize) -> Walk {
     walk(&setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap()
 }
 
+/// Bands of no slope inside, height 10, one long step wide, seen ahead or
+/// revealed four steps before (`late_band`), at the default real-time budget.
 #[test]
 fn a_band_wider_than_a_step_is_crossed_in_one_long_step_only_with_the_global_search() {
-    // Band 5.00–5.65 m, height 10: inside it the cost has no slope.
-    let (start, end) = (5.0, 5.65);
-    let with = unified(&scenario("band_65.toml", true), 13);
+    for (name, (start, end)) in [
+        ("band_55.toml", (5.0, 5.55)),
+        ("band_65.toml", (5.0, 5.65)),
+        ("late_band.toml", (5.0, 5.55)),
+    ] {
+        let sc = scenario(name, true);
+        let with = unified(&sc, 13);
+        assert!(
+            matches!(with.outcome, WalkOutcome::Completed { .. }),
+            "{name}: {}",
+            with.outcome.describe()
+        );
+        let footholds: Vec<f64> = with.steps.iter().map(|s| s.foothold).collect();
+        assert!(
+            footholds.iter().all(|&f| !(start..=end).contains(&f)),
+            "{name}: {footholds:?}"
+        );
+        assert!(
+            footholds.iter().any(|&f| f > end),
+            "{name}: got past the band"
+        );
+        assert!(with.steps.iter().all(|s| s.foothold_cost < 0.5), "{name}");
+        // The layer never spends more than its budget in a replan.
+        let b = sc.setup.settings.global.budget_iterations;
+        assert!(
+            with.steps
+                .iter()
+                .filter_map(|s| s.replan.as_ref())
+                .all(|r| r.global.iterations <= b),
+            "{name}: over the budget"
+        );
+        // A plan that won keeps the controller's own iteration limit.
+        let limit = sc.setup.settings.solver.max_iterations;
+        assert!(
+            with.steps
+                .iter()
+                .filter_map(|s| s.replan.as_ref())
+                .all(|r| r.iterations <= limit),
+            "{name}: the incumbent's limit changed"
+        );
+        // The gradient alone keeps the passive footholds and steps into the band.
+        let without = unified(&scenario(name, false), 13);
+        assert!(
+            without.steps.iter().any(|s| s.foothold_cost > 9.0),
+            "{name}: without the global layer the band is not crossed"
+        );
+    }
+}
+
+/// The layer runs only where a planned foothold is costly: never on the
+/// default walk, whose patches the gradient sees (its plan is the same bit
+/// for bit with the layer off), and within its budget where it does.
+#[test]
+fn the_layer_stays_out_where_the_gradient_sees_the_cost() {
+    let with = unified(&scenario("default.toml", true), 30);
+    let without = unified(&scenario("default.toml", false), 30);
+    assert!(with.steps.iter().all(|s| {
+        let g = s.replan.as_ref().unwrap().global;
+        !g.triggered && g.iterations == 0
+    }));
+    let footholds = |w: &Walk| w.steps.iter().map(|s| s.foothold).collect::<Vec<_>>();
+    assert_eq!(footholds(&with), footholds(&without));
+    // Beyond the reach (0.75 m) it tries every replan the band is ahead,
+    // each time within the budget, and the walker steps in, as without it.
+    let w = unified(&scenario("band_75.toml", true), 20);
+    let b = GlobalSearchSettings::default().budget_iterations;
+    assert!(w.steps.iter().any(|s| s.foothold_cost > 9.0));
     assert!(
-        matches!(with.outcome, WalkOutcome::Completed { .. }),
-        "{}",
-        with.outcome.describe()
+        w.steps
+            .iter()
+            .all(|s| s.replan.as_ref().unwrap().global.iterations <= b)
     );
-    let footholds: Vec<f64> = with.steps.iter().map(|s| s.foothold).collect();
-    assert!(
-        footholds.iter().all(|&f| !(start..=end).contains(&f)),
-        "{footholds:?}"
-    );
-    assert!(
-        footholds.iter().any(|&f| f > end),
-        "the walker got past the band"
-    );
-    assert!(with.steps.iter().all(|s| s.foothold_cost < 0.5));
-    // The gradient alone keeps the passive footholds and steps into the band.
-    let without = unified(&scenario("band_65.toml", false), 13);
-    assert!(
-        without.steps.iter().any(|s| s.foothold_cost > 9.0),
-        "without the global layer the band is not crossed"
-    );
+    assert!(matches!(w.outcome, WalkOutcome::Completed { .. }));
 }
 
 /// `late_centred.toml` with its patch (height 3, revealed at step 10) moved
@@ -133,6 +184,23 @@ fn bad_global_settings_name_the_field() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("guide_iterations"), "{e}");
+    let bad = GlobalSearchSettings {
+        guide_iterations: 3,
+        ..GlobalSearchSettings::default()
+    };
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("guide_iterations") && e.contains("budget_iterations"),
+        "{e}"
+    );
+    let text = format!(
+        "{}\n[global]\nbudget_iterations = 1\n",
+        stepwise::scenario::DEFAULT
+    );
+    let e = Scenario::from_str(&text, "t.toml", Path::new("."))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("budget_iterations"), "{e}");
     let text = format!("{}\n[global]\nmax_start = 1\n", stepwise::scenario::DEFAULT);
     let e = Scenario::from_str(&text, "t.toml", Path::new("."))
         .unwrap_err()

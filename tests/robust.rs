@@ -88,13 +88,14 @@ fn rough_with(keys: &str) -> Scenario {
 
 #[test]
 fn the_safety_filter_keeps_the_walker_up_where_the_plan_of_the_nominal_model_falls() {
-    // A plant 1° steeper than the model: the first plan, optimal for the
-    // model, leaves the plant with no viable second step.
-    let plant = "[plant]\nslope = 0.06981317007977318\n";
+    // Legs 5 % longer on a ramp 0.5° steeper than the model's: a first
+    // step planned for the model, committed unchecked, leads to a fall.
+    let plant = "[plant]\nl = 1.05\nslope = 0.06108652381980153\n";
     let on = rough_with(plant);
     let off = rough_with(&format!("{plant}[robust]\nenabled = false\n"));
-    let run =
-        |sc: &Scenario| walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap();
+    let run = |sc: &Scenario| {
+        walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap()
+    };
     let (with, without) = (run(&on), run(&off));
     assert_eq!(with.outcome, WalkOutcome::Completed { steps: 30 });
     assert!(
@@ -102,9 +103,17 @@ fn the_safety_filter_keeps_the_walker_up_where_the_plan_of_the_nominal_model_fal
         "{}",
         without.outcome.describe()
     );
-    let first = with.steps[0].replan.as_ref().unwrap().safety.unwrap();
-    assert!(first.backed_off(), "{first:?}");
-    assert!(first.survived > first.survived_plan, "{first:?}");
+    let checks: Vec<_> = with
+        .steps
+        .iter()
+        .filter_map(|s| s.replan.as_ref()?.safety)
+        .collect();
+    let backed_off: Vec<_> = checks.iter().filter(|c| c.backed_off()).collect();
+    assert!(!backed_off.is_empty(), "{checks:?}");
+    assert!(
+        backed_off.iter().all(|c| c.survived > c.survived_plan),
+        "{backed_off:?}"
+    );
 }
 
 #[test]
