@@ -594,7 +594,14 @@ impl Source<'_> {
             .clone()
             .unwrap_or_default()
             .settings(walker.gait().step_length);
-        local.validate().map_err(|e| self.terrain(e))?;
+        local.validate().map_err(|e| match e {
+            TerrainError::InvalidParameter {
+                field,
+                value,
+                reason,
+            } => self.invalid(&format!("local_model.{field}"), fmt_value(value), reason),
+            other => self.terrain(other),
+        })?;
         let timeline = spec
             .terrain
             .timeline(base_dir)

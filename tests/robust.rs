@@ -93,9 +93,8 @@ fn the_safety_filter_keeps_the_walker_up_where_the_plan_of_the_nominal_model_fal
     let plant = "[plant]\nl = 1.05\nslope = 0.06108652381980153\n";
     let on = rough_with(plant);
     let off = rough_with(&format!("{plant}[robust]\nenabled = false\n"));
-    let run = |sc: &Scenario| {
-        walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap()
-    };
+    let run =
+        |sc: &Scenario| walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap();
     let (with, without) = (run(&on), run(&off));
     assert_eq!(with.outcome, WalkOutcome::Completed { steps: 30 });
     assert!(

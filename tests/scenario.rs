@@ -185,3 +185,12 @@ fn the_file_and_the_library_accept_the_same_values() {
     let m = message(&format!("[walk]\nhorizon = {}\n", max + 1));
     assert!(m.contains("walk.horizon"), "{m}");
 }
+
+#[test]
+fn a_bad_local_model_setting_names_its_line_and_key() {
+    let m = message("seed = 1\n\n[local_model]\nmin_points = 100000\n");
+    assert!(
+        m.starts_with("bad.toml line 4: local_model.min_points = 100000"),
+        "{m}"
+    );
+}
