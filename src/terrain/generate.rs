@@ -72,6 +72,9 @@ pub struct TerrainSpec {
     /// Timed map updates for the MPC loop (not part of the base map).
     #[serde(default)]
     pub updates: Vec<MapUpdate>,
+    /// The ground's height profile `[heights]` (module `terrain::heights`);
+    /// none: the nominal ramp.
+    pub heights: Option<super::HeightsSpec>,
 }
 
 /// Evenly spaced sample positions `s_i = start + i · spacing ≤ end`.
@@ -780,6 +783,22 @@ impl TerrainSpec {
         }
         // Positions are strictly increasing (grid or validated CSV).
         Ok(TerrainMap::from_sorted_unchecked(s, c))
+    }
+
+    /// The height profile, if `[heights]` is given, on the cost map's extent
+    /// by default. Relative paths resolve against `base_dir`.
+    pub fn build_heights(&self, base_dir: &Path) -> Result<Option<super::Heights>, TerrainError> {
+        let Some(spec) = &self.heights else {
+            return Ok(None);
+        };
+        let extent = match (&self.grid, &self.csv) {
+            (None, Some(path)) => TerrainMap::from_csv_path(base_dir.join(path))?.range(),
+            (grid, _) => {
+                let g = grid.unwrap_or_default();
+                (g.start, g.end)
+            }
+        };
+        spec.build(base_dir, extent).map(Some)
     }
 }
 

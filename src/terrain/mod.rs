@@ -40,6 +40,7 @@
 //! [`TerrainMap::local_model`]) are `O(log n)` and allocation-free.
 
 mod generate;
+mod heights;
 mod interp;
 mod local;
 mod map;
@@ -50,6 +51,7 @@ pub use generate::{
     Feature, FeatureField, Grid, HeightNoise, HeightProfile, HeightProfileCost, MapUpdate,
     TerrainSpec,
 };
+pub use heights::{HeightFeature, Heights, HeightsSpec, MAX_HEIGHT_POINTS};
 pub use local::{FitInfo, LocalModelKind, LocalModelSettings, LocalQuadratic, SparseFallback};
 pub use map::TerrainMap;
 pub use plot::{Figure, ImageFormat, image_format};
