@@ -131,6 +131,7 @@ fn touchdown_from(map: &ReturnMap<CompassGait>, q_plus: &State) -> Option<State>
     let swing = crate::return_map::Swing::<CompassGait, f64, 4, 4, 6> {
         model: map.model,
         u: Controls::zeros(),
+        stance: 0.0,
     };
     match integrate::integrate(&swing, *q_plus, &map.settings, None) {
         Ending::Event { y, .. } => Some(y),
@@ -324,7 +325,10 @@ impl Walker {
         };
         let reference = passive_reference(&model, &gait, &accurate);
         Ok(Walker {
-            model: model.with_reference(reference),
+            // The gait is the nominal ramp's; the ground stays what it was.
+            model: model
+                .with_reference(reference)
+                .with_heights(self.model.heights().cloned()),
             gait,
             settings: self.settings,
         })
@@ -337,6 +341,21 @@ impl Walker {
             ControlBounds::default(),
             Settings::accurate(),
         )
+    }
+
+    /// The same walker on uneven ground `h(s)` (`None`: the nominal ramp).
+    /// The passive gait and the PD reference stay the nominal ramp's: they
+    /// are the walker's nominal motion, the heights what it walks on.
+    pub fn with_heights(&self, heights: Option<crate::terrain::Heights>) -> Walker {
+        Walker {
+            model: self.model.clone().with_heights(heights),
+            ..self.clone()
+        }
+    }
+
+    /// Replace the ground's height profile in place (what the walker knows now).
+    pub fn set_heights(&mut self, heights: Option<crate::terrain::Heights>) {
+        self.model.set_heights(heights);
     }
 
     pub fn model(&self) -> &CompassGait {

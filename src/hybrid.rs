@@ -37,6 +37,10 @@ pub enum FallReason {
     /// The swing toe struck the ground just as the legs passed each other
     /// (a zero-length step), which no gait survives.
     StrikeAtMidStance,
+    /// On uneven ground: the swing toe met the ground from the side — still
+    /// rising, or on a face steeper than 45° (a bump's flank, a riser) —
+    /// instead of coming down onto it.
+    ToeScuffed,
 }
 
 impl FallReason {
@@ -46,6 +50,7 @@ impl FallReason {
             FallReason::HipBelowGround => "hip below the ground",
             FallReason::FellBackward => "stance leg fell backwards past the vertical",
             FallReason::StrikeAtMidStance => "swing toe struck the ground at mid-stance",
+            FallReason::ToeScuffed => "swing toe scuffed the ground (a bump or a riser)",
         }
     }
 }
@@ -102,6 +107,41 @@ pub trait HybridModel<const NQ: usize, const NX: usize, const NU: usize>: Sync {
 
     /// Gradient of the active branch of the guard at `q`.
     fn guard_gradient(&self, q: &SVector<f64, NQ>) -> SVector<f64, NQ>;
+
+    /// Where the stance foot stands during the swing that follows the
+    /// touchdown `x` (a position along the ground, for a model whose guard
+    /// depends on the ground under it). Default 0 (a guard that does not).
+    fn stance_foothold<T: Real>(&self, _x: &SVector<T, NX>) -> T {
+        T::from(0.0)
+    }
+
+    /// `∂stance_foothold/∂x`. Default zero.
+    fn stance_foothold_gradient(&self, _x: &SVector<f64, NX>) -> SVector<f64, NX> {
+        SVector::zeros()
+    }
+
+    /// The guard with the stance foot at `stance` (on uneven ground the
+    /// touchdown depends on the heights under both feet). Default
+    /// [`HybridModel::guard`].
+    fn guard_on<T: Real>(&self, q: &SVector<T, NQ>, _stance: T) -> T {
+        self.guard(q)
+    }
+
+    /// [`HybridModel::guard_rate`] with the stance foot at `stance`.
+    fn guard_rate_on<T: Real>(&self, q: &SVector<T, NQ>, q_dot: &SVector<T, NQ>, _stance: T) -> T {
+        self.guard_rate(q, q_dot)
+    }
+
+    /// `(∂φ/∂q, ∂φ/∂stance)` of the active branch with the stance foot at
+    /// `stance`. Default `(guard_gradient(q), 0)`.
+    fn guard_gradient_on(&self, q: &SVector<f64, NQ>, _stance: f64) -> (SVector<f64, NQ>, f64) {
+        (self.guard_gradient(q), 0.0)
+    }
+
+    /// [`HybridModel::check_touchdown`] with the stance foot at `stance`.
+    fn check_touchdown_on(&self, q_minus: &SVector<f64, NQ>, _stance: f64) -> Option<FallReason> {
+        self.check_touchdown(q_minus)
+    }
 
     /// Times (since the impact) where `f` is not smooth in `t`; the integrator
     /// stops exactly there rather than stepping across.

@@ -127,6 +127,7 @@ pub(crate) fn axpy_slice(y: &mut [f64], a: f64, x: &[f64]) {
 struct Variational<'a, M, const NQ: usize, const NX: usize, const NU: usize> {
     model: &'a M,
     u: SVector<f64, NU>,
+    stance: f64,
 }
 
 impl<M, const NQ: usize, const NX: usize, const NU: usize> Problem
@@ -143,10 +144,10 @@ where
         Sensitivity { q, s_x, s_u }
     }
     fn guard(&self, y: &Self::Y) -> f64 {
-        self.model.guard(&y.q)
+        self.model.guard_on(&y.q, self.stance)
     }
     fn guard_rate(&self, y: &Self::Y, y_dot: &Self::Y) -> f64 {
-        self.model.guard_rate(&y.q, &y_dot.q)
+        self.model.guard_rate_on(&y.q, &y_dot.q, self.stance)
     }
     fn check(&self, y: &Self::Y) -> Option<crate::hybrid::FallReason> {
         self.model.check_swing(&y.q)
@@ -220,13 +221,24 @@ impl<M> ReturnMap<'_, M> {
             s_x: m_q * model.lift_jacobian(x),
             s_u: m_u,
         };
-        let ending =
-            integrate::integrate(&Variational { model, u: *u }, y0, &self.settings, observer);
+        let stance = model.stance_foothold(x);
+        let problem = Variational {
+            model,
+            u: *u,
+            stance,
+        };
+        let ending = integrate::integrate(&problem, y0, &self.settings, observer);
         let jacobians = match &ending {
             Ending::Event { y, y_dot, .. } => {
-                let grad = model.guard_gradient(&y.q);
+                let (grad, grad_stance) = model.guard_gradient_on(&y.q, stance);
                 let rate = grad.dot(&y_dot.q);
-                let dt_dx = -(grad.transpose() * y.s_x) / rate;
+                let mut guard_x = grad.transpose() * y.s_x;
+                if grad_stance != 0.0 {
+                    // On uneven ground the guard moves with the stance
+                    // foot, itself a function of x (h, h′ under both feet).
+                    guard_x += model.stance_foothold_gradient(x).transpose() * grad_stance;
+                }
+                let dt_dx = -guard_x / rate;
                 let dt_du = -(grad.transpose() * y.s_u) / rate;
                 let (d_q, d_x) = model.project_jacobians(&y.q, x);
                 Some(Jacobians {
@@ -316,7 +328,11 @@ impl<M> ReturnMap<'_, M> {
         let ud: SVector<D<ND>, NU> =
             SVector::from_fn(|i, _| D::<ND>::from_re(u[i]).derivative(NX + i));
         let q_plus = model.reset(&model.lift(&xd), &ud);
-        let swing = Swing::<M, D<ND>, NQ, NX, NU> { model, u: ud };
+        let swing = Swing::<M, D<ND>, NQ, NX, NU> {
+            model,
+            u: ud,
+            stance: model.stance_foothold(&xd),
+        };
         let ending = integrate::integrate(&swing, q_plus, &self.settings, None);
         let jacobians = match &ending {
             Ending::Event { y, .. } => {

@@ -78,6 +78,8 @@ pub enum Swinging<const NQ: usize, const NX: usize> {
 pub(crate) struct Swing<'a, M, T: Real, const NQ: usize, const NX: usize, const NU: usize> {
     pub model: &'a M,
     pub u: SVector<T, NU>,
+    /// Where the stance foot stands ([`HybridModel::stance_foothold`]).
+    pub stance: T,
 }
 
 impl<M, T, const NQ: usize, const NX: usize, const NU: usize> Problem
@@ -92,10 +94,10 @@ where
         self.model.flow(t, y, &self.u)
     }
     fn guard(&self, y: &Self::Y) -> T {
-        self.model.guard(y)
+        self.model.guard_on(y, self.stance)
     }
     fn guard_rate(&self, y: &Self::Y, y_dot: &Self::Y) -> T {
-        self.model.guard_rate(y, y_dot)
+        self.model.guard_rate_on(y, y_dot, self.stance)
     }
     fn check(&self, y: &Self::Y) -> Option<FallReason> {
         self.model.check_swing(&y.map(|v| v.re()))
@@ -144,6 +146,7 @@ impl<'a, M> ReturnMap<'a, M> {
         let swing = Swing::<M, f64, NQ, NX, NU> {
             model: self.model,
             u: *u,
+            stance: self.model.stance_foothold(x),
         };
         let ending = integrate::integrate(&swing, q_plus, &self.settings, observer);
         self.finish(x, q_plus, ending)
@@ -168,6 +171,7 @@ impl<'a, M> ReturnMap<'a, M> {
         let swing = Swing::<M, f64, NQ, NX, NU> {
             model: self.model,
             u: *u,
+            stance: self.model.stance_foothold(x),
         };
         match integrate::integrate_span(&swing, t0, *q, t_pause, &self.settings, observer) {
             Ending::Paused { t, y, .. } => Swinging::Paused { time: t, q: y },
@@ -188,7 +192,8 @@ impl<'a, M> ReturnMap<'a, M> {
         match ending {
             Ending::Event { t, y, steps, .. } => {
                 let q_minus = y.primary();
-                if let Some(reason) = self.model.check_touchdown(&q_minus) {
+                let stance = self.model.stance_foothold(x);
+                if let Some(reason) = self.model.check_touchdown_on(&q_minus, stance) {
                     return StepOutcome::Fell {
                         reason,
                         time: t.re(),

@@ -383,7 +383,16 @@ impl Scenario {
         src.check_model_and_start(&spec)?;
         let walker =
             Walker::new(spec.model, spec.bounds, Settings::accurate()).map_err(|e| src.model(e))?;
-        let plant = src.plant(&spec, &walker)?;
+        // Uneven ground (`[terrain.heights]`): the plant walks the true
+        // profile; the controller's walker knows it too (the heights are
+        // mapped before the walk; the perception window and the timed
+        // updates restrict the cost only).
+        let heights = spec
+            .terrain
+            .build_heights(base_dir)
+            .map_err(|e| src.terrain(e))?;
+        let walker = walker.with_heights(heights.clone());
+        let plant = src.plant(&spec, &walker)?.with_heights(heights);
         let ground = src.ground(&spec, &walker, base_dir)?;
         let x0 = src.start(&spec, &walker)?;
         Ok(Scenario {

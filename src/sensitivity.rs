@@ -130,6 +130,7 @@ impl<const NQ: usize, const NX: usize, const NU: usize, const NP: usize> Primary
 struct Variational<'a, M, const NQ: usize, const NX: usize, const NU: usize, const NP: usize> {
     model: &'a M,
     u: SVector<f64, NU>,
+    stance: f64,
 }
 
 impl<M, const NQ: usize, const NX: usize, const NU: usize, const NP: usize> Problem
@@ -146,10 +147,10 @@ where
         State { q, s_x, s_u, s_p }
     }
     fn guard(&self, y: &State<NQ, NX, NU, NP>) -> f64 {
-        self.model.guard(&y.q)
+        self.model.guard_on(&y.q, self.stance)
     }
     fn guard_rate(&self, y: &State<NQ, NX, NU, NP>, y_dot: &State<NQ, NX, NU, NP>) -> f64 {
-        self.model.guard_rate(&y.q, &y_dot.q)
+        self.model.guard_rate_on(&y.q, &y_dot.q, self.stance)
     }
     fn check(&self, y: &State<NQ, NX, NU, NP>) -> Option<crate::hybrid::FallReason> {
         self.model.check_swing(&y.q)
@@ -182,13 +183,26 @@ impl<M> ReturnMap<'_, M> {
             s_u: m_u,
             s_p: model.initial_param_sensitivity(x, u),
         };
-        let problem = Variational::<M, NQ, NX, NU, NP> { model, u: *u };
+        let stance = model.stance_foothold(x);
+        let problem = Variational::<M, NQ, NX, NU, NP> {
+            model,
+            u: *u,
+            stance,
+        };
         let ending = integrate::integrate(&problem, y0, &self.settings, None);
         let jacobians = match &ending {
             Ending::Event { y, y_dot, .. } => {
-                let grad = model.guard_gradient(&y.q);
+                // On uneven ground `A` and `B` include the heights (as in
+                // the planner's pass); `C` does not yet: the terrain's
+                // dependence on γ and l through the lift and the guard is
+                // left out (docs/model.md, "Uneven ground").
+                let (grad, grad_stance) = model.guard_gradient_on(&y.q, stance);
                 let rate = grad.dot(&y_dot.q);
-                let dt_dx = -(grad.transpose() * y.s_x) / rate;
+                let mut guard_x = grad.transpose() * y.s_x;
+                if grad_stance != 0.0 {
+                    guard_x += model.stance_foothold_gradient(x).transpose() * grad_stance;
+                }
+                let dt_dx = -guard_x / rate;
                 let dt_du = -(grad.transpose() * y.s_u) / rate;
                 let dt_dp = -(grad.transpose() * y.s_p
                     + model.guard_param_gradient(&y.q).transpose())

@@ -97,6 +97,9 @@ struct GenerateArgs {
     /// Apply the spec's timed updates up to this MPC step.
     #[arg(long, value_name = "N")]
     at_step: Option<usize>,
+    /// Also write the spec's height profile `[heights]` (CSV `s,height`).
+    #[arg(long, value_name = "FILE.csv")]
+    heights_out: Option<PathBuf>,
 }
 
 pub fn run(args: TerrainArgs) -> Result<(), String> {
@@ -137,13 +140,19 @@ fn load_map(path: &Path, at_step: Option<usize>) -> Result<TerrainMap, String> {
 
 fn show(a: ShowArgs) -> Result<(), String> {
     let format = image_format(&a.out).map_err(|e| e.to_string())?;
-    let (map, scenario_window, source) = match (&a.scenario, &a.map) {
+    let (map, scenario_window, source, heights) = match (&a.scenario, &a.map) {
         (Some(path), _) => {
             let sc = stepwise::scenario::Scenario::load(path).map_err(|e| e.to_string())?;
             let window = sc.ground.window().copied();
-            (sc.ground.truth().clone(), window, path.clone())
+            let heights = sc.setup.plant.model().heights().cloned();
+            (sc.ground.truth().clone(), window, path.clone(), heights)
         }
-        (None, Some(path)) => (load_map(path, a.at_step)?, None, path.clone()),
+        (None, Some(path)) => (
+            load_map(path, a.at_step)?,
+            None,
+            path.clone(),
+            load_heights(path)?,
+        ),
         (None, None) => return Err("terrain show: give --map FILE or --scenario FILE".into()),
     };
     let model = match a.model {
@@ -198,6 +207,7 @@ fn show(a: ShowArgs) -> Result<(), String> {
         Some(l) => return Err(format!("--window {l}: must be a finite look-ahead > 0 m")),
     };
     let mut fig = Figure::new(&map, &a.footholds, settings);
+    fig.heights = heights.as_ref();
     fig.window = window;
     fig.range = range;
     fig.title = a.title.unwrap_or_else(|| {
@@ -216,10 +226,13 @@ fn show(a: ShowArgs) -> Result<(), String> {
         .map(|p| p.to_string())
         .collect();
     println!(
-        "wrote {} ({} bytes): {} map points, {} of {} footholds drawn",
+        "wrote {} ({} bytes): {} map points{}, {} of {} footholds drawn",
         a.out.display(),
         bytes.len(),
         map.len(),
+        heights
+            .as_ref()
+            .map_or(String::new(), |h| format!(", {} height points", h.len())),
         a.footholds.len() - off.len(),
         a.footholds.len()
     );
@@ -243,6 +256,20 @@ fn generate(a: GenerateArgs) -> Result<(), String> {
             .at_step(step)
             .clone(),
     };
+    // Built before anything is written: an error in [heights] leaves no file.
+    let heights = match &a.heights_out {
+        Some(out) => match spec.build_heights(base_dir).map_err(|e| e.to_string())? {
+            Some(h) => Some((out, h)),
+            None => {
+                return Err(format!(
+                    "--heights-out {}: {} has no [heights] table",
+                    out.display(),
+                    a.spec.display()
+                ));
+            }
+        },
+        None => None,
+    };
     write_atomically(&a.out, |f| map.write_csv(std::io::BufWriter::new(f)))?;
     let (lo, hi) = map.range();
     println!(
@@ -251,7 +278,30 @@ fn generate(a: GenerateArgs) -> Result<(), String> {
         map.len(),
         std::fs::metadata(&a.out).map_or(0, |m| m.len())
     );
+    if let Some((out, h)) = heights {
+        write_atomically(out, |f| h.write_csv(std::io::BufWriter::new(f)))?;
+        let (lo, hi) = h.range();
+        println!(
+            "wrote {} ({} height points, s from {lo} to {hi} m, {} bytes)",
+            out.display(),
+            h.len(),
+            std::fs::metadata(out).map_or(0, |m| m.len())
+        );
+    }
     Ok(())
+}
+
+/// A TOML spec's height profile, if it has `[heights]` (a CSV cloud has none).
+fn load_heights(path: &Path) -> Result<Option<stepwise::terrain::Heights>, String> {
+    if !path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"))
+    {
+        return Ok(None);
+    }
+    let spec = TerrainSpec::load(path).map_err(|e| e.to_string())?;
+    spec.build_heights(folder_of(path))
+        .map_err(|e| e.to_string())
 }
 
 /// Write through a temporary file in the target's folder, then rename.

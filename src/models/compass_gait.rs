@@ -297,6 +297,8 @@ pub struct CompassGait {
     bounds: ControlBounds,
     reference: Reference<4>,
     breakpoints: [f64; 1],
+    /// The ground's height profile (`None`: the nominal ramp).
+    heights: Option<crate::terrain::Heights>,
 }
 
 impl CompassGait {
@@ -311,6 +313,7 @@ impl CompassGait {
             bounds,
             reference: Reference::zero(),
             breakpoints: [f64::INFINITY],
+            heights: None,
         })
     }
 
@@ -328,6 +331,23 @@ impl CompassGait {
         self.breakpoints = [reference.duration()];
         self.reference = reference;
         self
+    }
+
+    /// The same walker on uneven ground `h(s)` (`None`: the nominal ramp,
+    /// whose code path is the flat one, bit for bit). Module `ground`.
+    pub fn with_heights(mut self, heights: Option<crate::terrain::Heights>) -> Self {
+        self.heights = heights;
+        self
+    }
+
+    /// Replace the ground's height profile (what the walker now knows of it).
+    pub fn set_heights(&mut self, heights: Option<crate::terrain::Heights>) {
+        self.heights = heights;
+    }
+
+    /// The ground's height profile, if the walker is on uneven ground.
+    pub fn heights(&self) -> Option<&crate::terrain::Heights> {
+        self.heights.as_ref()
     }
 
     pub fn params(&self) -> &Params {
@@ -505,7 +525,11 @@ impl CompassGait {
             slope,
         } = self.params;
         let a = self.params.a();
-        let y_toe = -p * slope.sin();
+        let y_toe = match &self.heights {
+            // The stance toe stands at height h(p) normal to the ramp.
+            Some(h) => -p * slope.sin() + h.height(p) * slope.cos(),
+            None => -p * slope.sin(),
+        };
         let y_hip = y_toe + l * q[0].cos();
         m * g * (y_toe + a * q[0].cos()) + mh * g * y_hip + m * g * (y_hip - b * q[1].cos())
     }
@@ -568,7 +592,12 @@ impl CompassGait {
 
     /// Distance along the ramp between the toes when both are on it [m]:
     /// `2 l sin α`, `α = (θst − θsw)/2` the half inter-leg angle.
+    /// On uneven ground: the offset `ds` along the ramp of the landing toe
+    /// (module `ground`).
     pub fn step_length<T: Real>(&self, q_minus: &SVector<T, 4>) -> T {
+        if self.heights.is_some() {
+            return self.toe_offset(q_minus).0;
+        }
         ((q_minus[0] - q_minus[1]) * 0.5).sin() * (2.0 * self.params.l)
     }
 }
@@ -737,6 +766,54 @@ impl HybridModel<4, 4, 6> for CompassGait {
         self.witness_gradient(q)
     }
 
+    /// `p_st = p + ds(D⁻¹(x))`, the toe that lands at `x` and stands next.
+    #[inline]
+    fn stance_foothold<T: Real>(&self, x: &SVector<T, 4>) -> T {
+        x[3] + self.step_length(&self.lift(x))
+    }
+
+    fn stance_foothold_gradient(&self, x: &Section) -> Section {
+        match &self.heights {
+            Some(h) => self.stance_gradient_on(h, x),
+            None => Vector4::new(
+                2.0 * self.params.l * (x[0] - self.params.slope).cos(),
+                0.0,
+                0.0,
+                1.0,
+            ),
+        }
+    }
+
+    #[inline]
+    fn guard_on<T: Real>(&self, q: &SVector<T, 4>, stance: T) -> T {
+        match &self.heights {
+            Some(h) => self.guard_on_heights(h, q, stance),
+            None => self.guard(q),
+        }
+    }
+
+    #[inline]
+    fn guard_rate_on<T: Real>(&self, q: &SVector<T, 4>, q_dot: &SVector<T, 4>, stance: T) -> T {
+        match &self.heights {
+            Some(h) => self.guard_rate_on_heights(h, q, q_dot, stance),
+            None => self.guard_rate(q, q_dot),
+        }
+    }
+
+    fn guard_gradient_on(&self, q: &State, stance: f64) -> (State, f64) {
+        match &self.heights {
+            Some(h) => self.guard_gradient_on_heights(h, q, stance),
+            None => (self.guard_gradient(q), 0.0),
+        }
+    }
+
+    fn check_touchdown_on(&self, q_minus: &State, stance: f64) -> Option<FallReason> {
+        match &self.heights {
+            Some(h) => self.check_touchdown_on_heights(h, q_minus, stance),
+            None => self.check_touchdown(q_minus),
+        }
+    }
+
     fn breakpoints(&self) -> &[f64] {
         &self.breakpoints
     }
@@ -797,10 +874,16 @@ impl HybridModel<4, 4, 6> for CompassGait {
 
     #[inline]
     fn lift<T: Real>(&self, x: &SVector<T, 4>) -> SVector<T, 4> {
+        if let Some(h) = &self.heights {
+            return self.lift_on(h, x);
+        }
         Vector4::new(x[0], -x[0] + 2.0 * self.params.slope, x[1], x[2])
     }
 
-    fn lift_jacobian(&self, _x: &Section) -> SMatrix<f64, 4, 4> {
+    fn lift_jacobian(&self, x: &Section) -> SMatrix<f64, 4, 4> {
+        if let Some(h) = &self.heights {
+            return self.lift_jacobian_on(h, x);
+        }
         SMatrix::<f64, 4, 4>::from_row_slice(&[
             1.0, 0.0, 0.0, 0.0, //
             -1.0, 0.0, 0.0, 0.0, //
@@ -833,12 +916,17 @@ impl HybridModel<4, 4, 6> for CompassGait {
         ]);
         // p' = p + 2 l sin(θst − γ) since α = (θst − θsw)/2 = θst − γ on the section.
         let mut d_x = SMatrix::<f64, 4, 4>::zeros();
+        if let Some(h) = &self.heights {
+            d_x.set_row(3, &self.stance_gradient_on(h, x).transpose());
+            return (d_q, d_x);
+        }
         d_x[(3, 0)] = 2.0 * self.params.l * (x[0] - self.params.slope).cos();
         d_x[(3, 3)] = 1.0;
         (d_q, d_x)
     }
 }
 
+mod ground;
 mod params;
 pub use params::PARAM_NAMES;
 

@@ -50,6 +50,13 @@ impl Plant {
         Ok(Plant { model, settings })
     }
 
+    /// The same robot on the ground `h(s)` it really walks on (`None`: the
+    /// nominal ramp).
+    pub fn with_heights(mut self, heights: Option<crate::terrain::Heights>) -> Plant {
+        self.model = self.model.with_heights(heights);
+        self
+    }
+
     /// Track the controller's new PD reference from the next step on (the
     /// reference is the controller's command, not a property of the robot).
     pub fn set_reference(&mut self, reference: &crate::reference::Reference<4>) {

@@ -54,6 +54,9 @@ pub struct Figure<'a> {
     pub size: (u32, u32),
     /// Title line.
     pub title: String,
+    /// The ground's height profile, drawn in a panel below the cost (its
+    /// footholds marked on it), if any.
+    pub heights: Option<&'a super::Heights>,
 }
 
 impl<'a> Figure<'a> {
@@ -67,6 +70,7 @@ impl<'a> Figure<'a> {
             range: None,
             size: (1200, 600),
             title: "Terrain cost".into(),
+            heights: None,
         }
     }
 
@@ -156,8 +160,18 @@ impl crate::plot::Draw for Figure<'_> {
             ));
         }
 
+        let (upper, lower) = match self.heights {
+            Some(_) => {
+                let (a, b) = root.split_vertically((root.dim_in_pixel().1 as f64 * 0.6) as u32);
+                (a, Some(b))
+            }
+            None => (root.clone(), None),
+        };
+        if let (Some(h), Some(area)) = (self.heights, &lower) {
+            self.draw_heights(h, area, (x0, x1))?;
+        }
         let title_style = ("sans-serif", 22).into_font();
-        let mut chart = ChartBuilder::on(root)
+        let mut chart = ChartBuilder::on(&upper)
             .caption(&self.title, title_style)
             .margin(12)
             .x_label_area_size(45)
@@ -270,6 +284,79 @@ impl crate::plot::Draw for Figure<'_> {
             }
         }
 
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .label_font(("sans-serif", 14))
+            .draw()
+            .map_err(e)?;
+        Ok(())
+    }
+}
+
+impl Figure<'_> {
+    /// The height profile `h(s)` [cm] over `[x0, x1]`, the footholds on it.
+    fn draw_heights<DB: DrawingBackend>(
+        &self,
+        heights: &super::Heights,
+        area: &DrawingArea<DB, Shift>,
+        (x0, x1): (f64, f64),
+    ) -> Result<(), String> {
+        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        let curve: Vec<(f64, f64)> = (0..=CURVE_SAMPLES)
+            .map(|k| {
+                let x = x0 + (x1 - x0) * k as f64 / CURVE_SAMPLES as f64;
+                (x, 100.0 * heights.height(x))
+            })
+            .collect();
+        let lo = curve.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+        let hi = curve.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+        let pad = ((hi - lo) * 0.1).max(0.2);
+        let (y0, y1) = (lo - pad, hi + 3.0 * pad);
+        if !drawable(y0, y1) {
+            return Err(format!(
+                "heights in [{}, {}] cm cannot be drawn",
+                Value(lo),
+                Value(hi)
+            ));
+        }
+        let mut chart = ChartBuilder::on(area)
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("s: ground distance along the slope [m]")
+            .y_desc("height h [cm]")
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(e)?;
+        let brown = RGBColor(120, 80, 40);
+        chart
+            .draw_series(LineSeries::new(curve, brown.stroke_width(2)))
+            .map_err(e)?
+            .label(format!(
+                "ground height h(s) ({} points), normal to the ramp",
+                heights.len()
+            ))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], brown.stroke_width(2))
+            });
+        let red = RGBColor(205, 40, 40);
+        chart
+            .draw_series(
+                self.footholds
+                    .iter()
+                    .filter(|&&p| p >= x0 && p <= x1)
+                    .map(|&p| TriangleMarker::new((p, 100.0 * heights.height(p)), 6, red.filled())),
+            )
+            .map_err(e)?;
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperRight)

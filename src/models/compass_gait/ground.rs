@@ -1,0 +1,246 @@
+//! The compass gait on uneven ground (issue 13): the terrain heights `h(s)`
+//! in the touchdown guard, the lift and the projection (`docs/model.md`,
+//! "Uneven ground").
+//!
+//! Symbols and units: `h(s)` height normal to the nominal ramp at ramp
+//! position `s` [m], `h′` [–]; `α = (θst − θsw)/2` the half inter-leg angle
+//! and `m = (θst + θsw)/2 − γ` the legs' bisector from the ramp normal
+//! [rad]; the swing toe's offset from the stance toe along and normal to
+//! the ramp, `ds = 2l sin α cos m`, `dn = −2l sin α sin m` [m]; `p` the
+//! stance toe of the step ending at a touchdown (section `x[3]`),
+//! `p_st = p + ds(q⁻)` the toe that lands there and stands during the next
+//! swing [m]; `D = (h(p_st + ds) − h(p_st))/ds` the slope of the chord
+//! between the two feet's ground points [–].
+//!
+//! - **Guard**: `φ = max(2γ − θst − θsw − 2 atan D, θsw − θst)`. Both toes
+//!   are on the ground exactly when the chord between them is perpendicular
+//!   to the legs' bisector, `m + atan D = 0` (the legs and the chord form an
+//!   isosceles triangle); on flat ground `D = 0` and this is the flat
+//!   witness, bit for bit. The second branch is the flat ground's
+//!   convention (Drake's): the kneeless swing leg passes through the ground
+//!   while it is behind the stance leg. Once it is ahead, the first contact
+//!   is the touchdown, at the real contact point.
+//! - **Section**: the stance foot's height is `h(p)`, a function of the
+//!   foothold the section already carries — not a fifth state: it would be
+//!   redundant (its row is `h′(p)` times `p`'s row), and the planner, the
+//!   costs and the MPC keep their four-dimensional section. The swing angle
+//!   at touchdown is no longer `2γ − θst` but the root of the strike branch
+//!   near it (Newton; its derivatives by the implicit function theorem).
+//! - **Falls**: a touchdown where the toe is still rising (`ṅ ≥ 0`) or the
+//!   ground under it is steeper than 45° (`|h′| > 1`) is a scuff
+//!   (`FallReason::ToeScuffed`); meeting the ground as the legs pass is the
+//!   flat ground's `StrikeAtMidStance`.
+//!
+//! With `h ≡ 0` every quantity here equals the flat code path's (the same
+//! operations, `D = 0`); without heights this module is not reached.
+
+use super::*;
+use crate::terrain::Heights;
+
+/// `h(s)` at a model scalar, with the first derivative carried by the chain
+/// rule `δh = h′(s) δs` (exact for first-order dual numbers).
+#[inline]
+fn h_at<T: Real>(heights: &Heights, s: T) -> T {
+    let (h, dh, _) = heights.derivatives(s.re());
+    if is_plain_f64::<T>() {
+        T::from(h)
+    } else {
+        T::from(h) + (s - T::from(s.re())) * dh
+    }
+}
+
+/// Steepest ground (relative to the ramp) a toe can land on: 45°.
+const MAX_FOOTHOLD_SLOPE: f64 = 1.0;
+
+/// Below this toe offset along the ramp [m] the chord slope `D` is replaced
+/// by its limit `h′` (the legs nearly together).
+const SMALL_DS: f64 = 1e-6;
+
+impl CompassGait {
+    /// The swing toe's offset `(ds, dn)` from the stance toe, along and
+    /// normal to the ramp [m]: `2l sin α (cos m, −sin m)`.
+    #[inline]
+    pub fn toe_offset<T: Real>(&self, q: &SVector<T, 4>) -> (T, T) {
+        // The flat step length's own expression, so that `ds` is its bits on flat ground.
+        let chord = ((q[0] - q[1]) * 0.5).sin() * (2.0 * self.params.l);
+        let (s_m, c_m) = sin_cos((q[0] + q[1]) * 0.5 - self.params.slope);
+        (chord * c_m, -(chord * s_m))
+    }
+
+    /// The chord slope `D` between the ground under the stance toe and
+    /// under the swing toe, and `(∂D/∂ds, ∂D/∂stance)`.
+    #[inline]
+    fn chord_slope<T: Real>(heights: &Heights, stance: T, ds: T) -> T {
+        if ds.re().abs() >= SMALL_DS {
+            (h_at(heights, stance + ds) - h_at(heights, stance)) / ds
+        } else {
+            T::from(heights.derivatives(stance.re() + 0.5 * ds.re()).1)
+        }
+    }
+
+    fn chord_slope_partials(heights: &Heights, stance: f64, ds: f64) -> (f64, f64, f64) {
+        let (h0, dh0, ddh0) = heights.derivatives(stance);
+        let (h1, dh1, _) = heights.derivatives(stance + ds);
+        if ds.abs() >= SMALL_DS {
+            let d = (h1 - h0) / ds;
+            (d, (dh1 - d) / ds, (dh1 - dh0) / ds)
+        } else {
+            (dh0, 0.5 * ddh0, ddh0)
+        }
+    }
+
+    /// The strike branch on uneven ground, `2γ − θst − θsw − 2 atan D`.
+    #[inline]
+    fn strike_on<T: Real>(&self, heights: &Heights, q: &SVector<T, 4>, stance: T) -> T {
+        let (one, zero) = (T::from(1.0), T::from(0.0));
+        // The flat witness's strike branch, written as the flat code writes it.
+        let flat = Vector4::new(-one, -one, zero, zero).dot(q) + 2.0 * self.params.slope;
+        let (ds, _) = self.toe_offset(q);
+        flat - Self::chord_slope(heights, stance, ds).atan() * 2.0
+    }
+
+    /// `(∂/∂θst, ∂/∂θsw, ∂/∂stance)` of the strike branch at a real state.
+    fn strike_partials(&self, heights: &Heights, th_st: f64, th_sw: f64, stance: f64) -> [f64; 3] {
+        let (l, gamma) = (self.params.l, self.params.slope);
+        let (ds, _) = self.toe_offset(&Vector4::new(th_st, th_sw, 0.0, 0.0));
+        let (d, d_ds, d_p) = Self::chord_slope_partials(heights, stance, ds);
+        let k = 2.0 / (1.0 + d * d);
+        let ds_st = l * sin_cos_f64(th_st - gamma).1;
+        let ds_sw = -l * sin_cos_f64(th_sw - gamma).1;
+        [-1.0 - k * d_ds * ds_st, -1.0 - k * d_ds * ds_sw, -(k * d_p)]
+    }
+
+    /// The swing angle at a touchdown with stance angle `th_st` and stance
+    /// toe at `p`: the root of the strike branch from the flat ground's
+    /// `2γ − θst` (safeguarded Newton, at most 40 iterations; no update once
+    /// the residual is at round-off, so flat ground keeps the flat angle).
+    fn touchdown_swing_angle(&self, heights: &Heights, th_st: f64, p: f64) -> f64 {
+        let mut th = -th_st + 2.0 * self.params.slope;
+        for _ in 0..40 {
+            let r = self.strike_on(heights, &Vector4::new(th_st, th, 0.0, 0.0), p);
+            if !(r.abs() > 1e-15) {
+                break;
+            }
+            let dr = self.strike_partials(heights, th_st, th, p)[1];
+            if !(dr.abs() > 0.0) {
+                break;
+            }
+            th -= (r / dr).clamp(-0.1, 0.1);
+        }
+        th
+    }
+
+    /// The lift on uneven ground: `θsw⁻` the root of the strike branch; for
+    /// dual numbers its derivative part `−φ_(θst, p)/φ_θsw` (the implicit
+    /// function theorem) from one evaluation of the branch in the dual scalar.
+    pub(super) fn lift_on<T: Real>(&self, heights: &Heights, x: &SVector<T, 4>) -> SVector<T, 4> {
+        let th = self.touchdown_swing_angle(heights, x[0].re(), x[3].re());
+        let th_sw = if is_plain_f64::<T>() {
+            T::from(th)
+        } else {
+            let q = Vector4::new(x[0], T::from(th), T::from(0.0), T::from(0.0));
+            let r = self.strike_on(heights, &q, x[3]);
+            let dr = self.strike_partials(heights, x[0].re(), th, x[3].re())[1];
+            T::from(th) - (r - T::from(r.re())) * dr.recip()
+        };
+        Vector4::new(x[0], th_sw, x[1], x[2])
+    }
+
+    /// `(θsw⁻, ∂θsw⁻/∂θst⁻, ∂θsw⁻/∂p)` of the lift on uneven ground.
+    fn lift_swing_partials(&self, heights: &Heights, x: &Section) -> (f64, f64, f64) {
+        let th = self.touchdown_swing_angle(heights, x[0], x[3]);
+        let [r_st, r_sw, r_p] = self.strike_partials(heights, x[0], th, x[3]);
+        (th, -r_st / r_sw, -r_p / r_sw)
+    }
+
+    pub(super) fn lift_jacobian_on(&self, heights: &Heights, x: &Section) -> SMatrix<f64, 4, 4> {
+        let (_, d_st, d_p) = self.lift_swing_partials(heights, x);
+        SMatrix::<f64, 4, 4>::from_row_slice(&[
+            1.0, 0.0, 0.0, 0.0, //
+            d_st, 0.0, 0.0, d_p, //
+            0.0, 1.0, 0.0, 0.0, //
+            0.0, 0.0, 1.0, 0.0,
+        ])
+    }
+
+    /// `∂p_st/∂x` for `p_st = p + ds(D⁻¹(x))` on uneven ground.
+    pub(super) fn stance_gradient_on(&self, heights: &Heights, x: &Section) -> Section {
+        let (th, d_st, d_p) = self.lift_swing_partials(heights, x);
+        let (l, gamma) = (self.params.l, self.params.slope);
+        let ds_st = l * sin_cos_f64(x[0] - gamma).1;
+        let ds_sw = -l * sin_cos_f64(th - gamma).1;
+        Vector4::new(ds_st + ds_sw * d_st, 0.0, 0.0, 1.0 + ds_sw * d_p)
+    }
+
+    /// Is the strike branch the active one of the witness on uneven ground?
+    #[inline]
+    fn strike_branch_on<T: Real>(&self, heights: &Heights, q: &SVector<T, 4>, stance: T) -> bool {
+        let q = q.map(|v| v.re());
+        self.strike_on(heights, &q, stance.re()) >= q[1] - q[0]
+    }
+
+    pub(super) fn guard_on_heights<T: Real>(
+        &self,
+        heights: &Heights,
+        q: &SVector<T, 4>,
+        stance: T,
+    ) -> T {
+        let strike = self.strike_on(heights, q, stance);
+        let legs = q[1] - q[0];
+        if strike.re() >= legs.re() {
+            strike
+        } else {
+            legs
+        }
+    }
+
+    pub(super) fn guard_rate_on_heights<T: Real>(
+        &self,
+        heights: &Heights,
+        q: &SVector<T, 4>,
+        q_dot: &SVector<T, 4>,
+        stance: T,
+    ) -> T {
+        let (one, zero) = (T::from(1.0), T::from(0.0));
+        let gradient = if self.strike_branch_on(heights, q, stance) {
+            let [r_st, r_sw, _] = self.strike_partials(heights, q[0].re(), q[1].re(), stance.re());
+            Vector4::new(T::from(r_st), T::from(r_sw), zero, zero)
+        } else {
+            Vector4::new(-one, one, zero, zero)
+        };
+        gradient.dot(q_dot)
+    }
+
+    pub(super) fn guard_gradient_on_heights(
+        &self,
+        heights: &Heights,
+        q: &State,
+        stance: f64,
+    ) -> (State, f64) {
+        if self.strike_branch_on(heights, q, stance) {
+            let [r_st, r_sw, r_p] = self.strike_partials(heights, q[0], q[1], stance);
+            (Vector4::new(r_st, r_sw, 0.0, 0.0), r_p)
+        } else {
+            (Vector4::new(-1.0, 1.0, 0.0, 0.0), 0.0)
+        }
+    }
+
+    pub(super) fn check_touchdown_on_heights(
+        &self,
+        heights: &Heights,
+        q: &State,
+        stance: f64,
+    ) -> Option<FallReason> {
+        if !self.strike_branch_on(heights, q, stance) {
+            return Some(FallReason::StrikeAtMidStance);
+        }
+        let (l, gamma) = (self.params.l, self.params.slope);
+        let (s1, _) = sin_cos_f64(q[0] - gamma);
+        let (s2, _) = sin_cos_f64(q[1] - gamma);
+        // ṅ of the toe relative to the stance toe (the ramp frame is fixed).
+        let rising = -l * s1 * q[2] + l * s2 * q[3];
+        let (ds, _) = self.toe_offset(q);
+        let steep = heights.derivatives(stance + ds).1.abs() > MAX_FOOTHOLD_SLOPE;
+        (rising >= 0.0 || steep).then_some(FallReason::ToeScuffed)
+    }
+}
