@@ -404,3 +404,121 @@ fn a_toe_meeting_a_riser_up_is_a_fall() {
     let landed = stance + w.model().toe_offset(&step.q_minus).0;
     assert!((w.model().heights().unwrap().height(landed) - 0.03).abs() < 1e-9);
 }
+
+// ---------------------------------------------------------------------------
+// Scenarios, the walk and the command line on uneven ground.
+
+fn scenario(name: &str) -> stepwise::scenario::Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(format!("{name}.toml"));
+    stepwise::scenario::Scenario::load(&path).expect("scenario")
+}
+
+#[test]
+fn the_plant_and_the_planner_walk_the_scenarios_heights() {
+    let sc = scenario("stairs_down");
+    let truth = sc
+        .setup
+        .plant
+        .model()
+        .heights()
+        .expect("plant on the stairs");
+    assert!((truth.height(1.85)).abs() < 1e-12 && (truth.height(1.95) + 0.03).abs() < 1e-12);
+    assert!((truth.height(3.6) + 0.06).abs() < 1e-12);
+    assert_eq!(sc.setup.walker.model().heights(), Some(truth));
+    // The flat scenarios stay on the nominal ramp.
+    let flat = stepwise::scenario::Scenario::default_scenario().expect("default");
+    assert!(flat.setup.plant.model().heights().is_none());
+}
+
+#[test]
+fn a_bad_heights_table_is_an_error_naming_the_key_and_value() {
+    let text = "[terrain.grid]\nstart = 0.0\nend = 5.0\nspacing = 0.01\n\n[[terrain.heights.features]]\nkind = \"stairs\"\nstart = 1.0\nrise = -0.03\nrun = -1.0\n";
+    let err = stepwise::scenario::Scenario::from_str(text, "bad.toml", Path::new("."))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("bad.toml") && err.contains("heights.features[0].run") && err.contains("-1"),
+        "{err}"
+    );
+}
+
+#[test]
+fn on_rough_ground_the_unified_controller_walks_further_than_the_passive_walker() {
+    use stepwise::mpc::{ControllerKind, WalkOutcome, walk};
+    let sc = scenario("rough_ground");
+    let steps = |kind: &ControllerKind| {
+        let w = walk(&sc.setup, &sc.ground, kind, &mut |_| {}).expect("walk");
+        match w.outcome {
+            WalkOutcome::Completed { steps } => steps,
+            WalkOutcome::Fell { step, .. } => step,
+        }
+    };
+    let passive = steps(&ControllerKind::Passive);
+    let unified = steps(&ControllerKind::Unified);
+    // Measured: passive 5, unified 13 (EXPERIMENTS.md, "Uneven ground").
+    assert!(
+        unified > passive + 3,
+        "unified {unified}, passive {passive}"
+    );
+}
+
+#[test]
+fn cli_generate_writes_the_heights_and_show_draws_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("stairs.toml");
+    std::fs::write(
+        &spec,
+        "[grid]\nstart = 0.0\nend = 4.0\nspacing = 0.01\n\n[heights]\nspacing = 0.005\n\n[[heights.features]]\nkind = \"stairs\"\nstart = 1.0\nrise = -0.03\nrun = 1.0\n",
+    )
+    .unwrap();
+    let (cost, hts) = (dir.path().join("cost.csv"), dir.path().join("heights.csv"));
+    let (code, out, err) = common::stepwise(&[
+        "terrain",
+        "generate",
+        "--spec",
+        spec.to_str().unwrap(),
+        "--out",
+        cost.to_str().unwrap(),
+        "--heights-out",
+        hts.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("801 height points"), "{out}");
+    let h = Heights::from_csv_path(&hts).unwrap();
+    assert_eq!(h.len(), 801);
+    assert!((h.height(3.5) + 0.09).abs() < 1e-12);
+    let fig = dir.path().join("fig.svg");
+    let (code, out, err) = common::stepwise(&[
+        "terrain",
+        "show",
+        "--map",
+        spec.to_str().unwrap(),
+        "--footholds",
+        "0.5,1.5",
+        "--out",
+        fig.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("801 height points"), "{out}");
+    let svg = std::fs::read_to_string(&fig).unwrap();
+    assert!(svg.contains("height h [cm]") && svg.contains("ground height h(s)"));
+    // A spec without [heights] cannot write them.
+    std::fs::write(&spec, "[grid]\nstart = 0.0\nend = 4.0\nspacing = 0.01\n").unwrap();
+    let (code, _, err) = common::stepwise(&[
+        "terrain",
+        "generate",
+        "--spec",
+        spec.to_str().unwrap(),
+        "--out",
+        cost.to_str().unwrap(),
+        "--heights-out",
+        hts.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("--heights-out") && err.contains("no [heights]"),
+        "{err}"
+    );
+}

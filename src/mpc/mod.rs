@@ -66,6 +66,7 @@ pub mod plant;
 pub mod reaction;
 pub mod run;
 pub mod settings;
+mod survive;
 pub mod unified;
 
 pub use controller::{Controller, Decision, Passive, Reaction, RecoveryGuess, Replan, Score};
