@@ -118,11 +118,11 @@ impl CompassGait {
         let mut th = -th_st + 2.0 * self.params.slope;
         for _ in 0..40 {
             let r = self.strike_on(heights, &Vector4::new(th_st, th, 0.0, 0.0), p);
-            if !(r.abs() > 1e-15) {
+            if r.is_nan() || r.abs() <= 1e-15 {
                 break;
             }
             let dr = self.strike_partials(heights, th_st, th, p)[1];
-            if !(dr.abs() > 0.0) {
+            if dr.is_nan() || dr == 0.0 {
                 break;
             }
             th -= (r / dr).clamp(-0.1, 0.1);
