@@ -444,24 +444,33 @@ fn a_bad_heights_table_is_an_error_naming_the_key_and_value() {
     );
 }
 
+/// Steps walked before the fall (all of them if none).
+fn steps_walked(sc: &stepwise::scenario::Scenario, kind: &stepwise::mpc::ControllerKind) -> usize {
+    use stepwise::mpc::{WalkOutcome, walk};
+    let w = walk(&sc.setup, &sc.ground, kind, &mut |_| {}).expect("walk");
+    match w.outcome {
+        WalkOutcome::Completed { steps } => steps,
+        WalkOutcome::Fell { step, .. } => step,
+    }
+}
+
 #[test]
-fn on_rough_ground_the_unified_controller_walks_further_than_the_passive_walker() {
-    use stepwise::mpc::{ControllerKind, WalkOutcome, walk};
-    let sc = scenario("rough_ground");
-    let steps = |kind: &ControllerKind| {
-        let w = walk(&sc.setup, &sc.ground, kind, &mut |_| {}).expect("walk");
-        match w.outcome {
-            WalkOutcome::Completed { steps } => steps,
-            WalkOutcome::Fell { step, .. } => step,
-        }
-    };
-    let passive = steps(&ControllerKind::Passive);
-    let unified = steps(&ControllerKind::Unified);
-    // Measured: passive 5, unified 13 (EXPERIMENTS.md, "Uneven ground").
-    assert!(
-        unified > passive + 3,
-        "unified {unified}, passive {passive}"
-    );
+fn the_unified_controller_walks_30_steps_down_the_stairs_and_over_rough_ground() {
+    use stepwise::mpc::ControllerKind;
+    // Measured (EXPERIMENTS.md, "Uneven ground"): passive falls at step 4
+    // (stairs) and 5 (rough ground); unified walks all 30 of both.
+    for name in ["stairs_down", "rough_ground"] {
+        let sc = scenario(name);
+        assert!(
+            steps_walked(&sc, &ControllerKind::Passive) < 10,
+            "{name}: passive"
+        );
+        assert_eq!(
+            steps_walked(&sc, &ControllerKind::Unified),
+            30,
+            "{name}: unified"
+        );
+    }
 }
 
 #[test]

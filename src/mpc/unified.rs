@@ -299,24 +299,21 @@ impl Unified {
         a.cold_restart = true;
         self.scratch.fill(Controls::zeros());
         let mut xk = *x;
-        // On uneven ground (only there) a step the tracker falls on gets
-        // controls that survive it (`mpc::survive`).
-        let uneven = self.dynamics.walker().model().heights().is_some();
-        let (tracker, dynamics) = (&self.tracker, &self.dynamics);
-        let track = |x: &Section| tracker.track(x, tracker.passive_step());
-        for g in self.scratch.iter_mut() {
-            *g = track(&xk);
-            let mut next = dynamics.step(&xk, g);
-            if next.is_none()
-                && uneven
-                && let Some(u) = super::survive::surviving_control(dynamics, &xk, track)
-            {
-                *g = u;
-                next = dynamics.step(&xk, g);
-            }
-            match next {
-                Some(next) => xk = next,
-                None => break,
+        if self.dynamics.walker().model().heights().is_some() {
+            // On uneven ground (only there): a start whose every step
+            // survives, searched depth first (`mpc::survive`).
+            let tracker = &self.tracker;
+            let track = |x: &Section| tracker.track(x, tracker.passive_step());
+            let found =
+                super::survive::surviving_rollout(&self.dynamics, x, self.scratch.len(), &track);
+            self.scratch[..found.len()].copy_from_slice(&found);
+        } else {
+            for g in self.scratch.iter_mut() {
+                *g = self.tracker.track(&xk, self.tracker.passive_step());
+                match self.dynamics.step(&xk, g) {
+                    Some(next) => xk = next,
+                    None => break,
+                }
             }
         }
         let tracker_u = self.scratch[0];
