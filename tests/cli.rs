@@ -70,7 +70,11 @@ fn simulate_writes_the_trajectory_and_the_steps() {
     let (code, _, stderr) = stepwise(&["simulate", "--steps", "3", "--out", dir.to_str().unwrap()]);
     assert_eq!(code, 0, "{stderr}");
     let steps = std::fs::read_to_string(dir.join("steps.csv")).unwrap();
-    assert_eq!(steps.lines().count(), 4, "header + 3 steps");
+    assert_eq!(
+        steps.lines().count(),
+        5,
+        "header, 3 steps and the touchdown the last one ended in"
+    );
     let traj = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
     assert!(traj.lines().count() > 200, "3 × 0.73 s at 10 ms");
     std::fs::remove_dir_all(dir).ok();
@@ -93,4 +97,23 @@ fn bad_input_gives_one_line_naming_the_field_and_a_non_zero_exit() {
         assert_eq!(stderr.trim().lines().count(), 1, "{args:?}: {stderr}");
         assert!(stderr.contains(needle), "{args:?}: {stderr}");
     }
+}
+
+#[test]
+fn a_reader_that_stops_early_gets_one_line_and_exit_1_not_a_panic() {
+    use std::process::{Command, Stdio};
+    // `stepwise linearize --method all | head -0`: the pipe is closed before
+    // the first line is printed.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_stepwise"))
+        .args(["linearize", "--method", "all"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("standard output was closed"), "{stderr}");
 }

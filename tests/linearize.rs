@@ -161,7 +161,10 @@ proptest! {
         // A touchdown with the legs nearly together is where Drake's witness
         // switches branch (legs crossing ↔ toe on the ramp): the map is not
         // differentiable there, and the linearisers differentiate different
-        // branches (found: legs 3 mm apart after 0.30 s, gains near ±6).
+        // branches (found: legs 3 mm apart after 0.30 s, gains near ±6; that
+        // one is now a fall, below `CompassGait::MIN_STRIKE_HIP_ANGLE`). The
+        // margin kept here (0.05 rad) is wider than that floor; whether the
+        // linearisers agree on strikes between the two was not measured.
         let q_minus = outcome.impact().unwrap().q_minus;
         prop_assume!((q_minus[0] - q_minus[1]).abs() > 0.05);
         let dual = jacobians(&w, Linearizer::Dual, &x, &u).unwrap();
@@ -198,10 +201,10 @@ fn the_analytic_jacobian_predicts_a_nearby_step() {
 }
 
 /// The case the property test found (a touchdown 3 mm from legs-together)
-/// is where the map stops being differentiable: the one-sided slopes seen by
-/// central differences are far from either one-pass derivative.
+/// is where the map stops being differentiable. It is the mid-stance scuff,
+/// a fall (`tests/physics.rs`), so no lineariser offers a Jacobian there.
 #[test]
-fn a_touchdown_with_the_legs_together_is_not_differentiable() {
+fn a_touchdown_with_the_legs_together_is_a_fall_without_a_jacobian() {
     let w = default_walker();
     let x = w.gait().section
         + Section::new(
@@ -218,9 +221,8 @@ fn a_touchdown_with_the_legs_together_is_not_differentiable() {
         -1.6674424300795903,
         1.7922071550009588,
     ]);
-    let (outcome, analytic) = w.linearize(Linearizer::Analytic, &x, &u).unwrap();
-    let q_minus = outcome.impact().unwrap().q_minus;
-    assert!((q_minus[0] - q_minus[1]).abs() < 0.01, "legs together");
-    let central = jacobians(&w, Linearizer::CentralDifference, &x, &u).unwrap();
-    assert!(relative_disagreement(&analytic.unwrap(), &central) > 0.1);
+    for method in [Linearizer::Analytic, Linearizer::Dual] {
+        let (outcome, jac) = w.linearize(method, &x, &u).unwrap();
+        assert!(outcome.impact().is_none() && jac.is_none(), "{method:?}");
+    }
 }

@@ -231,7 +231,10 @@ impl CompassGait {
         q: &State,
         stance: f64,
     ) -> Option<FallReason> {
-        if !self.strike_branch_on(heights, q, stance) {
+        // As on flat ground: the legs-passing branch, or a strike with the
+        // legs (nearly) together, is the scuff at mid-stance.
+        let legs_together = q[0] - q[1] < Self::MIN_STRIKE_HIP_ANGLE;
+        if !self.strike_branch_on(heights, q, stance) || legs_together {
             return Some(FallReason::StrikeAtMidStance);
         }
         let (l, gamma) = (self.params.l, self.params.slope);
