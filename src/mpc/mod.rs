@@ -68,6 +68,7 @@ pub mod reaction;
 pub mod robust;
 pub mod run;
 pub mod settings;
+mod survive;
 pub mod unified;
 
 pub use controller::{Controller, Decision, Passive, Reaction, RecoveryGuess, Replan, Score};
