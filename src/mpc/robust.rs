@@ -7,17 +7,21 @@
 //! linearised spread; this filter checks it by simulation, as
 //! scenario-based robust MPC does: `2r` sigma models
 //! `θᵢ± = θ̂ ± κ √λᵢ vᵢ` (`λᵢ, vᵢ` the eigenpairs of the estimate's
-//! covariance `P` with `λᵢ > 0`, `κ = sigmas`) each take the step from the
+//! covariance `P` whose std is still at least `min_prior_fraction` of the
+//! prior's in some parameter, `κ = sigmas`) each take the step from the
 //! measured state, then `depth − 1` more steps with the plan's feedback
 //! policy `clamp(u_n + K_n (x_n − x_n*))` or, where that falls, the passive
-//! tracker. A model survives when none of these steps falls. The committed control is the first of
+//! tracker. A model survives when none of these steps falls. The same walk
+//! in the planner's own model, within its margins, must survive too (the
+//! next replan needs a start). The committed control is the first of
 //! `u_α = (1 − α) u_plan + α u_safe`, `α = 0, 1/b, …, 1` (`b = blends`,
 //! `u_safe` the footholds-first tracker aiming at the passive step), then
-//! `u = 0`, that every sigma model survives; when none does, the one most
-//! models survive (the earliest on ties). While `P` is large (the first
-//! steps, before there is anything to estimate from) the filter trades
-//! foothold cost for staying upright; as `P` shrinks the sigma models close
-//! in on `θ̂` and the plan passes untouched.
+//! `u = 0`, that survives in the planner's model and every sigma model;
+//! when none does, the best (planner's model first, then most sigma
+//! models; the earliest on ties). While `P` is wide (the first steps,
+//! before there is anything to estimate from) the filter trades foothold
+//! cost for staying upright; once the estimate has narrowed no sigma model
+//! is left and the plan passes untouched.
 //!
 //! Symbols: `x` measured section state, `u` controls (module [`super`]);
 //! `θ = [γ, l, b, mh, m]` [rad, m, m, kg, kg].
@@ -26,8 +30,7 @@ use super::footholds_first::FootholdsFirst;
 use crate::error::Error;
 use crate::estimate::Estimator;
 use crate::gait::Walker;
-use crate::ilqr::Dynamics;
-use crate::ilqr::{Solution, clamp};
+use crate::ilqr::{Dynamics, Solution, clamp};
 use crate::integrate::Settings;
 use crate::models::compass_gait::{CompassGait, Controls, Section};
 use crate::planner::{PlannerSettings, WalkerDynamics};
@@ -138,7 +141,8 @@ impl SafetyCheck {
 pub struct Robust {
     settings: RobustSettings,
     integrator: Settings,
-    /// Sigma models (`2r` used), tracking the controller's PD reference.
+    /// Sigma models (two per direction of the 5×5 `P`; `used` of them
+    /// placed), tracking the controller's PD reference.
     models: Vec<CompassGait>,
     used: usize,
     /// The reference version the models were built with.
@@ -164,7 +168,7 @@ impl Robust {
     pub fn update(&mut self, estimator: &Estimator, walker: &Walker, version: u64) {
         if self.reference_version != Some(version) {
             let model = walker.model().clone();
-            self.models = vec![model; 10];
+            self.models = vec![model; 2 * 5];
             self.reference_version = Some(version);
         }
         let theta = estimator.theta();
