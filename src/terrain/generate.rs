@@ -29,7 +29,7 @@
 //! squares, `g` is its slope and `rho` the RMS of the residuals.
 
 use super::TerrainError;
-use super::map::{TerrainMap, read_two_columns};
+use super::map::{TerrainMap, read_two_columns, sort_and_merge};
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 use serde::Deserialize;
@@ -386,7 +386,7 @@ impl HeightProfile {
     }
 
     fn from_records(
-        mut records: Vec<(f64, f64, u64)>,
+        records: Vec<(f64, f64, u64)>,
         at: impl Fn(u64) -> String,
         name: &str,
     ) -> Result<HeightProfile, TerrainError> {
@@ -407,29 +407,7 @@ impl HeightProfile {
                 origin: name.to_string(),
             });
         }
-        records.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.2.cmp(&b.2)));
-        let mut s: Vec<f64> = Vec::with_capacity(records.len());
-        let mut z: Vec<f64> = Vec::with_capacity(records.len());
-        let mut last_tag = 0;
-        for &(si, zi, tag) in &records {
-            if let (Some(&ps), Some(&pz)) = (s.last(), z.last())
-                && ps == si
-            {
-                if pz != zi {
-                    return Err(TerrainError::ConflictingDuplicate {
-                        at: at(tag),
-                        first_at: at(last_tag),
-                        s: si,
-                        first: pz,
-                        second: zi,
-                    });
-                }
-                continue;
-            }
-            s.push(si);
-            z.push(zi);
-            last_tag = tag;
-        }
+        let (s, z) = sort_and_merge(records, &at)?;
         Ok(HeightProfile { s, z, noise: None })
     }
 

@@ -37,7 +37,7 @@
 
 use super::TerrainError;
 use super::interp::Pchip;
-use super::map::read_two_columns;
+use super::map::{read_two_columns, sort_and_merge};
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 use serde::Deserialize;
@@ -528,7 +528,7 @@ impl Heights {
     }
 
     fn from_records(
-        mut records: Vec<(f64, f64, u64)>,
+        records: Vec<(f64, f64, u64)>,
         at: &dyn Fn(u64) -> String,
         name: &str,
     ) -> Result<Heights, TerrainError> {
@@ -556,29 +556,7 @@ impl Heights {
                 origin: name.to_string(),
             });
         }
-        records.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.2.cmp(&b.2)));
-        let mut s: Vec<f64> = Vec::with_capacity(records.len());
-        let mut h: Vec<f64> = Vec::with_capacity(records.len());
-        let mut last_tag = 0;
-        for &(si, hi, tag) in &records {
-            if let (Some(&ps), Some(&ph)) = (s.last(), h.last())
-                && ps == si
-            {
-                if ph != hi {
-                    return Err(TerrainError::ConflictingDuplicate {
-                        at: at(tag),
-                        first_at: at(last_tag),
-                        s: si,
-                        first: ph,
-                        second: hi,
-                    });
-                }
-                continue;
-            }
-            s.push(si);
-            h.push(hi);
-            last_tag = tag;
-        }
+        let (s, h) = sort_and_merge(records, at)?;
         Ok(Self::from_sorted_unchecked(s, h))
     }
 

@@ -57,6 +57,42 @@ pub struct TerrainMap {
     interpolant: Arc<Pchip>,
 }
 
+/// `(s, value, tag)` records (values checked by the caller) sorted by `s`
+/// — the first occurrence first — with exact duplicates merged; the same
+/// `s` with two values is an error naming both records (`at(tag)`).
+pub(super) fn sort_and_merge(
+    mut records: Vec<(f64, f64, u64)>,
+    at: &dyn Fn(u64) -> String,
+) -> Result<(Vec<f64>, Vec<f64>), TerrainError> {
+    if !records.is_sorted_by(|a, b| a.0 <= b.0) {
+        // Stable on the tag so the first occurrence stays first.
+        records.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.2.cmp(&b.2)));
+    }
+    let mut s = Vec::with_capacity(records.len());
+    let mut v = Vec::with_capacity(records.len());
+    let mut last_tag = 0u64;
+    for &(si, vi, tag) in &records {
+        if let (Some(&prev), Some(&prev_v)) = (s.last(), v.last())
+            && si == prev
+        {
+            if vi != prev_v {
+                return Err(TerrainError::ConflictingDuplicate {
+                    at: at(tag),
+                    first_at: at(last_tag),
+                    s: si,
+                    first: prev_v,
+                    second: vi,
+                });
+            }
+            continue;
+        }
+        s.push(si);
+        v.push(vi);
+        last_tag = tag;
+    }
+    Ok((s, v))
+}
+
 impl TerrainMap {
     /// Build a map from `(s, cost)` pairs in any order.
     pub fn from_points(
@@ -104,7 +140,7 @@ impl TerrainMap {
 
     /// Validate, sort, merge duplicates and build the interpolant.
     pub(crate) fn from_records(
-        mut records: Vec<(f64, f64, u64)>,
+        records: Vec<(f64, f64, u64)>,
         origin: Origin<'_>,
     ) -> Result<TerrainMap, TerrainError> {
         for &(s, c, tag) in &records {
@@ -130,33 +166,7 @@ impl TerrainMap {
                 origin: origin.name().to_string(),
             });
         }
-        if !records.is_sorted_by(|a, b| a.0 <= b.0) {
-            // Stable on the tag so the first occurrence stays first.
-            records.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.2.cmp(&b.2)));
-        }
-        let mut s = Vec::with_capacity(records.len());
-        let mut c = Vec::with_capacity(records.len());
-        let mut last_tag = 0u64;
-        for &(si, ci, tag) in &records {
-            if let (Some(&prev), Some(&prev_c)) = (s.last(), c.last())
-                && si == prev
-            {
-                if ci != prev_c {
-                    return Err(TerrainError::ConflictingDuplicate {
-                        at: origin.at(tag),
-                        first_at: origin.at(last_tag),
-                        s: si,
-                        first: prev_c,
-                        second: ci,
-                    });
-                }
-                continue;
-            }
-            s.push(si);
-            c.push(ci);
-            last_tag = tag;
-        }
-        drop(records);
+        let (s, c) = sort_and_merge(records, &|tag| origin.at(tag))?;
         Ok(Self::from_sorted_unchecked(s, c))
     }
 
