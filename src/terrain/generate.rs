@@ -29,7 +29,7 @@
 //! squares, `g` is its slope and `rho` the RMS of the residuals.
 
 use super::TerrainError;
-use super::map::{TerrainMap, read_two_columns, sort_and_merge};
+use super::map::{TerrainMap, read_two_columns};
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 use serde::Deserialize;
@@ -390,24 +390,7 @@ impl HeightProfile {
         at: impl Fn(u64) -> String,
         name: &str,
     ) -> Result<HeightProfile, TerrainError> {
-        for &(s, z, tag) in &records {
-            for (field, v) in [("s", s), ("height", z)] {
-                if !v.is_finite() {
-                    return Err(TerrainError::InvalidValue {
-                        at: at(tag),
-                        field,
-                        value: v,
-                        reason: "is not a finite number",
-                    });
-                }
-            }
-        }
-        if records.is_empty() {
-            return Err(TerrainError::Empty {
-                origin: name.to_string(),
-            });
-        }
-        let (s, z) = sort_and_merge(records, &at)?;
+        let (s, z) = super::heights::height_points(records, &at, name)?;
         Ok(HeightProfile { s, z, noise: None })
     }
 

@@ -498,6 +498,34 @@ impl PartialEq for Heights {
     }
 }
 
+/// `(s, height, tag)` records, each finite, at least one: sorted and
+/// merged ([`sort_and_merge`]). Shared with the cost features' height
+/// profile (`generate.rs`).
+pub(super) fn height_points(
+    records: Vec<(f64, f64, u64)>,
+    at: &dyn Fn(u64) -> String,
+    name: &str,
+) -> Result<(Vec<f64>, Vec<f64>), TerrainError> {
+    for &(s, h, tag) in &records {
+        for (field, v) in [("s", s), ("height", h)] {
+            if !v.is_finite() {
+                return Err(TerrainError::InvalidValue {
+                    at: at(tag),
+                    field,
+                    value: v,
+                    reason: "is not a finite number",
+                });
+            }
+        }
+    }
+    if records.is_empty() {
+        return Err(TerrainError::Empty {
+            origin: name.to_string(),
+        });
+    }
+    sort_and_merge(records, at)
+}
+
 impl Heights {
     /// Build from `(s, h)` pairs in any order (`s`, `h` finite; equal `s`
     /// with different `h` is an error naming both points).
@@ -539,24 +567,7 @@ impl Heights {
                 "more than 2 000 000 height points",
             ));
         }
-        for &(s, h, tag) in &records {
-            for (field, v) in [("s", s), ("height", h)] {
-                if !v.is_finite() {
-                    return Err(TerrainError::InvalidValue {
-                        at: at(tag),
-                        field,
-                        value: v,
-                        reason: "is not a finite number",
-                    });
-                }
-            }
-        }
-        if records.is_empty() {
-            return Err(TerrainError::Empty {
-                origin: name.to_string(),
-            });
-        }
-        let (s, h) = sort_and_merge(records, at)?;
+        let (s, h) = height_points(records, at, name)?;
         Ok(Self::from_sorted_unchecked(s, h))
     }
 
