@@ -11,7 +11,7 @@ use std::path::Path;
 
 /// Columns without a unit: counts, labels, costs (dimensionless), and the
 /// deviation, a maximum over rad and rad/s alike.
-const UNITLESS: [&str; 35] = [
+const UNITLESS: [&str; 38] = [
     "controller",
     "step",
     "k",
@@ -24,6 +24,9 @@ const UNITLESS: [&str; 35] = [
     "safety_survived_plan",
     "safety_survived",
     "safety_alpha",
+    "global_triggered",
+    "global_won",
+    "global_iterations",
     "plan_cost",
     "cost",
     "terrain_cost",

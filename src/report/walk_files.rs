@@ -96,6 +96,11 @@ struct StepRow<'a> {
     safety_survived_plan: Option<usize>,
     safety_survived: Option<usize>,
     safety_alpha: Option<f64>,
+    /// The global foothold search (`foothold_search`): it ran, its
+    /// candidate's plan won, the iLQR iterations it spent.
+    global_triggered: Option<bool>,
+    global_won: Option<bool>,
+    global_iterations: Option<usize>,
     /// In-step reaction to a push: when the new gains act [s after the
     /// impact] and the gains applied from then on (empty without one).
     reaction_time_s: Option<f64>,
@@ -188,6 +193,9 @@ fn step_rows<'a>(w: &'a Walk) -> impl Iterator<Item = StepRow<'a>> {
         safety_survived_plan: safety(s).map(|c| c.survived_plan),
         safety_survived: safety(s).map(|c| c.survived),
         safety_alpha: safety(s).and_then(|c| c.alpha),
+        global_triggered: s.replan.as_ref().map(|r| r.global.triggered),
+        global_won: s.replan.as_ref().map(|r| r.global.won),
+        global_iterations: s.replan.as_ref().map(|r| r.global.iterations),
         reaction_time_s: s.reaction.as_ref().map(|r| r.time),
         reaction_kp1_N_m_per_rad: s.reaction.as_ref().map(|r| r.u[2]),
         reaction_kp2_N_m_per_rad: s.reaction.as_ref().map(|r| r.u[3]),
