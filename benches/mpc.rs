@@ -164,6 +164,31 @@ fn bench(c: &mut Criterion) {
             })
         },
     );
+    // The safety filter's share (`mpc::robust`), and a walk on uneven ground
+    // (`scenarios/rough_ground.toml`: 1 cm random ground, issue 13).
+    let mut unfiltered = d.clone();
+    unfiltered.setup.settings.robust.enabled = false;
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/rough_ground.toml");
+    let mut rough = Scenario::load(&path).unwrap();
+    rough.setup.settings.steps = 10;
+    for (name, sc) in [
+        (
+            "10 MPC steps on the real walker (default scenario, no push), safety filter off",
+            &unfiltered,
+        ),
+        (
+            "10 MPC steps on rough ground (rough_ground.toml, 1 cm std)",
+            &rough,
+        ),
+    ] {
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                std::hint::black_box(
+                    walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap(),
+                )
+            })
+        });
+    }
     group.finish();
 }
 
