@@ -51,6 +51,15 @@ impl PassiveGait {
     /// in slope from the published 3° gait. `Err` when there is none.
     pub fn find(params: &Params, settings: &Settings) -> Result<PassiveGait, Error> {
         params.validate()?;
+        if params.slope <= 0.0 {
+            // Gravity does no net work on a level or uphill ramp: nothing
+            // makes up the impact's loss, and the only fixed point is the
+            // degenerate legs-together one (a strike at mid-stance).
+            return Err(no_gait(
+                params.slope,
+                "a passive gait needs a downhill slope (on a level or uphill ramp the only fixed point is the degenerate legs-together one)",
+            ));
+        }
         let start = CompassGait::new(
             Params {
                 slope: GOSWAMI_SLOPE,

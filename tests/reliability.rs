@@ -336,9 +336,11 @@ fn the_legs_together_fixed_point_of_a_level_ramp_is_not_a_gait() {
         .unwrap_err()
         .to_string();
     // The legs-together point is a strike at mid-stance in the return map
-    // (`CompassGait::MIN_STRIKE_HIP_ANGLE`), so Newton finds no fixed point;
-    // were it to land there, the gait's own floor would refuse it.
+    // (`CompassGait::MIN_STRIKE_HIP_ANGLE`), and the message says why there
+    // is no gait at all.
     assert!(msg.contains("none found at slope 0 rad"), "{msg}");
+    assert!(msg.contains("needs a downhill slope"), "{msg}");
+    assert!(msg.contains("legs-together"), "{msg}");
     // A gentle but real downhill slope still has its gait (a 14 cm step).
     let gentle = Params {
         slope: 0.001,
