@@ -28,8 +28,8 @@
 //! points over `[s − half_width, s + half_width]`, fit a line by least
 //! squares, `g` is its slope and `rho` the RMS of the residuals.
 
-use super::TerrainError;
 use super::map::{TerrainMap, read_two_columns};
+use super::{TerrainError, finite, positive};
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 use serde::Deserialize;
@@ -771,22 +771,6 @@ pub struct MapUpdate {
     pub step: usize,
     /// The cost added to the map from then on.
     pub feature: Feature,
-}
-
-fn finite(field: &str, v: f64) -> Result<(), TerrainError> {
-    if v.is_finite() {
-        Ok(())
-    } else {
-        Err(TerrainError::param(field, v, "must be a finite number"))
-    }
-}
-
-fn positive(field: &str, v: f64) -> Result<(), TerrainError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(TerrainError::param(field, v, "must be a finite number > 0"))
-    }
 }
 
 fn non_negative(field: &str, v: f64) -> Result<(), TerrainError> {

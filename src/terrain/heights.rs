@@ -35,9 +35,9 @@
 //! them (`h′ = 0`). Sizes are bounded before any work: at most
 //! [`MAX_HEIGHT_POINTS`] points, [`MAX_MODES`] modes, [`MAX_STAIRS`] stairs.
 
-use super::TerrainError;
 use super::interp::Pchip;
 use super::map::{read_two_columns, sort_and_merge};
+use super::{TerrainError, finite, positive};
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 use serde::Deserialize;
@@ -152,22 +152,6 @@ fn default_modes() -> usize {
 fn smootherstep(f: f64) -> f64 {
     let f = f.clamp(0.0, 1.0);
     f * f * f * (f * (6.0 * f - 15.0) + 10.0)
-}
-
-fn finite(field: &str, v: f64) -> Result<(), TerrainError> {
-    if v.is_finite() {
-        Ok(())
-    } else {
-        Err(TerrainError::param(field, v, "must be a finite number"))
-    }
-}
-
-fn positive(field: &str, v: f64) -> Result<(), TerrainError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(TerrainError::param(field, v, "must be a finite number > 0"))
-    }
 }
 
 /// A feature ready to evaluate on the grid.

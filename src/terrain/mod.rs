@@ -123,3 +123,21 @@ impl TerrainError {
         }
     }
 }
+
+/// `Err` naming `field` unless `v` is finite.
+fn finite(field: &str, v: f64) -> Result<(), TerrainError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(TerrainError::param(field, v, "must be a finite number"))
+    }
+}
+
+/// `Err` naming `field` unless `v` is finite and > 0.
+fn positive(field: &str, v: f64) -> Result<(), TerrainError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(TerrainError::param(field, v, "must be a finite number > 0"))
+    }
+}
