@@ -28,7 +28,7 @@
 //! points over `[s − half_width, s + half_width]`, fit a line by least
 //! squares, `g` is its slope and `rho` the RMS of the residuals.
 
-use super::map::{TerrainMap, read_two_columns};
+use super::map::TerrainMap;
 use super::{TerrainError, finite, positive};
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
@@ -373,15 +373,7 @@ impl HeightProfile {
 
     /// From a CSV file with header `s,height`.
     pub fn from_csv_path(path: impl AsRef<Path>) -> Result<HeightProfile, TerrainError> {
-        let path = path.as_ref();
-        let name = path.display().to_string();
-        let file = crate::input::open(path, crate::input::MAX_CSV_BYTES).map_err(|e| {
-            TerrainError::Io {
-                path: name.clone(),
-                message: e.to_string(),
-            }
-        })?;
-        let records = read_two_columns(std::io::BufReader::new(file), &name, "s", "height")?;
+        let (records, name) = super::heights::height_csv_records(path.as_ref())?;
         Self::from_records(records, |l| format!("{name} line {l}"), &name)
     }
 

@@ -482,6 +482,22 @@ impl PartialEq for Heights {
     }
 }
 
+/// The `(s, height, line)` records of a CSV file with header `s,height`
+/// (size-limited read), and the file's name for messages. Shared with the
+/// cost features' height profile (`generate.rs`).
+pub(super) fn height_csv_records(
+    path: &Path,
+) -> Result<(Vec<(f64, f64, u64)>, String), TerrainError> {
+    let name = path.display().to_string();
+    let file =
+        crate::input::open(path, crate::input::MAX_CSV_BYTES).map_err(|e| TerrainError::Io {
+            path: name.clone(),
+            message: e.to_string(),
+        })?;
+    let records = read_two_columns(std::io::BufReader::new(file), &name, "s", "height")?;
+    Ok((records, name))
+}
+
 /// `(s, height, tag)` records, each finite, at least one: sorted and
 /// merged ([`sort_and_merge`]). Shared with the cost features' height
 /// profile (`generate.rs`).
@@ -527,15 +543,7 @@ impl Heights {
 
     /// Load a CSV file with header `s,height`.
     pub fn from_csv_path(path: impl AsRef<Path>) -> Result<Heights, TerrainError> {
-        let path = path.as_ref();
-        let name = path.display().to_string();
-        let file = crate::input::open(path, crate::input::MAX_CSV_BYTES).map_err(|e| {
-            TerrainError::Io {
-                path: name.clone(),
-                message: e.to_string(),
-            }
-        })?;
-        let records = read_two_columns(std::io::BufReader::new(file), &name, "s", "height")?;
+        let (records, name) = height_csv_records(path.as_ref())?;
         Self::from_records(records, &|l| format!("{name} line {l}"), &name)
     }
 
