@@ -482,12 +482,13 @@ impl PartialEq for Heights {
     }
 }
 
+/// `(s, value, tag)` records as read, the tag a line or an index.
+type Records = Vec<(f64, f64, u64)>;
+
 /// The `(s, height, line)` records of a CSV file with header `s,height`
 /// (size-limited read), and the file's name for messages. Shared with the
 /// cost features' height profile (`generate.rs`).
-pub(super) fn height_csv_records(
-    path: &Path,
-) -> Result<(Vec<(f64, f64, u64)>, String), TerrainError> {
+pub(super) fn height_csv_records(path: &Path) -> Result<(Records, String), TerrainError> {
     let name = path.display().to_string();
     let file =
         crate::input::open(path, crate::input::MAX_CSV_BYTES).map_err(|e| TerrainError::Io {
