@@ -174,24 +174,32 @@ fn without_a_push_the_controller_never_reacts_and_walks_as_without_the_reaction(
     ));
 }
 
-/// With the reaction off, a 3.5 N·s backward push fells the unified
-/// controller without its recovery guesses and not with them.
+/// With the reaction off, a 3.5 N·s backward push leaves the tracker's
+/// rollout falling in the planner's model: the replan after it starts cold
+/// from a searched surviving rollout (`mpc::survive`) and the walk goes on —
+/// with or without the recovery guesses, which it no longer needs. (Before
+/// the search ran on the ramp, this push felled the controller without the
+/// guesses.)
 #[test]
-fn recovery_guesses_start_the_planner_when_every_other_guess_falls() {
+fn a_replan_the_tracker_cannot_start_starts_from_a_searched_surviving_rollout() {
     let mut sc = pushed(-3.5, false);
     sc.setup.settings.reaction.recovery_guesses = false;
     let without = run(&sc, &ControllerKind::Unified);
-    assert!(!completed(&without), "{:?}", without.outcome);
-    sc.setup.settings.reaction.recovery_guesses = true;
-    let with = run(&sc, &ControllerKind::Unified);
-    assert!(completed(&with), "{:?}", with.outcome);
-    let recovered: Vec<_> = with
+    assert!(completed(&without), "{:?}", without.outcome);
+    let restarted: Vec<_> = without
         .steps
         .iter()
-        .filter_map(|s| s.replan.as_ref()?.recovery_guess.map(|i| (s.step, i)))
+        .filter(|s| s.replan.as_ref().is_some_and(|r| r.cold_restart))
+        .map(|s| s.step)
         .collect();
-    assert!(!recovered.is_empty(), "a recovery guess was used");
-    assert!(recovered.iter().all(|&(n, _)| n > 6), "after the push");
+    assert!(!restarted.is_empty(), "the push forced a cold restart");
+    assert!(restarted.iter().all(|&n| n > 6), "after the push");
+    sc.setup.settings.reaction.recovery_guesses = true;
+    let with = run(&sc, &ControllerKind::Unified);
+    assert!(same(
+        &common::without_times(with),
+        &common::without_times(without)
+    ));
 }
 
 #[test]

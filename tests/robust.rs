@@ -80,19 +80,29 @@ fn a_transition_no_nearby_model_explains_is_not_used() {
     assert_eq!(estimator.theta(), &model.model().params().theta());
 }
 
-fn rough_with(keys: &str) -> Scenario {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/rough.toml");
-    let text = std::fs::read_to_string(&path).unwrap() + "\n" + keys;
-    Scenario::from_str(&text, "rough.toml", path.parent().unwrap()).unwrap()
+/// The default scenario with `keys` (top-level keys first, then tables)
+/// put before its own, whose top-level `seed` is dropped.
+fn default_with(keys: &str) -> Scenario {
+    let base: String = stepwise::scenario::DEFAULT
+        .lines()
+        .filter(|l| !l.starts_with("seed ="))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let (top, tables) = keys.split_at(keys.find('[').unwrap_or(keys.len()));
+    let text = format!("{top}{base}\n{tables}");
+    Scenario::from_str(&text, "default", Path::new(".")).unwrap()
 }
 
 #[test]
 fn the_safety_filter_keeps_the_walker_up_where_the_plan_of_the_nominal_model_falls() {
-    // Legs 5 % longer on a ramp 0.5° steeper than the model's: a first
-    // step planned for the model, committed unchecked, leads to a fall.
-    let plant = "[plant]\nl = 1.05\nslope = 0.06108652381980153\n";
-    let on = rough_with(plant);
-    let off = rough_with(&format!("{plant}[robust]\nenabled = false\n"));
+    // Every parameter a little off (legs 8 % heavier with their mass 2.5 cm
+    // lower, the ramp 0.4° shallower), with sensor noise: a first step
+    // planned for the model, committed unchecked, leaves the plant no
+    // viable second step (plant 2 of `sweeps/mismatch_random.toml`).
+    let keys = "seed = 102\n[plant]\nl = 1.0\nb = 0.525\nm = 5.42\nmh = 9.91\nslope = 0.0457\n\
+                [noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n";
+    let on = default_with(keys);
+    let off = default_with(&format!("{keys}[robust]\nenabled = false\n"));
     let run =
         |sc: &Scenario| walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap();
     let (with, without) = (run(&on), run(&off));
@@ -110,7 +120,7 @@ fn the_safety_filter_keeps_the_walker_up_where_the_plan_of_the_nominal_model_fal
     let backed_off: Vec<_> = checks.iter().filter(|c| c.backed_off()).collect();
     assert!(!backed_off.is_empty(), "{checks:?}");
     assert!(
-        backed_off.iter().all(|c| c.survived > c.survived_plan),
+        backed_off.iter().all(|c| c.survived >= c.survived_plan),
         "{backed_off:?}"
     );
 }

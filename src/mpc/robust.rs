@@ -17,8 +17,13 @@
 //! `u_α = (1 − α) u_plan + α u_safe`, `α = 0, 1/b, …, 1` (`b = blends`,
 //! `u_safe` the footholds-first tracker aiming at the passive step), then
 //! `u = 0`, that survives in the planner's model and every sigma model;
-//! when none does, the best (planner's model first, then most sigma
-//! models; the earliest on ties). While `P` is wide (the first steps,
+//! when none does, the best by planner's model first, then sigma models
+//! survived, then steps survived summed over the sigma models — ties go to
+//! the larger `α` on the ramp (`u = 0` only when strictly better; on uneven
+//! ground to the plan): a plan that only ties with the tracker's control on
+//! the checks is the one the model error can still push over (the held-out sweep `sweeps/mismatch_random.toml`:
+//! 5 falls in 80 episodes with the plan kept on ties, 2 with this rule;
+//! `EXPERIMENTS.md`). While `P` is wide (the first steps,
 //! before there is anything to estimate from) the filter trades foothold
 //! cost for staying upright; once the estimate has narrowed no sigma model
 //! is left and the plan passes untouched.
@@ -210,6 +215,7 @@ impl Robust {
         dynamics: &WalkerDynamics,
     ) -> (Controls, SafetyCheck) {
         let (lower, upper) = dynamics.walker().model().bounds().vectors();
+        let flat = dynamics.walker().model().heights().is_none();
         let models = &self.models[..self.used];
         let walk = Continuation {
             plan,
@@ -218,17 +224,20 @@ impl Robust {
             depth: self.settings.depth,
         };
         // Lexicographic: walks in the planner's model, then sigma models
-        // survived.
+        // survived, then steps survived in all of them (a control that
+        // falls later in the models that fall is further from the edge).
         let score = |u: &Controls| {
-            let nominal = walk.survives(&|x, u| dynamics.step(x, u), x, u);
-            let survived = models
-                .iter()
-                .filter(|m| walk.survives(&|x, u| self.step(m, x, u), x, u))
-                .count();
-            (nominal, survived)
+            let nominal = walk.steps(&|x, u| dynamics.step(x, u), x, u) == walk.depth;
+            let (mut survived, mut steps) = (0, 0);
+            for m in models {
+                let n = walk.steps(&|x, u| self.step(m, x, u), x, u);
+                survived += usize::from(n == walk.depth);
+                steps += n;
+            }
+            (nominal, survived, steps)
         };
         let planned = score(u_plan);
-        let all = (true, models.len());
+        let all = (true, models.len(), models.len() * walk.depth);
         let mut best = (*u_plan, planned, Some(0.0));
         if planned != all {
             let u_safe = tracker.track(x, tracker.passive_step());
@@ -242,7 +251,12 @@ impl Robust {
             for (u, alpha) in candidates {
                 let u = clamp(&u, &lower, &upper);
                 let scored = score(&u);
-                if scored > best.1 {
+                // On the ramp ties go to the blend nearer the tracker: what
+                // the checks cannot tell apart, the model error may. Not on
+                // uneven ground, where the passive tracker is no safe
+                // control (it falls within 5 steps of rough_ground.toml).
+                let tie = scored == best.1 && alpha.is_some() && flat;
+                if scored > best.1 || tie {
                     best = (u, scored, alpha);
                 }
                 if scored == all {
@@ -285,15 +299,16 @@ struct Continuation<'a> {
 }
 
 impl Continuation<'_> {
-    /// Does `step` walk `depth` steps from `x`, the first with `u`?
-    fn survives(
+    /// How many of `depth` steps from `x`, the first with `u`, `step`
+    /// walks before a fall.
+    fn steps(
         &self,
         step: &dyn Fn(&Section, &Controls) -> Option<Section>,
         x: &Section,
         u: &Controls,
-    ) -> bool {
+    ) -> usize {
         let Some(mut xn) = step(x, u) else {
-            return false;
+            return 0;
         };
         for n in 1..self.depth {
             let policy = self.plan.filter(|p| n < p.us.len()).map(|p| {
@@ -309,9 +324,9 @@ impl Continuation<'_> {
                 .or_else(|| step(&xn, &tracker()))
             {
                 Some(next) => xn = next,
-                None => return false,
+                None => return n,
             }
         }
-        true
+        self.depth
     }
 }

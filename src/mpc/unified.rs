@@ -304,9 +304,9 @@ impl Unified {
         Ok(())
     }
 
-    /// Even `u = 0` falls (after a push): start from the tracker's rollout
-    /// through the planner's model (`u = 0` past a predicted fall), then from
-    /// the recovery guesses.
+    /// Even `u = 0` falls (after a push, or under model error): start from
+    /// the searched surviving rollout through the planner's model (`u = 0`
+    /// past its longest surviving prefix), then from the recovery guesses.
     fn restart_from_tracker<C: Cost<4, 6>>(
         &mut self,
         x: &Section,
@@ -316,24 +316,16 @@ impl Unified {
     ) -> Result<(), Error> {
         a.cold_restart = true;
         self.scratch.fill(Controls::zeros());
-        let mut xk = *x;
-        if self.dynamics.walker().model().heights().is_some() {
-            // On uneven ground (only there): a start whose every step
-            // survives, searched depth first (`mpc::survive`).
-            let tracker = &self.tracker;
-            let track = |x: &Section| tracker.track(x, tracker.passive_step());
-            let found =
-                super::survive::surviving_rollout(&self.dynamics, x, self.scratch.len(), &track);
-            self.scratch[..found.len()].copy_from_slice(&found);
-        } else {
-            for g in self.scratch.iter_mut() {
-                *g = self.tracker.track(&xk, self.tracker.passive_step());
-                match self.dynamics.step(&xk, g) {
-                    Some(next) => xk = next,
-                    None => break,
-                }
-            }
-        }
+        // A start whose every step survives, searched depth first
+        // (`mpc::survive`): the tracker's rollout when it survives. On the
+        // ramp too: under model error the tracker's rollout from a state
+        // the plant reached can fall where a searched one walks (the
+        // held-out mismatch sweep's first-step falls, `EXPERIMENTS.md`).
+        let tracker = &self.tracker;
+        let track = |x: &Section| tracker.track(x, tracker.passive_step());
+        let found =
+            super::survive::surviving_rollout(&self.dynamics, x, self.scratch.len(), &track);
+        self.scratch[..found.len()].copy_from_slice(&found);
         let tracker_u = self.scratch[0];
         a.status = self
             .solver
