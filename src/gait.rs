@@ -141,6 +141,7 @@ fn touchdown_from(map: &ReturnMap<CompassGait>, q_plus: &State) -> Option<State>
         model: map.model,
         u: Controls::zeros(),
         stance: 0.0,
+        phase: 0,
     };
     match integrate::integrate(&swing, *q_plus, &map.settings, None) {
         Ending::Event { y, .. } => Some(y),

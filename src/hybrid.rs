@@ -10,6 +10,15 @@
 //! q⁻ = D⁻¹(x)  →  q⁺ = M(q⁻, u)  →  q̇ = f(t, q, u) until the guard fires at t_c  →  x' = D(q(t_c), x)
 //! ```
 //!
+//! A model may have several continuous phases per step (a runner's flight
+//! and stance): a cyclic sequence of `phase_count()` phases `i = 0, 1, …`,
+//! each with its own flow `f_i`, guard `φ_i` and checks, joined by the
+//! transitions `R_i` (`q ← R_i(q, u)` when `φ_i` fires, `i` not the last);
+//! the section follows the last phase's guard. The `*_in` methods take the
+//! phase and default to the one-phase methods, so the compass gait (one
+//! phase) implements only those and runs exactly the one-phase code.
+//! Time runs on across the phases (`t` since the step's start).
+//!
 //! Symbols: `f` flow, `φ` guard (positive during the swing, its downward zero
 //! crossing is the touchdown), `M` reset (impact map with impulses), `D`
 //! projection onto the section, `D⁻¹` lift. `t` is the time since the step's
@@ -41,6 +50,18 @@ pub enum FallReason {
     /// rising, or on a face steeper than 45° (a bump's flank, a riser) —
     /// instead of coming down onto it.
     ToeScuffed,
+    /// SLIP: the body came down to the ground (the leg folded past
+    /// horizontal) before the leg lifted off.
+    BodyHitGround,
+    /// SLIP: the leg could not push the body up: it reached its rest length
+    /// with the body still descending, so no apex follows.
+    NoLiftOff,
+    /// SLIP: the body moved backwards (forward speed ≤ 0 at lift-off or at
+    /// the apex).
+    RanBackward,
+    /// SLIP: at the apex the body is too low to swing the leg to its
+    /// touchdown angle (the foot would be below the ground).
+    FootBelowGround,
 }
 
 impl FallReason {
@@ -51,15 +72,118 @@ impl FallReason {
             FallReason::FellBackward => "stance leg fell backwards past the vertical",
             FallReason::StrikeAtMidStance => "swing toe struck the ground at mid-stance",
             FallReason::ToeScuffed => "swing toe scuffed the ground (a bump or a riser)",
+            FallReason::BodyHitGround => "body came down to the ground in stance",
+            FallReason::NoLiftOff => "leg reached rest length with the body descending",
+            FallReason::RanBackward => "body moved backwards",
+            FallReason::FootBelowGround => "apex too low to place the leg",
         }
     }
 }
 
-/// A hybrid walking model with one continuous phase per step.
+/// A hybrid walking model: one continuous phase per step unless it
+/// overrides [`HybridModel::phase_count`] and the `*_in` methods.
 ///
 /// Adding a walker means implementing this trait; the integrator, the return
 /// map and the linearisers are generic over it.
 pub trait HybridModel<const NQ: usize, const NX: usize, const NU: usize>: Sync {
+    /// Number of continuous phases per step. Default 1.
+    fn phase_count(&self) -> usize {
+        1
+    }
+
+    /// The flow of `phase`. Default [`HybridModel::flow`].
+    #[inline(always)]
+    fn flow_in<T: Real>(
+        &self,
+        _phase: usize,
+        t: T,
+        q: &SVector<T, NQ>,
+        u: &SVector<T, NU>,
+    ) -> SVector<T, NQ> {
+        self.flow(t, q, u)
+    }
+
+    /// The variational right-hand side of `phase`. Default
+    /// [`HybridModel::flow_sensitivity`].
+    #[allow(clippy::type_complexity)]
+    #[inline(always)]
+    fn flow_sensitivity_in<const NS: usize, const NV: usize>(
+        &self,
+        _phase: usize,
+        t: f64,
+        q: &SVector<f64, NQ>,
+        u: &SVector<f64, NU>,
+        s_x: &SMatrix<f64, NQ, NS>,
+        s_u: &SMatrix<f64, NQ, NV>,
+    ) -> (SVector<f64, NQ>, SMatrix<f64, NQ, NS>, SMatrix<f64, NQ, NV>) {
+        self.flow_sensitivity(t, q, u, s_x, s_u)
+    }
+
+    /// The guard of `phase` (positive during it; the phase ends at its first
+    /// downward zero crossing). Default [`HybridModel::guard_on`].
+    #[inline(always)]
+    fn guard_in<T: Real>(&self, _phase: usize, q: &SVector<T, NQ>, stance: T) -> T {
+        self.guard_on(q, stance)
+    }
+
+    /// The guard's rate in `phase`. Default [`HybridModel::guard_rate_on`].
+    #[inline(always)]
+    fn guard_rate_in<T: Real>(
+        &self,
+        _phase: usize,
+        q: &SVector<T, NQ>,
+        q_dot: &SVector<T, NQ>,
+        stance: T,
+    ) -> T {
+        self.guard_rate_on(q, q_dot, stance)
+    }
+
+    /// `(∂φ/∂q, ∂φ/∂stance)` in `phase`. Default
+    /// [`HybridModel::guard_gradient_on`].
+    fn guard_gradient_in(
+        &self,
+        _phase: usize,
+        q: &SVector<f64, NQ>,
+        stance: f64,
+    ) -> (SVector<f64, NQ>, f64) {
+        self.guard_gradient_on(q, stance)
+    }
+
+    /// Checked after every accepted integration step of `phase`. Default
+    /// [`HybridModel::check_swing`].
+    #[inline(always)]
+    fn check_in(&self, _phase: usize, q: &SVector<f64, NQ>) -> Option<FallReason> {
+        self.check_swing(q)
+    }
+
+    /// Checked when the guard of `phase` fires (before its transition, or
+    /// at the section after the last phase). Default
+    /// [`HybridModel::check_touchdown_on`].
+    fn check_end_of(&self, _phase: usize, q: &SVector<f64, NQ>, stance: f64) -> Option<FallReason> {
+        self.check_touchdown_on(q, stance)
+    }
+
+    /// The transition `R_i` from `phase` to `phase + 1` (not called after
+    /// the last phase). Default: the identity.
+    fn transition<T: Real>(
+        &self,
+        _phase: usize,
+        q: &SVector<T, NQ>,
+        _u: &SVector<T, NU>,
+    ) -> SVector<T, NQ> {
+        *q
+    }
+
+    /// `(∂R_i/∂q, ∂R_i/∂u)`. Default `(I, 0)`.
+    fn transition_jacobians(
+        &self,
+        _phase: usize,
+        _q: &SVector<f64, NQ>,
+        _u: &SVector<f64, NU>,
+    ) -> (SMatrix<f64, NQ, NQ>, SMatrix<f64, NQ, NU>) {
+        (SMatrix::identity(), SMatrix::zeros())
+    }
+
     /// Names of the controls, in order (used in errors and outputs).
     fn control_names(&self) -> [&'static str; NU];
 

@@ -9,6 +9,11 @@
 //!   `A = D_q (S_x + q̇⁻ ∂t_c/∂x) + D_x`, `B = D_q (S_u + q̇⁻ ∂t_c/∂u)`.
 //!   The impact is already inside the initial condition, so `M_q` appears
 //!   once (the paper's printed eqs. 29–30 apply it a second time).
+//!   With several phases per step, each intermediate guard `φ_i` firing at
+//!   `t_i` carries the sensitivities across its transition `R_i` by the
+//!   saltation matrix: with `∂t_i = −(∇φ_i·S)/(∇φ_i·f_i⁻)`,
+//!   `S⁺ = R_q S⁻ + (R_q f_i⁻ − f_{i+1}⁺) ∂t_i` (and `+ R_u` for `S_u`);
+//!   the last phase ends as above. One phase: no saltation, the code above.
 //! - [`Linearizer::ForwardDifference`], [`Linearizer::CentralDifference`]:
 //!   one plain step per perturbed coordinate, steps from theory:
 //!   `h = √ε·max(|z|, 1)` and `h = ∛ε·max(|z|, 1)` with `ε` machine epsilon.
@@ -128,6 +133,7 @@ struct Variational<'a, M, const NQ: usize, const NX: usize, const NU: usize> {
     model: &'a M,
     u: SVector<f64, NU>,
     stance: f64,
+    phase: usize,
 }
 
 impl<M, const NQ: usize, const NX: usize, const NU: usize> Problem
@@ -140,17 +146,18 @@ where
     fn rhs(&self, t: f64, y: &Self::Y) -> Self::Y {
         let (q, s_x, s_u) = self
             .model
-            .flow_sensitivity(t, &y.q, &self.u, &y.s_x, &y.s_u);
+            .flow_sensitivity_in(self.phase, t, &y.q, &self.u, &y.s_x, &y.s_u);
         Sensitivity { q, s_x, s_u }
     }
     fn guard(&self, y: &Self::Y) -> f64 {
-        self.model.guard_on(&y.q, self.stance)
+        self.model.guard_in(self.phase, &y.q, self.stance)
     }
     fn guard_rate(&self, y: &Self::Y, y_dot: &Self::Y) -> f64 {
-        self.model.guard_rate_on(&y.q, &y_dot.q, self.stance)
+        self.model
+            .guard_rate_in(self.phase, &y.q, &y_dot.q, self.stance)
     }
     fn check(&self, y: &Self::Y) -> Option<crate::hybrid::FallReason> {
-        self.model.check_swing(&y.q)
+        self.model.check_in(self.phase, &y.q)
     }
     fn breakpoints(&self) -> &[f64] {
         self.model.breakpoints()
@@ -222,15 +229,68 @@ impl<M> ReturnMap<'_, M> {
             s_u: m_u,
         };
         let stance = model.stance_foothold(x);
+        let mut observer = observer;
+        let last = model.phase_count() - 1;
+        let (mut t, mut y0, mut steps_before) = (0.0, y0, 0);
+        for phase in 0..last {
+            let problem = Variational {
+                model,
+                u: *u,
+                stance,
+                phase,
+            };
+            let obs = observer.as_mut().map(|o| &mut **o as _);
+            let ending =
+                integrate::integrate_span(&problem, t, y0, f64::INFINITY, &self.settings, obs);
+            let Ending::Event {
+                t: tc,
+                y,
+                y_dot,
+                steps,
+            } = ending
+            else {
+                return (self.finish::<NQ, NX, NU, _>(x, q_plus, ending), None);
+            };
+            if let Some(reason) = model.check_end_of(phase, &y.q, stance) {
+                let fell = StepOutcome::Fell {
+                    reason,
+                    time: tc,
+                    q: y.q,
+                };
+                return (fell, None);
+            }
+            let (grad, grad_stance) = model.guard_gradient_in(phase, &y.q, stance);
+            let rate = grad.dot(&y_dot.q);
+            let mut guard_x = grad.transpose() * y.s_x;
+            if grad_stance != 0.0 {
+                guard_x += model.stance_foothold_gradient(x).transpose() * grad_stance;
+            }
+            let dt_dx = -guard_x / rate;
+            let dt_du = -(grad.transpose() * y.s_u) / rate;
+            let q_next = model.transition(phase, &y.q, u);
+            let (r_q, r_u) = model.transition_jacobians(phase, &y.q, u);
+            // The saltation: the state jumps by `R_q f⁻ − f⁺` per unit of
+            // event-time shift.
+            let jump = r_q * y_dot.q - model.flow_in(phase + 1, tc, &q_next, u);
+            y0 = Sensitivity {
+                q: q_next,
+                s_x: r_q * y.s_x + jump * dt_dx,
+                s_u: r_q * y.s_u + r_u + jump * dt_du,
+            };
+            t = tc;
+            steps_before += steps;
+        }
         let problem = Variational {
             model,
             u: *u,
             stance,
+            phase: last,
         };
-        let ending = integrate::integrate(&problem, y0, &self.settings, observer);
+        let ending =
+            integrate::integrate_span(&problem, t, y0, f64::INFINITY, &self.settings, observer);
         let jacobians = match &ending {
             Ending::Event { y, y_dot, .. } => {
-                let (grad, grad_stance) = model.guard_gradient_on(&y.q, stance);
+                let (grad, grad_stance) = model.guard_gradient_in(last, &y.q, stance);
                 let rate = grad.dot(&y_dot.q);
                 let mut guard_x = grad.transpose() * y.s_x;
                 if grad_stance != 0.0 {
@@ -248,7 +308,7 @@ impl<M> ReturnMap<'_, M> {
             }
             _ => None,
         };
-        let outcome = self.finish::<NQ, NX, NU, _>(x, q_plus, ending);
+        let outcome = self.finish_after::<NQ, NX, NU, _>(x, q_plus, ending, steps_before);
         let jacobians = if outcome.impact().is_some() {
             jacobians
         } else {
@@ -328,12 +388,48 @@ impl<M> ReturnMap<'_, M> {
         let ud: SVector<D<ND>, NU> =
             SVector::from_fn(|i, _| D::<ND>::from_re(u[i]).derivative(NX + i));
         let q_plus = model.reset(&model.lift(&xd), &ud);
+        let stance = model.stance_foothold(&xd);
+        let last = model.phase_count() - 1;
+        let (mut t, mut q, mut steps_before) = (0.0, q_plus, 0);
+        // The event times carry their derivatives into the states at the
+        // events; the next phase starts from the real part of the time, so
+        // a flow of a later phase must not depend on `t` (the SLIP's do not).
+        for phase in 0..last {
+            let swing = Swing::<M, D<ND>, NQ, NX, NU> {
+                model,
+                u: ud,
+                stance,
+                phase,
+            };
+            let ending =
+                integrate::integrate_span(&swing, t, q, f64::INFINITY, &self.settings, None);
+            let Ending::Event {
+                t: tc, y, steps, ..
+            } = ending
+            else {
+                let outcome = self.finish::<NQ, NX, NU, _>(x, q_plus.map(|v| v.re()), ending);
+                return (outcome, None);
+            };
+            let y_re = y.map(|v| v.re());
+            if let Some(reason) = model.check_end_of(phase, &y_re, stance.re()) {
+                let fell = StepOutcome::Fell {
+                    reason,
+                    time: tc.re(),
+                    q: y_re,
+                };
+                return (fell, None);
+            }
+            q = model.transition(phase, &y, &ud);
+            t = tc.re();
+            steps_before += steps;
+        }
         let swing = Swing::<M, D<ND>, NQ, NX, NU> {
             model,
             u: ud,
-            stance: model.stance_foothold(&xd),
+            stance,
+            phase: last,
         };
-        let ending = integrate::integrate(&swing, q_plus, &self.settings, None);
+        let ending = integrate::integrate_span(&swing, t, q, f64::INFINITY, &self.settings, None);
         let jacobians = match &ending {
             Ending::Event { y, .. } => {
                 let x_next = model.project(y, &xd);
@@ -352,7 +448,8 @@ impl<M> ReturnMap<'_, M> {
             }
             _ => None,
         };
-        let outcome = self.finish::<NQ, NX, NU, _>(x, q_plus.map(|v| v.re()), ending);
+        let outcome =
+            self.finish_after::<NQ, NX, NU, _>(x, q_plus.map(|v| v.re()), ending, steps_before);
         let jacobians = if outcome.impact().is_some() {
             jacobians
         } else {

@@ -7,8 +7,15 @@
 //! value: a regular touchdown, a fall (with where and why), or no touchdown
 //! within the time limit.
 //!
-//! Symbols: `q_minus` full state just before the next touchdown, `q_plus`
-//! just after this step's impact, `time` the step's duration [s].
+//! A model with several phases per step ([`HybridModel::phase_count`]) is
+//! integrated phase after phase: each phase to its guard, its end checked,
+//! its transition applied, the next phase continued from the same time.
+//! With one phase this is exactly the one-phase step (the loop over the
+//! intermediate phases is empty).
+//!
+//! Symbols: `q_minus` full state just before the next touchdown (the section
+//! after the last phase), `q_plus` just after this step's impact, `time` the
+//! step's duration [s], all phases together.
 
 use crate::hybrid::{FallReason, HybridModel, Real};
 use crate::integrate::{self, Ending, Observer, OdeState, Problem, Settings};
@@ -80,6 +87,8 @@ pub(crate) struct Swing<'a, M, T: Real, const NQ: usize, const NX: usize, const 
     pub u: SVector<T, NU>,
     /// Where the stance foot stands ([`HybridModel::stance_foothold`]).
     pub stance: T,
+    /// Which phase of the step is integrated.
+    pub phase: usize,
 }
 
 impl<M, T, const NQ: usize, const NX: usize, const NU: usize> Problem
@@ -91,16 +100,16 @@ where
     type Y = SVector<T, NQ>;
     #[inline]
     fn rhs(&self, t: T, y: &Self::Y) -> Self::Y {
-        self.model.flow(t, y, &self.u)
+        self.model.flow_in(self.phase, t, y, &self.u)
     }
     fn guard(&self, y: &Self::Y) -> T {
-        self.model.guard_on(y, self.stance)
+        self.model.guard_in(self.phase, y, self.stance)
     }
     fn guard_rate(&self, y: &Self::Y, y_dot: &Self::Y) -> T {
-        self.model.guard_rate_on(y, y_dot, self.stance)
+        self.model.guard_rate_in(self.phase, y, y_dot, self.stance)
     }
     fn check(&self, y: &Self::Y) -> Option<FallReason> {
-        self.model.check_swing(&y.map(|v| v.re()))
+        self.model.check_in(self.phase, &y.map(|v| v.re()))
     }
     fn breakpoints(&self) -> &[f64] {
         self.model.breakpoints()
@@ -142,20 +151,54 @@ impl<'a, M> ReturnMap<'a, M> {
     where
         M: HybridModel<NQ, NX, NU>,
     {
+        let mut observer = observer;
         let q_plus = self.model.reset(&self.model.lift(x), u);
+        let stance = self.model.stance_foothold(x);
+        let last = self.model.phase_count() - 1;
+        let (mut t, mut q, mut steps_before) = (0.0, q_plus, 0);
+        for phase in 0..last {
+            let swing = Swing::<M, f64, NQ, NX, NU> {
+                model: self.model,
+                u: *u,
+                stance,
+                phase,
+            };
+            let obs = observer.as_mut().map(|o| &mut **o as _);
+            match integrate::integrate_span(&swing, t, q, f64::INFINITY, &self.settings, obs) {
+                Ending::Event {
+                    t: tc, y, steps, ..
+                } => {
+                    if let Some(reason) = self.model.check_end_of(phase, &y, stance) {
+                        return StepOutcome::Fell {
+                            reason,
+                            time: tc,
+                            q: y,
+                        };
+                    }
+                    q = self.model.transition(phase, &y, u);
+                    t = tc;
+                    steps_before += steps;
+                }
+                ending => return self.finish(x, q_plus, ending),
+            }
+        }
         let swing = Swing::<M, f64, NQ, NX, NU> {
             model: self.model,
             u: *u,
-            stance: self.model.stance_foothold(x),
+            stance,
+            phase: last,
         };
-        let ending = integrate::integrate(&swing, q_plus, &self.settings, observer);
-        self.finish(x, q_plus, ending)
+        let ending =
+            integrate::integrate_span(&swing, t, q, f64::INFINITY, &self.settings, observer);
+        self.finish_after(x, q_plus, ending, steps_before)
     }
 
     /// Continue a swing from `(t0, q)` (time since the impact) with gains
     /// `u` until the touchdown, a fall, the limits, or `t_pause` — for a plant
     /// that disturbs the walker mid-swing. `x` is the section state the step
     /// started from (it carries the foothold).
+    /// Only for one-phase models: a model with several phases is
+    /// continued within its last phase.
     pub fn swing<const NQ: usize, const NX: usize, const NU: usize>(
         &self,
         x: &SVector<f64, NX>,
@@ -172,6 +215,7 @@ impl<'a, M> ReturnMap<'a, M> {
             model: self.model,
             u: *u,
             stance: self.model.stance_foothold(x),
+            phase: self.model.phase_count() - 1,
         };
         match integrate::integrate_span(&swing, t0, *q, t_pause, &self.settings, observer) {
             Ending::Paused { t, y, .. } => Swinging::Paused { time: t, q: y },
@@ -189,11 +233,28 @@ impl<'a, M> ReturnMap<'a, M> {
         M: HybridModel<NQ, NX, NU>,
         Y: OdeState + Primary<NQ>,
     {
+        self.finish_after(x, q_plus, ending, 0)
+    }
+
+    /// [`ReturnMap::finish`] of the last phase, after `steps_before`
+    /// accepted steps in the phases before it.
+    pub(crate) fn finish_after<const NQ: usize, const NX: usize, const NU: usize, Y>(
+        &self,
+        x: &SVector<f64, NX>,
+        q_plus: SVector<f64, NQ>,
+        ending: Ending<Y>,
+        steps_before: usize,
+    ) -> StepOutcome<NQ, NX>
+    where
+        M: HybridModel<NQ, NX, NU>,
+        Y: OdeState + Primary<NQ>,
+    {
         match ending {
             Ending::Event { t, y, steps, .. } => {
                 let q_minus = y.primary();
                 let stance = self.model.stance_foothold(x);
-                if let Some(reason) = self.model.check_touchdown_on(&q_minus, stance) {
+                let last = self.model.phase_count() - 1;
+                if let Some(reason) = self.model.check_end_of(last, &q_minus, stance) {
                     return StepOutcome::Fell {
                         reason,
                         time: t.re(),
@@ -205,7 +266,7 @@ impl<'a, M> ReturnMap<'a, M> {
                     q_plus,
                     q_minus,
                     time: t.re(),
-                    integrator_steps: steps,
+                    integrator_steps: steps_before + steps,
                 })
             }
             Ending::Fell { t, y, reason } => StepOutcome::Fell {
