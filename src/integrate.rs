@@ -824,6 +824,12 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
             other
         };
         let newton = hc - g / rate;
+        if (newton - hc).abs() <= tol {
+            // The Newton correction is below the tolerance: `hc` is the
+            // root (the models below may not place it strictly inside the
+            // bracket, which would send the iteration to bisection).
+            break;
+        }
         let mut next = match hermite_root(here, nearest, newton, lo, hi) {
             Some((root, k)) => {
                 curvature = curvature.max(k);
@@ -831,7 +837,8 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
             }
             None => newton,
         };
-        if !(next > lo && next < hi && next.is_finite()) {
+        let bisected = !(next > lo && next < hi && next.is_finite());
+        if bisected {
             next = 0.5 * (lo + hi);
         }
         let correction = (next - hc).abs();
@@ -842,7 +849,10 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
         if last_correction.is_finite() {
             curvature = curvature.max(correction / (last_correction * last_correction));
         }
-        let predicted_converged = 2.0 * curvature * correction * correction <= tol;
+        // A bisection step is no Newton step: its error is not predicted
+        // by the curvature (zero for a linear guard, e.g. a vertical speed
+        // under gravity).
+        let predicted_converged = !bisected && 2.0 * curvature * correction * correction <= tol;
         last_correction = correction;
         hc = next;
         yc = step(k, real(hc));

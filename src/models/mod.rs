@@ -1,2 +1,3 @@
 //! Walking models.
 pub mod compass_gait;
+pub mod slip;
