@@ -824,12 +824,6 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
             other
         };
         let newton = hc - g / rate;
-        if (newton - hc).abs() <= tol {
-            // The Newton correction is below the tolerance: `hc` is the
-            // root (the models below may not place it strictly inside the
-            // bracket, which would send the iteration to bisection).
-            break;
-        }
         let mut next = match hermite_root(here, nearest, newton, lo, hi) {
             Some((root, k)) => {
                 curvature = curvature.max(k);
@@ -850,8 +844,9 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
             curvature = curvature.max(correction / (last_correction * last_correction));
         }
         // A bisection step is no Newton step: its error is not predicted
-        // by the curvature (zero for a linear guard, e.g. a vertical speed
-        // under gravity).
+        // by the curvature (which may still be zero: a guard linear in time,
+        // or a first model that failed), so the prediction would accept an
+        // unconverged bisection point.
         let predicted_converged = !bisected && 2.0 * curvature * correction * correction <= tol;
         last_correction = correction;
         hc = next;

@@ -256,8 +256,10 @@ fn the_swing_toe_grazing_the_ramp_as_the_legs_pass_is_a_strike_at_mid_stance() {
     assert_eq!(reason, FallReason::StrikeAtMidStance);
     assert!((time - 0.30).abs() < 0.01, "at mid-stance, t = {time}");
     let hip_angle = q[0] - q[1];
+    // Legs together to round-off (the located touchdown is the guard's
+    // root, where the two legs are symmetric about the ramp normal).
     assert!(
-        (0.0..CompassGait::MIN_STRIKE_HIP_ANGLE).contains(&hip_angle),
+        (-1e-12..CompassGait::MIN_STRIKE_HIP_ANGLE).contains(&hip_angle),
         "legs together: θst − θsw = {hip_angle}"
     );
     assert!(
