@@ -590,3 +590,39 @@ impl<F: FootholdCost> WalkingCost<F> {
         (&self.quadratic, &self.terrain)
     }
 }
+
+/// `L = ½ (u − u_ref)ᵀ diag(r) (u − u_ref)`, no final term: a control cost
+/// about controls whose neutral value is not zero (the SLIP's touchdown
+/// angle).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlTracking<const NU: usize> {
+    pub u_ref: SVector<f64, NU>,
+    /// Diagonal weights, ≥ 0.
+    pub r: SVector<f64, NU>,
+}
+
+impl<const NX: usize, const NU: usize> Cost<NX, NU> for ControlTracking<NU> {
+    fn stage_cost(&self, _n: usize, _x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64 {
+        let du = u - self.u_ref;
+        0.5 * du.dot(&self.r.component_mul(&du))
+    }
+    fn stage_expansion(
+        &self,
+        n: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> StageExpansion<NX, NU> {
+        StageExpansion {
+            l: <Self as Cost<NX, NU>>::stage_cost(self, n, x, u),
+            l_u: self.r.component_mul(&(u - self.u_ref)),
+            l_uu: SMatrix::from_diagonal(&self.r),
+            ..StageExpansion::zero()
+        }
+    }
+    fn final_cost(&self, _x: &SVector<f64, NX>) -> f64 {
+        0.0
+    }
+    fn final_expansion(&self, _x: &SVector<f64, NX>) -> FinalExpansion<NX> {
+        FinalExpansion::zero()
+    }
+}

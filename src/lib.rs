@@ -51,6 +51,8 @@ pub mod ilqr;
 pub mod input;
 pub mod integrate;
 pub mod linearize;
+pub mod model_dynamics;
+pub mod model_mpc;
 pub mod models;
 pub mod mpc;
 pub mod numbers;

@@ -75,6 +75,42 @@ pub fn time_linearisers(
     Ok(Timings { step_s, methods })
 }
 
+/// [`time_linearisers`] for the return map of any model (the SLIP's Table I).
+/// `ND = NX + NU`.
+pub fn time_return_map<M, const NQ: usize, const NX: usize, const NU: usize, const ND: usize>(
+    map: &crate::return_map::ReturnMap<'_, M>,
+    x: &nalgebra::SVector<f64, NX>,
+    u: &nalgebra::SVector<f64, NU>,
+    repeat: usize,
+) -> Result<Timings, Error>
+where
+    M: crate::hybrid::HybridModel<NQ, NX, NU>,
+{
+    check_repeat(repeat)?;
+    let mut samples: Vec<Vec<f64>> = vec![Vec::with_capacity(repeat); Linearizer::ALL.len() + 1];
+    for _ in 0..repeat {
+        let start = Instant::now();
+        std::hint::black_box(map.step::<NQ, NX, NU>(x, u));
+        samples[0].push(start.elapsed().as_secs_f64());
+        for (i, &m) in Linearizer::ALL.iter().enumerate() {
+            let start = Instant::now();
+            std::hint::black_box(map.linearize::<NQ, NX, NU, ND>(m, x, u)?);
+            samples[i + 1].push(start.elapsed().as_secs_f64());
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let step_s = median(&mut samples[0]);
+    let methods = Linearizer::ALL
+        .iter()
+        .enumerate()
+        .map(|(i, &m)| (m, median(&mut samples[i + 1])))
+        .collect();
+    Ok(Timings { step_s, methods })
+}
+
 /// Most calls [`time_linearisers`] makes (one step and four linearisations
 /// per repeat): about ten minutes at the accurate setting.
 pub const MAX_TIMED_CALLS: f64 = 500_000.0;

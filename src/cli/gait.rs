@@ -14,15 +14,28 @@ use stepwise::paper::{Timings, time_linearisers};
 use stepwise::return_map::{Jacobians, StepOutcome};
 use stepwise::simulate::simulate;
 
+/// Which legged system.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ModelKind {
+    /// The compass-gait walker (one phase per step, section before touchdown).
+    #[default]
+    CompassGait,
+    /// The SLIP runner (flight, compression, extension, flight; section at the apex).
+    Slip,
+}
+
 /// The walker's slope and the integrator accuracy.
 #[derive(Args, Clone, Debug)]
 pub struct ModelArgs {
+    /// The legged system: compass-gait or slip.
+    #[arg(long, value_enum, default_value_t = ModelKind::CompassGait)]
+    pub(super) model: ModelKind,
     /// Slope of the ramp [rad], in [0, π/2). Default 3° (π/60).
     #[arg(long, allow_hyphen_values = true)]
-    slope: Option<f64>,
+    pub(super) slope: Option<f64>,
     /// Use the planner's faster integrator setting (~1e-7) instead of the accurate one (~1e-10).
     #[arg(long)]
-    fast: bool,
+    pub(super) fast: bool,
 }
 
 impl ModelArgs {
@@ -45,10 +58,10 @@ impl ModelArgs {
 pub struct PointArgs {
     /// Section state just before a touchdown: θst, θ̇st, θ̇sw [rad, rad/s]. Default: the passive fixed point.
     #[arg(long, allow_hyphen_values = true)]
-    state: Option<String>,
+    pub(super) state: Option<String>,
     /// Controls ι1, ι2 [N·s], kp1, kp2 [N·m/rad], kd1, kd2 [N·m·s/rad]. Default: all zero (passive).
     #[arg(long, allow_hyphen_values = true)]
-    controls: Option<String>,
+    pub(super) controls: Option<String>,
 }
 
 impl PointArgs {
@@ -73,7 +86,7 @@ impl PointArgs {
 }
 
 /// Parse `n` comma-separated finite numbers.
-fn parse_list(flag: &str, text: &str, n: usize) -> Result<Vec<f64>, String> {
+pub(super) fn parse_list(flag: &str, text: &str, n: usize) -> Result<Vec<f64>, String> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
     if parts.len() != n {
         return Err(format!(
@@ -90,7 +103,7 @@ fn parse_list(flag: &str, text: &str, n: usize) -> Result<Vec<f64>, String> {
         .collect()
 }
 
-fn print_json(value: &Value) -> Result<(), String> {
+pub(super) fn print_json(value: &Value) -> Result<(), String> {
     let bytes = json_bytes(value).map_err(|e| e.to_string())?;
     println!("{}", String::from_utf8_lossy(&bytes));
     Ok(())
@@ -104,12 +117,25 @@ fn complex_pairs(gait: &PassiveGait) -> Vec<[f64; 2]> {
 pub struct FixedPointArgs {
     #[command(flatten)]
     model: ModelArgs,
-    /// Print JSON (keys: slope, x_minus, x_plus, period, step_length, eigenvalues).
+    /// SLIP only: the touchdown angle [rad] from the vertical. Default 0.6.
+    #[arg(long, allow_hyphen_values = true)]
+    touchdown_angle: Option<f64>,
+    /// SLIP only: the energy E/(m·g·r0) [1]. Default 2.1.
+    #[arg(long, allow_hyphen_values = true)]
+    energy: Option<f64>,
+    /// Print JSON (keys: slope, x_minus, x_plus, period, step_length, eigenvalues;
+    /// SLIP: x_apex, period, step_length, eigenvalues).
     #[arg(long)]
     json: bool,
 }
 
 pub fn fixed_point(args: FixedPointArgs) -> Result<(), String> {
+    if args.model.model == ModelKind::Slip {
+        return super::slip::fixed_point(&args.model, args.touchdown_angle, args.energy, args.json);
+    }
+    if args.touchdown_angle.is_some() || args.energy.is_some() {
+        return Err("--touchdown-angle and --energy need --model slip".into());
+    }
     let walker = args.model.walker()?;
     let g = walker.gait();
     let largest = g.eigenvalues.iter().map(|c| c.norm()).fold(0.0, f64::max);
@@ -173,6 +199,9 @@ pub struct StepArgs {
 }
 
 pub fn step(args: StepArgs) -> Result<(), String> {
+    if args.model.model == ModelKind::Slip {
+        return super::slip::step(&args.model, &args.point, args.json);
+    }
     let walker = args.model.walker()?;
     let (x, u) = args.point.resolve(&walker)?;
     let outcome = walker.step(&x, &u).map_err(|e| e.to_string())?;
@@ -238,6 +267,9 @@ pub struct SimulateArgs {
 }
 
 pub fn simulate_cmd(args: SimulateArgs) -> Result<(), String> {
+    if args.model.model == ModelKind::Slip {
+        return super::slip::simulate(&args.model, &args.point, args.steps);
+    }
     super::util::check_out_dir(&args.out)?;
     let walker = args.model.walker()?;
     let (x, u) = args.point.resolve(&walker)?;
@@ -307,18 +339,14 @@ pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
     if args.bench {
         stepwise::paper::check_repeat(args.repeat).map_err(|e| e.to_string())?;
     }
+    if args.model.model == ModelKind::Slip {
+        let methods = methods_of(&args.method, args.bench)?;
+        let repeat = args.bench.then_some(args.repeat);
+        return super::slip::linearize(&args.model, &args.point, &methods, repeat, args.json);
+    }
     let walker = args.model.walker()?;
     let (x, u) = args.point.resolve(&walker)?;
-    let methods: Vec<Linearizer> = if args.method == "all" || args.bench {
-        Linearizer::ALL.to_vec()
-    } else {
-        vec![Linearizer::from_name(&args.method).ok_or_else(|| {
-            format!(
-                "--method '{}': expected analytic, forward, central, dual or all",
-                args.method
-            )
-        })?]
-    };
+    let methods = methods_of(&args.method, args.bench)?;
     let mut results: Vec<(Linearizer, Jacobians<4, 6>)> = Vec::new();
     for &m in &methods {
         let (outcome, jac) = walker.linearize(m, &x, &u).map_err(|e| e.to_string())?;
@@ -379,13 +407,25 @@ pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
+/// The linearisers `--method` names (all of them for `--bench`).
+fn methods_of(method: &str, bench: bool) -> Result<Vec<Linearizer>, String> {
+    if method == "all" || bench {
+        return Ok(Linearizer::ALL.to_vec());
+    }
+    Ok(vec![Linearizer::from_name(method).ok_or_else(|| {
+        format!("--method '{method}': expected analytic, forward, central, dual or all")
+    })?])
+}
+
+pub(super) fn rows<const R: usize, const C: usize>(
+    m: &nalgebra::SMatrix<f64, R, C>,
+) -> Vec<Vec<f64>> {
     (0..R)
         .map(|i| (0..C).map(|j| m[(i, j)]).collect())
         .collect()
 }
 
-fn print_matrix(rows: &[Vec<f64>]) {
+pub(super) fn print_matrix(rows: &[Vec<f64>]) {
     for r in rows {
         println!(
             "  [{}]",
@@ -397,7 +437,7 @@ fn print_matrix(rows: &[Vec<f64>]) {
     }
 }
 
-fn timings_json(t: &Timings) -> Value {
+pub(super) fn timings_json(t: &Timings) -> Value {
     let a = t.of(Linearizer::Analytic);
     json!({
         "step_median_s": t.step_s,
@@ -408,7 +448,7 @@ fn timings_json(t: &Timings) -> Value {
     })
 }
 
-fn print_timings(t: &Timings) {
+pub(super) fn print_timings(t: &Timings) {
     let a = t.of(Linearizer::Analytic);
     println!("timing (median over repeated calls, one run):");
     println!(

@@ -4,6 +4,7 @@
 mod gait;
 mod paper;
 mod plan;
+mod slip;
 mod sweep;
 mod terrain;
 mod util;

@@ -26,9 +26,19 @@ pub struct PlanArgs {
     /// Output folder.
     #[arg(long, default_value = "out/plan")]
     out: PathBuf,
+    /// The legged system (a scenario with `[model] kind = "slip"` plans the SLIP).
+    #[arg(long, value_enum, default_value_t = super::gait::ModelKind::CompassGait)]
+    model: super::gait::ModelKind,
 }
 
 pub fn run(args: PlanArgs) -> Result<(), String> {
+    let slip_file = args
+        .scenario
+        .as_deref()
+        .is_some_and(super::slip::is_slip_file);
+    if args.model == super::gait::ModelKind::Slip || slip_file {
+        return super::slip::plan(args.scenario.as_deref(), &args.out);
+    }
     super::util::check_out_dir(&args.out)?;
     let sc = match &args.scenario {
         Some(p) => Scenario::load(p),

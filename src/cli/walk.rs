@@ -38,6 +38,9 @@ pub struct WalkArgs {
     /// No progress bar and no per-step table (the summary is still printed).
     #[arg(long)]
     quiet: bool,
+    /// The legged system (a scenario with `[model] kind = "slip"` runs the SLIP).
+    #[arg(long, value_enum, default_value_t = super::gait::ModelKind::CompassGait)]
+    model: super::gait::ModelKind,
 }
 
 pub fn load(scenario: &Option<PathBuf>) -> Result<Scenario, String> {
@@ -80,6 +83,16 @@ fn e(err: impl std::fmt::Display) -> String {
 }
 
 pub fn run(args: WalkArgs) -> Result<(), String> {
+    let slip_file = args
+        .scenario
+        .as_deref()
+        .is_some_and(super::slip::is_slip_file);
+    if args.model == super::gait::ModelKind::Slip || slip_file {
+        if args.compare || !args.controllers.is_empty() {
+            return Err("--compare/--controllers: the SLIP runs its footstep MPC only".into());
+        }
+        return super::slip::walk(args.scenario.as_deref(), &args.out, args.quiet);
+    }
     super::util::check_out_dir(&args.out)?;
     let sc = load(&args.scenario)?;
     let names: Vec<&str> = if !args.controllers.is_empty() {

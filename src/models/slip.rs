@@ -41,6 +41,7 @@
 //! not slip).
 
 pub mod fixed_point;
+pub mod scenario;
 
 use crate::error::Error;
 use crate::hybrid::{FallReason, HybridModel, Real};

@@ -1,0 +1,290 @@
+//! Footstep MPC for any [`HybridModel`] whose section state carries the
+//! foothold: every step, an iLQR plan over the return map
+//! ([`ModelDynamics`]) from the measured section state, with a tracking
+//! cost and the terrain cost on the planned footholds; the plant takes the
+//! plan's first control. No model type appears here (the SLIP runner's
+//! scenario builds it, `models::slip::scenario`); the compass gait keeps its
+//! own loop with viability margins (`mpc`).
+//!
+//! Symbols (units are the model's):
+//! - `x`, `u`: section state and once-per-step controls; `x_ref`, `u_ref`
+//!   the gait tracked (its fixed point), `q`, `q_final`, `r` diagonal
+//!   weights of `½ (x − x_ref)ᵀ Q (x − x_ref) + ½ (u − u_ref)ᵀ R (u − u_ref)`;
+//! - `foothold_index`: which component of `x` is the touchdown point `p`
+//!   [m] of the step that ended at `x`; `terrain_weight` multiplies `c(p)`;
+//! - a kick `(n, dx)`: the plant's section state jumps by `dx` before step
+//!   `n` (a push at the section, e.g. a horizontal impulse at the apex).
+
+use crate::cost::{ControlTracking, FootholdCost, FootholdTerm, QuadraticCost};
+use crate::error::{Error, ensure_fits};
+use crate::hybrid::HybridModel;
+use crate::ilqr::{Settings as SolverSettings, Solver, Status, Tail};
+use crate::integrate::Settings;
+use crate::model_dynamics::ModelDynamics;
+use crate::mpc::Ground;
+use crate::return_map::{ReturnMap, StepOutcome};
+use nalgebra::{SMatrix, SVector};
+use std::time::Instant;
+
+/// Most steps one episode may run.
+pub const MAX_STEPS: usize = 10_000;
+
+/// The planning problem of one model, the same at every step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Problem<const NX: usize, const NU: usize> {
+    pub x_ref: SVector<f64, NX>,
+    pub u_ref: SVector<f64, NU>,
+    pub q: SVector<f64, NX>,
+    pub q_final: SVector<f64, NX>,
+    pub r: SVector<f64, NU>,
+    pub foothold_index: usize,
+    pub terrain_weight: f64,
+    /// Lower bound on the modelled terrain curvature [1/m²] (`FootholdTerm`).
+    pub curvature_floor: f64,
+    /// Steps planned ahead, in [1, `ilqr::MAX_HORIZON`].
+    pub horizon: usize,
+    pub solver: SolverSettings,
+    /// The planner's integrator (the plant runs at the accurate setting).
+    pub planner_integration: Settings,
+}
+
+impl<const NX: usize, const NU: usize> Problem<NX, NU> {
+    /// The cost of one plan over the terrain the planner sees.
+    pub fn cost<F: FootholdCost>(
+        &self,
+        foothold: F,
+    ) -> (
+        QuadraticCost<NX, NU>,
+        (ControlTracking<NU>, FootholdTerm<F>),
+    ) {
+        let tracking = QuadraticCost {
+            x_ref: self.x_ref,
+            q: SMatrix::from_diagonal(&self.q),
+            r: SMatrix::zeros(),
+            q_final: SMatrix::from_diagonal(&self.q_final),
+        };
+        let control = ControlTracking {
+            u_ref: self.u_ref,
+            r: self.r,
+        };
+        let terrain = FootholdTerm {
+            foothold,
+            index: self.foothold_index,
+            weight: self.terrain_weight,
+            curvature_floor: self.curvature_floor,
+        };
+        (tracking, (control, terrain))
+    }
+
+    fn validate(&self) -> Result<(), Error> {
+        let weights = self.q.iter().chain(&self.q_final).chain(&self.r);
+        for &w in weights.chain([&self.terrain_weight]) {
+            if !(w.is_finite() && w >= 0.0) {
+                return Err(Error::InvalidParameter {
+                    field: "weight",
+                    value: w,
+                    reason: "must be finite and ≥ 0",
+                });
+            }
+        }
+        if self.foothold_index >= NX {
+            return Err(Error::InvalidParameter {
+                field: "foothold_index",
+                value: self.foothold_index as f64,
+                reason: "must index the section state",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// One step of an episode.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeStep<const NX: usize, const NU: usize> {
+    /// The measured section state the plan started from (after any kick).
+    pub x: SVector<f64, NX>,
+    pub u: SVector<f64, NU>,
+    /// The section state reached; `None` = the plant fell in this step.
+    pub x_next: Option<SVector<f64, NX>>,
+    /// The true terrain cost at the foothold of this step (`NaN` after a fall).
+    pub foothold_cost: f64,
+    /// The step's outcome label (`impact` or the fall).
+    pub outcome: String,
+    pub status: Status,
+    pub iterations: usize,
+    /// Wall time of the replan [s] (the only non-reproducible field).
+    pub replan_s: f64,
+}
+
+/// A closed-loop episode: the steps up to the last one (a fall ends it).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Episode<const NX: usize, const NU: usize> {
+    pub steps: Vec<EpisodeStep<NX, NU>>,
+}
+
+impl<const NX: usize, const NU: usize> Episode<NX, NU> {
+    /// The step at which the plant fell, if it did.
+    pub fn fell_at(&self) -> Option<usize> {
+        self.steps.iter().position(|s| s.x_next.is_none())
+    }
+    /// `Σ c(p)` and the worst `c(p)` over the footholds reached.
+    pub fn foothold_costs(&self) -> (f64, f64) {
+        let reached = self.steps.iter().filter(|s| s.x_next.is_some());
+        reached.fold((0.0, 0.0), |(sum, worst), s| {
+            (sum + s.foothold_cost, f64::max(worst, s.foothold_cost))
+        })
+    }
+}
+
+/// Runs `steps` steps of footstep MPC on the model (the plant is the model
+/// itself at the accurate setting) over `ground`, from `x0`, with `kicks`.
+/// A fall ends the episode (an outcome, not an error).
+pub fn run<M, G, const NQ: usize, const NX: usize, const NU: usize, const ND: usize>(
+    model: &M,
+    ground: &G,
+    problem: &Problem<NX, NU>,
+    x0: &SVector<f64, NX>,
+    steps: usize,
+    kicks: &[(usize, SVector<f64, NX>)],
+) -> Result<Episode<NX, NU>, Error>
+where
+    M: HybridModel<NQ, NX, NU>,
+    G: Ground,
+{
+    ensure_fits(
+        "steps",
+        steps as f64,
+        steps as f64,
+        MAX_STEPS as f64,
+        "steps of one episode",
+        || MAX_STEPS as f64,
+    )?;
+    problem.validate()?;
+    let mut solver = Solver::<NX, NU>::new(problem.horizon, problem.solver)?;
+    let dynamics = ModelDynamics::<M, NQ, ND>::new(model, problem.planner_integration);
+    let plant = ReturnMap::new(model, Settings::accurate());
+    let neutral = vec![problem.u_ref; problem.horizon];
+    let mut x = *x0;
+    let mut out = Vec::with_capacity(steps);
+    for n in 0..steps {
+        for (_, dx) in kicks.iter().filter(|(k, _)| *k == n) {
+            x += dx;
+        }
+        let view = ground.view(n, x[problem.foothold_index]);
+        let cost = problem.cost(&view);
+        let start = Instant::now();
+        let mut plan = if n == 0 {
+            solver.solve(&x, &neutral, &dynamics, &cost)?.clone()
+        } else {
+            solver.shift(Tail::RepeatLast);
+            solver.solve_warm(&x, &dynamics, &cost)?.clone()
+        };
+        if plan.status == Status::InitialRolloutFailed {
+            // The shifted plan falls from this state (after a kick): start
+            // again from a guess that does not fall.
+            if let Some(guess) = greedy_guess(&dynamics, &cost, problem, &x) {
+                plan = solver.solve(&x, &guess, &dynamics, &cost)?.clone();
+            }
+        }
+        let replan_s = start.elapsed().as_secs_f64();
+        let u = if plan.status == Status::InitialRolloutFailed {
+            problem.u_ref
+        } else {
+            plan.us[0]
+        };
+        let outcome = plant.step::<NQ, NX, NU>(&x, &u);
+        let x_next = outcome.impact().map(|s| s.x_next);
+        let foothold_cost = x_next.map_or(f64::NAN, |xn| ground.cost(xn[problem.foothold_index]));
+        out.push(EpisodeStep {
+            x,
+            u,
+            x_next,
+            foothold_cost,
+            outcome: outcome.label(),
+            status: plan.status,
+            iterations: plan.iterations,
+            replan_s,
+        });
+        match outcome {
+            StepOutcome::Impact(s) => x = s.x_next,
+            _ => break,
+        }
+    }
+    Ok(Episode { steps: out })
+}
+
+/// Offsets tried per control in [`greedy_guess`], as fractions of its
+/// bound range.
+const GUESS_OFFSETS: [f64; 5] = [-0.2, -0.1, 0.0, 0.1, 0.2];
+
+/// A control guess over the horizon that does not fall: stage by stage, of
+/// `u_ref` plus every combination of [`GUESS_OFFSETS`] (clamped to the
+/// bounds), the one whose next state has the lowest stage cost. For a
+/// state the shifted plan and `u_ref` both fall from (after a push), where
+/// the iLQR needs a feasible start. `None` when every candidate falls at
+/// some stage. `5^NU` candidates per stage: for small `NU` only.
+fn greedy_guess<D, C, const NX: usize, const NU: usize>(
+    dynamics: &D,
+    cost: &C,
+    problem: &Problem<NX, NU>,
+    x0: &SVector<f64, NX>,
+) -> Option<Vec<SVector<f64, NU>>>
+where
+    D: crate::ilqr::Dynamics<NX, NU>,
+    C: crate::cost::Cost<NX, NU>,
+{
+    let (lo, hi) = dynamics.control_bounds();
+    let count = GUESS_OFFSETS.len().checked_pow(NU as u32)?;
+    if count > 625 {
+        return None;
+    }
+    let candidate = |mut index: usize| {
+        let mut u = problem.u_ref;
+        for i in 0..NU {
+            let range = if (hi[i] - lo[i]).is_finite() {
+                hi[i] - lo[i]
+            } else {
+                1.0
+            };
+            u[i] = (u[i] + GUESS_OFFSETS[index % GUESS_OFFSETS.len()] * range).clamp(lo[i], hi[i]);
+            index /= GUESS_OFFSETS.len();
+        }
+        u
+    };
+    let mut x = *x0;
+    let mut guess = Vec::with_capacity(problem.horizon);
+    for n in 0..problem.horizon {
+        let (_, u, x_next) = (0..count)
+            .filter_map(|k| {
+                let u = candidate(k);
+                let x_next = dynamics.step(&x, &u)?;
+                Some((cost.stage_cost(n + 1, &x_next, &u), u, x_next))
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))?;
+        guess.push(u);
+        x = x_next;
+    }
+    Some(guess)
+}
+
+/// One open-loop plan of `steps` stages from `x0` over what the planner
+/// sees of `ground` at step 0, from the gait's controls.
+pub fn plan<M, G, const NQ: usize, const NX: usize, const NU: usize, const ND: usize>(
+    model: &M,
+    ground: &G,
+    problem: &Problem<NX, NU>,
+    x0: &SVector<f64, NX>,
+    steps: usize,
+) -> Result<crate::ilqr::Solution<NX, NU>, Error>
+where
+    M: HybridModel<NQ, NX, NU>,
+    G: Ground,
+{
+    problem.validate()?;
+    let mut solver = Solver::<NX, NU>::new(steps, problem.solver)?;
+    let dynamics = ModelDynamics::<M, NQ, ND>::new(model, problem.planner_integration);
+    let view = ground.view(0, x0[problem.foothold_index]);
+    let cost = problem.cost(&view);
+    let neutral = vec![problem.u_ref; steps];
+    Ok(solver.solve(x0, &neutral, &dynamics, &cost)?.clone())
+}
