@@ -1,0 +1,129 @@
+//! Footstep MPC of the SLIP runner through the generic model layer: the
+//! default scenario's patches and push, what happens without the
+//! controller, reproducibility, scenario errors, and the control cost's
+//! derivatives.
+
+use nalgebra::{Vector2, Vector4};
+use stepwise::cost::{ControlTracking, Cost};
+use stepwise::integrate::Settings;
+use stepwise::model_mpc::{self, MAX_STEPS};
+use stepwise::models::slip::scenario::SlipScenario;
+use stepwise::mpc::Ground;
+use stepwise::return_map::ReturnMap;
+
+/// The plant at the gait's controls every step (no controller), with the
+/// scenario's kicks: the footholds' costs and where it fell.
+fn open_loop(sc: &SlipScenario) -> (Vec<f64>, Option<usize>) {
+    let map = ReturnMap::new(&sc.slip, Settings::accurate());
+    let mut x = sc.x0;
+    let mut costs = Vec::new();
+    for n in 0..sc.spec.walk.steps {
+        for (_, dx) in sc.kicks.iter().filter(|(k, _)| *k == n) {
+            x += dx;
+        }
+        match map.step::<6, 4, 2>(&x, &sc.problem.u_ref).impact() {
+            Some(s) => {
+                x = s.x_next;
+                costs.push(sc.ground.cost(x[3]));
+            }
+            None => return (costs, Some(n)),
+        }
+    }
+    (costs, None)
+}
+
+#[test]
+fn without_control_the_runner_lands_on_the_patches_and_the_push_makes_it_fall() {
+    let sc = SlipScenario::default_scenario().unwrap();
+    let (costs, fell) = open_loop(&sc);
+    let worst = costs.iter().copied().fold(0.0, f64::max);
+    assert!(
+        worst > 2.9,
+        "the patches sit on the passive touchdowns: {costs:?}"
+    );
+    assert!(fell.is_some(), "the push alone is a fall");
+}
+
+#[test]
+fn the_mpc_crosses_every_patch_off_its_peak_and_survives_the_push() {
+    let sc = SlipScenario::default_scenario().unwrap();
+    let episode = sc.run().unwrap();
+    assert_eq!(episode.fell_at(), None);
+    assert_eq!(episode.steps.len(), sc.spec.walk.steps);
+    let (_, worst) = episode.foothold_costs();
+    assert!(worst < 0.03, "worst foothold cost {worst} (peak 3)");
+    // It ends back near the gait: the push's energy is restored.
+    let last = episode.steps.last().unwrap().x_next.unwrap();
+    let energy = sc.slip.apex_energy(last[0], last[1]);
+    assert!((energy - sc.spec.model.energy).abs() < 0.01, "E = {energy}");
+}
+
+#[test]
+fn the_same_scenario_gives_the_same_episode_bit_for_bit() {
+    let sc = SlipScenario::default_scenario().unwrap();
+    let strip = |e: model_mpc::Episode<4, 2>| {
+        e.steps
+            .into_iter()
+            .map(|s| (s.x, s.u, s.x_next, s.foothold_cost.to_bits(), s.iterations))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(strip(sc.run().unwrap()), strip(sc.run().unwrap()));
+}
+
+#[test]
+fn too_many_steps_is_a_typed_error_before_any_work() {
+    let sc = SlipScenario::default_scenario().unwrap();
+    let err = model_mpc::run::<_, _, 6, 4, 2, 6>(
+        &sc.slip,
+        &sc.ground,
+        &sc.problem,
+        &sc.x0,
+        MAX_STEPS + 1,
+        &[],
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("steps"), "{err}");
+}
+
+#[test]
+fn a_bad_scenario_names_the_file_line_and_key() {
+    let text = stepwise::models::slip::scenario::DEFAULT.replace("horizon = 6", "horizon = 0");
+    let err = SlipScenario::from_str(&text, "bad.toml", std::path::Path::new("."))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.starts_with("bad.toml line 16: walk.horizon = 0"),
+        "{err}"
+    );
+    let text = stepwise::models::slip::scenario::DEFAULT.replace("energy = 2.1", "energy = 0.5");
+    let err = SlipScenario::from_str(&text, "bad.toml", std::path::Path::new("."))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("energy"), "{err}");
+}
+
+#[test]
+fn the_control_cost_expansion_matches_central_differences() {
+    let c = ControlTracking {
+        u_ref: Vector2::new(0.6, 0.0),
+        r: Vector2::new(2.0, 0.5),
+    };
+    let x = Vector4::zeros();
+    let u = Vector2::new(0.7, -0.2);
+    let e = <ControlTracking<2> as Cost<4, 2>>::stage_expansion(&c, 1, &x, &u);
+    let l = |u: Vector2<f64>| <ControlTracking<2> as Cost<4, 2>>::stage_cost(&c, 1, &x, &u);
+    assert_eq!(e.l, l(u));
+    let h = 1e-5;
+    for i in 0..2 {
+        let d = Vector2::ith(i, h);
+        let g = (l(u + d) - l(u - d)) / (2.0 * h);
+        assert!((e.l_u[i] - g).abs() < 1e-8, "l_u[{i}]");
+        for j in 0..2 {
+            let dj = Vector2::ith(j, h);
+            let hess =
+                (l(u + d + dj) - l(u + d - dj) - l(u - d + dj) + l(u - d - dj)) / (4.0 * h * h);
+            assert!((e.l_uu[(i, j)] - hess).abs() < 1e-4, "l_uu[{i},{j}]");
+        }
+    }
+    assert_eq!(e.l_x, Vector4::zeros());
+}
