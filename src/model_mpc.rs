@@ -173,21 +173,22 @@ where
         let view = ground.view(n, x[problem.foothold_index]);
         let cost = problem.cost(&view);
         let start = Instant::now();
-        let mut plan = if n == 0 {
-            solver.solve(&x, &neutral, &dynamics, &cost)?.clone()
+        let mut status = if n == 0 {
+            solver.solve(&x, &neutral, &dynamics, &cost)?.status
         } else {
             solver.shift(Tail::RepeatLast);
-            solver.solve_warm(&x, &dynamics, &cost)?.clone()
+            solver.solve_warm(&x, &dynamics, &cost)?.status
         };
-        if plan.status == Status::InitialRolloutFailed {
+        if status == Status::InitialRolloutFailed {
             // The shifted plan falls from this state (after a kick): start
             // again from a guess that does not fall.
             if let Some(guess) = greedy_guess(&dynamics, &cost, problem, &x) {
-                plan = solver.solve(&x, &guess, &dynamics, &cost)?.clone();
+                status = solver.solve(&x, &guess, &dynamics, &cost)?.status;
             }
         }
         let replan_s = start.elapsed().as_secs_f64();
-        let u = if plan.status == Status::InitialRolloutFailed {
+        let plan = solver.solution();
+        let u = if status == Status::InitialRolloutFailed {
             problem.u_ref
         } else {
             plan.us[0]
@@ -201,7 +202,7 @@ where
             x_next,
             foothold_cost,
             outcome: outcome.label(),
-            status: plan.status,
+            status,
             iterations: plan.iterations,
             replan_s,
         });

@@ -87,7 +87,7 @@ fn too_many_steps_is_a_typed_error_before_any_work() {
 
 #[test]
 fn a_bad_scenario_names_the_file_line_and_key() {
-    let text = stepwise::models::slip::scenario::DEFAULT.replace("horizon = 6", "horizon = 0");
+    let text = stepwise::models::slip::scenario::DEFAULT.replace("horizon = 4", "horizon = 0");
     let err = SlipScenario::from_str(&text, "bad.toml", std::path::Path::new("."))
         .unwrap_err()
         .to_string();

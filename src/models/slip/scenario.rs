@@ -14,7 +14,8 @@
 //!   `curvature_floor` [1/m²];
 //! - `[terrain]`, `[perception]`: as for the compass gait (`docs/mpc.md`);
 //! - `[[pushes]]`: `step`, `impulse` [N·s], horizontal, at the apex that
-//!   starts `step` (`ẋ` jumps by `impulse / m`).
+//!   starts `step` (`ẋ` jumps by `impulse / m`);
+//! - `[solver]`: the iLQR's settings (`crate::ilqr::Settings`).
 
 use super::fixed_point::FixedPoint;
 use super::{Params, Section, Slip};
@@ -142,6 +143,10 @@ pub struct SlipScenarioSpec {
     pub perception: Option<PerceptionWindow>,
     #[serde(default)]
     pub pushes: Vec<PushSpec>,
+    /// `[solver]`: the iLQR's settings (`max_iterations` is the real-time
+    /// budget of every replan).
+    #[serde(default)]
+    pub solver: SolverSettings,
 }
 
 fn default_name() -> String {
@@ -250,6 +255,14 @@ impl SlipScenario {
                 ));
             }
         }
+        spec.solver.validate().map_err(|e| match e {
+            crate::ilqr::SetupError::InvalidSetting {
+                field,
+                value,
+                reason,
+            } => invalid(&format!("solver.{field}"), value.to_string(), reason),
+            other => model_error(other.into()),
+        })?;
         let m = &spec.model;
         let slip = Slip::new(Params {
             m: m.m,
@@ -285,7 +298,7 @@ impl SlipScenario {
             terrain_weight: c.terrain_weight,
             curvature_floor: c.curvature_floor,
             horizon: spec.walk.horizon,
-            solver: SolverSettings::default(),
+            solver: spec.solver,
             planner_integration: Settings::fast(),
         };
         let kicks = spec
