@@ -343,12 +343,21 @@ impl SlipScenario {
         )
     }
 
-    /// One open-loop plan over all `walk.steps` steps from the start apex.
+    /// One open-loop plan over all `walk.steps` steps from the start apex,
+    /// solved with the default iteration limit (not the replans' real-time
+    /// budget).
     pub fn plan(&self) -> Result<crate::ilqr::Solution<4, 2>, Error> {
+        let problem = Problem {
+            solver: SolverSettings {
+                max_iterations: SolverSettings::default().max_iterations,
+                ..self.problem.solver
+            },
+            ..self.problem.clone()
+        };
         crate::model_mpc::plan::<_, _, 6, 4, 2, 6>(
             &self.slip,
             &self.ground,
-            &self.problem,
+            &problem,
             &self.x0,
             self.spec.walk.steps,
         )
