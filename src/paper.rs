@@ -50,29 +50,11 @@ pub fn time_linearisers(
     u: &Controls,
     repeat: usize,
 ) -> Result<Timings, Error> {
-    check_repeat(repeat)?;
-    let mut samples: Vec<Vec<f64>> = vec![Vec::with_capacity(repeat); Linearizer::ALL.len() + 1];
-    for _ in 0..repeat {
-        let start = Instant::now();
-        std::hint::black_box(walker.step(x, u)?);
-        samples[0].push(start.elapsed().as_secs_f64());
-        for (i, &m) in Linearizer::ALL.iter().enumerate() {
-            let start = Instant::now();
-            std::hint::black_box(walker.linearize(m, x, u)?);
-            samples[i + 1].push(start.elapsed().as_secs_f64());
-        }
-    }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    let step_s = median(&mut samples[0]);
-    let methods = Linearizer::ALL
-        .iter()
-        .enumerate()
-        .map(|(i, &m)| (m, median(&mut samples[i + 1])))
-        .collect();
-    Ok(Timings { step_s, methods })
+    time_calls(
+        repeat,
+        || walker.step(x, u).map(drop),
+        |m| walker.linearize(m, x, u).map(drop),
+    )
 }
 
 /// [`time_linearisers`] for the return map of any model (the SLIP's Table I).
@@ -86,15 +68,32 @@ pub fn time_return_map<M, const NQ: usize, const NX: usize, const NU: usize, con
 where
     M: crate::hybrid::HybridModel<NQ, NX, NU>,
 {
+    time_calls(
+        repeat,
+        || {
+            std::hint::black_box(map.step::<NQ, NX, NU>(x, u));
+            Ok(())
+        },
+        |m| map.linearize::<NQ, NX, NU, ND>(m, x, u).map(drop),
+    )
+}
+
+/// `step` and `linearize(m)` for every lineariser, `repeat` times each,
+/// interleaved (so a change of machine load hits them alike); medians.
+fn time_calls(
+    repeat: usize,
+    mut step: impl FnMut() -> Result<(), Error>,
+    mut linearize: impl FnMut(Linearizer) -> Result<(), Error>,
+) -> Result<Timings, Error> {
     check_repeat(repeat)?;
     let mut samples: Vec<Vec<f64>> = vec![Vec::with_capacity(repeat); Linearizer::ALL.len() + 1];
     for _ in 0..repeat {
         let start = Instant::now();
-        std::hint::black_box(map.step::<NQ, NX, NU>(x, u));
+        std::hint::black_box(step()?);
         samples[0].push(start.elapsed().as_secs_f64());
         for (i, &m) in Linearizer::ALL.iter().enumerate() {
             let start = Instant::now();
-            std::hint::black_box(map.linearize::<NQ, NX, NU, ND>(m, x, u)?);
+            std::hint::black_box(linearize(m)?);
             samples[i + 1].push(start.elapsed().as_secs_f64());
         }
     }

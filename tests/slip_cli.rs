@@ -150,6 +150,34 @@ fn the_default_slip_walk_crosses_the_patches_and_survives_the_push() {
 }
 
 #[test]
+fn a_simulation_of_the_gait_repeats_its_apex_and_writes_the_steps() {
+    let dir = std::env::temp_dir().join(format!("stepwise-slip-sim-{}", std::process::id()));
+    let (code, _, stderr) = stepwise(&[
+        "simulate",
+        "--model",
+        "slip",
+        "--steps",
+        "3",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let steps = std::fs::read_to_string(dir.join("steps.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = steps
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 3, "{steps}");
+    let z0: f64 = rows[0][1].parse().unwrap();
+    for r in &rows {
+        assert_eq!(r[6], "apex");
+        assert!((r[1].parse::<f64>().unwrap() - z0).abs() < 1e-8, "{steps}");
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
 fn bad_slip_input_gives_one_line_naming_the_flag_and_a_non_zero_exit() {
     let cases: [(&[&str], &str); 7] = [
         (&["step", "--model", "slip", "--state", "1.0"], "--state"),

@@ -268,7 +268,7 @@ pub struct SimulateArgs {
 
 pub fn simulate_cmd(args: SimulateArgs) -> Result<(), String> {
     if args.model.model == ModelKind::Slip {
-        return super::slip::simulate(&args.model, &args.point, args.steps);
+        return super::slip::simulate(&args.model, &args.point, args.steps, &args.out);
     }
     super::util::check_out_dir(&args.out)?;
     let walker = args.model.walker()?;
@@ -374,16 +374,11 @@ pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
         for (m, j) in &results {
             obj.insert(m.name().into(), json!({ "A": rows(&j.a), "B": rows(&j.b) }));
         }
-        if let Some(d) = &disagreement {
-            let worst = d.iter().map(|(_, v)| *v).fold(0.0, f64::max);
-            obj.insert("max_disagreement".into(), json!(worst));
-            let per_method: serde_json::Map<String, Value> =
-                d.iter().map(|(n, v)| (n.to_string(), json!(v))).collect();
-            obj.insert("disagreement_vs_analytic".into(), Value::Object(per_method));
-        }
-        if let Some(t) = &timings {
-            obj.insert("timings".into(), timings_json(t));
-        }
+        linearize_extras(
+            &mut obj,
+            disagreement.as_deref().unwrap_or(&[]),
+            timings.as_ref(),
+        );
         return print_json(&Value::Object(obj));
     }
     for (m, j) in &results {
@@ -405,6 +400,27 @@ pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
         print_timings(t);
     }
     Ok(())
+}
+
+/// `linearize --json`'s keys beside the matrices: `max_disagreement` and
+/// `disagreement_vs_analytic` (with several methods), `timings` (`--bench`).
+pub(super) fn linearize_extras(
+    obj: &mut serde_json::Map<String, Value>,
+    disagreement: &[(&str, f64)],
+    timings: Option<&Timings>,
+) {
+    if !disagreement.is_empty() {
+        let worst = disagreement.iter().map(|(_, v)| *v).fold(0.0, f64::max);
+        obj.insert("max_disagreement".into(), json!(worst));
+        let per_method: serde_json::Map<String, Value> = disagreement
+            .iter()
+            .map(|(n, v)| (n.to_string(), json!(v)))
+            .collect();
+        obj.insert("disagreement_vs_analytic".into(), Value::Object(per_method));
+    }
+    if let Some(t) = timings {
+        obj.insert("timings".into(), timings_json(t));
+    }
 }
 
 /// The linearisers `--method` names (all of them for `--bench`).

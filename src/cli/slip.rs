@@ -5,7 +5,8 @@
 //! controls `[θ, e]`, an omitted `e` is 0 (energy conserved).
 
 use super::gait::{
-    ModelArgs, PointArgs, parse_list, print_json, print_matrix, print_timings, rows, timings_json,
+    ModelArgs, PointArgs, linearize_extras, parse_list, print_json, print_matrix, print_timings,
+    rows,
 };
 use serde_json::{Value, json};
 use std::path::Path;
@@ -160,7 +161,15 @@ pub fn step(model: &ModelArgs, point: &PointArgs, as_json: bool) -> Result<(), S
     Ok(())
 }
 
-pub fn simulate(model: &ModelArgs, point: &PointArgs, steps: usize) -> Result<(), String> {
+/// `simulate --model slip`: the apex after each step, printed and written
+/// to `OUT/steps.csv` (the step's apex, or the last one before a fall).
+pub fn simulate(
+    model: &ModelArgs,
+    point: &PointArgs,
+    steps: usize,
+    out: &Path,
+) -> Result<(), String> {
+    super::util::check_out_dir(out)?;
     stepwise::error::ensure_fits(
         "steps",
         steps as f64,
@@ -173,17 +182,22 @@ pub fn simulate(model: &ModelArgs, point: &PointArgs, steps: usize) -> Result<()
     let (slip, settings) = runner(model)?;
     let (mut x, u) = resolve(&slip, &settings, point)?;
     let map = ReturnMap::new(&slip, settings);
+    let mut csv = String::from("step,z_m,xdot_m_s,s_m,foothold_m,time_s,outcome\n");
     println!(
         "{:>4} {:>12} {:>12} {:>10} {:>10} {:>9}  outcome",
         "step", "z_apex", "xdot_apex", "s", "foothold", "time"
     );
     for n in 0..steps {
         let outcome = map.step(&x, &u);
-        let line = |x: &Section, time: f64, label: &str| {
+        let mut line = |x: &Section, time: f64, label: &str| {
             println!(
                 "{n:>4} {:>12.8} {:>12.8} {:>10.5} {:>10.5} {:>9.5}  {label}",
                 x[0], x[1], x[2], x[3], time
-            )
+            );
+            csv.push_str(&format!(
+                "{n},{},{},{},{},{time},{label}\n",
+                x[0], x[1], x[2], x[3]
+            ));
         };
         match outcome {
             StepOutcome::Impact(s) => {
@@ -196,6 +210,11 @@ pub fn simulate(model: &ModelArgs, point: &PointArgs, steps: usize) -> Result<()
             }
         }
     }
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let path = out.join("steps.csv");
+    stepwise::output::write_atomic(&path, csv.as_bytes())
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    println!("wrote {}", path.display());
     Ok(())
 }
 
@@ -244,18 +263,7 @@ pub fn linearize(
                 json!({ "A": rows(&j.a), "B": rows(&j.b), "eigenvalues": apex_block(j) }),
             );
         }
-        if !disagreement.is_empty() {
-            let worst = disagreement.iter().map(|(_, v)| *v).fold(0.0, f64::max);
-            obj.insert("max_disagreement".into(), json!(worst));
-            let per: serde_json::Map<String, Value> = disagreement
-                .iter()
-                .map(|(n, v)| (n.to_string(), json!(v)))
-                .collect();
-            obj.insert("disagreement_vs_analytic".into(), Value::Object(per));
-        }
-        if let Some(t) = &timings {
-            obj.insert("timings".into(), timings_json(t));
-        }
+        linearize_extras(&mut obj, &disagreement, timings.as_ref());
         return print_json(&Value::Object(obj));
     }
     for (m, j) in &results {
