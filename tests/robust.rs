@@ -6,7 +6,7 @@ use std::path::Path;
 use stepwise::estimate::{Estimator, EstimatorSettings};
 use stepwise::gait::Walker;
 use stepwise::models::compass_gait::{Controls, Params};
-use stepwise::mpc::{ControllerKind, WalkOutcome, walk};
+use stepwise::mpc::{ControllerKind, RecoveryGuess, WalkOutcome, walk};
 use stepwise::scenario::{DEFAULT, Scenario};
 
 /// The default walk's aggressive first control (the unified plan's step 0).
@@ -123,6 +123,35 @@ fn the_safety_filter_keeps_the_walker_up_where_the_plan_of_the_nominal_model_fal
         backed_off.iter().all(|c| c.survived >= c.survived_plan),
         "{backed_off:?}"
     );
+}
+
+#[test]
+fn where_no_ten_steps_survive_in_the_model_a_one_step_plan_keeps_the_walker_up() {
+    // Legs 6 % shorter, hip and legs heavier, the ramp 0.06° steeper, with
+    // sensor noise (plant 5 of `sweeps/mismatch_random.toml`): after the
+    // first step no start survives the model's ten steps, and the control
+    // chosen for a horizon that fell trips the plant.
+    let keys = "seed = 105\n[plant]\nl = 0.936\nb = 0.515\nm = 5.43\nmh = 10.15\nslope = 0.0513\n\
+                [noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n";
+    let on = default_with(keys);
+    let off = default_with(&format!("{keys}[reaction]\none_step_rescue = false\n"));
+    let run =
+        |sc: &Scenario| walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap();
+    let (with, without) = (run(&on), run(&off));
+    assert_eq!(with.outcome, WalkOutcome::Completed { steps: 30 });
+    assert!(
+        matches!(without.outcome, WalkOutcome::Fell { .. }),
+        "{}",
+        without.outcome.describe()
+    );
+    let rescued = with
+        .steps
+        .iter()
+        .filter(|s| {
+            s.replan.as_ref().and_then(|r| r.recovery_guess) == Some(RecoveryGuess::OneStep)
+        })
+        .count();
+    assert!(rescued >= 1);
 }
 
 #[test]

@@ -113,8 +113,9 @@ pub struct Replan {
     /// [`RecoveryGuess::PlanPolicy`] start when the warm start fell; when
     /// the warm start, `u = 0` and the tracker's guess all fell, the best
     /// recovery guess (as the iLQR start, or for the applied control when
-    /// none survived the horizon). `None` otherwise or when none beat the
-    /// tracker's.
+    /// none survived the horizon); [`RecoveryGuess::OneStep`] when no start
+    /// survived the horizon and the one-step rescue plan was applied.
+    /// `None` otherwise or when none beat the tracker's.
     pub recovery_guess: Option<RecoveryGuess>,
     /// Wall time of the replan [s]. Not deterministic.
     pub time_s: f64,
@@ -132,6 +133,9 @@ pub enum RecoveryGuess {
     PlanPolicy,
     /// Entry `i` of [`super::reaction::recovery_candidates`].
     Preset(usize),
+    /// No start survived the horizon: the control of a one-step plan
+    /// ([`super::unified`]'s rescue).
+    OneStep,
 }
 
 /// How a candidate did in the planner's model: whole steps survived

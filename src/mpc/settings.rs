@@ -178,6 +178,10 @@ pub struct ReactionSettings {
     /// Try the recovery guesses ([`super::reaction`]) when every other
     /// guess falls at a touchdown. Default `true`.
     pub recovery_guesses: bool,
+    /// When no start survives the horizon, apply a one-step plan's control
+    /// if its step survives (the unified controller's rescue, [`super::unified`]).
+    /// Default `true` (measured: `EXPERIMENTS.md`, mismatch benchmark).
+    pub one_step_rescue: bool,
 }
 
 impl Default for ReactionSettings {
@@ -187,6 +191,7 @@ impl Default for ReactionSettings {
             detection_delay: 0.02,
             max_evaluations: 60,
             recovery_guesses: true,
+            one_step_rescue: true,
         }
     }
 }

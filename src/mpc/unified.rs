@@ -6,8 +6,11 @@
 //! When the warm start falls in the planner's model the replan falls back,
 //! in order, on: the previous plan's policy (after an in-step reaction),
 //! `u = 0`, the footholds-first tracker's rollout, and the recovery guesses
-//! ([`super::reaction`]). With none feasible, the tracker's (or the best
-//! recovery guess's) control is applied.
+//! ([`super::reaction`]). With none feasible over the horizon, a one-step
+//! plan from the fallback control (the rescue: the horizon shrinks to what
+//! the model can still survive, as the one-step-horizon controller does) is
+//! applied if it survives its step, else the tracker's (or the best recovery
+//! guess's) control.
 //!
 //! Symbols: `x` measured section state, `x_ref` the passive gait's, `u`
 //! controls, `d` the model-error estimate (module [`super`]).
@@ -35,6 +38,9 @@ type ShiftedPlan = (Vec<Section>, Vec<Controls>, Vec<SMatrix<f64, 6, 4>>);
 /// The unified MPC controller: one solver, set up once.
 pub struct Unified {
     solver: Solver<4, 6>,
+    /// The one-step rescue solver (`None` when the horizon is one step or
+    /// the rescue is off).
+    rescue: Option<Solver<4, 6>>,
     dynamics: WalkerDynamics,
     x_ref: Section,
     cost: WalkingCostSettings,
@@ -118,6 +124,9 @@ impl Unified {
             .transpose()?;
         Ok(Unified {
             solver: Solver::new(horizon, settings.solver)?,
+            rescue: (horizon > 1 && settings.reaction.one_step_rescue)
+                .then(|| Solver::new(1, settings.solver))
+                .transpose()?,
             dynamics,
             x_ref: walker.gait().section,
             cost: settings.cost,
@@ -250,6 +259,9 @@ impl Unified {
         if a.failed() {
             self.restart_from_tracker(x, cost, warm && !reacted, &mut a)?;
         }
+        if a.failed() {
+            self.rescue(x, cost, &mut a)?;
+        }
         if let Some(g) = self.global.as_mut() {
             let tracker = &self.tracker;
             let track = |x: &Section, l: f64| tracker.track(x, l);
@@ -340,6 +352,35 @@ impl Unified {
                     .solver
                     .solve(x, &self.best_guess, &self.dynamics, cost)?
                     .status;
+            }
+        }
+        Ok(())
+    }
+
+    /// No start survives the horizon: plan one step, from the fallback
+    /// control and then from `u = 0`, and apply its control if its step
+    /// survives. Under model error the model's horizon can be unviable from
+    /// a state the plant still walks out of (the held-out mismatch sweep,
+    /// `EXPERIMENTS.md`), and one step planned with all six controls beats
+    /// a control chosen for a horizon that fell.
+    fn rescue<C: Cost<4, 6>>(
+        &mut self,
+        x: &Section,
+        cost: &C,
+        a: &mut Attempt,
+    ) -> Result<(), Error> {
+        let Some(solver) = self.rescue.as_mut() else {
+            return Ok(());
+        };
+        for guess in [
+            a.fallback_u.unwrap_or_else(Controls::zeros),
+            Controls::zeros(),
+        ] {
+            let sol = solver.solve(x, &[guess], &self.dynamics, cost)?;
+            if sol.status != Status::InitialRolloutFailed {
+                a.fallback_u = Some(sol.us[0]);
+                a.recovery = Some(RecoveryGuess::OneStep);
+                return Ok(());
             }
         }
         Ok(())
