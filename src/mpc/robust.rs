@@ -22,8 +22,8 @@
 //! the larger `α` on the ramp (`u = 0` only when strictly better; on uneven
 //! ground to the plan): a plan that only ties with the tracker's control on
 //! the checks is the one the model error can still push over (the held-out sweep `sweeps/mismatch_random.toml`:
-//! 5 falls in 80 episodes with the plan kept on ties, 2 with this rule;
-//! `EXPERIMENTS.md`). While `P` is wide (the first steps,
+//! 5 falls in 80 episodes with the plan kept on ties, 2 with this rule,
+//! before the one-step rescue; `EXPERIMENTS.md`). While `P` is wide (the first steps,
 //! before there is anything to estimate from) the filter trades foothold
 //! cost for staying upright; once the estimate has narrowed no sigma model
 //! is left and the plan passes untouched.
