@@ -154,6 +154,12 @@ pub trait OdeState: Copy {
         }
         out
     }
+    /// [`OdeState::combine`] written into `out` (a large state is not
+    /// copied once more).
+    #[inline(always)]
+    fn combine_into(out: &mut Self, y: &Self, h: Self::T, a: &[f64], k: &[Self]) {
+        *out = Self::combine(y, h, a, k);
+    }
     /// For each of the `R` local error estimates `est = h Σ_j e_rj k_j`,
     /// Hairer's scaled mean square `(1/n) Σ_i (est_i / sc_i)²` with
     /// `sc_i = atol + rtol·max(|y0_i|, |y1_i|)`, taken over the `n` primary
@@ -214,6 +220,12 @@ pub trait Problem {
     type Y: OdeState;
     /// `ẏ = rhs(t, y)`.
     fn rhs(&self, t: <Self::Y as OdeState>::T, y: &Self::Y) -> Self::Y;
+    /// [`Problem::rhs`] written into `out` (a large state is not copied
+    /// once more).
+    #[inline(always)]
+    fn rhs_into(&self, t: <Self::Y as OdeState>::T, y: &Self::Y, out: &mut Self::Y) {
+        *out = self.rhs(t, y);
+    }
     /// Event function; the integration ends at its first downward zero crossing.
     fn guard(&self, y: &Self::Y) -> <Self::Y as OdeState>::T;
     /// Time derivative of the guard along `y_dot`.
@@ -540,12 +552,32 @@ fn rk_step<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     h: <P::Y as OdeState>::T,
 ) -> P::Y {
     let mut ys = *y;
-    for s in 1..S {
-        ys = P::Y::combine(y, h, &M::A[s][..s], &k[..s]);
-        k[s] = p.rhs(t + h * M::C[s], &ys);
+    // Unrolled at compile time: each stage's coefficients are constants,
+    // so its sum has no loop and no zero terms.
+    macro_rules! stages {
+        ($($i:literal)*) => { $( stage::<P, M, S, R, $i>(p, t, y, k, h, &mut ys); )* };
     }
+    stages!(1 2 3 4 5 6 7 8 9 10 11 12);
     // The last stage is evaluated at y1 itself (FSAL).
     ys
+}
+
+/// Stage `I` of [`rk_step`] (nothing for `I ≥ S`): `ys = y + h Σ_j a_Ij k_j`,
+/// `k_I = f(t + c_I h, ys)`.
+#[inline(always)]
+fn stage<P: Problem, M: Pair<S, R>, const S: usize, const R: usize, const I: usize>(
+    p: &P,
+    t: <P::Y as OdeState>::T,
+    y: &P::Y,
+    k: &mut [P::Y; S],
+    h: <P::Y as OdeState>::T,
+    ys: &mut P::Y,
+) {
+    let (Some(a), Some(c)) = (M::A.get(I), M::C.get(I)) else {
+        return;
+    };
+    P::Y::combine_into(ys, y, h, &a[..I], &k[..I]);
+    p.rhs_into(t + h * *c, ys, &mut k[I]);
 }
 
 /// Integrate `p` from `t = 0`, `y0` until its event, a fall, or the limits.
