@@ -78,6 +78,12 @@ pub trait HybridModel<const NQ: usize, const NX: usize, const NU: usize>: Sync {
         u: &SVector<f64, NU>,
     ) -> (SVector<f64, NQ>, SMatrix<f64, NQ, NQ>, SMatrix<f64, NQ, NU>);
 
+    /// How many leading controls act only through the reset `M`: their
+    /// columns of `∂f/∂u` vanish, so the analytic lineariser integrates no
+    /// forced sensitivity for them (the compass gait's toe impulses: 2).
+    /// Default 0, always correct.
+    const RESET_CONTROLS: usize = 0;
+
     /// The variational right-hand side `(f, F_q S_x, F_q S_u + F_u)`.
     /// Override to exploit the structure of `F_q` (it is on the hot path of
     /// the analytic lineariser).

@@ -21,7 +21,7 @@
 
 use crate::Error;
 use crate::hybrid::HybridModel;
-use crate::integrate::{self, Ending, OdeState, Problem};
+use crate::integrate::{self, Ending, OdeState, Problem, StepRecord};
 use crate::return_map::{Jacobians, Primary, ReturnMap, StepOutcome, Swing};
 use nalgebra::{Const, SMatrix, SVector, U1};
 use num_dual::DualSVec64;
@@ -72,28 +72,133 @@ impl Linearizer {
     }
 }
 
-/// The state with its sensitivities, integrated together.
+/// The sensitivities in transition form, integrated on the state's
+/// accepted steps: `Φ = ∂q(t)/∂q⁺` (`Φ(0) = I`), the forced control columns
+/// `W = ∂q(t)/∂u` at fixed `q⁺` (`W(0) = 0`, `Ẇ = F_q W + F_u`) and, for
+/// the parameter pass, `W_θ` (`Ẇ_θ = F_q W_θ + F_θ`; `NP = 0` otherwise).
+/// The section state and the impulses enter only through `q⁺`, so
+/// [`Start::full`] gives every column by the chain rule; the first `skip`
+/// columns of `W` (the model's [`HybridModel::RESET_CONTROLS`]) stay zero
+/// and are neither integrated nor summed: 32 numbers for the compass gait
+/// instead of the 40 of `∂q/∂(x, u)`.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Sensitivity<const NQ: usize, const NX: usize, const NU: usize> {
-    pub(crate) q: SVector<f64, NQ>,
-    pub(crate) s_x: SMatrix<f64, NQ, NX>,
-    pub(crate) s_u: SMatrix<f64, NQ, NU>,
+pub(crate) struct Transition<const NQ: usize, const NU: usize, const NP: usize> {
+    pub(crate) phi: SMatrix<f64, NQ, NQ>,
+    pub(crate) w: SMatrix<f64, NQ, NU>,
+    pub(crate) w_p: SMatrix<f64, NQ, NP>,
+    skip: usize,
 }
 
-impl<const NQ: usize, const NX: usize, const NU: usize> OdeState for Sensitivity<NQ, NX, NU> {
+impl<const NQ: usize, const NU: usize, const NP: usize> Transition<NQ, NU, NP> {
+    fn zero() -> Self {
+        Transition {
+            phi: SMatrix::zeros(),
+            w: SMatrix::zeros(),
+            w_p: SMatrix::zeros(),
+            skip: 0,
+        }
+    }
+
+    /// `Φ(0) = I`, `W(0) = 0`, `W_θ(0) = 0`.
+    pub(crate) fn identity(skip: usize) -> Self {
+        Transition {
+            phi: SMatrix::identity(),
+            w: SMatrix::zeros(),
+            w_p: SMatrix::zeros(),
+            skip: skip.min(NU),
+        }
+    }
+}
+
+/// `y += Σ_j w_j k_j` on one column of `N` numbers, in registers.
+#[inline(always)]
+fn fused_column<const N: usize, Y>(
+    y: &mut [f64; N],
+    column: impl Fn(&Y) -> &[f64; N],
+    terms: &[(f64, &Y)],
+) {
+    let mut acc = *y;
+    for (wj, kj) in terms {
+        let kc = column(kj);
+        for l in 0..N {
+            acc[l] += wj * kc[l];
+        }
+    }
+    *y = acc;
+}
+
+/// [`fused_column`] on the columns `from..C` of a matrix.
+#[inline(always)]
+fn fused_columns<const N: usize, const C: usize, Y>(
+    y: &mut [[f64; N]; C],
+    from: usize,
+    columns: impl Fn(&Y) -> &[[f64; N]; C],
+    terms: &[(f64, &Y)],
+) {
+    for (c, yc) in y.iter_mut().enumerate().skip(from) {
+        fused_column(yc, |t| &columns(t)[c], terms);
+    }
+}
+
+/// The state with its sensitivities in transition form, integrated
+/// together (error control on `q` only).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Sensitivity<const NQ: usize, const NU: usize, const NP: usize> {
+    pub(crate) q: SVector<f64, NQ>,
+    pub(crate) s: Transition<NQ, NU, NP>,
+}
+
+impl<const NQ: usize, const NU: usize, const NP: usize> OdeState for Sensitivity<NQ, NU, NP> {
     type T = f64;
     fn zero() -> Self {
         Sensitivity {
             q: SVector::zeros(),
-            s_x: SMatrix::zeros(),
-            s_u: SMatrix::zeros(),
+            s: Transition::zero(),
         }
     }
-    #[inline]
+    /// The reset columns of `W`, zero throughout, are skipped.
+    #[inline(always)]
     fn axpy(&mut self, a: f64, x: &Self) {
-        axpy_slice(self.q.as_mut_slice(), a, x.q.as_slice());
-        axpy_slice(self.s_x.as_mut_slice(), a, x.s_x.as_slice());
-        axpy_slice(self.s_u.as_mut_slice(), a, x.s_u.as_slice());
+        let from = self.s.skip.max(x.s.skip);
+        let terms = [(a, x)];
+        fused_column(&mut self.q.data.0[0], |t| &t.q.data.0[0], &terms);
+        fused_columns(&mut self.s.phi.data.0, 0, |t| &t.s.phi.data.0, &terms);
+        fused_columns(&mut self.s.w.data.0, from, |t| &t.s.w.data.0, &terms);
+        fused_columns(&mut self.s.w_p.data.0, 0, |t| &t.s.w_p.data.0, &terms);
+    }
+    /// The stage sums (the integrator's inner loop), fused: each column
+    /// of 4 numbers stays in registers over all the stage's terms and is
+    /// stored once. The terms are added in the order of the chain of
+    /// `y += (h a_j) k_j`, so the sums are those of the axpys to the bit.
+    /// The stage's coefficients are constants here (`rk_step` is
+    /// unrolled): the zero terms drop out at compile time.
+    #[inline(always)]
+    fn combine(y: &Self, h: f64, a: &[f64], k: &[Self]) -> Self {
+        let mut out = *y;
+        Self::combine_into(&mut out, y, h, a, k);
+        out
+    }
+    #[inline(always)]
+    fn combine_into(out: &mut Self, y: &Self, h: f64, a: &[f64], k: &[Self]) {
+        const MAX: usize = 13;
+        let mut terms = [(0.0, y); MAX];
+        let mut n = 0;
+        for (aj, kj) in a.iter().zip(k) {
+            if *aj != 0.0 && n < MAX {
+                terms[n] = (h * *aj, kj);
+                n += 1;
+            }
+        }
+        let terms = &terms[..n];
+        out.q = y.q;
+        fused_column(&mut out.q.data.0[0], |t| &t.q.data.0[0], terms);
+        out.s.phi = y.s.phi;
+        fused_columns(&mut out.s.phi.data.0, 0, |t| &t.s.phi.data.0, terms);
+        out.s.w = y.s.w;
+        fused_columns(&mut out.s.w.data.0, y.s.skip, |t| &t.s.w.data.0, terms);
+        out.s.w_p = y.s.w_p;
+        fused_columns(&mut out.s.w_p.data.0, 0, |t| &t.s.w_p.data.0, terms);
+        out.s.skip = y.s.skip;
     }
     fn error_mean_squares<const S: usize, const R: usize>(
         k: &[Self; S],
@@ -109,21 +214,41 @@ impl<const NQ: usize, const NX: usize, const NU: usize> OdeState for Sensitivity
     }
 }
 
-impl<const NQ: usize, const NX: usize, const NU: usize> Primary<NQ> for Sensitivity<NQ, NX, NU> {
+impl<const NQ: usize, const NU: usize, const NP: usize> Primary<NQ> for Sensitivity<NQ, NU, NP> {
     fn primary(&self) -> SVector<f64, NQ> {
         self.q
     }
 }
 
-/// `y += a·x` over two equally long slices (the sensitivity states' stage sums).
-#[inline]
-pub(crate) fn axpy_slice(y: &mut [f64], a: f64, x: &[f64]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += a * xi;
+/// Where the sensitivities start, just after the impact:
+/// `S_x(0) = M_q D⁻¹_x`, `S_u(0) = M_u`, `S_θ(0)`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Start<const NQ: usize, const NX: usize, const NU: usize, const NP: usize> {
+    pub(crate) s_x: SMatrix<f64, NQ, NX>,
+    pub(crate) s_u: SMatrix<f64, NQ, NU>,
+    pub(crate) s_p: SMatrix<f64, NQ, NP>,
+}
+
+impl<const NQ: usize, const NX: usize, const NU: usize, const NP: usize> Start<NQ, NX, NU, NP> {
+    /// `(S_x, S_u, S_θ) = (Φ S_x(0), Φ S_u(0) + W, Φ S_θ(0) + W_θ)`.
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn full(
+        &self,
+        s: &Transition<NQ, NU, NP>,
+    ) -> (
+        SMatrix<f64, NQ, NX>,
+        SMatrix<f64, NQ, NU>,
+        SMatrix<f64, NQ, NP>,
+    ) {
+        (
+            s.phi * self.s_x,
+            s.phi * self.s_u + s.w,
+            s.phi * self.s_p + s.w_p,
+        )
     }
 }
 
-/// The swing with its variational equations.
+/// The swing with its variational equations (`NP = 0`: the `A`/`B` pass).
 struct Variational<'a, M, const NQ: usize, const NX: usize, const NU: usize> {
     model: &'a M,
     u: SVector<f64, NU>,
@@ -135,13 +260,31 @@ impl<M, const NQ: usize, const NX: usize, const NU: usize> Problem
 where
     M: HybridModel<NQ, NX, NU>,
 {
-    type Y = Sensitivity<NQ, NX, NU>;
+    type Y = Sensitivity<NQ, NU, 0>;
+    #[inline(always)]
+    fn rhs_into(&self, t: f64, y: &Self::Y, out: &mut Self::Y) {
+        let (q, phi, w) = self
+            .model
+            .flow_sensitivity(t, &y.q, &self.u, &y.s.phi, &y.s.w);
+        out.q = q;
+        out.s.phi = phi;
+        out.s.w = w;
+        out.s.skip = y.s.skip;
+    }
     #[inline]
     fn rhs(&self, t: f64, y: &Self::Y) -> Self::Y {
-        let (q, s_x, s_u) = self
+        let (q, phi, w) = self
             .model
-            .flow_sensitivity(t, &y.q, &self.u, &y.s_x, &y.s_u);
-        Sensitivity { q, s_x, s_u }
+            .flow_sensitivity(t, &y.q, &self.u, &y.s.phi, &y.s.w);
+        Sensitivity {
+            q,
+            s: Transition {
+                phi,
+                w,
+                w_p: SMatrix::zeros(),
+                skip: y.s.skip,
+            },
+        }
     }
     fn guard(&self, y: &Self::Y) -> f64 {
         self.model.guard_on(&y.q, self.stance)
@@ -156,6 +299,53 @@ where
         self.model.breakpoints()
     }
 }
+
+/// The step's Jacobians from the sensitivities `S_x`, `S_u` at the
+/// touchdown `(q⁻, q̇⁻)` (paper eqs. 24–28): the impact time moves by
+/// `∂t_c = −(∇φ·S + φ_stance ∂stance)/(∇φ·q̇⁻)`, and
+/// `A = D_q (S_x + q̇⁻ ∂t_c/∂x) + D_x`, `B = D_q (S_u + q̇⁻ ∂t_c/∂u)`.
+/// Also returns `∇φ`, `∇φ·q̇⁻` and `D_q` for further columns (the
+/// parameter pass).
+#[allow(clippy::type_complexity)]
+pub(crate) fn touchdown_jacobians<M, const NQ: usize, const NX: usize, const NU: usize>(
+    model: &M,
+    x: &SVector<f64, NX>,
+    stance: f64,
+    q: &SVector<f64, NQ>,
+    q_dot: &SVector<f64, NQ>,
+    s_x: &SMatrix<f64, NQ, NX>,
+    s_u: &SMatrix<f64, NQ, NU>,
+) -> (
+    Jacobians<NX, NU>,
+    SVector<f64, NQ>,
+    f64,
+    SMatrix<f64, NX, NQ>,
+)
+where
+    M: HybridModel<NQ, NX, NU>,
+{
+    let (grad, grad_stance) = model.guard_gradient_on(q, stance);
+    let rate = grad.dot(q_dot);
+    let mut guard_x = grad.transpose() * s_x;
+    if grad_stance != 0.0 {
+        // On uneven ground the guard moves with the stance foot, itself a
+        // function of x (h, h′ under both feet).
+        guard_x += model.stance_foothold_gradient(x).transpose() * grad_stance;
+    }
+    let dt_dx = -guard_x / rate;
+    let dt_du = -(grad.transpose() * s_u) / rate;
+    let (d_q, d_x) = model.project_jacobians(q, x);
+    let jacobians = Jacobians {
+        a: d_q * (s_x + q_dot * dt_dx) + d_x,
+        b: d_q * (s_u + q_dot * dt_du),
+    };
+    (jacobians, grad, rate, d_q)
+}
+
+/// Every accepted step of the analytic pass (the state with its
+/// sensitivities in transition form) and the start they map from.
+pub(crate) type SensitivityObserver<'a, const NQ: usize, const NX: usize, const NU: usize> =
+    Option<&'a mut dyn FnMut(&StepRecord<Sensitivity<NQ, NU, 0>>, &Start<NQ, NX, NU, 0>)>;
 
 impl<M> ReturnMap<'_, M> {
     /// One step and its Jacobians. The Jacobians are `None` when the step
@@ -207,7 +397,7 @@ impl<M> ReturnMap<'_, M> {
         &self,
         x: &SVector<f64, NX>,
         u: &SVector<f64, NU>,
-        observer: integrate::Observer<'_, Sensitivity<NQ, NX, NU>>,
+        observer: SensitivityObserver<'_, NQ, NX, NU>,
     ) -> (StepOutcome<NQ, NX>, Option<Jacobians<NX, NU>>)
     where
         M: HybridModel<NQ, NX, NU>,
@@ -216,10 +406,10 @@ impl<M> ReturnMap<'_, M> {
         let q_minus = model.lift(x);
         let (m_q, m_u) = model.reset_jacobians(&q_minus, u);
         let q_plus = model.reset(&q_minus, u);
-        let y0 = Sensitivity {
-            q: q_plus,
+        let start = Start {
             s_x: m_q * model.lift_jacobian(x),
             s_u: m_u,
+            s_p: SMatrix::<f64, NQ, 0>::zeros(),
         };
         let stance = model.stance_foothold(x);
         let problem = Variational {
@@ -227,24 +417,21 @@ impl<M> ReturnMap<'_, M> {
             u: *u,
             stance,
         };
-        let ending = integrate::integrate(&problem, y0, &self.settings, observer);
+        let y0 = Sensitivity {
+            q: q_plus,
+            s: Transition::identity(M::RESET_CONTROLS),
+        };
+        let ending = match observer {
+            Some(obs) => {
+                let mut inner = |r: &StepRecord<_>| obs(r, &start);
+                integrate::integrate(&problem, y0, &self.settings, Some(&mut inner))
+            }
+            None => integrate::integrate(&problem, y0, &self.settings, None),
+        };
         let jacobians = match &ending {
             Ending::Event { y, y_dot, .. } => {
-                let (grad, grad_stance) = model.guard_gradient_on(&y.q, stance);
-                let rate = grad.dot(&y_dot.q);
-                let mut guard_x = grad.transpose() * y.s_x;
-                if grad_stance != 0.0 {
-                    // On uneven ground the guard moves with the stance
-                    // foot, itself a function of x (h, h′ under both feet).
-                    guard_x += model.stance_foothold_gradient(x).transpose() * grad_stance;
-                }
-                let dt_dx = -guard_x / rate;
-                let dt_du = -(grad.transpose() * y.s_u) / rate;
-                let (d_q, d_x) = model.project_jacobians(&y.q, x);
-                Some(Jacobians {
-                    a: d_q * (y.s_x + y_dot.q * dt_dx) + d_x,
-                    b: d_q * (y.s_u + y_dot.q * dt_du),
-                })
+                let (s_x, s_u, _) = start.full(&y.s);
+                Some(touchdown_jacobians(model, x, stance, &y.q, &y_dot.q, &s_x, &s_u).0)
             }
             _ => None,
         };

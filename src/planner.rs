@@ -351,7 +351,7 @@ impl WalkerDynamics {
             return None;
         }
         let mut tracker = MarginTracker::new(self.margins.slope);
-        let mut observe = |r: &StepRecord<_>| tracker.observe_sensitivity(r);
+        let mut observe = |r: &StepRecord<_>, start: &_| tracker.observe_sensitivity(r, start);
         let (outcome, jac) =
             self.walker
                 .return_map()

@@ -16,14 +16,15 @@
 //! C = D_q (S_θ + q̇⁻ ∂t_c/∂θ) + D_θ
 //! ```
 //!
-//! This is a separate entry point ([`ReturnMap::linearize_params`]): the
-//! planner's `A`/`B` pass ([`crate::linearize`]) is untouched and keeps its
-//! speed.
+//! This is a separate entry point ([`ReturnMap::linearize_params`]) on
+//! the planner's `A`/`B` pass ([`crate::linearize`]): the same transition
+//! form (`S_θ = Φ S_θ(0) + W_θ`, `Ẇ_θ = F_q W_θ + F_θ`) with `NP` more
+//! columns, and the same touchdown sensitivity (`touchdown_jacobians`).
 
 use crate::hybrid::HybridModel;
-use crate::integrate::{self, Ending, OdeState, Problem};
-use crate::linearize::axpy_slice;
-use crate::return_map::{Primary, ReturnMap, StepOutcome};
+use crate::integrate::{self, Ending, Problem};
+use crate::linearize::{Sensitivity, Start, Transition, touchdown_jacobians};
+use crate::return_map::{ReturnMap, StepOutcome};
 use nalgebra::{SMatrix, SVector};
 
 /// A hybrid model whose flow, guard, reset, lift and projection depend on
@@ -77,56 +78,8 @@ pub struct ParamJacobians<const NX: usize, const NU: usize, const NP: usize> {
     pub c: SMatrix<f64, NX, NP>,
 }
 
-#[derive(Clone, Copy, Debug)]
-struct State<const NQ: usize, const NX: usize, const NU: usize, const NP: usize> {
-    q: SVector<f64, NQ>,
-    s_x: SMatrix<f64, NQ, NX>,
-    s_u: SMatrix<f64, NQ, NU>,
-    s_p: SMatrix<f64, NQ, NP>,
-}
-
-impl<const NQ: usize, const NX: usize, const NU: usize, const NP: usize> OdeState
-    for State<NQ, NX, NU, NP>
-{
-    type T = f64;
-    fn zero() -> Self {
-        State {
-            q: SVector::zeros(),
-            s_x: SMatrix::zeros(),
-            s_u: SMatrix::zeros(),
-            s_p: SMatrix::zeros(),
-        }
-    }
-    fn axpy(&mut self, a: f64, x: &Self) {
-        axpy_slice(self.q.as_mut_slice(), a, x.q.as_slice());
-        axpy_slice(self.s_x.as_mut_slice(), a, x.s_x.as_slice());
-        axpy_slice(self.s_u.as_mut_slice(), a, x.s_u.as_slice());
-        axpy_slice(self.s_p.as_mut_slice(), a, x.s_p.as_slice());
-    }
-    // Error control on the primary state only, as the A/B pass: the
-    // sensitivities ride on the same steps.
-    fn error_mean_squares<const S: usize, const R: usize>(
-        k: &[Self; S],
-        e: &[[f64; S]; R],
-        h: f64,
-        y0: &Self,
-        y1: &Self,
-        rtol: f64,
-        atol: f64,
-    ) -> [f64; R] {
-        let kq: [SVector<f64, NQ>; S] = std::array::from_fn(|j| k[j].q);
-        <SVector<f64, NQ> as OdeState>::error_mean_squares(&kq, e, h, &y0.q, &y1.q, rtol, atol)
-    }
-}
-
-impl<const NQ: usize, const NX: usize, const NU: usize, const NP: usize> Primary<NQ>
-    for State<NQ, NX, NU, NP>
-{
-    fn primary(&self) -> SVector<f64, NQ> {
-        self.q
-    }
-}
-
+/// The swing with the parameter columns `W_θ` beside `Φ` and `W` (the
+/// A/B pass's [`Sensitivity`], `NP` columns wider).
 struct Variational<'a, M, const NQ: usize, const NX: usize, const NU: usize, const NP: usize> {
     model: &'a M,
     u: SVector<f64, NU>,
@@ -138,21 +91,27 @@ impl<M, const NQ: usize, const NX: usize, const NU: usize, const NP: usize> Prob
 where
     M: ParametricModel<NQ, NX, NU, NP>,
 {
-    type Y = State<NQ, NX, NU, NP>;
-    fn rhs(&self, t: f64, y: &State<NQ, NX, NU, NP>) -> State<NQ, NX, NU, NP> {
-        let (q, s_x, s_u) = self
+    type Y = Sensitivity<NQ, NU, NP>;
+    fn rhs(&self, t: f64, y: &Self::Y) -> Self::Y {
+        let (q, phi, w) = self
             .model
-            .flow_sensitivity(t, &y.q, &self.u, &y.s_x, &y.s_u);
-        let s_p = self.model.flow_param_sensitivity(t, &y.q, &self.u, &y.s_p);
-        State { q, s_x, s_u, s_p }
+            .flow_sensitivity(t, &y.q, &self.u, &y.s.phi, &y.s.w);
+        let mut out = *y;
+        out.q = q;
+        out.s.phi = phi;
+        out.s.w = w;
+        out.s.w_p = self
+            .model
+            .flow_param_sensitivity(t, &y.q, &self.u, &y.s.w_p);
+        out
     }
-    fn guard(&self, y: &State<NQ, NX, NU, NP>) -> f64 {
+    fn guard(&self, y: &Self::Y) -> f64 {
         self.model.guard_on(&y.q, self.stance)
     }
-    fn guard_rate(&self, y: &State<NQ, NX, NU, NP>, y_dot: &State<NQ, NX, NU, NP>) -> f64 {
+    fn guard_rate(&self, y: &Self::Y, y_dot: &Self::Y) -> f64 {
         self.model.guard_rate_on(&y.q, &y_dot.q, self.stance)
     }
-    fn check(&self, y: &State<NQ, NX, NU, NP>) -> Option<crate::hybrid::FallReason> {
+    fn check(&self, y: &Self::Y) -> Option<crate::hybrid::FallReason> {
         self.model.check_swing(&y.q)
     }
     fn breakpoints(&self) -> &[f64] {
@@ -177,8 +136,7 @@ impl<M> ReturnMap<'_, M> {
         let q_minus = model.lift(x);
         let (m_q, m_u) = model.reset_jacobians(&q_minus, u);
         let q_plus = model.reset(&q_minus, u);
-        let y0 = State {
-            q: q_plus,
+        let start = Start {
             s_x: m_q * model.lift_jacobian(x),
             s_u: m_u,
             s_p: model.initial_param_sensitivity(x, u),
@@ -189,6 +147,10 @@ impl<M> ReturnMap<'_, M> {
             u: *u,
             stance,
         };
+        let y0 = Sensitivity {
+            q: q_plus,
+            s: Transition::identity(M::RESET_CONTROLS),
+        };
         let ending = integrate::integrate(&problem, y0, &self.settings, None);
         let jacobians = match &ending {
             Ending::Event { y, y_dot, .. } => {
@@ -196,22 +158,16 @@ impl<M> ReturnMap<'_, M> {
                 // the planner's pass); `C` does not yet: the terrain's
                 // dependence on γ and l through the lift and the guard is
                 // left out (docs/model.md, "Uneven ground").
-                let (grad, grad_stance) = model.guard_gradient_on(&y.q, stance);
-                let rate = grad.dot(&y_dot.q);
-                let mut guard_x = grad.transpose() * y.s_x;
-                if grad_stance != 0.0 {
-                    guard_x += model.stance_foothold_gradient(x).transpose() * grad_stance;
-                }
-                let dt_dx = -guard_x / rate;
-                let dt_du = -(grad.transpose() * y.s_u) / rate;
-                let dt_dp = -(grad.transpose() * y.s_p
-                    + model.guard_param_gradient(&y.q).transpose())
-                    / rate;
-                let (d_q, d_x) = model.project_jacobians(&y.q, x);
+                let (s_x, s_u, s_p) = start.full(&y.s);
+                let (q, q_dot) = (y.q, y_dot.q);
+                let (ab, grad, rate, d_q) =
+                    touchdown_jacobians(model, x, stance, &q, &q_dot, &s_x, &s_u);
+                let dt_dp =
+                    -(grad.transpose() * s_p + model.guard_param_gradient(&q).transpose()) / rate;
                 Some(ParamJacobians {
-                    a: d_q * (y.s_x + y_dot.q * dt_dx) + d_x,
-                    b: d_q * (y.s_u + y_dot.q * dt_du),
-                    c: d_q * (y.s_p + y_dot.q * dt_dp) + model.project_param_jacobian(&y.q, x),
+                    a: ab.a,
+                    b: ab.b,
+                    c: d_q * (s_p + q_dot * dt_dp) + model.project_param_jacobian(&q, x),
                 })
             }
             _ => None,

@@ -39,7 +39,7 @@
 //! planner's fast integrator steps over (measured, `docs/planner.md`).
 
 use crate::integrate::StepRecord;
-use crate::linearize::Sensitivity;
+use crate::linearize::{Sensitivity, Start};
 use crate::models::compass_gait::State;
 use nalgebra::SVector;
 
@@ -192,8 +192,13 @@ impl MarginTracker {
         }
     }
 
-    /// Values and gradients, from a swing integrated with its sensitivities.
-    pub fn observe_sensitivity(&mut self, r: &StepRecord<Sensitivity<4, 4, 6>>) {
+    /// Values and gradients, from a swing integrated with its
+    /// sensitivities (in transition form; `start` is what they map from).
+    pub fn observe_sensitivity(
+        &mut self,
+        r: &StepRecord<Sensitivity<4, 6, 0>>,
+        start: &Start<4, 4, 6, 0>,
+    ) {
         let primary = hermite_primary(r);
         for (tracker, phase) in [
             (&mut self.clearance, Phase::clearance(self.slope)),
@@ -201,6 +206,7 @@ impl MarginTracker {
         ] {
             tracker.scan(&phase, &primary, |point, s| {
                 let (y, y_dot) = r.interpolate_with_rate(s);
+                let (s_x, s_u, _) = start.full(&y.s);
                 // dm/dz = ∇v·S (+ (∇v·q̇) ∂t_e at the end event,
                 // ∂t_e = −(∇e·S)/(∇e·q̇)).
                 let w = match point {
@@ -213,8 +219,8 @@ impl MarginTracker {
                 };
                 Margin {
                     value: phase.grad_v.dot(&y.q),
-                    m_x: y.s_x.transpose() * w,
-                    m_u: y.s_u.transpose() * w,
+                    m_x: s_x.transpose() * w,
+                    m_u: s_u.transpose() * w,
                 }
             });
         }
@@ -222,7 +228,7 @@ impl MarginTracker {
 }
 
 /// The primary-state part of a sensitivity step record.
-fn hermite_primary(r: &StepRecord<Sensitivity<4, 4, 6>>) -> StepRecord<State> {
+fn hermite_primary(r: &StepRecord<Sensitivity<4, 6, 0>>) -> StepRecord<State> {
     StepRecord {
         t0: r.t0,
         y0: r.y0.q,

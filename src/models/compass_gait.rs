@@ -183,13 +183,20 @@ fn propagate_sensitivity<const C: usize>(
     gain_columns: bool,
 ) -> SMatrix<f64, 4, C> {
     let [a0, a1] = p.acc_q;
+    // The two rows of ∂q̈/∂q by column, as pairs: both accelerations of
+    // a column in one pass (the same sums, in the same order).
+    let rows: [[f64; 2]; 4] = std::array::from_fn(|i| [a0[i], a1[i]]);
     let mut ds = SMatrix::<f64, 4, C>::zeros();
-    for j in 0..C {
-        let col = s.fixed_view::<4, 1>(0, j);
-        ds[(0, j)] = col[2];
-        ds[(1, j)] = col[3];
-        ds[(2, j)] = a0[0] * col[0] + a0[1] * col[1] + a0[2] * col[2] + a0[3] * col[3];
-        ds[(3, j)] = a1[0] * col[0] + a1[1] * col[1] + a1[2] * col[2] + a1[3] * col[3];
+    for (d, col) in ds.data.0.iter_mut().zip(&s.data.0) {
+        // A zero column of `S_u` (the impulses' in the transition form)
+        // has `F_q·0 = 0`; `F_u` is added below.
+        if gain_columns && *col == [0.0; 4] {
+            continue;
+        }
+        let acc: [f64; 2] = std::array::from_fn(|r| {
+            rows[0][r] * col[0] + rows[1][r] * col[1] + rows[2][r] * col[2] + rows[3][r] * col[3]
+        });
+        *d = [col[2], col[3], acc[0], acc[1]];
     }
     if gain_columns {
         // The impulse columns 0, 1 obey the homogeneous equation: the
@@ -698,6 +705,9 @@ fn heel_strike<T: Real>(p: &Phys<T>, q: &SVector<T, 4>) -> SVector<T, 4> {
 }
 
 impl HybridModel<4, 4, 6> for CompassGait {
+    /// The toe impulses `ι1`, `ι2` act through the strike only.
+    const RESET_CONTROLS: usize = 2;
+
     fn control_names(&self) -> [&'static str; 6] {
         CONTROL_NAMES
     }
