@@ -9,6 +9,15 @@
 //!   `A = D_q (S_x + q̇⁻ ∂t_c/∂x) + D_x`, `B = D_q (S_u + q̇⁻ ∂t_c/∂u)`.
 //!   The impact is already inside the initial condition, so `M_q` appears
 //!   once (the paper's printed eqs. 29–30 apply it a second time).
+//!   With several phases per step, each intermediate guard `φ_i` firing at
+//!   `t_i` carries the sensitivities across its transition `R_i` by the
+//!   saltation matrix: with `∂t_i = −(∇φ_i·S)/(∇φ_i·f_i⁻)`,
+//!   `S⁺ = R_q S⁻ + (R_q f_i⁻ − f_{i+1}⁺) ∂t_i` (and `+ R_u` for `S_u`);
+//!   the last phase ends as above. One phase: no saltation, the code above.
+//!   The sensitivities are integrated in transition form ([`Transition`]):
+//!   `Φ = ∂q/∂q_i⁺` from the phase's start and the forced columns `W`, so
+//!   `S = Φ S(t_i⁺) + W`; each saltation gives the next phase's start
+//!   `S(t_i⁺)` ([`Start`]) and the transition restarts from the identity.
 //! - [`Linearizer::ForwardDifference`], [`Linearizer::CentralDifference`]:
 //!   one plain step per perturbed coordinate, steps from theory:
 //!   `h = √ε·max(|z|, 1)` and `h = ∛ε·max(|z|, 1)` with `ε` machine epsilon.
@@ -253,6 +262,7 @@ struct Variational<'a, M, const NQ: usize, const NX: usize, const NU: usize> {
     model: &'a M,
     u: SVector<f64, NU>,
     stance: f64,
+    phase: usize,
 }
 
 impl<M, const NQ: usize, const NX: usize, const NU: usize> Problem
@@ -265,7 +275,7 @@ where
     fn rhs_into(&self, t: f64, y: &Self::Y, out: &mut Self::Y) {
         let (q, phi, w) = self
             .model
-            .flow_sensitivity(t, &y.q, &self.u, &y.s.phi, &y.s.w);
+            .flow_sensitivity_in(self.phase, t, &y.q, &self.u, &y.s.phi, &y.s.w);
         out.q = q;
         out.s.phi = phi;
         out.s.w = w;
@@ -275,7 +285,7 @@ where
     fn rhs(&self, t: f64, y: &Self::Y) -> Self::Y {
         let (q, phi, w) = self
             .model
-            .flow_sensitivity(t, &y.q, &self.u, &y.s.phi, &y.s.w);
+            .flow_sensitivity_in(self.phase, t, &y.q, &self.u, &y.s.phi, &y.s.w);
         Sensitivity {
             q,
             s: Transition {
@@ -287,28 +297,70 @@ where
         }
     }
     fn guard(&self, y: &Self::Y) -> f64 {
-        self.model.guard_on(&y.q, self.stance)
+        self.model.guard_in(self.phase, &y.q, self.stance)
     }
     fn guard_rate(&self, y: &Self::Y, y_dot: &Self::Y) -> f64 {
-        self.model.guard_rate_on(&y.q, &y_dot.q, self.stance)
+        self.model
+            .guard_rate_in(self.phase, &y.q, &y_dot.q, self.stance)
     }
     fn check(&self, y: &Self::Y) -> Option<crate::hybrid::FallReason> {
-        self.model.check_swing(&y.q)
+        self.model.check_in(self.phase, &y.q)
     }
     fn breakpoints(&self) -> &[f64] {
         self.model.breakpoints()
     }
 }
 
+/// How the time of a phase's event moves (paper eqs. 24–28):
+/// `∂t = −(∇φ·S + φ_stance ∂stance)/(∇φ·q̇⁻)`, from the sensitivities
+/// `S_x`, `S_u` at the event `(q⁻, q̇⁻)`.
+pub(crate) struct EventTime<const NQ: usize, const NX: usize, const NU: usize> {
+    pub(crate) dt_dx: SMatrix<f64, 1, NX>,
+    pub(crate) dt_du: SMatrix<f64, 1, NU>,
+    /// `∇φ`.
+    pub(crate) grad: SVector<f64, NQ>,
+    /// `∇φ·q̇⁻`.
+    pub(crate) rate: f64,
+}
+
+impl<const NQ: usize, const NX: usize, const NU: usize> EventTime<NQ, NX, NU> {
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn at<M: HybridModel<NQ, NX, NU>>(
+        model: &M,
+        phase: usize,
+        x: &SVector<f64, NX>,
+        stance: f64,
+        q: &SVector<f64, NQ>,
+        q_dot: &SVector<f64, NQ>,
+        s_x: &SMatrix<f64, NQ, NX>,
+        s_u: &SMatrix<f64, NQ, NU>,
+    ) -> Self {
+        let (grad, grad_stance) = model.guard_gradient_in(phase, q, stance);
+        let rate = grad.dot(q_dot);
+        let mut guard_x = grad.transpose() * s_x;
+        if grad_stance != 0.0 {
+            // On uneven ground the guard moves with the stance foot, itself a
+            // function of x (h, h′ under both feet).
+            guard_x += model.stance_foothold_gradient(x).transpose() * grad_stance;
+        }
+        EventTime {
+            dt_dx: -guard_x / rate,
+            dt_du: -(grad.transpose() * s_u) / rate,
+            grad,
+            rate,
+        }
+    }
+}
+
 /// The step's Jacobians from the sensitivities `S_x`, `S_u` at the
-/// touchdown `(q⁻, q̇⁻)` (paper eqs. 24–28): the impact time moves by
-/// `∂t_c = −(∇φ·S + φ_stance ∂stance)/(∇φ·q̇⁻)`, and
+/// touchdown `(q⁻, q̇⁻)` ending the last phase:
 /// `A = D_q (S_x + q̇⁻ ∂t_c/∂x) + D_x`, `B = D_q (S_u + q̇⁻ ∂t_c/∂u)`.
-/// Also returns `∇φ`, `∇φ·q̇⁻` and `D_q` for further columns (the
-/// parameter pass).
-#[allow(clippy::type_complexity)]
+/// Also returns the touchdown's [`EventTime`] and `D_q` for further
+/// columns (the parameter pass).
+#[allow(clippy::type_complexity, clippy::too_many_arguments)]
 pub(crate) fn touchdown_jacobians<M, const NQ: usize, const NX: usize, const NU: usize>(
     model: &M,
+    last: usize,
     x: &SVector<f64, NX>,
     stance: f64,
     q: &SVector<f64, NQ>,
@@ -317,29 +369,19 @@ pub(crate) fn touchdown_jacobians<M, const NQ: usize, const NX: usize, const NU:
     s_u: &SMatrix<f64, NQ, NU>,
 ) -> (
     Jacobians<NX, NU>,
-    SVector<f64, NQ>,
-    f64,
+    EventTime<NQ, NX, NU>,
     SMatrix<f64, NX, NQ>,
 )
 where
     M: HybridModel<NQ, NX, NU>,
 {
-    let (grad, grad_stance) = model.guard_gradient_on(q, stance);
-    let rate = grad.dot(q_dot);
-    let mut guard_x = grad.transpose() * s_x;
-    if grad_stance != 0.0 {
-        // On uneven ground the guard moves with the stance foot, itself a
-        // function of x (h, h′ under both feet).
-        guard_x += model.stance_foothold_gradient(x).transpose() * grad_stance;
-    }
-    let dt_dx = -guard_x / rate;
-    let dt_du = -(grad.transpose() * s_u) / rate;
+    let event = EventTime::at(model, last, x, stance, q, q_dot, s_x, s_u);
     let (d_q, d_x) = model.project_jacobians(q, x);
     let jacobians = Jacobians {
-        a: d_q * (s_x + q_dot * dt_dx) + d_x,
-        b: d_q * (s_u + q_dot * dt_du),
+        a: d_q * (s_x + q_dot * event.dt_dx) + d_x,
+        b: d_q * (s_u + q_dot * event.dt_du),
     };
-    (jacobians, grad, rate, d_q)
+    (jacobians, event, d_q)
 }
 
 /// Every accepted step of the analytic pass (the state with its
@@ -406,42 +448,108 @@ impl<M> ReturnMap<'_, M> {
         let q_minus = model.lift(x);
         let (m_q, m_u) = model.reset_jacobians(&q_minus, u);
         let q_plus = model.reset(&q_minus, u);
-        let start = Start {
+        let mut start = Start {
             s_x: m_q * model.lift_jacobian(x),
             s_u: m_u,
             s_p: SMatrix::<f64, NQ, 0>::zeros(),
         };
         let stance = model.stance_foothold(x);
+        let mut observer = observer;
+        let last = model.phase_count() - 1;
+        let skip = M::RESET_CONTROLS;
+        let mut y0 = Sensitivity {
+            q: q_plus,
+            s: Transition::identity(skip),
+        };
+        let (mut t, mut steps_before) = (0.0, 0);
+        for phase in 0..last {
+            let problem = Variational {
+                model,
+                u: *u,
+                stance,
+                phase,
+            };
+            let obs = observer.as_mut().map(|o| &mut **o as _);
+            let ending = self.integrate_observed(&problem, t, y0, &start, obs);
+            let Ending::Event {
+                t: tc,
+                y,
+                y_dot,
+                steps,
+            } = ending
+            else {
+                return (self.finish::<NQ, NX, NU, _>(x, q_plus, ending), None);
+            };
+            if let Some(reason) = model.check_end_of(phase, &y.q, stance) {
+                let fell = StepOutcome::Fell {
+                    reason,
+                    time: tc,
+                    q: y.q,
+                };
+                return (fell, None);
+            }
+            let (s_x, s_u, _) = start.full(&y.s);
+            let event = EventTime::at(model, phase, x, stance, &y.q, &y_dot.q, &s_x, &s_u);
+            let q_next = model.transition(phase, &y.q, u);
+            let (r_q, r_u) = model.transition_jacobians(phase, &y.q, u);
+            // The saltation: the state jumps by `R_q f⁻ − f⁺` per unit of
+            // event-time shift. The next phase's transition matrices start
+            // afresh from the state after the jump, so the chain of every
+            // phase's `Φ` and saltation is carried by `start`.
+            let jump = r_q * y_dot.q - model.flow_in(phase + 1, tc, &q_next, u);
+            start.s_x = r_q * s_x + jump * event.dt_dx;
+            start.s_u = r_q * s_u + r_u + jump * event.dt_du;
+            y0 = Sensitivity {
+                q: q_next,
+                s: Transition::identity(skip),
+            };
+            t = tc;
+            steps_before += steps;
+        }
         let problem = Variational {
             model,
             u: *u,
             stance,
+            phase: last,
         };
-        let y0 = Sensitivity {
-            q: q_plus,
-            s: Transition::identity(M::RESET_CONTROLS),
-        };
-        let ending = match observer {
-            Some(obs) => {
-                let mut inner = |r: &StepRecord<_>| obs(r, &start);
-                integrate::integrate(&problem, y0, &self.settings, Some(&mut inner))
-            }
-            None => integrate::integrate(&problem, y0, &self.settings, None),
-        };
+        let ending = self.integrate_observed(&problem, t, y0, &start, observer);
         let jacobians = match &ending {
             Ending::Event { y, y_dot, .. } => {
                 let (s_x, s_u, _) = start.full(&y.s);
-                Some(touchdown_jacobians(model, x, stance, &y.q, &y_dot.q, &s_x, &s_u).0)
+                Some(touchdown_jacobians(model, last, x, stance, &y.q, &y_dot.q, &s_x, &s_u).0)
             }
             _ => None,
         };
-        let outcome = self.finish::<NQ, NX, NU, _>(x, q_plus, ending);
+        let outcome = self.finish_after::<NQ, NX, NU, _>(x, q_plus, ending, steps_before);
         let jacobians = if outcome.impact().is_some() {
             jacobians
         } else {
             None
         };
         (outcome, jacobians)
+    }
+
+    /// One phase of the analytic pass from `(t, y0)`, its steps shown to
+    /// `observer` with the `start` its transition form maps from.
+    fn integrate_observed<P, const NQ: usize, const NX: usize, const NU: usize>(
+        &self,
+        problem: &P,
+        t: f64,
+        y0: Sensitivity<NQ, NU, 0>,
+        start: &Start<NQ, NX, NU, 0>,
+        observer: SensitivityObserver<'_, NQ, NX, NU>,
+    ) -> Ending<Sensitivity<NQ, NU, 0>>
+    where
+        P: Problem<Y = Sensitivity<NQ, NU, 0>>,
+    {
+        let end = f64::INFINITY;
+        match observer {
+            Some(obs) => {
+                let mut inner = |r: &StepRecord<_>| obs(r, start);
+                integrate::integrate_span(problem, t, y0, end, &self.settings, Some(&mut inner))
+            }
+            None => integrate::integrate_span(problem, t, y0, end, &self.settings, None),
+        }
     }
 
     #[allow(clippy::type_complexity)]
@@ -515,12 +623,48 @@ impl<M> ReturnMap<'_, M> {
         let ud: SVector<D<ND>, NU> =
             SVector::from_fn(|i, _| D::<ND>::from_re(u[i]).derivative(NX + i));
         let q_plus = model.reset(&model.lift(&xd), &ud);
+        let stance = model.stance_foothold(&xd);
+        let last = model.phase_count() - 1;
+        let (mut t, mut q, mut steps_before) = (0.0, q_plus, 0);
+        // The event times carry their derivatives into the states at the
+        // events; the next phase starts from the real part of the time, so
+        // a flow of a later phase must not depend on `t` (the SLIP's do not).
+        for phase in 0..last {
+            let swing = Swing::<M, D<ND>, NQ, NX, NU> {
+                model,
+                u: ud,
+                stance,
+                phase,
+            };
+            let ending =
+                integrate::integrate_span(&swing, t, q, f64::INFINITY, &self.settings, None);
+            let Ending::Event {
+                t: tc, y, steps, ..
+            } = ending
+            else {
+                let outcome = self.finish::<NQ, NX, NU, _>(x, q_plus.map(|v| v.re()), ending);
+                return (outcome, None);
+            };
+            let y_re = y.map(|v| v.re());
+            if let Some(reason) = model.check_end_of(phase, &y_re, stance.re()) {
+                let fell = StepOutcome::Fell {
+                    reason,
+                    time: tc.re(),
+                    q: y_re,
+                };
+                return (fell, None);
+            }
+            q = model.transition(phase, &y, &ud);
+            t = tc.re();
+            steps_before += steps;
+        }
         let swing = Swing::<M, D<ND>, NQ, NX, NU> {
             model,
             u: ud,
-            stance: model.stance_foothold(&xd),
+            stance,
+            phase: last,
         };
-        let ending = integrate::integrate(&swing, q_plus, &self.settings, None);
+        let ending = integrate::integrate_span(&swing, t, q, f64::INFINITY, &self.settings, None);
         let jacobians = match &ending {
             Ending::Event { y, .. } => {
                 let x_next = model.project(y, &xd);
@@ -539,7 +683,8 @@ impl<M> ReturnMap<'_, M> {
             }
             _ => None,
         };
-        let outcome = self.finish::<NQ, NX, NU, _>(x, q_plus.map(|v| v.re()), ending);
+        let outcome =
+            self.finish_after::<NQ, NX, NU, _>(x, q_plus.map(|v| v.re()), ending, steps_before);
         let jacobians = if outcome.impact().is_some() {
             jacobians
         } else {

@@ -122,7 +122,9 @@ where
 impl<M> ReturnMap<'_, M> {
     /// One step with `A = ∂P/∂x`, `B = ∂P/∂u` and `C = ∂P/∂θ` (module
     /// docs); the Jacobians are `None` unless the step is a regular
-    /// touchdown.
+    /// touchdown. For one-phase models (the compass gait): a parametric
+    /// model's phases would need `∂R_i/∂θ`, which the trait does not ask
+    /// for.
     #[allow(clippy::type_complexity)]
     pub fn linearize_params<const NQ: usize, const NX: usize, const NU: usize, const NP: usize>(
         &self,
@@ -160,10 +162,11 @@ impl<M> ReturnMap<'_, M> {
                 // left out (docs/model.md, "Uneven ground").
                 let (s_x, s_u, s_p) = start.full(&y.s);
                 let (q, q_dot) = (y.q, y_dot.q);
-                let (ab, grad, rate, d_q) =
-                    touchdown_jacobians(model, x, stance, &q, &q_dot, &s_x, &s_u);
-                let dt_dp =
-                    -(grad.transpose() * s_p + model.guard_param_gradient(&q).transpose()) / rate;
+                let (ab, event, d_q) =
+                    touchdown_jacobians(model, 0, x, stance, &q, &q_dot, &s_x, &s_u);
+                let dt_dp = -(event.grad.transpose() * s_p
+                    + model.guard_param_gradient(&q).transpose())
+                    / event.rate;
                 Some(ParamJacobians {
                     a: ab.a,
                     b: ab.b,
