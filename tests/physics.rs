@@ -255,9 +255,11 @@ fn the_swing_toe_grazing_the_ramp_as_the_legs_pass_is_a_strike_at_mid_stance() {
     };
     assert_eq!(reason, FallReason::StrikeAtMidStance);
     assert!((time - 0.30).abs() < 0.01, "at mid-stance, t = {time}");
+    // Together to round-off: the event is located to 1e-15 s and the hip
+    // angle moves at a few rad/s, so its sign at the event is not defined.
     let hip_angle = q[0] - q[1];
     assert!(
-        (0.0..CompassGait::MIN_STRIKE_HIP_ANGLE).contains(&hip_angle),
+        (-1e-12..CompassGait::MIN_STRIKE_HIP_ANGLE).contains(&hip_angle),
         "legs together: θst − θsw = {hip_angle}"
     );
     assert!(
