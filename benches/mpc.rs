@@ -10,6 +10,7 @@ use stepwise::cost::WalkingCost;
 use stepwise::estimate::{Adaptation, EstimatorSettings};
 use stepwise::ilqr::{Solver, Tail};
 use stepwise::models::compass_gait::Params;
+use stepwise::mpc::Controller as _;
 use stepwise::mpc::{ControllerKind, Ground, walk};
 use stepwise::planner::WalkerDynamics;
 use stepwise::scenario::Scenario;
@@ -129,6 +130,7 @@ fn bench(c: &mut Criterion) {
         );
     }
     global_search(c);
+    replans_in_a_walk(c);
 
     // One MPC step: per-step cost of a 10-step walk of the default scenario.
     let mut d = Scenario::default_scenario().unwrap();
@@ -188,6 +190,94 @@ fn bench(c: &mut Criterion) {
                 )
             })
         });
+    }
+    group.finish();
+}
+
+/// The unified controller as the walk leaves it at touchdowns `FROM..FROM + COUNT`, with the
+/// measured state there: captured by walking the scenario (plant, estimator, filter, global layer
+/// and all) with a controller that keeps a copy of itself before each of those replans.
+struct Captured {
+    inner: stepwise::mpc::Unified,
+    n: usize,
+    saved: Vec<(
+        stepwise::mpc::Unified,
+        usize,
+        stepwise::models::compass_gait::Section,
+        f64,
+    )>,
+}
+
+const FROM: usize = 5;
+const COUNT: usize = 10;
+
+impl stepwise::mpc::Controller for Captured {
+    fn name(&self) -> &'static str {
+        "unified"
+    }
+    fn decide(
+        &mut self,
+        x: &stepwise::models::compass_gait::Section,
+        view: &dyn stepwise::cost::FootholdCost,
+    ) -> Result<stepwise::mpc::Decision, stepwise::error::Error> {
+        if (FROM..FROM + COUNT).contains(&self.n) {
+            let centre = self.inner.next_foothold(x).unwrap();
+            self.saved.push((self.inner.clone(), self.n, *x, centre));
+        }
+        self.n += 1;
+        self.inner.decide(x, view)
+    }
+    fn next_foothold(&self, x: &stepwise::models::compass_gait::Section) -> Option<f64> {
+        self.inner.next_foothold(x)
+    }
+    fn reference(&self) -> Option<(u64, &stepwise::reference::Reference<4>)> {
+        stepwise::mpc::Controller::reference(&self.inner)
+    }
+}
+
+/// The unified controller's replan (`Controller::decide`: the estimate's update, the warm solve
+/// and its fallbacks, the global layer, the safety filter) at ten consecutive touchdowns of a
+/// walk, each from the controller and measured state the walk had there: on the default
+/// scenario (no push) and on the uneven-ground scenarios (issue 13). One iteration is the ten
+/// replans; the time per replan is a tenth.
+fn replans_in_a_walk(c: &mut Criterion) {
+    use stepwise::mpc::{Ground, Unified, walk_with};
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut flat = Scenario::default_scenario().unwrap();
+    flat.setup.disturbances = Default::default();
+    let load = |name: &str| Scenario::load(&dir.join(name)).unwrap();
+    let cases = [
+        ("default scenario, no push", flat),
+        ("rough_ground.toml", load("rough_ground.toml")),
+        ("stairs_down.toml", load("stairs_down.toml")),
+    ];
+    let mut group = c.benchmark_group("mpc replans in a walk");
+    group.sample_size(10);
+    for (label, mut sc) in cases {
+        sc.setup.settings.steps = FROM + COUNT;
+        let mut captured = Captured {
+            inner: Unified::new(&sc.setup.walker, &sc.setup.settings).unwrap(),
+            n: 0,
+            saved: Vec::new(),
+        };
+        let walked = walk_with(&sc.setup, &sc.ground, &mut captured, &mut |_| {}).unwrap();
+        assert_eq!(walked.steps.len(), FROM + COUNT, "{label}: the walk fell");
+        let ground = &sc.ground;
+        group.bench_function(
+            &format!("{COUNT} replans of the unified controller at touchdowns {FROM}.., {label}"),
+            |b| {
+                b.iter_batched_ref(
+                    || captured.saved.clone(),
+                    |saved| {
+                        for (controller, n, x, centre) in saved.iter_mut() {
+                            let view = ground.view(*n, *centre);
+                            std::hint::black_box(controller.decide(x, &view).unwrap().u);
+                        }
+                    },
+                    BatchSize::SmallInput,
+                )
+            },
+        );
     }
     group.finish();
 }

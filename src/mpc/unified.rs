@@ -32,7 +32,9 @@ use std::time::Instant;
 /// A plan's `xs`, `us` and feedback gains `K`.
 type ShiftedPlan = (Vec<Section>, Vec<Controls>, Vec<SMatrix<f64, 6, 4>>);
 
-/// The unified MPC controller: one solver, set up once.
+/// The unified MPC controller: one solver, set up once. `Clone` so that a
+/// replan can be repeated from the same controller state (benchmarks).
+#[derive(Clone)]
 pub struct Unified {
     solver: Solver<4, 6>,
     dynamics: WalkerDynamics,
