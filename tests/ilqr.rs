@@ -270,6 +270,67 @@ fn rollouts_that_fall_are_rejected() {
     assert_eq!(truth.to_bits(), sol.cost.to_bits());
 }
 
+/// `x⁺ = x + u` with no cliff inside the horizon, but from beyond `edge` the motion cannot go
+/// on: [`Dynamics::terminal_viable`] is false there.
+struct Edge {
+    edge: f64,
+}
+
+impl Dynamics<1, 1> for Edge {
+    fn step(&self, x: &SVector<f64, 1>, u: &SVector<f64, 1>) -> Option<SVector<f64, 1>> {
+        Some(x + u)
+    }
+    fn linearize(
+        &self,
+        x: &SVector<f64, 1>,
+        u: &SVector<f64, 1>,
+    ) -> Option<(SVector<f64, 1>, SMatrix<f64, 1, 1>, SMatrix<f64, 1, 1>)> {
+        Some((self.step(x, u)?, SMatrix::identity(), SMatrix::identity()))
+    }
+    fn control_bounds(&self) -> (SVector<f64, 1>, SVector<f64, 1>) {
+        (
+            SVector::repeat(f64::NEG_INFINITY),
+            SVector::repeat(f64::INFINITY),
+        )
+    }
+    fn terminal_viable(&self, x: &SVector<f64, 1>) -> bool {
+        x[0] <= self.edge
+    }
+}
+
+#[test]
+fn a_plan_that_ends_where_the_motion_cannot_go_on_is_rejected() {
+    // The target lies past the edge: unconstrained, the plan would end near 3; it must end
+    // at or before the edge, still moving towards the target. A start that ends past the
+    // edge is an infeasible start, as one that falls.
+    let edge = Edge { edge: 1.5 };
+    let cost = QuadraticCost::<1, 1> {
+        x_ref: SVector::repeat(3.0),
+        q: SMatrix::zeros(),
+        r: SMatrix::repeat(0.01),
+        q_final: SMatrix::repeat(100.0),
+    };
+    let x0 = SVector::repeat(0.0);
+    let mut solver = Solver::<1, 1>::new(3, Settings::default()).unwrap();
+    let sol = solver
+        .solve(&x0, &[SVector::zeros(); 3], &edge, &cost)
+        .unwrap()
+        .clone();
+    assert_ne!(sol.status, Status::InitialRolloutFailed);
+    assert!(sol.xs[3][0] <= 1.5 && sol.xs[3][0] > 1.0, "{:?}", sol.xs);
+    let free = Linear::<1, 1>::unbounded(SMatrix::identity(), SMatrix::identity());
+    let unconstrained = Solver::<1, 1>::new(3, Settings::default())
+        .unwrap()
+        .solve(&x0, &[SVector::zeros(); 3], &free, &cost)
+        .unwrap()
+        .clone();
+    assert!(unconstrained.xs[3][0] > 2.5, "{:?}", unconstrained.xs);
+    let past = solver
+        .solve(&x0, &[SVector::repeat(0.6); 3], &edge, &cost)
+        .unwrap();
+    assert_eq!(past.status, Status::InitialRolloutFailed);
+}
+
 #[test]
 fn an_initial_guess_that_falls_is_a_status_not_an_error() {
     let cliff = Cliff {

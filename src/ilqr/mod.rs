@@ -89,6 +89,13 @@ pub trait Dynamics<const NX: usize, const NU: usize> {
     /// Box bounds on `u` (lower, upper); may contain ±inf.
     fn control_bounds(&self) -> (SVector<f64, NU>, SVector<f64, NU>);
 
+    /// Can the motion go on from the horizon's last state `x_N` (default: yes)? A rollout
+    /// ending where it cannot is rejected as one that falls: a plan whose end state is doomed
+    /// leaves the next replan, after the shift, no control for its new last stage.
+    fn terminal_viable(&self, _x: &SVector<f64, NX>) -> bool {
+        true
+    }
+
     /// [`step`](Self::step) with the value of the stage cost the dynamics carries itself
     /// (default: none, 0). A map that is a whole simulated motion can have costs no function
     /// of `(x, u)` expresses in closed form — for the walker, a penalty on viability margins

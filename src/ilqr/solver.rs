@@ -293,7 +293,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             }
         }
         j += cost.final_cost(&s.xs[self.horizon]);
-        if !j.is_finite() {
+        if !j.is_finite() || !dynamics.terminal_viable(&s.xs[self.horizon]) {
             return false;
         }
         s.cost = j;
@@ -448,7 +448,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             self.xs_new[n + 1] = x_next;
         }
         j += cost.final_cost(&self.xs_new[self.horizon]);
-        j.is_finite().then_some(j)
+        (j.is_finite() && dynamics.terminal_viable(&self.xs_new[self.horizon])).then_some(j)
     }
 
     /// Terrain part of the cost of the nominal trajectory.

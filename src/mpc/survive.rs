@@ -1,98 +1,150 @@
-//! A start that survives on uneven ground (issue 13): the planner's start
-//! rollout (the tracker's controls) searched depth first for controls with
-//! which every step of the horizon survives in the planner's model, so that
-//! iLQR has a feasible rollout to improve.
+//! A start that survives on uneven ground (issue 13): controls with which
+//! every step of the horizon survives in the planner's model, so that iLQR
+//! has a feasible rollout to improve.
 //!
 //! The iLQR needs a start whose rollout completes the whole horizon; on the
 //! ramp `u = 0` or the tracker's rollout is one, but ten steps of stairs or
 //! rough ground ahead are rarely survived passively (measured:
 //! `EXPERIMENTS.md`, "Uneven ground"), and a riser's fall is often decided
-//! a step before it (where the foot lands). So the search backtracks: at
-//! each step it tries the tracker's control first, then candidates drawn
-//! from a fixed seed in a fixed order — the same state gives the same
-//! controls, on any thread — inside the control bounds (impulses over their
-//! whole range, gains over the middle half of theirs), at most
-//! [`CANDIDATES`] per step, and at most [`BUDGET`] steps of the model in
-//! all. It returns the longest surviving prefix found.
+//! a step before it (where the foot lands). Two ways in, one search:
+//!
+//! - [`Survive::repair`], the warm start: the shifted plan's feedback policy
+//!   `clamp(u_n + K_n (x − x_n*))` tried first at every stage, the stage the
+//!   shift left without a plan (the last) the tracker's control first instead
+//!   of `u = 0`. The first path tried is the policy's rollout; only where it
+//!   falls does the search backtrack (often a stage or two: the previous
+//!   plan ended in a state from which no control survives the new last step),
+//!   so a replan pays for a search only where the plan met ground it had not
+//!   planned for.
+//! - [`Survive::search`], the cold start: the whole horizon searched.
+//!
+//! The search is depth first with backtracking: at each step the tracker's
+//! control first, then candidates drawn from a fixed seed in a fixed order
+//! — the same state gives the same controls, on any thread — inside the
+//! control bounds (impulses over their whole range, gains over the middle
+//! half of theirs), at most [`CANDIDATES`] per step (the policy's besides), and at most a budget of
+//! model steps in all ([`BUDGET`] cold, [`REPAIR_BUDGET`] for a repair). It
+//! returns the longest surviving prefix found. The buffers are allocated
+//! once ([`Survive::new`]): a search allocates nothing.
 //!
 //! Symbols: `x` section state, `u = [ι1, ι2, kp1, kp2, kd1, kd2]` controls
-//! (`models::compass_gait`).
+//! (`models::compass_gait`), `N` the horizon, `K_n` the plan's feedback gains.
 
+use super::footholds_first::FootholdsFirst;
+use crate::cost::StageExpansion;
 use crate::ilqr::Dynamics;
 use crate::models::compass_gait::{Controls, Section};
+use crate::planner::WalkerDynamics;
+use nalgebra::SMatrix;
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 
 /// Most candidate controls tried at one step of the search (the tracker's included).
 pub const CANDIDATES: usize = 24;
 
-/// Most model steps one search takes.
+/// Most model steps one cold search takes.
 pub const BUDGET: usize = 3000;
+
+/// Most model steps a warm repair takes beyond the policy's rollout: a
+/// repair that needs more falls back to the cold starts.
+pub const REPAIR_BUDGET: usize = CANDIDATES;
+
+/// The planner's dynamics with one step of look-ahead past the horizon: a
+/// plan is viable only if the tracker's control survives one more step from
+/// its last state ([`Dynamics::terminal_viable`]), so that the next replan
+/// has a control for the stage the shift leaves unplanned. `lookahead`
+/// false: the dynamics unchanged (flat ground keeps its bits).
+pub(crate) struct Lookahead<'a, D> {
+    pub dynamics: &'a D,
+    pub tracker: &'a FootholdsFirst,
+    pub lookahead: bool,
+}
+
+impl<'a> Lookahead<'a, WalkerDynamics> {
+    /// The planner's dynamics as the unified controller plans through them:
+    /// with the look-ahead on uneven ground only.
+    pub(crate) fn on(dynamics: &'a WalkerDynamics, tracker: &'a FootholdsFirst) -> Self {
+        Lookahead {
+            dynamics,
+            tracker,
+            lookahead: dynamics.walker().model().heights().is_some(),
+        }
+    }
+}
+
+impl<D: Dynamics<4, 6>> Dynamics<4, 6> for Lookahead<'_, D> {
+    fn step(&self, x: &Section, u: &Controls) -> Option<Section> {
+        self.dynamics.step(x, u)
+    }
+    fn linearize(
+        &self,
+        x: &Section,
+        u: &Controls,
+    ) -> Option<(Section, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>)> {
+        self.dynamics.linearize(x, u)
+    }
+    fn control_bounds(&self) -> (Controls, Controls) {
+        self.dynamics.control_bounds()
+    }
+    fn terminal_viable(&self, x: &Section) -> bool {
+        !self.lookahead
+            || self
+                .dynamics
+                .step(x, &self.tracker.track(x, self.tracker.passive_step()))
+                .is_some()
+    }
+    fn step_with_cost(&self, x: &Section, u: &Controls) -> Option<(Section, f64)> {
+        self.dynamics.step_with_cost(x, u)
+    }
+    fn linearize_with_cost(
+        &self,
+        x: &Section,
+        u: &Controls,
+    ) -> Option<(
+        Section,
+        SMatrix<f64, 4, 4>,
+        SMatrix<f64, 4, 6>,
+        StageExpansion<4, 6>,
+    )> {
+        self.dynamics.linearize_with_cost(x, u)
+    }
+}
 
 /// The seed of the candidate sequence.
 const SEED: u64 = 0x5EED_0013;
 
-/// The search's state: the candidates (drawn once), the budget left, the
-/// best prefix found.
-struct Search<'a, D> {
-    dynamics: &'a D,
+/// The search's buffers, allocated once for a horizon.
+#[derive(Clone, Debug)]
+pub(crate) struct Survive {
     candidates: Vec<Controls>,
-    budget: usize,
+    /// The bounds the candidates were drawn in.
+    bounds: Option<(Controls, Controls)>,
+    path: Vec<Controls>,
     best: Vec<Controls>,
+    budget: usize,
 }
 
-impl<D: Dynamics<4, 6>> Search<'_, D> {
-    /// Depth first from `x` at depth `k` with the prefix `path`; `true` when
-    /// the horizon is complete.
-    fn dive(
-        &mut self,
-        x: &Section,
-        path: &mut Vec<Controls>,
-        horizon: usize,
-        track: &dyn Fn(&Section) -> Controls,
-    ) -> bool {
-        if path.len() == horizon {
-            return true;
+impl Survive {
+    pub(crate) fn new(horizon: usize) -> Survive {
+        Survive {
+            candidates: Vec::with_capacity(CANDIDATES - 1),
+            bounds: None,
+            path: Vec::with_capacity(horizon),
+            best: Vec::with_capacity(horizon),
+            budget: 0,
         }
-        for j in 0..CANDIDATES {
-            if self.budget == 0 {
-                return false;
-            }
-            self.budget -= 1;
-            let u = if j == 0 {
-                track(x)
-            } else {
-                self.candidates[j - 1]
-            };
-            if let Some(next) = self.dynamics.step(x, &u) {
-                path.push(u);
-                if path.len() > self.best.len() {
-                    self.best.clone_from(path);
-                }
-                if self.dive(&next, path, horizon, track) {
-                    return true;
-                }
-                path.pop();
-            }
-        }
-        false
     }
-}
 
-/// Controls for the `horizon` steps from `x`: the first that all survive in
-/// the model, else the longest surviving prefix found (possibly empty).
-pub(crate) fn surviving_rollout<D: Dynamics<4, 6>>(
-    dynamics: &D,
-    x: &Section,
-    horizon: usize,
-    track: &dyn Fn(&Section) -> Controls,
-) -> Vec<Controls> {
-    let (lower, upper) = dynamics.control_bounds();
-    let mut rng = ChaCha8Rng::seed_from_u64(SEED);
-    let mut uniform = || (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
-    let candidates = (1..CANDIDATES)
-        .map(|_| {
-            Controls::from_fn(|i, _| {
+    /// Draw the candidates inside `bounds` (again only when they changed).
+    fn draw(&mut self, (lower, upper): (Controls, Controls)) {
+        if self.bounds == Some((lower, upper)) {
+            return;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(SEED);
+        let mut uniform = || (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+        self.candidates.clear();
+        for _ in 1..CANDIDATES {
+            self.candidates.push(Controls::from_fn(|i, _| {
                 let (lo, hi) = (lower[i], upper[i]);
                 let v = uniform();
                 if !(lo.is_finite() && hi.is_finite()) {
@@ -102,19 +154,187 @@ pub(crate) fn surviving_rollout<D: Dynamics<4, 6>>(
                 } else {
                     lo + (hi - lo) * (0.25 + 0.5 * v)
                 }
-            })
-        })
-        .collect();
-    let mut search = Search {
-        dynamics,
-        candidates,
-        budget: BUDGET,
-        best: Vec::with_capacity(horizon),
-    };
-    let mut path = Vec::with_capacity(horizon);
-    if search.dive(x, &mut path, horizon, track) {
-        path
-    } else {
-        search.best
+            }));
+        }
+        self.bounds = Some((lower, upper));
+    }
+
+    /// Controls for the `out.len()` steps from `x` (written to `out`): the
+    /// first found that all survive in the model, else the longest surviving
+    /// prefix found, the rest `u = 0`. Returns the stages that survive.
+    pub(crate) fn search<D: Dynamics<4, 6>>(
+        &mut self,
+        dynamics: &D,
+        x: &Section,
+        out: &mut [Controls],
+        track: &dyn Fn(&Section) -> Controls,
+    ) -> usize {
+        self.search_within(dynamics, x, out, &|_, _| None, track, BUDGET)
+    }
+
+    /// The warm start: the search with `policy(n, x_n)` tried first at every
+    /// stage `n` (`None`: no plan there, the tracker first), so that the
+    /// first path tried is the policy's own rollout, and a stage that falls
+    /// is repaired there or a few stages before, within [`REPAIR_BUDGET`]
+    /// model steps beyond that rollout. Returns the stages that survive
+    /// (`out.len()`: a start for the solver).
+    pub(crate) fn repair<D: Dynamics<4, 6>>(
+        &mut self,
+        dynamics: &D,
+        x: &Section,
+        out: &mut [Controls],
+        policy: &dyn Fn(usize, &Section) -> Option<Controls>,
+        track: &dyn Fn(&Section) -> Controls,
+    ) -> usize {
+        let budget = out.len() + REPAIR_BUDGET;
+        self.search_within(dynamics, x, out, policy, track, budget)
+    }
+
+    fn search_within<D: Dynamics<4, 6>>(
+        &mut self,
+        dynamics: &D,
+        x: &Section,
+        out: &mut [Controls],
+        policy: &dyn Fn(usize, &Section) -> Option<Controls>,
+        track: &dyn Fn(&Section) -> Controls,
+        budget: usize,
+    ) -> usize {
+        self.draw(dynamics.control_bounds());
+        self.budget = budget;
+        self.path.clear();
+        self.best.clear();
+        let horizon = out.len().min(self.path.capacity());
+        let found = match self.dive(dynamics, x, horizon, policy, track) {
+            true => &self.path,
+            false => &self.best,
+        };
+        out.fill(Controls::zeros());
+        out[..found.len()].copy_from_slice(found);
+        found.len()
+    }
+
+    /// Depth first from `x` at stage `self.path.len()`; `true` when the
+    /// horizon is complete. Candidates in order: the policy's control (if
+    /// any), the tracker's, the drawn ones.
+    fn dive<D: Dynamics<4, 6>>(
+        &mut self,
+        dynamics: &D,
+        x: &Section,
+        horizon: usize,
+        policy: &dyn Fn(usize, &Section) -> Option<Controls>,
+        track: &dyn Fn(&Section) -> Controls,
+    ) -> bool {
+        let n = self.path.len();
+        if n == horizon {
+            return dynamics.terminal_viable(x);
+        }
+        let planned = policy(n, x);
+        let first = usize::from(planned.is_none());
+        for j in first..=CANDIDATES {
+            if self.budget == 0 {
+                return false;
+            }
+            self.budget -= 1;
+            let u = match (j, planned) {
+                (0, Some(u)) => u,
+                (1, _) => track(x),
+                _ => self.candidates[j - 2],
+            };
+            if let Some(next) = dynamics.step(x, &u) {
+                self.path.push(u);
+                if self.path.len() > self.best.len() {
+                    self.best.clone_from(&self.path);
+                }
+                if self.dive(dynamics, &next, horizon, policy, track) {
+                    return true;
+                }
+                self.path.pop();
+            }
+        }
+        false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    /// A toy with the walker's sizes: `x[0]` counts the steps, and the step
+    /// from stage `FALL` falls unless its first impulse is below `−0.5`.
+    /// Counts the steps it takes.
+    struct Ledge {
+        steps: Cell<usize>,
+    }
+
+    const FALL: f64 = 3.0;
+
+    impl Dynamics<4, 6> for Ledge {
+        fn step(&self, x: &Section, u: &Controls) -> Option<Section> {
+            self.steps.set(self.steps.get() + 1);
+            let mut next = *x;
+            next[0] += 1.0;
+            next[3] += u[1];
+            (x[0] != FALL || u[0] < -0.5).then_some(next)
+        }
+        fn linearize(
+            &self,
+            x: &Section,
+            u: &Controls,
+        ) -> Option<(Section, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 6>)> {
+            Some((self.step(x, u)?, SMatrix::identity(), SMatrix::zeros()))
+        }
+        fn control_bounds(&self) -> (Controls, Controls) {
+            (Controls::repeat(-1.0), Controls::repeat(1.0))
+        }
+    }
+
+    #[test]
+    fn a_policy_that_survives_is_the_start_at_the_cost_of_its_own_rollout() {
+        let ledge = Ledge {
+            steps: Cell::new(0),
+        };
+        let mut survive = Survive::new(3);
+        let mut out = [Controls::zeros(); 3];
+        let policy = |n: usize, _: &Section| Some(Controls::repeat(0.1 * n as f64));
+        let track = |_: &Section| Controls::repeat(0.9);
+        let survived = survive.repair(&ledge, &Section::zeros(), &mut out, &policy, &track);
+        assert_eq!(survived, 3);
+        assert_eq!(ledge.steps.get(), 3);
+        for (n, u) in out.iter().enumerate() {
+            assert_eq!(*u, Controls::repeat(0.1 * n as f64));
+        }
+    }
+
+    #[test]
+    fn a_stage_that_falls_is_repaired_and_the_policy_kept_before_it() {
+        let ledge = Ledge {
+            steps: Cell::new(0),
+        };
+        let mut survive = Survive::new(6);
+        let policy = |_: usize, _: &Section| Some(Controls::zeros());
+        let track = |_: &Section| Controls::zeros();
+        let mut out = [Controls::zeros(); 6];
+        let survived = survive.repair(&ledge, &Section::zeros(), &mut out, &policy, &track);
+        assert_eq!(survived, 6);
+        assert!(out[..3].iter().all(|u| *u == Controls::zeros()));
+        assert!(out[3][0] < -0.5, "{:?}", out[3]);
+        assert!(ledge.steps.get() <= 6 + CANDIDATES + 2);
+        // The same state gives the same controls (the candidates are drawn from a fixed seed).
+        let mut again = [Controls::repeat(7.0); 6];
+        Survive::new(6).repair(&ledge, &Section::zeros(), &mut again, &policy, &track);
+        assert_eq!(out, again);
+        // With no budget to search, the longest surviving prefix.
+        let mut cold = [Controls::repeat(7.0); 6];
+        let found = survive.search_within(
+            &ledge,
+            &Section::zeros(),
+            &mut cold,
+            &|_, _| None,
+            &track,
+            4,
+        );
+        assert_eq!(found, 3);
+        assert!(cold.iter().all(|u| *u == Controls::zeros()));
     }
 }

@@ -17,6 +17,7 @@ use super::footholds_first::{FootholdsFirst, FootholdsFirstSettings};
 use super::reaction::{ReactionProblem, TailPolicy, fill_and_score, recovery_candidates};
 use super::robust::Robust;
 use super::settings::{MpcSettings, PlanFrom, ReactionSettings};
+use super::survive::{Lookahead, Survive};
 use crate::cost::{Cost, FootholdCost, WalkingCost, WalkingCostSettings};
 use crate::error::Error;
 use crate::estimate::Adaptation;
@@ -66,6 +67,8 @@ pub struct Unified {
     /// Model-error estimate: gain, the prediction of the step being taken.
     model_error_gain: f64,
     prediction: Option<Section>,
+    /// The surviving-start search's buffers (uneven ground).
+    survive: Survive,
     /// The global foothold search, when enabled.
     global: Option<Box<GlobalSearch>>,
     /// Parameter estimate and the model rebuilt from it (`None`: off).
@@ -144,6 +147,7 @@ impl Unified {
             pushed: false,
             model_error_gain: settings.model_error_gain,
             prediction: None,
+            survive: Survive::new(horizon),
             global,
             adaptation,
             robust,
@@ -246,7 +250,12 @@ impl Unified {
             a.cold_restart = true;
             a.status = self
                 .solver
-                .solve(x, &self.guess, &self.dynamics, cost)?
+                .solve(
+                    x,
+                    &self.guess,
+                    &Lookahead::on(&self.dynamics, &self.tracker),
+                    cost,
+                )?
                 .status;
         }
         if a.failed() {
@@ -274,7 +283,12 @@ impl Unified {
         if self.cold {
             return Ok(self
                 .solver
-                .solve(x, &self.guess, &self.dynamics, cost)?
+                .solve(
+                    x,
+                    &self.guess,
+                    &Lookahead::on(&self.dynamics, &self.tracker),
+                    cost,
+                )?
                 .status);
         }
         self.solver.shift(self.tail);
@@ -284,7 +298,38 @@ impl Unified {
             us.copy_from_slice(&sol.us);
             ks.copy_from_slice(&sol.k_fb);
         }
-        Ok(self.solver.solve_warm(x, &self.dynamics, cost)?.status)
+        if self.dynamics.walker().model().heights().is_some()
+            && let Some((xs, us, ks)) = self.shifted.as_ref()
+        {
+            // On uneven ground (only there): the shifted plan's policy, its
+            // last stage and any stage that falls repaired (`mpc::survive`).
+            let (lower, upper) = self.dynamics.walker().model().bounds().vectors();
+            let last = us.len() - 1;
+            let policy = |n: usize, x: &Section| {
+                (n < last).then(|| clamp(&(us[n] + ks[n] * (x - xs[n])), &lower, &upper))
+            };
+            let tracker = &self.tracker;
+            let track = |x: &Section| tracker.track(x, tracker.passive_step());
+            let lookahead = Lookahead::on(&self.dynamics, tracker);
+            let survived = self
+                .survive
+                .repair(&lookahead, x, &mut self.scratch, &policy, &track);
+            if survived == self.scratch.len() {
+                return Ok(self
+                    .solver
+                    .solve(
+                        x,
+                        &self.scratch,
+                        &Lookahead::on(&self.dynamics, &self.tracker),
+                        cost,
+                    )?
+                    .status);
+            }
+        }
+        Ok(self
+            .solver
+            .solve_warm(x, &Lookahead::on(&self.dynamics, &self.tracker), cost)?
+            .status)
     }
 
     /// After an in-step reaction: start from the policy its candidates were
@@ -299,7 +344,12 @@ impl Unified {
         if self.plan_policy(x, cost).map(|s| s.stages) == Some(self.guess.len()) {
             a.status = self
                 .solver
-                .solve(x, &self.scratch, &self.dynamics, cost)?
+                .solve(
+                    x,
+                    &self.scratch,
+                    &Lookahead::on(&self.dynamics, &self.tracker),
+                    cost,
+                )?
                 .status;
             a.recovery = Some(RecoveryGuess::PlanPolicy);
         }
@@ -324,9 +374,9 @@ impl Unified {
             // survives, searched depth first (`mpc::survive`).
             let tracker = &self.tracker;
             let track = |x: &Section| tracker.track(x, tracker.passive_step());
-            let found =
-                super::survive::surviving_rollout(&self.dynamics, x, self.scratch.len(), &track);
-            self.scratch[..found.len()].copy_from_slice(&found);
+            let lookahead = Lookahead::on(&self.dynamics, tracker);
+            self.survive
+                .search(&lookahead, x, &mut self.scratch, &track);
         } else {
             for g in self.scratch.iter_mut() {
                 *g = self.tracker.track(&xk, self.tracker.passive_step());
@@ -339,7 +389,12 @@ impl Unified {
         let tracker_u = self.scratch[0];
         a.status = self
             .solver
-            .solve(x, &self.scratch, &self.dynamics, cost)?
+            .solve(
+                x,
+                &self.scratch,
+                &Lookahead::on(&self.dynamics, &self.tracker),
+                cost,
+            )?
             .status;
         a.fallback_u = Some(tracker_u);
         if a.failed() && self.reaction.recovery_guesses {
@@ -348,7 +403,12 @@ impl Unified {
                 a.fallback_u = Some(self.best_guess[0]);
                 a.status = self
                     .solver
-                    .solve(x, &self.best_guess, &self.dynamics, cost)?
+                    .solve(
+                        x,
+                        &self.best_guess,
+                        &Lookahead::on(&self.dynamics, &self.tracker),
+                        cost,
+                    )?
                     .status;
             }
         }

@@ -30,8 +30,11 @@
 //! and jumps at the knots (there the interval to the right is used).
 //!
 //! Outside `[s_0, s_{n−1}]` the cost is the end value, `c' = c'' = 0`.
-//! Evaluation is a binary search (`O(log n)`) plus a few flops; it never
-//! allocates.
+//! Evaluation finds the interval by one guess from the mean knot spacing
+//! (right at once on the evenly spaced grids the generators write, where
+//! the walker's guard evaluates heights thousands of times a step), checked
+//! against its knots and else a binary search (`O(log n)`): the interval is
+//! the same either way, so are the bits. It never allocates.
 
 /// Monotone piecewise cubic Hermite interpolant through strictly increasing
 /// knots.
@@ -40,6 +43,9 @@ pub(crate) struct Pchip {
     s: Box<[f64]>,
     c: Box<[f64]>,
     d: Box<[f64]>,
+    /// `(n − 1)/(s_{n−1} − s_0)`: the reciprocal mean spacing, for the
+    /// interval guess [1/m].
+    inv_spacing: f64,
 }
 
 /// The one-sided end slope from the two end intervals (`h0`, `delta0` the
@@ -78,7 +84,12 @@ impl Pchip {
             d[0] = end_slope(h(0), h(1), delta(0), delta(1));
             d[n - 1] = end_slope(h(n - 2), h(n - 3), delta(n - 2), delta(n - 3));
         }
+        let inv_spacing = match n {
+            0 | 1 => 0.0,
+            _ => (n - 1) as f64 / (s[n - 1] - s[0]),
+        };
         Pchip {
+            inv_spacing,
             s: s.into_boxed_slice(),
             c: c.into_boxed_slice(),
             d: d.into_boxed_slice(),
@@ -97,6 +108,18 @@ impl Pchip {
         3 * self.s.len() * std::mem::size_of::<f64>()
     }
 
+    /// The `i` with `s_i ≤ x < s_{i+1}`, for `s_0 < x < s_{n−1}`.
+    #[inline]
+    fn interval(&self, x: f64) -> usize {
+        let n = self.s.len();
+        let guess = (((x - self.s[0]) * self.inv_spacing) as usize).min(n - 2);
+        if self.s[guess] <= x && x < self.s[guess + 1] {
+            return guess;
+        }
+        // n >= 2 here and s[0] < x < s[n-1]: 1 <= j <= n-1.
+        self.s.partition_point(|&v| v <= x) - 1
+    }
+
     /// `(c, c', c'')` at `x`.
     #[inline]
     pub(crate) fn eval(&self, x: f64) -> (f64, f64, f64) {
@@ -110,9 +133,7 @@ impl Pchip {
         if x >= self.s[n - 1] {
             return (self.c[n - 1], 0.0, 0.0);
         }
-        // n >= 2 here and s[0] < x < s[n-1]: 1 <= j <= n-1.
-        let j = self.s.partition_point(|&v| v <= x);
-        let i = j - 1;
+        let i = self.interval(x);
         let (s0, s1) = (self.s[i], self.s[i + 1]);
         let (c0, c1) = (self.c[i], self.c[i + 1]);
         let (d0, d1) = (self.d[i], self.d[i + 1]);
@@ -130,5 +151,32 @@ impl Pchip {
         let curvature =
             ((12.0 * t - 6.0) * (jump / h) + (6.0 * t - 4.0) * d0 + (6.0 * t - 2.0) * d1) / h;
         (value, slope, curvature)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The interval guess from the mean spacing is only a shortcut: on even,
+    /// uneven and clustered knots every point (knots themselves included,
+    /// where rounding could put the guess one off) lies in the interval the
+    /// binary search finds.
+    #[test]
+    fn the_interval_guess_finds_the_binary_searchs_interval() {
+        let even: Vec<f64> = (0..2501).map(|i| -1.0 + 0.01 * i as f64).collect();
+        let uneven: Vec<f64> = (0..300).map(|i| (i as f64 * 0.05).powi(2)).collect();
+        let clustered = vec![0.0, 1e-6, 2e-6, 0.5, 10.0, 10.000001];
+        for s in [even, uneven, clustered] {
+            let c: Vec<f64> = s.iter().map(|v| (3.0 * v).sin()).collect();
+            let p = Pchip::new(s.clone(), c);
+            let (lo, hi) = (s[0], s[s.len() - 1]);
+            let mut points: Vec<f64> = s[1..s.len() - 1].to_vec();
+            points.extend((1..5000).map(|k| lo + (hi - lo) * k as f64 / 5000.0));
+            for x in points {
+                let expected = s.partition_point(|&v| v <= x) - 1;
+                assert_eq!(p.interval(x), expected, "x = {x}");
+            }
+        }
     }
 }
