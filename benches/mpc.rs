@@ -250,6 +250,7 @@ fn replans_in_a_walk(c: &mut Criterion) {
         ("default scenario, no push", flat),
         ("rough_ground.toml", load("rough_ground.toml")),
         ("stairs_down.toml", load("stairs_down.toml")),
+        ("stairs_up.toml", load("stairs_up.toml")),
     ];
     let mut group = c.benchmark_group("mpc replans in a walk");
     group.sample_size(10);

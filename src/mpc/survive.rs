@@ -47,7 +47,7 @@ pub const BUDGET: usize = 3000;
 
 /// Most model steps a warm repair takes beyond the policy's rollout: a
 /// repair that needs more falls back to the cold starts.
-pub const REPAIR_BUDGET: usize = CANDIDATES;
+pub const REPAIR_BUDGET: usize = 4 * CANDIDATES;
 
 /// The planner's dynamics with one step of look-ahead past the horizon: a
 /// plan is viable only if the tracker's control survives one more step from
@@ -161,14 +161,16 @@ impl Survive {
 
     /// Controls for the `out.len()` steps from `x` (written to `out`): the
     /// first found that all survive in the model, else the longest surviving
-    /// prefix found, the rest `u = 0`. Returns the stages that survive.
+    /// prefix found, the rest `u = 0`. Returns `Ok(N)` for a start the
+    /// solver accepts (every stage survives and the last state is
+    /// [`Dynamics::terminal_viable`]), else `Err` with the stages that survive.
     pub(crate) fn search<D: Dynamics<4, 6>>(
         &mut self,
         dynamics: &D,
         x: &Section,
         out: &mut [Controls],
         track: &dyn Fn(&Section) -> Controls,
-    ) -> usize {
+    ) -> Result<usize, usize> {
         self.search_within(dynamics, x, out, &|_, _| None, track, BUDGET)
     }
 
@@ -176,8 +178,7 @@ impl Survive {
     /// stage `n` (`None`: no plan there, the tracker first), so that the
     /// first path tried is the policy's own rollout, and a stage that falls
     /// is repaired there or a few stages before, within [`REPAIR_BUDGET`]
-    /// model steps beyond that rollout. Returns the stages that survive
-    /// (`out.len()`: a start for the solver).
+    /// model steps beyond that rollout. Returns as [`Survive::search`].
     pub(crate) fn repair<D: Dynamics<4, 6>>(
         &mut self,
         dynamics: &D,
@@ -185,7 +186,7 @@ impl Survive {
         out: &mut [Controls],
         policy: &dyn Fn(usize, &Section) -> Option<Controls>,
         track: &dyn Fn(&Section) -> Controls,
-    ) -> usize {
+    ) -> Result<usize, usize> {
         let budget = out.len() + REPAIR_BUDGET;
         self.search_within(dynamics, x, out, policy, track, budget)
     }
@@ -198,19 +199,23 @@ impl Survive {
         policy: &dyn Fn(usize, &Section) -> Option<Controls>,
         track: &dyn Fn(&Section) -> Controls,
         budget: usize,
-    ) -> usize {
+    ) -> Result<usize, usize> {
         self.draw(dynamics.control_bounds());
         self.budget = budget;
         self.path.clear();
         self.best.clear();
         let horizon = out.len().min(self.path.capacity());
-        let found = match self.dive(dynamics, x, horizon, policy, track) {
-            true => &self.path,
-            false => &self.best,
-        };
+        // A path of `horizon` stages in `best` can still end doomed: only
+        // `dive`'s success is a start.
+        let complete = self.dive(dynamics, x, horizon, policy, track);
+        let found = if complete { &self.path } else { &self.best };
         out.fill(Controls::zeros());
         out[..found.len()].copy_from_slice(found);
-        found.len()
+        if complete {
+            Ok(found.len())
+        } else {
+            Err(found.len())
+        }
     }
 
     /// Depth first from `x` at stage `self.path.len()`; `true` when the
@@ -265,6 +270,17 @@ mod tests {
     /// Counts the steps it takes.
     struct Ledge {
         steps: Cell<usize>,
+        /// The motion goes on past the horizon only from `x[3] ≤ reach`.
+        reach: f64,
+    }
+
+    impl Ledge {
+        fn new(reach: f64) -> Ledge {
+            Ledge {
+                steps: Cell::new(0),
+                reach,
+            }
+        }
     }
 
     const FALL: f64 = 3.0;
@@ -287,19 +303,40 @@ mod tests {
         fn control_bounds(&self) -> (Controls, Controls) {
             (Controls::repeat(-1.0), Controls::repeat(1.0))
         }
+        fn terminal_viable(&self, x: &Section) -> bool {
+            x[3] <= self.reach
+        }
+    }
+
+    #[test]
+    fn a_path_that_survives_every_stage_but_ends_doomed_is_not_a_start() {
+        // The policy's rollout survives all three stages but ends at x[3] = 0.9, past the
+        // reach: the repair keeps the policy where it can and finds a last stage that ends
+        // within reach; with no budget beyond the rollout it reports no start.
+        let ledge = Ledge::new(0.5);
+        let policy = |_: usize, _: &Section| Some(Controls::repeat(0.3));
+        let track = |_: &Section| Controls::repeat(-1.0);
+        let mut out = [Controls::zeros(); 3];
+        let mut survive = Survive::new(3);
+        assert_eq!(
+            survive.repair(&ledge, &Section::zeros(), &mut out, &policy, &track),
+            Ok(3)
+        );
+        assert_eq!(out[..2], [Controls::repeat(0.3); 2]);
+        assert!(out.iter().map(|u| u[1]).sum::<f64>() <= 0.5, "{out:?}");
+        let found = survive.search_within(&ledge, &Section::zeros(), &mut out, &policy, &track, 3);
+        assert_eq!(found, Err(3));
     }
 
     #[test]
     fn a_policy_that_survives_is_the_start_at_the_cost_of_its_own_rollout() {
-        let ledge = Ledge {
-            steps: Cell::new(0),
-        };
+        let ledge = Ledge::new(f64::INFINITY);
         let mut survive = Survive::new(3);
         let mut out = [Controls::zeros(); 3];
         let policy = |n: usize, _: &Section| Some(Controls::repeat(0.1 * n as f64));
         let track = |_: &Section| Controls::repeat(0.9);
         let survived = survive.repair(&ledge, &Section::zeros(), &mut out, &policy, &track);
-        assert_eq!(survived, 3);
+        assert_eq!(survived, Ok(3));
         assert_eq!(ledge.steps.get(), 3);
         for (n, u) in out.iter().enumerate() {
             assert_eq!(*u, Controls::repeat(0.1 * n as f64));
@@ -308,15 +345,13 @@ mod tests {
 
     #[test]
     fn a_stage_that_falls_is_repaired_and_the_policy_kept_before_it() {
-        let ledge = Ledge {
-            steps: Cell::new(0),
-        };
+        let ledge = Ledge::new(f64::INFINITY);
         let mut survive = Survive::new(6);
         let policy = |_: usize, _: &Section| Some(Controls::zeros());
         let track = |_: &Section| Controls::zeros();
         let mut out = [Controls::zeros(); 6];
         let survived = survive.repair(&ledge, &Section::zeros(), &mut out, &policy, &track);
-        assert_eq!(survived, 6);
+        assert_eq!(survived, Ok(6));
         assert!(out[..3].iter().all(|u| *u == Controls::zeros()));
         assert!(out[3][0] < -0.5, "{:?}", out[3]);
         assert!(ledge.steps.get() <= 6 + CANDIDATES + 2);
@@ -334,7 +369,7 @@ mod tests {
             &track,
             4,
         );
-        assert_eq!(found, 3);
+        assert_eq!(found, Err(3));
         assert!(cold.iter().all(|u| *u == Controls::zeros()));
     }
 }

@@ -311,10 +311,10 @@ impl Unified {
             let tracker = &self.tracker;
             let track = |x: &Section| tracker.track(x, tracker.passive_step());
             let lookahead = Lookahead::on(&self.dynamics, tracker);
-            let survived = self
+            let repaired = self
                 .survive
                 .repair(&lookahead, x, &mut self.scratch, &policy, &track);
-            if survived == self.scratch.len() {
+            if repaired.is_ok() {
                 return Ok(self
                     .solver
                     .solve(
@@ -375,7 +375,9 @@ impl Unified {
         let tracker = &self.tracker;
         let track = |x: &Section| tracker.track(x, tracker.passive_step());
         let lookahead = Lookahead::on(&self.dynamics, tracker);
-        self.survive
+        // An incomplete prefix is still tried: `u = 0` past it may survive.
+        let _ = self
+            .survive
             .search(&lookahead, x, &mut self.scratch, &track);
         let tracker_u = self.scratch[0];
         a.status = self
