@@ -265,7 +265,7 @@ fn replans_in_a_walk(c: &mut Criterion) {
         assert_eq!(walked.steps.len(), FROM + COUNT, "{label}: the walk fell");
         let ground = &sc.ground;
         group.bench_function(
-            &format!("{COUNT} replans of the unified controller at touchdowns {FROM}.., {label}"),
+            format!("{COUNT} replans of the unified controller at touchdowns {FROM}.., {label}"),
             |b| {
                 b.iter_batched_ref(
                     || captured.saved.clone(),

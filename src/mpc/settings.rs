@@ -179,7 +179,8 @@ pub struct ReactionSettings {
     /// guess falls at a touchdown. Default `true`.
     pub recovery_guesses: bool,
     /// When no start survives the horizon, apply a one-step plan's control
-    /// if its step survives (the unified controller's rescue, [`super::unified`]).
+    /// if its step survives (the unified controller's rescue, [`super::unified`]);
+    /// on the ramp only, not on uneven ground (measured: `scenarios/stairs_up.toml`).
     /// Default `true` (measured: `EXPERIMENTS.md`, mismatch benchmark).
     pub one_step_rescue: bool,
 }

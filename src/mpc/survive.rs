@@ -357,8 +357,9 @@ mod tests {
         assert!(ledge.steps.get() <= 6 + CANDIDATES + 2);
         // The same state gives the same controls (the candidates are drawn from a fixed seed).
         let mut again = [Controls::repeat(7.0); 6];
-        Survive::new(6).repair(&ledge, &Section::zeros(), &mut again, &policy, &track);
-        assert_eq!(out, again);
+        let repeated =
+            Survive::new(6).repair(&ledge, &Section::zeros(), &mut again, &policy, &track);
+        assert_eq!((out, survived), (again, repeated));
         // With no budget to search, the longest surviving prefix.
         let mut cold = [Controls::repeat(7.0); 6];
         let found = survive.search_within(

@@ -6,7 +6,7 @@
 //! When the warm start falls in the planner's model the replan falls back,
 //! in order, on: the previous plan's policy (after an in-step reaction),
 //! `u = 0`, the footholds-first tracker's rollout, and the recovery guesses
-//! ([`super::reaction`]). With none feasible over the horizon, a one-step
+//! ([`super::reaction`]). With none feasible over the horizon, on the ramp a one-step
 //! plan from the fallback control (the rescue: the horizon shrinks to what
 //! the model can still survive, as the one-step-horizon controller does) is
 //! applied if it survives its step, else the tracker's (or the best recovery
@@ -432,6 +432,13 @@ impl Unified {
         cost: &C,
         a: &mut Attempt,
     ) -> Result<(), Error> {
+        // Not on uneven ground, where the fallback control comes from the
+        // searched surviving start: there the one-step plan, even required
+        // to leave the tracker one more surviving step, walked
+        // `scenarios/stairs_up.toml` 12 steps against 30 without it.
+        if self.dynamics.walker().model().heights().is_some() {
+            return Ok(());
+        }
         let Some(solver) = self.rescue.as_mut() else {
             return Ok(());
         };
