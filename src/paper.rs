@@ -50,15 +50,50 @@ pub fn time_linearisers(
     u: &Controls,
     repeat: usize,
 ) -> Result<Timings, Error> {
+    time_calls(
+        repeat,
+        || walker.step(x, u).map(drop),
+        |m| walker.linearize(m, x, u).map(drop),
+    )
+}
+
+/// [`time_linearisers`] for the return map of any model (the SLIP's Table I).
+/// `ND = NX + NU`.
+pub fn time_return_map<M, const NQ: usize, const NX: usize, const NU: usize, const ND: usize>(
+    map: &crate::return_map::ReturnMap<'_, M>,
+    x: &nalgebra::SVector<f64, NX>,
+    u: &nalgebra::SVector<f64, NU>,
+    repeat: usize,
+) -> Result<Timings, Error>
+where
+    M: crate::hybrid::HybridModel<NQ, NX, NU>,
+{
+    time_calls(
+        repeat,
+        || {
+            std::hint::black_box(map.step::<NQ, NX, NU>(x, u));
+            Ok(())
+        },
+        |m| map.linearize::<NQ, NX, NU, ND>(m, x, u).map(drop),
+    )
+}
+
+/// `step` and `linearize(m)` for every lineariser, `repeat` times each,
+/// interleaved (so a change of machine load hits them alike); medians.
+fn time_calls(
+    repeat: usize,
+    mut step: impl FnMut() -> Result<(), Error>,
+    mut linearize: impl FnMut(Linearizer) -> Result<(), Error>,
+) -> Result<Timings, Error> {
     check_repeat(repeat)?;
     let mut samples: Vec<Vec<f64>> = vec![Vec::with_capacity(repeat); Linearizer::ALL.len() + 1];
     for _ in 0..repeat {
         let start = Instant::now();
-        std::hint::black_box(walker.step(x, u)?);
+        std::hint::black_box(step()?);
         samples[0].push(start.elapsed().as_secs_f64());
         for (i, &m) in Linearizer::ALL.iter().enumerate() {
             let start = Instant::now();
-            std::hint::black_box(walker.linearize(m, x, u)?);
+            std::hint::black_box(linearize(m)?);
             samples[i + 1].push(start.elapsed().as_secs_f64());
         }
     }
