@@ -6,7 +6,7 @@
 //! When the warm start falls in the planner's model the replan falls back,
 //! in order, on: the previous plan's policy (after an in-step reaction),
 //! `u = 0`, the footholds-first tracker's rollout, and the recovery guesses
-//! ([`super::reaction`]). With none feasible over the horizon, a one-step
+//! ([`super::reaction`]). With none feasible over the horizon, on the ramp a one-step
 //! plan from the fallback control (the rescue: the horizon shrinks to what
 //! the model can still survive, as the one-step-horizon controller does) is
 //! applied if it survives its step, else the tracker's (or the best recovery
@@ -20,6 +20,7 @@ use super::footholds_first::{FootholdsFirst, FootholdsFirstSettings};
 use super::reaction::{ReactionProblem, TailPolicy, fill_and_score, recovery_candidates};
 use super::robust::Robust;
 use super::settings::{MpcSettings, PlanFrom, ReactionSettings};
+use super::survive::{Lookahead, Survive};
 use crate::cost::{Cost, FootholdCost, WalkingCost, WalkingCostSettings};
 use crate::error::Error;
 use crate::estimate::Adaptation;
@@ -35,7 +36,9 @@ use std::time::Instant;
 /// A plan's `xs`, `us` and feedback gains `K`.
 type ShiftedPlan = (Vec<Section>, Vec<Controls>, Vec<SMatrix<f64, 6, 4>>);
 
-/// The unified MPC controller: one solver, set up once.
+/// The unified MPC controller: one solver, set up once. `Clone` so that a
+/// replan can be repeated from the same controller state (benchmarks).
+#[derive(Clone)]
 pub struct Unified {
     solver: Solver<4, 6>,
     /// The one-step rescue solver (`None` when the horizon is one step or
@@ -70,6 +73,8 @@ pub struct Unified {
     /// Model-error estimate: gain, the prediction of the step being taken.
     model_error_gain: f64,
     prediction: Option<Section>,
+    /// The surviving-start search's buffers (uneven ground).
+    survive: Survive,
     /// The global foothold search, when enabled.
     global: Option<Box<GlobalSearch>>,
     /// Parameter estimate and the model rebuilt from it (`None`: off).
@@ -151,6 +156,7 @@ impl Unified {
             pushed: false,
             model_error_gain: settings.model_error_gain,
             prediction: None,
+            survive: Survive::new(horizon),
             global,
             adaptation,
             robust,
@@ -253,7 +259,12 @@ impl Unified {
             a.cold_restart = true;
             a.status = self
                 .solver
-                .solve(x, &self.guess, &self.dynamics, cost)?
+                .solve(
+                    x,
+                    &self.guess,
+                    &Lookahead::on(&self.dynamics, &self.tracker),
+                    cost,
+                )?
                 .status;
         }
         if a.failed() {
@@ -284,7 +295,12 @@ impl Unified {
         if self.cold {
             return Ok(self
                 .solver
-                .solve(x, &self.guess, &self.dynamics, cost)?
+                .solve(
+                    x,
+                    &self.guess,
+                    &Lookahead::on(&self.dynamics, &self.tracker),
+                    cost,
+                )?
                 .status);
         }
         self.solver.shift(self.tail);
@@ -294,7 +310,38 @@ impl Unified {
             us.copy_from_slice(&sol.us);
             ks.copy_from_slice(&sol.k_fb);
         }
-        Ok(self.solver.solve_warm(x, &self.dynamics, cost)?.status)
+        if self.dynamics.walker().model().heights().is_some()
+            && let Some((xs, us, ks)) = self.shifted.as_ref()
+        {
+            // On uneven ground (only there): the shifted plan's policy, its
+            // last stage and any stage that falls repaired (`mpc::survive`).
+            let (lower, upper) = self.dynamics.walker().model().bounds().vectors();
+            let last = us.len() - 1;
+            let policy = |n: usize, x: &Section| {
+                (n < last).then(|| clamp(&(us[n] + ks[n] * (x - xs[n])), &lower, &upper))
+            };
+            let tracker = &self.tracker;
+            let track = |x: &Section| tracker.track(x, tracker.passive_step());
+            let lookahead = Lookahead::on(&self.dynamics, tracker);
+            let repaired = self
+                .survive
+                .repair(&lookahead, x, &mut self.scratch, &policy, &track);
+            if repaired.is_ok() {
+                return Ok(self
+                    .solver
+                    .solve(
+                        x,
+                        &self.scratch,
+                        &Lookahead::on(&self.dynamics, &self.tracker),
+                        cost,
+                    )?
+                    .status);
+            }
+        }
+        Ok(self
+            .solver
+            .solve_warm(x, &Lookahead::on(&self.dynamics, &self.tracker), cost)?
+            .status)
     }
 
     /// After an in-step reaction: start from the policy its candidates were
@@ -309,7 +356,12 @@ impl Unified {
         if self.plan_policy(x, cost).map(|s| s.stages) == Some(self.guess.len()) {
             a.status = self
                 .solver
-                .solve(x, &self.scratch, &self.dynamics, cost)?
+                .solve(
+                    x,
+                    &self.scratch,
+                    &Lookahead::on(&self.dynamics, &self.tracker),
+                    cost,
+                )?
                 .status;
             a.recovery = Some(RecoveryGuess::PlanPolicy);
         }
@@ -327,7 +379,6 @@ impl Unified {
         a: &mut Attempt,
     ) -> Result<(), Error> {
         a.cold_restart = true;
-        self.scratch.fill(Controls::zeros());
         // A start whose every step survives, searched depth first
         // (`mpc::survive`): the tracker's rollout when it survives. On the
         // ramp too: under model error the tracker's rollout from a state
@@ -335,13 +386,20 @@ impl Unified {
         // held-out mismatch sweep's first-step falls, `EXPERIMENTS.md`).
         let tracker = &self.tracker;
         let track = |x: &Section| tracker.track(x, tracker.passive_step());
-        let found =
-            super::survive::surviving_rollout(&self.dynamics, x, self.scratch.len(), &track);
-        self.scratch[..found.len()].copy_from_slice(&found);
+        let lookahead = Lookahead::on(&self.dynamics, tracker);
+        // An incomplete prefix is still tried: `u = 0` past it may survive.
+        let _ = self
+            .survive
+            .search(&lookahead, x, &mut self.scratch, &track);
         let tracker_u = self.scratch[0];
         a.status = self
             .solver
-            .solve(x, &self.scratch, &self.dynamics, cost)?
+            .solve(
+                x,
+                &self.scratch,
+                &Lookahead::on(&self.dynamics, &self.tracker),
+                cost,
+            )?
             .status;
         a.fallback_u = Some(tracker_u);
         if a.failed() && self.reaction.recovery_guesses {
@@ -350,7 +408,12 @@ impl Unified {
                 a.fallback_u = Some(self.best_guess[0]);
                 a.status = self
                     .solver
-                    .solve(x, &self.best_guess, &self.dynamics, cost)?
+                    .solve(
+                        x,
+                        &self.best_guess,
+                        &Lookahead::on(&self.dynamics, &self.tracker),
+                        cost,
+                    )?
                     .status;
             }
         }
@@ -369,6 +432,13 @@ impl Unified {
         cost: &C,
         a: &mut Attempt,
     ) -> Result<(), Error> {
+        // Not on uneven ground, where the fallback control comes from the
+        // searched surviving start: there the one-step plan, even required
+        // to leave the tracker one more surviving step, walked
+        // `scenarios/stairs_up.toml` 12 steps against 30 without it.
+        if self.dynamics.walker().model().heights().is_some() {
+            return Ok(());
+        }
         let Some(solver) = self.rescue.as_mut() else {
             return Ok(());
         };
