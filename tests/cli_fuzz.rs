@@ -5,6 +5,7 @@
 //! or a hang.
 
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -129,7 +130,7 @@ fn scenario() -> impl Strategy<Value = String> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 24, failure_persistence: None, rng_seed: RngSeed::Fixed(2026), ..ProptestConfig::default() })]
 
     #[test]
     fn every_command_ends_in_time_with_exit_0_or_1(args in command()) {

@@ -8,6 +8,7 @@ mod common;
 use common::walker;
 use nalgebra::{SMatrix, SVector};
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 use std::path::Path;
 use stepwise::gait::Walker;
 use stepwise::hybrid::{FallReason, HybridModel};
@@ -199,7 +200,7 @@ fn the_four_linearisers_agree_on_stairs_and_on_a_slope_change() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, .. ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 24, rng_seed: RngSeed::Fixed(2026), ..ProptestConfig::default() })]
 
     /// Random rough profiles (1–2 cm, 0.3 m): the analytic Jacobian with h
     /// and h′ at the touchdown matches the dual and the central ones, away

@@ -5,6 +5,7 @@ mod ilqr_toys;
 use ilqr_toys::{Cliff, Linear, ToyWalker};
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 use stepwise::cost::{
     Cost, Flat, FootholdCost, GaussianBump, LocalQuadratic, QuadraticCost, WalkingCost,
     WalkingCostSettings,
@@ -489,7 +490,7 @@ fn a_linearisation_that_fails_or_a_hopeless_hessian_is_a_status() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(24))]
+    #![proptest_config(ProptestConfig { cases: 24, rng_seed: RngSeed::Fixed(2026), ..ProptestConfig::default() })]
     #[test]
     fn from_any_start_bounds_hold_and_the_cost_only_goes_down(
         e in proptest::collection::vec(-0.2..0.2f64, 3),
@@ -639,6 +640,7 @@ fn bound() -> impl Strategy<Value = f64> {
 }
 
 proptest! {
+    #![proptest_config(ProptestConfig { rng_seed: RngSeed::Fixed(2026), ..ProptestConfig::default() })]
     #[test]
     fn box_qp_agrees_with_brute_force(
         m in proptest::collection::vec(-1.0..1.0f64, 16),

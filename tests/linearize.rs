@@ -6,6 +6,7 @@ mod common;
 use common::walker;
 use nalgebra::{SMatrix, SVector};
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 use stepwise::gait::Walker;
 use stepwise::hybrid::HybridModel;
 use stepwise::integrate::Settings;
@@ -144,7 +145,7 @@ fn the_return_map_jacobian_is_not_the_monodromy_matrix() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 64, .. ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 64, rng_seed: RngSeed::Fixed(2026), ..ProptestConfig::default() })]
 
     #[test]
     fn linearisers_agree_at_random_states_and_controls_in_the_basin(

@@ -3,6 +3,7 @@
 //! reproduces the data; its c′ and c″ are the derivatives of its c.
 
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 use stepwise::terrain::TerrainMap;
 
 /// Strictly increasing knots with gaps spread over six decades, and costs.
@@ -22,7 +23,7 @@ fn cloud() -> impl Strategy<Value = (Vec<f64>, Vec<f64>)> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 200, rng_seed: RngSeed::Fixed(2026), ..ProptestConfig::default() })]
 
     #[test]
     fn the_cost_stays_within_the_neighbouring_data(
