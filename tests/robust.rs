@@ -6,7 +6,7 @@ use std::path::Path;
 use stepwise::estimate::{Estimator, EstimatorSettings};
 use stepwise::gait::Walker;
 use stepwise::models::compass_gait::{Controls, Params};
-use stepwise::mpc::{ControllerKind, RecoveryGuess, WalkOutcome, walk};
+use stepwise::mpc::{ControllerKind, RecoveryGuess, Walk, WalkOutcome, walk};
 use stepwise::scenario::{DEFAULT, Scenario};
 
 /// The default walk's aggressive first control (the unified plan's step 0).
@@ -93,6 +93,22 @@ fn default_with(keys: &str) -> Scenario {
     Scenario::from_str(&text, "default", Path::new(".")).unwrap()
 }
 
+/// The unified controller on the default scenario with `keys`, and with
+/// `keys` plus `off` (the feature under test switched off): the first walks
+/// all 30 steps, the second falls. Returns the first walk.
+fn walks_only_with(keys: &str, off: &str) -> Walk {
+    let run = |sc: Scenario| walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {});
+    let with = run(default_with(keys)).unwrap();
+    let without = run(default_with(&format!("{keys}{off}"))).unwrap();
+    assert_eq!(with.outcome, WalkOutcome::Completed { steps: 30 });
+    assert!(
+        matches!(without.outcome, WalkOutcome::Fell { .. }),
+        "{}",
+        without.outcome.describe()
+    );
+    with
+}
+
 #[test]
 fn the_safety_filter_keeps_the_walker_up_where_the_plan_of_the_nominal_model_falls() {
     // Every parameter a little off (legs 8 % heavier with their mass 2.5 cm
@@ -101,17 +117,7 @@ fn the_safety_filter_keeps_the_walker_up_where_the_plan_of_the_nominal_model_fal
     // viable second step (plant 2 of `sweeps/mismatch_random.toml`).
     let keys = "seed = 102\n[plant]\nl = 1.0\nb = 0.525\nm = 5.42\nmh = 9.91\nslope = 0.0457\n\
                 [noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n";
-    let on = default_with(keys);
-    let off = default_with(&format!("{keys}[robust]\nenabled = false\n"));
-    let run =
-        |sc: &Scenario| walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap();
-    let (with, without) = (run(&on), run(&off));
-    assert_eq!(with.outcome, WalkOutcome::Completed { steps: 30 });
-    assert!(
-        matches!(without.outcome, WalkOutcome::Fell { .. }),
-        "{}",
-        without.outcome.describe()
-    );
+    let with = walks_only_with(keys, "[robust]\nenabled = false\n");
     let checks: Vec<_> = with
         .steps
         .iter()
@@ -133,17 +139,7 @@ fn where_no_ten_steps_survive_in_the_model_a_one_step_plan_keeps_the_walker_up()
     // chosen for a horizon that fell trips the plant.
     let keys = "seed = 105\n[plant]\nl = 0.936\nb = 0.515\nm = 5.43\nmh = 10.15\nslope = 0.0513\n\
                 [noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n";
-    let on = default_with(keys);
-    let off = default_with(&format!("{keys}[reaction]\none_step_rescue = false\n"));
-    let run =
-        |sc: &Scenario| walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap();
-    let (with, without) = (run(&on), run(&off));
-    assert_eq!(with.outcome, WalkOutcome::Completed { steps: 30 });
-    assert!(
-        matches!(without.outcome, WalkOutcome::Fell { .. }),
-        "{}",
-        without.outcome.describe()
-    );
+    let with = walks_only_with(keys, "[reaction]\none_step_rescue = false\n");
     let rescued = with
         .steps
         .iter()
