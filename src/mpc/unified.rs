@@ -329,12 +329,7 @@ impl Unified {
             if repaired.is_ok() {
                 return Ok(self
                     .solver
-                    .solve(
-                        x,
-                        &self.scratch,
-                        &Lookahead::on(&self.dynamics, &self.tracker),
-                        cost,
-                    )?
+                    .solve(x, &self.scratch, &lookahead, cost)?
                     .status);
             }
         }
