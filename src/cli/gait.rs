@@ -381,25 +381,38 @@ pub fn linearize(args: LinearizeArgs) -> Result<(), String> {
         );
         return print_json(&Value::Object(obj));
     }
-    for (m, j) in &results {
-        println!("{} — A = ∂P/∂x (rows/cols θst, θ̇st, θ̇sw, p):", m.name());
+    print_linearize(
+        &results,
+        "θst, θ̇st, θ̇sw, p",
+        &CONTROL_NAMES,
+        disagreement.as_deref().unwrap_or(&[]),
+        timings.as_ref(),
+    );
+    Ok(())
+}
+
+/// `linearize`'s text output, for any model: each method's `A` and `B`
+/// (`states`: the row/column names; `controls`: `B`'s columns), the
+/// disagreements and the timings.
+pub(super) fn print_linearize<const NX: usize, const NU: usize>(
+    results: &[(Linearizer, Jacobians<NX, NU>)],
+    states: &str,
+    controls: &[&str],
+    disagreement: &[(&str, f64)],
+    timings: Option<&Timings>,
+) {
+    for (m, j) in results {
+        println!("{} — A = ∂P/∂x (rows/cols {states}):", m.name());
         print_matrix(&rows(&j.a));
-        println!(
-            "{} — B = ∂P/∂u (cols {}):",
-            m.name(),
-            CONTROL_NAMES.join(", ")
-        );
+        println!("{} — B = ∂P/∂u (cols {}):", m.name(), controls.join(", "));
         print_matrix(&rows(&j.b));
     }
-    if let Some(d) = &disagreement {
-        for (name, v) in d {
-            println!("relative disagreement analytic vs {name}: {v:.2e}");
-        }
+    for (name, v) in disagreement {
+        println!("relative disagreement analytic vs {name}: {v:.2e}");
     }
-    if let Some(t) = &timings {
+    if let Some(t) = timings {
         print_timings(t);
     }
-    Ok(())
 }
 
 /// `linearize --json`'s keys beside the matrices: `max_disagreement` and

@@ -5,8 +5,7 @@
 //! controls `[θ, e]`, an omitted `e` is 0 (energy conserved).
 
 use super::gait::{
-    ModelArgs, PointArgs, linearize_extras, parse_list, print_json, print_matrix, print_timings,
-    rows,
+    ModelArgs, PointArgs, linearize_extras, parse_list, print_json, print_linearize, rows,
 };
 use serde_json::{Value, json};
 use std::path::Path;
@@ -266,22 +265,13 @@ pub fn linearize(
         linearize_extras(&mut obj, &disagreement, timings.as_ref());
         return print_json(&Value::Object(obj));
     }
-    for (m, j) in &results {
-        println!("{} — A = ∂P/∂x (rows/cols z, ẋ, s, p):", m.name());
-        print_matrix(&rows(&j.a));
-        println!(
-            "{} — B = ∂P/∂u (cols {}):",
-            m.name(),
-            CONTROL_NAMES.join(", ")
-        );
-        print_matrix(&rows(&j.b));
-    }
-    for (name, v) in &disagreement {
-        println!("relative disagreement analytic vs {name}: {v:.2e}");
-    }
-    if let Some(t) = &timings {
-        print_timings(t);
-    }
+    print_linearize(
+        &results,
+        "z, ẋ, s, p",
+        &CONTROL_NAMES,
+        &disagreement,
+        timings.as_ref(),
+    );
     Ok(())
 }
 
