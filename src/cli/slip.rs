@@ -306,8 +306,8 @@ pub fn walk(path: Option<&Path>, out: &Path, quiet: bool) -> Result<(), String> 
     }
     for (n, s) in episode.steps.iter().enumerate() {
         let foothold = s.x_next.map_or(f64::NAN, |x| x[3]);
-        csv.push_str(&format!(
-            "{n},{},{},{},{},{},{},{},{},{:?},{}\n",
+        // z, ẋ, s, θ, e, foothold, its cost: the CSV's and the table's columns.
+        let v = [
             s.x[0],
             s.x[1],
             s.x[2],
@@ -315,6 +315,11 @@ pub fn walk(path: Option<&Path>, out: &Path, quiet: bool) -> Result<(), String> 
             s.u[1],
             foothold,
             s.foothold_cost,
+        ];
+        let fields: Vec<String> = v.iter().map(f64::to_string).collect();
+        csv.push_str(&format!(
+            "{n},{},{},{:?},{}\n",
+            fields.join(","),
             s.outcome,
             s.status,
             s.iterations
@@ -327,13 +332,13 @@ pub fn walk(path: Option<&Path>, out: &Path, quiet: bool) -> Result<(), String> 
             };
             println!(
                 "{n:>4} {:>8.4} {:>8.4} {:>9.4} {:>7.4} {:>7.4} {:>9.4} {:>8.4} {:>5} {:>8.3}  {}{push}",
-                s.x[0],
-                s.x[1],
-                s.x[2],
-                s.u[0],
-                s.u[1],
-                foothold,
-                s.foothold_cost,
+                v[0],
+                v[1],
+                v[2],
+                v[3],
+                v[4],
+                v[5],
+                v[6],
                 s.iterations,
                 s.replan_s * 1e3,
                 s.outcome
