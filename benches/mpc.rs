@@ -246,8 +246,18 @@ fn replans_in_a_walk(c: &mut Criterion) {
     let mut flat = Scenario::default_scenario().unwrap();
     flat.setup.disturbances = Default::default();
     let load = |name: &str| Scenario::load(&dir.join(name)).unwrap();
+    // The same walk planned on the expected cost under a foothold spread (`[cost]
+    // foothold_spread*`, 1 cm growing by 0.5 cm a step to 5 cm).
+    let mut spread = flat.clone();
+    let cost = &mut spread.setup.settings.cost;
+    (
+        cost.foothold_spread,
+        cost.foothold_spread_growth,
+        cost.foothold_spread_max,
+    ) = (0.01, 0.005, 0.05);
     let cases = [
         ("default scenario, no push", flat),
+        ("default scenario, no push, foothold spread", spread),
         ("rough_ground.toml", load("rough_ground.toml")),
         ("stairs_down.toml", load("stairs_down.toml")),
         ("stairs_up.toml", load("stairs_up.toml")),

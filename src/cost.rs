@@ -265,6 +265,11 @@ pub trait FootholdCost {
     fn cost(&self, p: f64) -> f64;
     /// A local quadratic model of `c` around `p0`.
     fn local(&self, p0: f64) -> LocalQuadratic;
+    /// The exact second-order expansion at `p0` of the expected cost
+    /// `c_σ(p) = E[c(p + σZ)]`, `Z` standard normal, `sigma` ≥ 0 [m]: the
+    /// cost of a foothold planned at `p` that lands with a spread `sigma`
+    /// (`sigma = 0`: the true cost's own expansion).
+    fn smoothed(&self, p0: f64, sigma: f64) -> LocalQuadratic;
 }
 
 impl<F: FootholdCost + ?Sized> FootholdCost for &F {
@@ -273,6 +278,9 @@ impl<F: FootholdCost + ?Sized> FootholdCost for &F {
     }
     fn local(&self, p0: f64) -> LocalQuadratic {
         (**self).local(p0)
+    }
+    fn smoothed(&self, p0: f64, sigma: f64) -> LocalQuadratic {
+        (**self).smoothed(p0, sigma)
     }
 }
 
@@ -291,6 +299,9 @@ impl FootholdCost for Flat {
             slope: 0.0,
             curvature: 0.0,
         }
+    }
+    fn smoothed(&self, p0: f64, _sigma: f64) -> LocalQuadratic {
+        self.local(p0)
     }
 }
 
@@ -321,6 +332,17 @@ impl FootholdCost for GaussianBump {
             curvature: value * (d * d / s2 - 1.0) / s2,
         }
     }
+    /// A Gaussian smoothed by a Gaussian: the same mass on the width
+    /// `√(width² + σ²)`.
+    fn smoothed(&self, p0: f64, sigma: f64) -> LocalQuadratic {
+        let width = self.width.hypot(sigma);
+        GaussianBump {
+            height: self.height * self.width / width,
+            center: self.center,
+            width,
+        }
+        .local(p0)
+    }
 }
 
 /// `w_terrain · c(x[index])` on the footholds `x_1 … x_N` (the foothold of `x_0` is already placed,
@@ -338,10 +360,52 @@ pub struct FootholdTerm<F> {
     pub weight: f64,
     /// Lower bound on the modelled curvature [1/m²]; see [`WalkingCostSettings::terrain_curvature_floor`].
     pub curvature_floor: f64,
+    /// The spread each planned foothold is expected to land with; the term is then the expected
+    /// cost under it ([`FootholdCost::smoothed`]).
+    pub spread: FootholdSpread,
+}
+
+/// The spread `σ_n` [m] with which planned foothold `x_n[index]` is expected to land:
+/// `σ_n = min(max, first + growth · (n − 1))` for `n ≥ 1`, the final foothold at the limit
+/// `n → ∞` (`max` when `growth > 0`, else `min(max, first)`). All zero: the true cost, bit for bit.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FootholdSpread {
+    /// `σ_1` [m].
+    pub first: f64,
+    /// Added per step further into the horizon [m].
+    pub growth: f64,
+    /// Largest spread [m].
+    pub max: f64,
+}
+
+impl FootholdSpread {
+    /// `σ_n` of stage `n`; `None` is the final foothold.
+    pub fn at(&self, n: Option<usize>) -> f64 {
+        match n {
+            Some(n) => self
+                .max
+                .min(self.first + self.growth * n.saturating_sub(1) as f64),
+            None if self.growth > 0.0 => self.max,
+            None => self.max.min(self.first),
+        }
+    }
 }
 
 impl<F: FootholdCost> FootholdTerm<F> {
-    fn value<const NX: usize>(&self, x: &SVector<f64, NX>) -> f64 {
+    /// The cost the solver accepts on: the expectation under the stage's spread (`n = None`:
+    /// the final foothold).
+    fn value<const NX: usize>(&self, n: Option<usize>, x: &SVector<f64, NX>) -> f64 {
+        let Some(&p) = x.get(self.index) else {
+            return f64::NAN;
+        };
+        match self.spread.at(n) {
+            0.0 => self.weight * self.foothold.cost(p),
+            sigma => self.weight * self.foothold.smoothed(p, sigma).value,
+        }
+    }
+
+    /// The true cost, whatever the spread (what a plan reports).
+    fn true_value<const NX: usize>(&self, x: &SVector<f64, NX>) -> f64 {
         match x.get(self.index) {
             Some(&p) => self.weight * self.foothold.cost(p),
             None => f64::NAN,
@@ -350,6 +414,7 @@ impl<F: FootholdCost> FootholdTerm<F> {
 
     fn expansion<const NX: usize>(
         &self,
+        n: Option<usize>,
         x: &SVector<f64, NX>,
     ) -> (f64, SVector<f64, NX>, SMatrix<f64, NX, NX>) {
         let mut g = SVector::zeros();
@@ -357,7 +422,10 @@ impl<F: FootholdCost> FootholdTerm<F> {
         let Some(&p) = x.get(self.index) else {
             return (f64::NAN, g, h);
         };
-        let local = self.foothold.local(p);
+        let local = match self.spread.at(n) {
+            0.0 => self.foothold.local(p),
+            sigma => self.foothold.smoothed(p, sigma),
+        };
         g[self.index] = self.weight * local.slope;
         h[(self.index, self.index)] = self.weight * local.curvature.max(self.curvature_floor);
         (self.weight * local.value, g, h)
@@ -365,8 +433,8 @@ impl<F: FootholdCost> FootholdTerm<F> {
 }
 
 impl<const NX: usize, const NU: usize, F: FootholdCost> Cost<NX, NU> for FootholdTerm<F> {
-    fn stage_cost(&self, n: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64 {
-        self.stage_terrain_cost(n, x, u)
+    fn stage_cost(&self, n: usize, x: &SVector<f64, NX>, _u: &SVector<f64, NU>) -> f64 {
+        if n == 0 { 0.0 } else { self.value(Some(n), x) }
     }
     fn stage_expansion(
         &self,
@@ -376,22 +444,22 @@ impl<const NX: usize, const NU: usize, F: FootholdCost> Cost<NX, NU> for Foothol
     ) -> StageExpansion<NX, NU> {
         let mut e = StageExpansion::zero();
         if n > 0 {
-            (e.l, e.l_x, e.l_xx) = self.expansion(x);
+            (e.l, e.l_x, e.l_xx) = self.expansion(Some(n), x);
         }
         e
     }
     fn final_cost(&self, x: &SVector<f64, NX>) -> f64 {
-        self.value(x)
+        self.value(None, x)
     }
     fn final_expansion(&self, x: &SVector<f64, NX>) -> FinalExpansion<NX> {
-        let (phi, phi_x, phi_xx) = self.expansion(x);
+        let (phi, phi_x, phi_xx) = self.expansion(None, x);
         FinalExpansion { phi, phi_x, phi_xx }
     }
     fn stage_terrain_cost(&self, n: usize, x: &SVector<f64, NX>, _u: &SVector<f64, NU>) -> f64 {
-        if n == 0 { 0.0 } else { self.value(x) }
+        if n == 0 { 0.0 } else { self.true_value(x) }
     }
     fn final_terrain_cost(&self, x: &SVector<f64, NX>) -> f64 {
-        self.value(x)
+        self.true_value(x)
     }
 }
 
@@ -433,6 +501,18 @@ pub struct WalkingCostSettings {
     /// the regularisation is not spent on the terrain; the slope still pushes the foot away.
     /// The paper's eq. 14 fit always has curvature 2 > 0 and is unaffected. `-inf` = no floor.
     pub terrain_curvature_floor: f64,
+    /// `σ_1`: the spread [m] with which the next planned foothold is expected to land; the
+    /// terrain term of foothold `n` is then the expected cost `E[c(p + σ_n Z)]`
+    /// ([`FootholdSpread`]), which keeps footholds off sharp edges by about `2σ` and gives flat
+    /// bands and plateaus a slope toward their nearer edge. Default 0.0 (the true cost).
+    pub foothold_spread: f64,
+    /// Added to the spread per step further into the horizon [m/step]: far footholds are planned
+    /// on a blurred map and sharpened as they come closer (continuation over the receding
+    /// horizon). Default 0.0.
+    pub foothold_spread_growth: f64,
+    /// Largest spread [m], in `[foothold_spread, 0.5]` (the work of one evaluation grows with
+    /// the spread over the map's spacing). Default 0.0.
+    pub foothold_spread_max: f64,
 }
 
 impl Default for WalkingCostSettings {
@@ -447,6 +527,9 @@ impl Default for WalkingCostSettings {
             w_terrain: 1.0,
             final_weight: 100.0,
             terrain_curvature_floor: 0.0,
+            foothold_spread: 0.0,
+            foothold_spread_growth: 0.0,
+            foothold_spread_max: 0.0,
         }
     }
 }
@@ -463,6 +546,9 @@ impl WalkingCostSettings {
             ("r_kd", self.r_kd),
             ("w_terrain", self.w_terrain),
             ("final_weight", self.final_weight),
+            ("foothold_spread", self.foothold_spread),
+            ("foothold_spread_growth", self.foothold_spread_growth),
+            ("foothold_spread_max", self.foothold_spread_max),
         ];
         for (field, value) in fields {
             if !value.is_finite() || value < 0.0 {
@@ -481,9 +567,32 @@ impl WalkingCostSettings {
                 reason: "must be < +inf (-inf = no floor)",
             });
         }
+        let spread_set = self.foothold_spread > 0.0 || self.foothold_spread_growth > 0.0;
+        let max = self.foothold_spread_max;
+        if max > MAX_FOOTHOLD_SPREAD
+            || (spread_set && max < self.foothold_spread.max(f64::MIN_POSITIVE))
+        {
+            return Err(Error::InvalidParameter {
+                field: "foothold_spread_max",
+                value: max,
+                reason: "must be in [foothold_spread, 0.5] m and > 0 when a spread is set",
+            });
+        }
         Ok(())
     }
+
+    /// The spreads of the footholds, from the three `foothold_spread*` fields.
+    pub fn spread(&self) -> FootholdSpread {
+        FootholdSpread {
+            first: self.foothold_spread,
+            growth: self.foothold_spread_growth,
+            max: self.foothold_spread_max,
+        }
+    }
 }
+
+/// Largest `foothold_spread_max` [m].
+pub const MAX_FOOTHOLD_SPREAD: f64 = 0.5;
 
 /// The walker's cost: quadratic on the deviation from the passive gait's section state
 /// `x_ref` (components 0..3; the foothold is left to the terrain) and on effort, plus
@@ -542,6 +651,7 @@ impl<F: FootholdCost> WalkingCost<F> {
                 index: FOOTHOLD_INDEX,
                 weight: s.w_terrain,
                 curvature_floor: s.terrain_curvature_floor,
+                spread: s.spread(),
             },
         })
     }

@@ -72,6 +72,7 @@ impl<const NX: usize, const NU: usize> Problem<NX, NU> {
             index: self.foothold_index,
             weight: self.terrain_weight,
             curvature_floor: self.curvature_floor,
+            spread: crate::cost::FootholdSpread::default(),
         };
         (tracking, (control, terrain))
     }

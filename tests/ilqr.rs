@@ -182,6 +182,9 @@ fn reported_cost_is_the_true_cost_of_the_accepted_rollout() {
                 ..l
             }
         }
+        fn smoothed(&self, p0: f64, sigma: f64) -> LocalQuadratic {
+            self.0.smoothed(p0, sigma)
+        }
     }
     let walker = ToyWalker::default();
     let cost = walking_cost(Exaggerated(bump()));

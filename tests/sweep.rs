@@ -262,3 +262,53 @@ fn the_csv_holds_each_episodes_numbers_to_the_last_bit() {
         String::from_utf8(csv(&out)).unwrap()
     );
 }
+
+/// `--set` and `--controllers` act like the spec's own `[set]` and `controllers`: on every
+/// episode, checked up front (an error names the flag, not a line), and part of the hash.
+#[test]
+fn an_override_sets_a_key_on_every_episode_and_is_checked_like_the_spec() {
+    use stepwise::sweep::Overrides;
+    let spec = "[[cases]]\nname = \"c\"\n[[cases.vary]]\n\"plant.l\" = [0.98, 1.02]\n";
+    let dir = Path::new(".");
+    let plain = SweepPlan::from_str(spec, "s.toml", dir).unwrap();
+    let ov = Overrides {
+        set: vec![Overrides::parse_set("cost.foothold_spread=0.01").unwrap()],
+        controllers: Some(vec!["unified".into()]),
+    };
+    let over = SweepPlan::from_str_with(spec, "s.toml", dir, &ov).unwrap();
+    assert_eq!(over.episodes.len(), 2, "one controller × two points");
+    assert_ne!(plain.hash, over.hash);
+    for e in &over.episodes {
+        let t = over.table_of(e).unwrap();
+        assert_eq!(t["cost"]["foothold_spread"].as_float(), Some(0.01));
+        assert!(t["plant"]["l"].as_float().is_some(), "the variation stays");
+    }
+    // A key the scenario does not accept, and an unknown controller.
+    let bad = Overrides {
+        set: vec![Overrides::parse_set("cost.spread=0.01").unwrap()],
+        ..Default::default()
+    };
+    let err = SweepPlan::from_str_with(spec, "s.toml", dir, &bad).unwrap_err();
+    assert!(
+        err.to_string().starts_with("s.toml: --set cost.spread: "),
+        "{err}"
+    );
+    let bad = Overrides {
+        controllers: Some(vec!["mpc".into()]),
+        ..Default::default()
+    };
+    let err = SweepPlan::from_str_with(spec, "s.toml", dir, &bad).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("--controllers: unknown controller `mpc`"),
+        "{err}"
+    );
+    // A value is TOML when it parses as TOML, else a string.
+    assert_eq!(
+        Overrides::parse_set("local_model.model.kind=paper_eq14")
+            .unwrap()
+            .1,
+        toml::Value::String("paper_eq14".into())
+    );
+    assert!(Overrides::parse_set("cost.w_terrain").is_err());
+}

@@ -1,4 +1,5 @@
-//! `stepwise sweep SPEC.toml [--out DIR] [--jobs N] [--shard I/N] [--resume]`
+//! `stepwise sweep SPEC.toml [--out DIR] [--jobs N] [--shard I/N] [--resume]
+//! [--set KEY=VALUE]... [--controllers A,B]`
 //! and `stepwise sweep merge DIR... --out DIR`.
 //!
 //! Every finished episode is written at once, atomically, to
@@ -14,7 +15,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use stepwise::output::write_atomic;
-use stepwise::sweep::{EpisodeResult, Manifest, SweepPlan, outputs, run_episode};
+use stepwise::sweep::{EpisodeResult, Manifest, Overrides, SweepPlan, outputs, run_episode};
 
 #[derive(Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -38,6 +39,13 @@ pub struct SweepArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Set a scenario key on every episode, after the spec's `[set]` (repeatable):
+    /// `--set cost.foothold_spread=0.01`. The value is read as TOML, else as a string.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Run these controllers instead of the spec's (comma-separated).
+    #[arg(long, value_delimiter = ',')]
+    controllers: Option<Vec<String>>,
 }
 
 #[derive(Subcommand)]
@@ -125,7 +133,15 @@ pub fn run(args: SweepArgs) -> Result<(), String> {
     let spec = args
         .spec
         .ok_or("sweep needs a SPEC.toml (or `sweep merge DIR... --out DIR`)")?;
-    let plan = SweepPlan::load(&spec).map_err(|e| e.to_string())?;
+    let overrides = Overrides {
+        set: args
+            .set
+            .iter()
+            .map(|s| Overrides::parse_set(s))
+            .collect::<Result<_, _>>()?,
+        controllers: args.controllers,
+    };
+    let plan = SweepPlan::load_with(&spec, &overrides).map_err(|e| e.to_string())?;
     let (shard, shards) = args
         .shard
         .as_deref()

@@ -206,6 +206,10 @@ mod tests {
                 curvature: 0.0,
             }
         }
+        // Searched without a spread.
+        fn smoothed(&self, p0: f64, _sigma: f64) -> LocalQuadratic {
+            self.local(p0)
+        }
     }
 
     /// The DP's optimum scores the same under [`objective`], and no

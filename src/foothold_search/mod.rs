@@ -439,6 +439,10 @@ mod tests {
                     curvature: 0.0,
                 }
             }
+            // Searched without a spread.
+            fn smoothed(&self, p0: f64, _sigma: f64) -> crate::cost::LocalQuadratic {
+                self.local(p0)
+            }
         }
         let walker = crate::gait::Walker::default_walker().unwrap();
         let dynamics =

@@ -98,6 +98,15 @@ impl FootholdCost for FootholdTargets {
             curvature: 2.0 * self.q,
         }
     }
+    /// A quadratic's expectation: `+ q σ²`, same slope and curvature (exact while the next
+    /// target is many `σ` away).
+    fn smoothed(&self, p0: f64, sigma: f64) -> LocalQuadratic {
+        let l = self.local(p0);
+        LocalQuadratic {
+            value: l.value + self.q * sigma * sigma,
+            ..l
+        }
+    }
 }
 
 /// Footholds by search, tracked by the unified controller's iLQR.

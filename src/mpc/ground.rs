@@ -171,6 +171,21 @@ impl FootholdCost for TerrainView<'_> {
             }
         }
     }
+    /// The map's expectation under the spread, over the view's points, its curvature floored at
+    /// `min_curvature` as the default local model's is (so a spread changes the slope the
+    /// planner sees, not how far it lets a foothold move in one iteration).
+    fn smoothed(&self, p0: f64, sigma: f64) -> LocalQuadratic {
+        let Some((m, s)) = self.parts() else {
+            return self.local(p0);
+        };
+        let (value, slope, curvature) = m.smoothed(p0, sigma);
+        LocalQuadratic {
+            p0,
+            value,
+            slope,
+            curvature: curvature.max(s.min_curvature),
+        }
+    }
 }
 
 impl Ground for TerrainGround {

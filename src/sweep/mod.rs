@@ -19,7 +19,9 @@ pub mod spec;
 pub mod table;
 
 pub use run::{EpisodeResult, Status, Timing, run_episode};
-pub use spec::{Direction, Episode, MAX_EPISODES, MAX_TOTAL_STEPS, PushLimitSpec, SweepPlan};
+pub use spec::{
+    Direction, Episode, MAX_EPISODES, MAX_TOTAL_STEPS, Overrides, PushLimitSpec, SweepPlan,
+};
 pub use table::{Manifest, Outputs, outputs};
 
 use thiserror::Error as ThisError;

@@ -277,9 +277,56 @@ pub fn cell(v: &Value) -> String {
     }
 }
 
+/// Changes to a spec from outside its file (the CLI's `--set` and
+/// `--controllers`): applied after parsing, checked like the file's own keys,
+/// and part of the spec hash.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Overrides {
+    /// Dotted scenario keys set on every episode after the spec's `[set]`.
+    pub set: Vec<(String, Value)>,
+    /// Replaces the spec's `controllers`.
+    pub controllers: Option<Vec<String>>,
+}
+
+impl Overrides {
+    /// `KEY=VALUE`, the value read as TOML (`0.01`, `true`, `"paper_eq14"`, `[1, 2]`), else
+    /// as a string.
+    pub fn parse_set(arg: &str) -> Result<(String, Value), String> {
+        let (k, v) = arg
+            .split_once('=')
+            .ok_or_else(|| format!("--set {arg}: expected KEY=VALUE"))?;
+        let k = k.trim();
+        if k.is_empty() {
+            return Err(format!("--set {arg}: empty KEY"));
+        }
+        let value = toml::from_str::<Table>(&format!("v = {v}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| Value::String(v.trim().to_string()));
+        Ok((k.to_string(), value))
+    }
+
+    /// The overrides as text, for the spec hash.
+    fn text(&self) -> String {
+        let mut s = String::new();
+        for (k, v) in &self.set {
+            s += &format!("--set {k}={v}\n");
+        }
+        if let Some(c) = &self.controllers {
+            s += &format!("--controllers {}\n", c.join(","));
+        }
+        s
+    }
+}
+
 impl SweepPlan {
     /// Read and expand a spec file.
     pub fn load(path: &Path) -> Result<SweepPlan, SweepError> {
+        SweepPlan::load_with(path, &Overrides::default())
+    }
+
+    /// Read a spec file, apply `overrides`, expand.
+    pub fn load_with(path: &Path, overrides: &Overrides) -> Result<SweepPlan, SweepError> {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| SweepError::Spec {
             file: file.clone(),
@@ -288,21 +335,50 @@ impl SweepPlan {
             message: e.to_string(),
         })?;
         let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
-        SweepPlan::from_str(&text, &file, &dir)
+        SweepPlan::from_str_with(&text, &file, &dir, overrides)
     }
 
     /// Parse, check every key and value type against the scenario format, expand, bound.
     pub fn from_str(text: &str, file: &str, dir: &Path) -> Result<SweepPlan, SweepError> {
+        SweepPlan::from_str_with(text, file, dir, &Overrides::default())
+    }
+
+    /// [`SweepPlan::from_str`] with `overrides` applied after parsing; an error in one names
+    /// it (`--set KEY`, `--controllers`) instead of a line.
+    pub fn from_str_with(
+        text: &str,
+        file: &str,
+        dir: &Path,
+        overrides: &Overrides,
+    ) -> Result<SweepPlan, SweepError> {
         let err = |line: Option<usize>, key: Option<String>, message: String| SweepError::Spec {
             file: file.into(),
             line,
             key,
             message,
         };
-        let spec: SweepSpec = toml::from_str(text).map_err(|e| {
+        let mut spec: SweepSpec = toml::from_str(text).map_err(|e| {
             let line = e.span().map(|s| text[..s.start].matches('\n').count() + 1);
             err(line, None, e.message().trim().replace('\n', " "))
         })?;
+        // Where a key comes from: the file's line, or the override's flag.
+        let overridden = |k: &str| overrides.set.iter().any(|(o, _)| o == k);
+        let origin = |k: &str| -> (Option<usize>, String) {
+            if overridden(k) {
+                (None, format!("--set {k}"))
+            } else if k == "controllers" && overrides.controllers.is_some() {
+                (None, "--controllers".into())
+            } else {
+                (line_of_key(text, k), k.into())
+            }
+        };
+        if let Some(c) = &overrides.controllers {
+            spec.controllers = c.clone();
+        }
+        for (k, v) in &overrides.set {
+            set_path(&mut spec.set, k, v.clone())
+                .map_err(|m| err(None, Some(format!("--set {k}")), m))?;
+        }
         if spec.scenarios.is_empty() {
             return Err(err(
                 line_of_key(text, "scenarios"),
@@ -311,17 +387,19 @@ impl SweepPlan {
             ));
         }
         if spec.controllers.is_empty() {
+            let (line, key) = origin("controllers");
             return Err(err(
-                line_of_key(text, "controllers"),
-                Some("controllers".into()),
+                line,
+                Some(key),
                 "must name at least one controller".into(),
             ));
         }
         for c in &spec.controllers {
             if ControllerKind::from_name(c, Default::default()).is_none() {
+                let (line, key) = origin("controllers");
                 return Err(err(
-                    line_of_key(text, "controllers"),
-                    Some("controllers".into()),
+                    line,
+                    Some(key),
                     format!(
                         "unknown controller `{c}` (one of {})",
                         ControllerKind::NAMES.join(", ")
@@ -463,15 +541,15 @@ impl SweepPlan {
         // Every set key and every varied value must be a key of the scenario format.
         for base in &bases {
             let check = |k: &str, v: &Value| -> Result<(), SweepError> {
+                let (line, key) = origin(k);
                 let mut t = base.table.clone();
-                set_path(&mut t, k, v.clone())
-                    .map_err(|m| err(line_of_key(text, k), Some(k.into()), m))?;
-                let s = toml::to_string(&t)
-                    .map_err(|e| err(line_of_key(text, k), Some(k.into()), e.to_string()))?;
+                set_path(&mut t, k, v.clone()).map_err(|m| err(line, Some(key.clone()), m))?;
+                let s =
+                    toml::to_string(&t).map_err(|e| err(line, Some(key.clone()), e.to_string()))?;
                 toml::from_str::<ScenarioSpec>(&s).map(|_| ()).map_err(|e| {
                     err(
-                        line_of_key(text, k),
-                        Some(k.into()),
+                        line,
+                        Some(key.clone()),
                         format!(
                             "not accepted by scenario {}: {}",
                             base.label,
@@ -528,8 +606,13 @@ impl SweepPlan {
                 }
             }
         }
+        let overrides_text = overrides.text();
         let mut parts: Vec<&str> = vec![text];
         parts.extend(bases.iter().map(|b| b.text.as_str()));
+        // A spec without overrides keeps the hash it had before they existed.
+        if !overrides_text.is_empty() {
+            parts.push(&overrides_text);
+        }
         let plan = SweepPlan {
             hash: fnv1a(&parts),
             spec,

@@ -45,6 +45,7 @@ mod interp;
 mod local;
 mod map;
 mod plot;
+mod smooth;
 mod window;
 
 pub use generate::{
