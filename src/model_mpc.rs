@@ -14,12 +14,17 @@
 //!   [m] of the step that ended at `x`; `terrain_weight` multiplies `c(p)`;
 //! - a kick `(n, dx)`: the plant's section state jumps by `dx` before step
 //!   `n` (a push at the section, e.g. a horizontal impulse at the apex).
+//!
+//! The episode keeps the plant's integrated trajectory (the integrator's
+//! dense output, every phase, [`FRAME_RATE`] plus the exact ends of each
+//! phase) for the report; it is recorded after the replan, outside its
+//! timing and allocation-free path.
 
 use crate::cost::{ControlTracking, FootholdCost, FootholdTerm, QuadraticCost};
 use crate::error::{Error, ensure_fits};
 use crate::hybrid::HybridModel;
 use crate::ilqr::{Settings as SolverSettings, Solver, Status, Tail};
-use crate::integrate::Settings;
+use crate::integrate::{Settings, StepRecord};
 use crate::model_dynamics::ModelDynamics;
 use crate::mpc::Ground;
 use crate::return_map::{ReturnMap, StepOutcome};
@@ -28,6 +33,11 @@ use std::time::Instant;
 
 /// Most steps one episode may run.
 pub const MAX_STEPS: usize = 10_000;
+
+/// Rate [Hz] of the fixed time grid the plant's trajectory is sampled on
+/// (besides the exact start and end of every phase): a SLIP stance of
+/// ~0.2 s gets ~20 frames.
+pub const FRAME_RATE: f64 = 100.0;
 
 /// The planning problem of one model, the same at every step.
 #[derive(Clone, Debug, PartialEq)]
@@ -114,15 +124,42 @@ pub struct EpisodeStep<const NX: usize, const NU: usize> {
     pub iterations: usize,
     /// Wall time of the replan [s] (the only non-reproducible field).
     pub replan_s: f64,
+    /// When the step began [s since the episode's start].
+    pub t_start: f64,
+    /// Its duration [s]: to the next section, or to the fall.
+    pub duration: f64,
+    /// The footholds the replan predicted for this step and the next ones
+    /// (`x[foothold_index]` of its planned states 1…horizon); empty when
+    /// no start of the plan survived.
+    pub planned_footholds: Vec<f64>,
+}
+
+/// One instant of the plant's integrated trajectory.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrajectorySample<const NQ: usize> {
+    /// Time since the start of the episode [s].
+    pub t: f64,
+    /// The step being taken.
+    pub step: usize,
+    /// The phase of the step ([`HybridModel::phase_count`]).
+    pub phase: usize,
+    /// The full state.
+    pub q: SVector<f64, NQ>,
 }
 
 /// A closed-loop episode: the steps up to the last one (a fall ends it).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Episode<const NX: usize, const NU: usize> {
+pub struct Episode<const NQ: usize, const NX: usize, const NU: usize> {
     pub steps: Vec<EpisodeStep<NX, NU>>,
+    /// The plant's trajectory, step by step and phase by phase: each phase's
+    /// exact first and last state (its last before the transition, so a
+    /// phase boundary appears twice at one time) and the states on the
+    /// [`FRAME_RATE`] grid between them, from the integrator's dense
+    /// output; it ends where the last step ended (a fall: at the fall).
+    pub trajectory: Vec<TrajectorySample<NQ>>,
 }
 
-impl<const NX: usize, const NU: usize> Episode<NX, NU> {
+impl<const NQ: usize, const NX: usize, const NU: usize> Episode<NQ, NX, NU> {
     /// The step at which the plant fell, if it did.
     pub fn fell_at(&self) -> Option<usize> {
         self.steps.iter().position(|s| s.x_next.is_none())
@@ -146,7 +183,7 @@ pub fn run<M, G, const NQ: usize, const NX: usize, const NU: usize, const ND: us
     x0: &SVector<f64, NX>,
     steps: usize,
     kicks: &[(usize, SVector<f64, NX>)],
-) -> Result<Episode<NX, NU>, Error>
+) -> Result<Episode<NQ, NX, NU>, Error>
 where
     M: HybridModel<NQ, NX, NU>,
     G: Ground,
@@ -166,6 +203,9 @@ where
     let neutral = vec![problem.u_ref; problem.horizon];
     let mut x = *x0;
     let mut out = Vec::with_capacity(steps);
+    let mut trajectory = Vec::new();
+    let mut records: Vec<(usize, StepRecord<SVector<f64, NQ>>)> = Vec::new();
+    let mut t_start = 0.0;
     for n in 0..steps {
         for (_, dx) in kicks.iter().filter(|(k, _)| *k == n) {
             x += dx;
@@ -193,7 +233,26 @@ where
         } else {
             plan.us[0]
         };
-        let outcome = plant.step::<NQ, NX, NU>(&x, &u);
+        let planned_footholds = if status == Status::InitialRolloutFailed {
+            Vec::new()
+        } else {
+            plan.xs
+                .iter()
+                .skip(1)
+                .map(|x| x[problem.foothold_index])
+                .collect()
+        };
+        records.clear();
+        let outcome = plant.step_phased::<NQ, NX, NU>(
+            &x,
+            &u,
+            Some(&mut |phase, r| records.push((phase, *r))),
+        );
+        let duration = match &outcome {
+            StepOutcome::Impact(s) => s.time,
+            StepOutcome::Fell { time, .. } | StepOutcome::NoImpact { time, .. } => *time,
+        };
+        sample_step(&mut trajectory, n, t_start, &records);
         let x_next = outcome.impact().map(|s| s.x_next);
         let foothold_cost = x_next.map_or(f64::NAN, |xn| ground.cost(xn[problem.foothold_index]));
         out.push(EpisodeStep {
@@ -205,13 +264,56 @@ where
             status,
             iterations: plan.iterations,
             replan_s,
+            t_start,
+            duration,
+            planned_footholds,
         });
+        t_start += duration;
         match outcome {
             StepOutcome::Impact(s) => x = s.x_next,
             _ => break,
         }
     }
-    Ok(Episode { steps: out })
+    Ok(Episode {
+        steps: out,
+        trajectory,
+    })
+}
+
+/// Appends the samples of step `n` (begun at `t_start`) from its phase-
+/// tagged integrator records: each phase's exact first and last state, and
+/// the [`FRAME_RATE`] grid of episode time in between, by the records'
+/// Hermite interpolant.
+fn sample_step<const NQ: usize>(
+    out: &mut Vec<TrajectorySample<NQ>>,
+    n: usize,
+    t_start: f64,
+    records: &[(usize, StepRecord<SVector<f64, NQ>>)],
+) {
+    let sample = |t, phase, q| TrajectorySample {
+        t,
+        step: n,
+        phase,
+        q,
+    };
+    // Grid points by index, so that no rounding accumulates over a long episode.
+    let mut k = (t_start * FRAME_RATE).floor() + 1.0;
+    for (i, (phase, r)) in records.iter().enumerate() {
+        if i == 0 || records[i - 1].0 != *phase {
+            out.push(sample(t_start + r.t0, *phase, r.y0));
+        }
+        while k / FRAME_RATE < t_start + r.t1 {
+            let local = k / FRAME_RATE - t_start;
+            if local > r.t0 {
+                let s = ((local - r.t0) / (r.t1 - r.t0)).clamp(0.0, 1.0);
+                out.push(sample(k / FRAME_RATE, *phase, r.interpolate(s)));
+            }
+            k += 1.0;
+        }
+        if i + 1 == records.len() || records[i + 1].0 != *phase {
+            out.push(sample(t_start + r.t1, *phase, r.y1));
+        }
+    }
 }
 
 /// Offsets tried per control in [`greedy_guess`], as fractions of its

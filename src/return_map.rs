@@ -18,7 +18,7 @@
 //! step's duration [s], all phases together.
 
 use crate::hybrid::{FallReason, HybridModel, Real};
-use crate::integrate::{self, Ending, Observer, OdeState, Problem, Settings};
+use crate::integrate::{self, Ending, Observer, OdeState, Problem, Settings, StepRecord};
 use nalgebra::{SMatrix, SVector};
 use num_dual::DualStruct;
 
@@ -70,6 +70,9 @@ impl<const NQ: usize, const NX: usize> StepOutcome<NQ, NX> {
         }
     }
 }
+
+/// Receives every accepted integration step of a step with its phase index.
+pub type PhaseObserver<'a, Y> = Option<&'a mut dyn FnMut(usize, &StepRecord<Y>)>;
 
 /// A swing continued with [`ReturnMap::swing`]. In `Ended`, the outcome's
 /// `q_plus` is the state the swing was continued from.
@@ -151,20 +154,53 @@ impl<'a, M> ReturnMap<'a, M> {
     where
         M: HybridModel<NQ, NX, NU>,
     {
-        let mut observer = observer;
+        match observer {
+            Some(o) => self.step_phased(x, u, Some(&mut |_, r| o(r))),
+            None => self.step_phased(x, u, None),
+        }
+    }
+
+    /// One step, reporting every accepted integration step with the index
+    /// of the phase it belongs to ([`HybridModel::phase_count`]); a phase's
+    /// last record ends at its guard, before the transition to the next.
+    pub fn step_phased<const NQ: usize, const NX: usize, const NU: usize>(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        mut observer: PhaseObserver<'_, SVector<f64, NQ>>,
+    ) -> StepOutcome<NQ, NX>
+    where
+        M: HybridModel<NQ, NX, NU>,
+    {
         let q_plus = self.model.reset(&self.model.lift(x), u);
         let stance = self.model.stance_foothold(x);
         let last = self.model.phase_count() - 1;
-        let (mut t, mut q, mut steps_before) = (0.0, q_plus, 0);
-        for phase in 0..last {
+        let mut phase_from = |phase: usize, t: f64, q: SVector<f64, NQ>| {
             let swing = Swing::<M, f64, NQ, NX, NU> {
                 model: self.model,
                 u: *u,
                 stance,
                 phase,
             };
-            let obs = observer.as_mut().map(|o| &mut **o as _);
-            match integrate::integrate_span(&swing, t, q, f64::INFINITY, &self.settings, obs) {
+            let settings = &self.settings;
+            match observer.as_mut() {
+                Some(o) => {
+                    let mut in_phase = |r: &StepRecord<SVector<f64, NQ>>| o(phase, r);
+                    integrate::integrate_span(
+                        &swing,
+                        t,
+                        q,
+                        f64::INFINITY,
+                        settings,
+                        Some(&mut in_phase),
+                    )
+                }
+                None => integrate::integrate_span(&swing, t, q, f64::INFINITY, settings, None),
+            }
+        };
+        let (mut t, mut q, mut steps_before) = (0.0, q_plus, 0);
+        for phase in 0..last {
+            match phase_from(phase, t, q) {
                 Ending::Event {
                     t: tc, y, steps, ..
                 } => {
@@ -182,14 +218,7 @@ impl<'a, M> ReturnMap<'a, M> {
                 ending => return self.finish(x, q_plus, ending),
             }
         }
-        let swing = Swing::<M, f64, NQ, NX, NU> {
-            model: self.model,
-            u: *u,
-            stance,
-            phase: last,
-        };
-        let ending =
-            integrate::integrate_span(&swing, t, q, f64::INFINITY, &self.settings, observer);
+        let ending = phase_from(last, t, q);
         self.finish_after(x, q_plus, ending, steps_before)
     }
 

@@ -61,7 +61,7 @@ fn the_mpc_crosses_every_patch_off_its_peak_and_survives_the_push() {
 #[test]
 fn the_same_scenario_gives_the_same_episode_bit_for_bit() {
     let sc = SlipScenario::default_scenario().unwrap();
-    let strip = |e: model_mpc::Episode<4, 2>| {
+    let strip = |e: model_mpc::Episode<6, 4, 2>| {
         e.steps
             .into_iter()
             .map(|s| (s.x, s.u, s.x_next, s.foothold_cost.to_bits(), s.iterations))

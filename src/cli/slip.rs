@@ -291,7 +291,9 @@ pub fn is_slip_file(path: &Path) -> bool {
 }
 
 /// `walk --model slip`: the footstep MPC over the scenario; writes
-/// `steps.csv` and `summary.json` (no timings: the same bytes every run).
+/// `steps.csv`, `trajectory.csv` (the plant's integrated trajectory),
+/// `summary.json` and `report.html` (the hopper animated; no timings: the
+/// same bytes every run).
 pub fn walk(path: Option<&Path>, out: &Path, quiet: bool) -> Result<(), String> {
     super::util::check_out_dir(out)?;
     let sc = scenario(path)?;
@@ -356,9 +358,17 @@ pub fn walk(path: Option<&Path>, out: &Path, quiet: bool) -> Result<(), String> 
         "total_foothold_cost": total,
         "worst_foothold_cost": worst,
     });
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let bytes = stepwise::output::json_bytes(&summary).map_err(|e| e.to_string())?;
-    for (name, data) in [("steps.csv", csv.as_bytes()), ("summary.json", &bytes)] {
+    let trajectory = stepwise::report::slip::trajectory_csv(&episode).map_err(|e| e.to_string())?;
+    let report = stepwise::report::slip::report_data(&sc, &episode);
+    let html = stepwise::report::render_html(&report).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    for (name, data) in [
+        ("steps.csv", csv.as_bytes()),
+        ("trajectory.csv", &trajectory),
+        ("summary.json", &bytes),
+        ("report.html", html.as_bytes()),
+    ] {
         let p = out.join(name);
         stepwise::output::write_atomic(&p, data).map_err(|e| format!("{}: {e}", p.display()))?;
     }
@@ -371,7 +381,10 @@ pub fn walk(path: Option<&Path>, out: &Path, quiet: bool) -> Result<(), String> 
         steps_run,
         fell_at.map_or("no fall".into(), |k| format!("fell in step {k}"))
     );
-    println!("wrote {}/steps.csv, summary.json", out.display());
+    println!(
+        "wrote {}/{{steps,trajectory}}.csv, summary.json, report.html",
+        out.display()
+    );
     Ok(())
 }
 

@@ -3,11 +3,31 @@
 //! `<script type="application/json" id="report-data">`.
 
 use super::{ReportData, ReportError};
+use serde::Serialize;
 use std::path::Path;
 
 const TEMPLATE: &str = include_str!("assets/report.html");
 const STYLE: &str = include_str!("assets/report.css");
 const SCRIPT: &str = include_str!("assets/report.js");
+
+/// The data of one report page: the compass gait's [`ReportData`] or the
+/// SLIP runner's [`super::slip::SlipReportData`] (its `model.kind = "slip"`
+/// selects the hopper's drawing in the one script).
+pub trait Page: Serialize {
+    /// The page title (plain text).
+    fn title(&self) -> &str;
+    /// Checks everything the page relies on; the error names the first bad field.
+    fn validate(&self) -> Result<(), ReportError>;
+}
+
+impl Page for ReportData {
+    fn title(&self) -> &str {
+        &self.title
+    }
+    fn validate(&self) -> Result<(), ReportError> {
+        ReportData::validate(self)
+    }
+}
 
 /// Renders the report page. Same data, same bytes: nothing in the page
 /// depends on the clock or the machine.
@@ -15,7 +35,7 @@ const SCRIPT: &str = include_str!("assets/report.js");
 /// The JSON is escaped so that no string in the data can end the script
 /// element: `<`, `>` and `&` become `\u003c`, `\u003e`, `\u0026` (still valid
 /// JSON that parses to the same strings), and U+2028/U+2029 are escaped too.
-pub fn render_html(data: &ReportData) -> Result<String, ReportError> {
+pub fn render_html<D: Page>(data: &D) -> Result<String, ReportError> {
     data.validate()?;
     let json = escape_json_for_script(&serde_json::to_string(data)?);
     let mut page = String::with_capacity(TEMPLATE.len() + STYLE.len() + SCRIPT.len() + json.len());
@@ -30,7 +50,7 @@ pub fn render_html(data: &ReportData) -> Result<String, ReportError> {
                 page.push('\n');
             }
             _ if line.contains("@TITLE@") => {
-                page.push_str(&line.replace("@TITLE@", &escape_html_text(&data.title)))
+                page.push_str(&line.replace("@TITLE@", &escape_html_text(data.title())))
             }
             _ => page.push_str(line),
         }
@@ -41,7 +61,7 @@ pub fn render_html(data: &ReportData) -> Result<String, ReportError> {
 /// Renders the page and writes it to `path` atomically: the bytes go to a
 /// temporary file beside `path`, which is then renamed over it, so a reader
 /// never sees half a report.
-pub fn write_html(data: &ReportData, path: impl AsRef<Path>) -> Result<(), ReportError> {
+pub fn write_html<D: Page>(data: &D, path: impl AsRef<Path>) -> Result<(), ReportError> {
     let path = path.as_ref();
     let page = render_html(data)?;
     crate::output::write_atomic(path, page.as_bytes()).map_err(|source| ReportError::Io {

@@ -18,9 +18,10 @@
 //! e.g. `runs[0].frames[12].theta_st`.
 
 mod html;
+pub mod slip;
 pub mod walk_files;
 
-pub use html::{render_html, write_html};
+pub use html::{Page, render_html, write_html};
 
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -280,18 +281,7 @@ impl ReportData {
             });
         }
 
-        let t = &self.terrain;
-        all_finite("terrain.s", &t.s)?;
-        all_finite("terrain.cost", &t.cost)?;
-        if t.cost.len() != t.s.len() {
-            return Err(ReportError::LengthMismatch {
-                field: "terrain.cost".into(),
-                paired_with: "terrain.s".into(),
-                expected: t.s.len(),
-                found: t.cost.len(),
-            });
-        }
-        non_decreasing(|i| format!("terrain.s[{i}]"), t.s.iter().copied())?;
+        self.terrain.validate()?;
 
         if self.runs.is_empty() {
             return Err(ReportError::Empty {
@@ -303,6 +293,62 @@ impl ReportData {
         }
         Ok(())
     }
+}
+
+impl TerrainProfile {
+    fn validate(&self) -> Result<(), ReportError> {
+        all_finite("terrain.s", &self.s)?;
+        all_finite("terrain.cost", &self.cost)?;
+        if self.cost.len() != self.s.len() {
+            return Err(ReportError::LengthMismatch {
+                field: "terrain.cost".into(),
+                paired_with: "terrain.s".into(),
+                expected: self.s.len(),
+                found: self.cost.len(),
+            });
+        }
+        non_decreasing(|i| format!("terrain.s[{i}]"), self.s.iter().copied())
+    }
+}
+
+/// The checks of a run's footholds, plans, disturbances and series, which
+/// both models' pages share.
+fn validate_marks<'a>(
+    at: &str,
+    footholds: &[Foothold],
+    plans: &[Plan],
+    disturbances: &[Disturbance],
+    series: impl Iterator<Item = &'a Series>,
+) -> Result<(), ReportError> {
+    for (i, f) in footholds.iter().enumerate() {
+        finite(|| format!("{at}.footholds[{i}].s"), f.s)?;
+        finite(|| format!("{at}.footholds[{i}].cost"), f.cost)?;
+    }
+    for (i, p) in plans.iter().enumerate() {
+        all_finite(&format!("{at}.plans[{i}].footholds"), &p.footholds)?;
+    }
+    for (i, d) in disturbances.iter().enumerate() {
+        finite(|| format!("{at}.disturbances[{i}].t"), d.t)?;
+        finite(|| format!("{at}.disturbances[{i}].magnitude"), d.magnitude)?;
+        if let Some(x) = d.s {
+            finite(|| format!("{at}.disturbances[{i}].s"), x)?;
+        }
+    }
+    for (i, s) in series.enumerate() {
+        let x = format!("{at}.series[{i}].x");
+        let y = format!("{at}.series[{i}].y");
+        all_finite(&x, &s.x)?;
+        all_finite(&y, &s.y)?;
+        if s.y.len() != s.x.len() {
+            return Err(ReportError::LengthMismatch {
+                field: y,
+                paired_with: x,
+                expected: s.x.len(),
+                found: s.y.len(),
+            });
+        }
+    }
+    Ok(())
 }
 
 impl RunData {
@@ -327,35 +373,13 @@ impl RunData {
             |i| format!("{at}.frames[{i}].step"),
             self.frames.iter().map(|f| f.step as f64),
         )?;
-        for (i, f) in self.footholds.iter().enumerate() {
-            finite(|| format!("{at}.footholds[{i}].s"), f.s)?;
-            finite(|| format!("{at}.footholds[{i}].cost"), f.cost)?;
-        }
-        for (i, p) in self.plans.iter().enumerate() {
-            all_finite(&format!("{at}.plans[{i}].footholds"), &p.footholds)?;
-        }
-        for (i, d) in self.disturbances.iter().enumerate() {
-            finite(|| format!("{at}.disturbances[{i}].t"), d.t)?;
-            finite(|| format!("{at}.disturbances[{i}].magnitude"), d.magnitude)?;
-            if let Some(x) = d.s {
-                finite(|| format!("{at}.disturbances[{i}].s"), x)?;
-            }
-        }
-        for (i, s) in self.series.iter().enumerate() {
-            let x = format!("{at}.series[{i}].x");
-            let y = format!("{at}.series[{i}].y");
-            all_finite(&x, &s.x)?;
-            all_finite(&y, &s.y)?;
-            if s.y.len() != s.x.len() {
-                return Err(ReportError::LengthMismatch {
-                    field: y,
-                    paired_with: x,
-                    expected: s.x.len(),
-                    found: s.y.len(),
-                });
-            }
-        }
-        Ok(())
+        validate_marks(
+            at,
+            &self.footholds,
+            &self.plans,
+            &self.disturbances,
+            self.series.iter(),
+        )
     }
 }
 

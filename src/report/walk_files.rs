@@ -316,7 +316,7 @@ pub fn run_data(w: &Walk, summary: &WalkSummary) -> RunData {
 }
 
 /// The true cost map as the report draws it: at most about 3000 of its points.
-fn terrain_profile(m: &TerrainMap) -> TerrainProfile {
+pub(crate) fn terrain_profile(m: &TerrainMap) -> TerrainProfile {
     let (s, c) = (m.s(), m.costs());
     let stride = s.len().div_ceil(3000).max(1);
     TerrainProfile {

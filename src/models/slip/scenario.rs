@@ -332,7 +332,7 @@ impl SlipScenario {
     }
 
     /// The closed-loop run: `walk.steps` steps of footstep MPC.
-    pub fn run(&self) -> Result<Episode<4, 2>, Error> {
+    pub fn run(&self) -> Result<Episode<6, 4, 2>, Error> {
         run::<_, _, 6, 4, 2, 6>(
             &self.slip,
             &self.ground,

@@ -2,16 +2,22 @@
 // Geometry (design notes §2): angles from the vertical, x downhill, y up;
 // ramp point at distance s: (s cos γ, −s sin γ); hip = toe + l (sin θst, cos θst);
 // swing toe = hip − l (sin θsw, cos θsw).
+// The SLIP runner's page (model.kind = "slip"): flat ground, x forward, z up;
+// the body at (x_m, z_m), the leg drawn from it at leg_angle_rad from the
+// vertical (foot ahead > 0) with length leg_length_m; only the drawing of the
+// walker, the frame interpolation and the text differ (drawHopper).
 (function () {
   'use strict';
 
   var T0 = performance.now();
   var DATA = JSON.parse(document.getElementById('report-data').textContent);
   var model = DATA.model;
-  var L = model.leg_length_m;
+  var SLIP = model.kind === 'slip';
+  var PHASES = ['descending flight', 'compression', 'extension', 'ascending flight'];
+  var L = SLIP ? model.rest_length_m : model.leg_length_m;
   var B = model.leg_mass_from_hip_m;
-  var COS_G = Math.cos(model.slope_rad);
-  var SIN_G = Math.sin(model.slope_rad);
+  var COS_G = SLIP ? 1 : Math.cos(model.slope_rad);
+  var SIN_G = SLIP ? 0 : Math.sin(model.slope_rad);
   var RUN_COLORS = ['#2563eb', '#d97706', '#7c3aed', '#059669', '#db2777', '#0891b2'];
   var KIND_COLORS = { push: '#dc2626', slip: '#0d9488', obstacle: '#9333ea' };
   var FLASH_S = 0.6;
@@ -117,6 +123,7 @@
     var a = fr[lo], b = fr[hi];
     if (a.step !== b.step || b.t <= a.t) return a;
     var u = (t - a.t) / (b.t - a.t);
+    if (SLIP) return a.phase === b.phase ? lerpSlip(a, b, u, t) : a;
     return {
       t: t, step: a.step,
       stance_toe_s: a.stance_toe_s + u * (b.stance_toe_s - a.stance_toe_s),
@@ -124,7 +131,28 @@
       theta_sw: a.theta_sw + u * (b.theta_sw - a.theta_sw)
     };
   }
+  var SLIP_KEYS = ['x_m', 'z_m', 'xdot_m_per_s', 'zdot_m_per_s', 'foot_x_m', 'foot_z_m',
+    'leg_angle_rad', 'leg_length_m'];
+  function lerpSlip(a, b, u, t) {
+    var f = { t: t, step: a.step, phase: a.phase };
+    SLIP_KEYS.forEach(function (k) { f[k] = a[k] + u * (b[k] - a[k]); });
+    return f;
+  }
+  // The hopper's pose in the compass gait's terms: hip = body, toe = sw = foot.
+  function slipPose(f) {
+    var body = { x: f.x_m, y: f.z_m };
+    var foot = {
+      x: body.x + f.leg_length_m * Math.sin(f.leg_angle_rad),
+      y: body.y - f.leg_length_m * Math.cos(f.leg_angle_rad)
+    };
+    return { toe: foot, hip: body, sw: foot };
+  }
+  // Foothold n of the hopper is drawn from its touchdown (step n, phase 1) on.
+  function landed(fh, f) {
+    return SLIP ? fh.step < f.step || (fh.step === f.step && f.phase >= 1) : fh.step <= f.step;
+  }
   function pose(f) {
+    if (SLIP) return slipPose(f);
     var toe = ground(f.stance_toe_s);
     var hip = { x: toe.x + L * Math.sin(f.theta_st), y: toe.y + L * Math.cos(f.theta_st) };
     var sw = { x: hip.x - L * Math.sin(f.theta_sw), y: hip.y - L * Math.cos(f.theta_sw) };
@@ -143,7 +171,7 @@
     r._plans = r.plans.slice().sort(function (a, b) { return a.step - b.step; });
     r.frames.forEach(function (f) {
       var p = pose(f);
-      [f.stance_toe_s, p.sw.x / COS_G].forEach(function (s) { sLo = Math.min(sLo, s); sHi = Math.max(sHi, s); });
+      [SLIP ? f.x_m : f.stance_toe_s, p.sw.x / COS_G].forEach(function (s) { sLo = Math.min(sLo, s); sHi = Math.max(sHi, s); });
     });
     r.footholds.forEach(function (f) { sLo = Math.min(sLo, f.s); sHi = Math.max(sHi, f.s); });
   });
@@ -158,7 +186,11 @@
 
   // ---------- header, controls ----------
   var totalSteps = runs.map(function (r) { return r.frames[r.frames.length - 1].step + 1; });
-  document.getElementById('model-line').textContent =
+  var stepsText = runs.length + (runs.length === 1 ? ' run' : ' runs') + ', ' + fmt(tEnd - tStart, 1) +
+    ' s, up to ' + Math.max.apply(null, totalSteps) + (Math.max.apply(null, totalSteps) === 1 ? ' step' : ' steps');
+  document.getElementById('model-line').textContent = SLIP ?
+    'SLIP runner: rest length r0 = ' + fmt(L) + ' m, body mass ' + fmt(model.mass_kg, 1) +
+    ' kg, leg stiffness k = ' + fmt(model.stiffness_N_per_m, 0) + ' N/m, flat ground \u00b7 ' + stepsText :
     'compass gait: l = ' + fmt(L) + ' m, slope \u03b3 = ' + fmt(model.slope_rad * 180 / Math.PI) +
     '\u00b0 (' + fmt(model.slope_rad, 4) + ' rad), hip mass ' + fmt(model.hip_mass_kg, 1) +
     ' kg, leg mass ' + fmt(model.leg_mass_kg, 1) + ' kg at b = ' + fmt(B) + ' m from the hip \u00b7 ' +
@@ -278,7 +310,7 @@
     }
     // landed footholds
     run.footholds.forEach(function (fh) {
-      if (fh.step > f.step) return;
+      if (!landed(fh, f)) return;
       var q = ground(fh.s);
       ctx.fillStyle = costColor(fh.cost);
       ctx.strokeStyle = '#1f2937';
@@ -309,35 +341,39 @@
       ctx.restore();
     }
     // the walker
-    function legMass(from, to) {
-      var u = B / L;
-      return { x: from.x + (to.x - from.x) * u, y: from.y + (to.y - from.y) * u };
-    }
-    ctx.lineCap = 'round';
-    ctx.strokeStyle = runColor(i);
-    ctx.lineWidth = 5;
-    ctx.beginPath();
-    ctx.moveTo(X(p.hip.x), Y(p.hip.y));
-    ctx.lineTo(X(p.sw.x), Y(p.sw.y));
-    ctx.stroke();
-    ctx.strokeStyle = '#1f2937';
-    ctx.beginPath();
-    ctx.moveTo(X(p.hip.x), Y(p.hip.y));
-    ctx.lineTo(X(p.toe.x), Y(p.toe.y));
-    ctx.stroke();
-    [[legMass(p.hip, p.toe), '#1f2937'], [legMass(p.hip, p.sw), runColor(i)]].forEach(function (mc) {
-      ctx.fillStyle = mc[1];
+    if (SLIP) drawHopper(ctx, run, i, f, p, X, Y);
+    else drawCompassGait();
+    function drawCompassGait() {
+      function legMass(from, to) {
+        var u = B / L;
+        return { x: from.x + (to.x - from.x) * u, y: from.y + (to.y - from.y) * u };
+      }
+      ctx.lineCap = 'round';
+      ctx.strokeStyle = runColor(i);
+      ctx.lineWidth = 5;
       ctx.beginPath();
-      ctx.arc(X(mc[0].x), Y(mc[0].y), 5, 0, 2 * Math.PI);
+      ctx.moveTo(X(p.hip.x), Y(p.hip.y));
+      ctx.lineTo(X(p.sw.x), Y(p.sw.y));
+      ctx.stroke();
+      ctx.strokeStyle = '#1f2937';
+      ctx.beginPath();
+      ctx.moveTo(X(p.hip.x), Y(p.hip.y));
+      ctx.lineTo(X(p.toe.x), Y(p.toe.y));
+      ctx.stroke();
+      [[legMass(p.hip, p.toe), '#1f2937'], [legMass(p.hip, p.sw), runColor(i)]].forEach(function (mc) {
+        ctx.fillStyle = mc[1];
+        ctx.beginPath();
+        ctx.arc(X(mc[0].x), Y(mc[0].y), 5, 0, 2 * Math.PI);
+        ctx.fill();
+      });
+      ctx.fillStyle = runColor(i);
+      ctx.strokeStyle = '#111827';
+      ctx.lineWidth = 2;
+      ctx.beginPath();
+      ctx.arc(X(p.hip.x), Y(p.hip.y), 10, 0, 2 * Math.PI);
       ctx.fill();
-    });
-    ctx.fillStyle = runColor(i);
-    ctx.strokeStyle = '#111827';
-    ctx.lineWidth = 2;
-    ctx.beginPath();
-    ctx.arc(X(p.hip.x), Y(p.hip.y), 10, 0, 2 * Math.PI);
-    ctx.fill();
-    ctx.stroke();
+      ctx.stroke();
+    }
     // disturbance flashes
     var flashing = 0, labels = [];
     run.disturbances.forEach(function (d) {
@@ -384,7 +420,10 @@
     ctx.fillStyle = '#374151';
     ctx.font = '12px system-ui, sans-serif';
     ctx.textAlign = 'left';
-    var readout = 't = ' + fmt(state.t - tStart) + ' s   \u03b8st = ' +
+    var readout = SLIP ?
+      't = ' + fmt(state.t - tStart) + ' s   ' + PHASES[f.phase] + '   z = ' + fmt(f.z_m, 3) +
+        ' m   \u1e8b = ' + fmt(f.xdot_m_per_s, 2) + ' m/s   leg ' + fmt(f.leg_length_m, 3) + ' m' :
+      't = ' + fmt(state.t - tStart) + ' s   \u03b8st = ' +
       fmt(f.theta_st, 3) + '   \u03b8sw = ' + fmt(f.theta_sw, 3) + ' rad';
     ctx.fillText(readout, 10, 18);
     // disturbance labels: never over each other or the readout
@@ -401,7 +440,9 @@
       ctx.fillText(lb.text, b.x, b.y);
       ctx.restore();
     });
-    var ended = state.t > run.frames[run.frames.length - 1].t + 1e-9;
+    // The hopper's outcome (a fall) shows from its last frame on.
+    var tLast = run.frames[run.frames.length - 1].t;
+    var ended = SLIP ? state.t >= tLast - 1e-9 : state.t > tLast + 1e-9;
     if (ended) {
       ctx.font = 'bold 15px system-ui, sans-serif';
       ctx.fillStyle = run.fell ? '#b91c1c' : '#166534';
@@ -418,7 +459,69 @@
       ctx.restore();
     }
     drawStrip(ctx, run, i, f, p, 0, viewH, W, stripH, sViewLo + 1, sViewHi - 1);
-    panel.stateLabel.textContent = 'step ' + f.step + ' \u00b7 s = ' + fmt(f.stance_toe_s) + ' m';
+    panel.stateLabel.textContent = 'step ' + f.step + ' \u00b7 ' +
+      (SLIP ? 'x = ' + fmt(f.x_m) : 's = ' + fmt(f.stance_toe_s)) + ' m';
+  }
+
+  // The hopper: the body's path so far, the spring leg (its coils close up as
+  // it compresses in stance; at rest length in flight), the foot, the body.
+  function drawHopper(ctx, run, i, f, p, X, Y) {
+    var fr = run.frames, body = p.hip, foot = p.toe;
+    ctx.save();
+    ctx.strokeStyle = 'rgba(55, 65, 81, 0.35)';
+    ctx.lineWidth = 1.2;
+    ctx.setLineDash([2, 3]);
+    ctx.beginPath();
+    var started = false;
+    for (var k = 0; k < fr.length && fr[k].t <= state.t; k++) {
+      if (fr[k].x_m < f.x_m - 6 * L) continue;
+      if (started) ctx.lineTo(X(fr[k].x_m), Y(fr[k].z_m));
+      else { ctx.moveTo(X(fr[k].x_m), Y(fr[k].z_m)); started = true; }
+    }
+    if (started) { ctx.lineTo(X(body.x), Y(body.y)); ctx.stroke(); }
+    ctx.restore();
+    var stance = f.phase === 1 || f.phase === 2;
+    var dx = body.x - foot.x, dy = body.y - foot.y, len = Math.sqrt(dx * dx + dy * dy) || 1e-9;
+    var ux = dx / len, uy = dy / len, nxp = -uy, nyp = ux;       // along the leg, across it
+    var rod = 0.18 * L, coils = 9, half = 0.045 * L;
+    function at(d, w) { return { x: foot.x + ux * d + nxp * w, y: foot.y + uy * d + nyp * w }; }
+    ctx.lineCap = 'round';
+    ctx.lineJoin = 'round';
+    ctx.strokeStyle = stance ? '#1f2937' : runColor(i);
+    ctx.lineWidth = 3;
+    ctx.beginPath();
+    var q0 = at(0, 0), q1 = at(rod, 0);
+    ctx.moveTo(X(q0.x), Y(q0.y));
+    ctx.lineTo(X(q1.x), Y(q1.y));
+    var spring = Math.max(0, len - 2 * rod);
+    for (var c = 1; c <= 2 * coils; c++) {
+      var q = at(rod + spring * (c - 0.5) / (2 * coils), c % 2 ? half : -half);
+      ctx.lineTo(X(q.x), Y(q.y));
+    }
+    var q2 = at(len - rod, 0), q3 = at(len, 0);
+    ctx.lineTo(X(q2.x), Y(q2.y));
+    ctx.lineTo(X(q3.x), Y(q3.y));
+    ctx.stroke();
+    ctx.fillStyle = '#1f2937';
+    ctx.beginPath();
+    ctx.arc(X(foot.x), Y(foot.y), stance ? 4 : 3, 0, 2 * Math.PI);
+    ctx.fill();
+    var fallen = run.fell && state.t >= fr[fr.length - 1].t - 1e-9;
+    ctx.fillStyle = fallen ? '#b91c1c' : runColor(i);
+    ctx.strokeStyle = '#111827';
+    ctx.lineWidth = 2;
+    ctx.beginPath();
+    ctx.arc(X(body.x), Y(body.y), 12, 0, 2 * Math.PI);
+    ctx.fill();
+    ctx.stroke();
+    if (fallen) {
+      ctx.strokeStyle = '#b91c1c';
+      ctx.lineWidth = 4;
+      ctx.beginPath();
+      ctx.moveTo(X(body.x) - 18, Y(body.y) - 18); ctx.lineTo(X(body.x) + 18, Y(body.y) + 18);
+      ctx.moveTo(X(body.x) + 18, Y(body.y) - 18); ctx.lineTo(X(body.x) - 18, Y(body.y) + 18);
+      ctx.stroke();
+    }
   }
 
   // Overview of the whole walk: cost band, footholds, the window shown above.
@@ -435,7 +538,7 @@
     ctx.strokeStyle = '#1f2937';
     ctx.lineWidth = 1;
     run.footholds.forEach(function (fh) {
-      ctx.globalAlpha = fh.step <= f.step ? 1 : 0.25;
+      ctx.globalAlpha = landed(fh, f) ? 1 : 0.25;
       ctx.beginPath();
       ctx.moveTo(S(fh.s), by - 3);
       ctx.lineTo(S(fh.s), by + bh + 3);
@@ -576,6 +679,7 @@
     pl.members.forEach(function (m) {
       m.s.x.forEach(function (v) { x0 = Math.min(x0, v); x1 = Math.max(x1, v); });
       m.s.y.forEach(function (v) { y0 = Math.min(y0, v); y1 = Math.max(y1, v); });
+      if (typeof m.s.reference === 'number') { y0 = Math.min(y0, m.s.reference); y1 = Math.max(y1, m.s.reference); }
     });
     if (!isFinite(x0)) { x0 = 0; x1 = 1; y0 = 0; y1 = 1; }
     if (x1 - x0 < 1e-12) { x0 -= 0.5; x1 += 0.5; }
@@ -604,6 +708,22 @@
     ctx.fillText('step', W - right - 12, H - 2);
     ctx.strokeStyle = '#9ca3af';
     ctx.strokeRect(left, top, W - left - right, H - top - bottom);
+    // references (the SLIP's gait values): dashed grey lines
+    pl.members.forEach(function (m) {
+      if (typeof m.s.reference !== 'number') return;
+      ctx.save();
+      ctx.setLineDash([6, 4]);
+      ctx.strokeStyle = '#6b7280';
+      ctx.lineWidth = 1.2;
+      ctx.beginPath();
+      ctx.moveTo(left, PY(m.s.reference));
+      ctx.lineTo(W - right, PY(m.s.reference));
+      ctx.stroke();
+      ctx.fillStyle = '#6b7280';
+      ctx.textAlign = 'right';
+      ctx.fillText('reference ' + fmt(m.s.reference, 3), W - right - 4, PY(m.s.reference) - 4);
+      ctx.restore();
+    });
     // lines
     pl.members.forEach(function (m) {
       var col = runColor(m.run), sx = m.s.x, sy = m.s.y;
