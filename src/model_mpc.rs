@@ -35,8 +35,8 @@ use std::time::Instant;
 pub const MAX_STEPS: usize = 10_000;
 
 /// Rate [Hz] of the fixed time grid the plant's trajectory is sampled on
-/// (besides the exact start and end of every phase): a SLIP stance of
-/// ~0.2 s gets ~20 frames.
+/// (besides the exact start and end of every phase): the default SLIP's
+/// stance of 0.25 s gets ~27 frames.
 pub const FRAME_RATE: f64 = 100.0;
 
 /// The planning problem of one model, the same at every step.

@@ -253,20 +253,17 @@ pub fn report_data(sc: &SlipScenario, episode: &Episode<6, 4, 2>) -> SlipReportD
     let fell_at = episode.fell_at();
     // The touchdown of each step: the foot at the end of its descending flight
     // (also for a step that fell after touching down).
-    let footholds = (0..steps.len())
-        .filter_map(|n| {
-            let touchdown = episode
-                .trajectory
-                .iter()
-                .find(|s| s.step == n && s.phase == 1)?;
-            let s = touchdown.q[4];
-            Some(Foothold {
-                step: n,
+    let mut footholds: Vec<Foothold> = Vec::with_capacity(steps.len());
+    for sample in episode.trajectory.iter().filter(|s| s.phase == 1) {
+        if footholds.last().is_none_or(|f| f.step != sample.step) {
+            let s = sample.q[4];
+            footholds.push(Foothold {
+                step: sample.step,
                 s,
                 cost: sc.ground.cost(s),
-            })
-        })
-        .collect();
+            });
+        }
+    }
     let plans = steps
         .iter()
         .enumerate()
