@@ -856,7 +856,12 @@
     if (on) requestAnimationFrame(tick);
   }
   playBtn.addEventListener('click', function () { setPlaying(!state.playing); });
-  scrub.addEventListener('input', function () { seek(parseFloat(scrub.value)); });
+  scrub.addEventListener('input', function () {
+    // The slider snaps to its step, short of tEnd: the hopper's last frame (a
+    // fall) is reached by the slider's last position.
+    var v = parseFloat(scrub.value);
+    seek(SLIP && v > tEnd - parseFloat(scrub.step) ? tEnd : v);
+  });
   speedSel.addEventListener('change', function () { state.speed = parseFloat(speedSel.value) || 1; });
   window.addEventListener('keydown', function (ev) {
     if (ev.target && (ev.target.tagName === 'SELECT' || ev.target.tagName === 'INPUT')) {
