@@ -44,25 +44,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         };
         let ff = sc.footholds_first;
+        // The baselines as `stepwise walk --compare` runs them: with the scenario's `[global]`
+        // (footholds-first tracks with the unified iLQR, its global layer included).
         let runs = [
-            ("unified+global", ControllerKind::Unified, true),
-            ("unified (off)", ControllerKind::Unified, false),
+            ("unified+global", ControllerKind::Unified, Some(true)),
+            ("unified (off)", ControllerKind::Unified, Some(false)),
             (
                 "footholds-first",
                 ControllerKind::FootholdsFirstIlqr(ff),
-                false,
+                None,
             ),
             (
                 "footholds-first-lqr",
                 ControllerKind::FootholdsFirst(ff),
-                false,
+                None,
             ),
-            ("unified-h1", ControllerKind::UnifiedH1, false),
-            ("passive", ControllerKind::Passive, false),
+            ("unified-h1", ControllerKind::UnifiedH1, None),
+            ("passive", ControllerKind::Passive, None),
         ];
         for (label, kind, on) in runs {
             let mut setup = sc.setup.clone();
-            setup.settings.global.enabled = on;
+            if let Some(on) = on {
+                setup.settings.global.enabled = on;
+            }
             if let Some(b) = budget {
                 setup.settings.global.budget_iterations = b;
             }
