@@ -49,6 +49,41 @@ fn cold_and_warm_solves_do_not_allocate() {
     assert_eq!(warm, 0, "allocations during a shifted warm solve");
 }
 
+/// Planned on the expected cost under a growing foothold spread, over a real cost map (its
+/// exact smoothing sums the knots near each foothold): cold and warm solves still allocate nothing.
+#[test]
+fn solves_on_the_cost_under_a_foothold_spread_do_not_allocate() {
+    use stepwise::mpc::TerrainView;
+    use stepwise::terrain::{LocalModelSettings, TerrainMap};
+    const N: usize = 10;
+    let walker = ToyWalker::default();
+    let s: Vec<f64> = (0..=400).map(|i| i as f64 * 0.01).collect();
+    let c: Vec<f64> = s
+        .iter()
+        .map(|&x| 5.0 * (-0.5 * ((x - 2.03) / 0.1).powi(2)).exp())
+        .collect();
+    let map = TerrainMap::from_columns(&s, &c).unwrap();
+    let view = TerrainView::Full(&map, LocalModelSettings::default());
+    let settings = WalkingCostSettings {
+        foothold_spread: 0.01,
+        foothold_spread_growth: 0.01,
+        foothold_spread_max: 0.08,
+        ..WalkingCostSettings::default()
+    };
+    let cost = WalkingCost::new(SVector::zeros(), &view, settings).unwrap();
+    let mut solver = Solver::<4, 6>::new(N, Settings::default()).unwrap();
+    let guess = [SVector::<f64, 6>::zeros(); N];
+    let x0 = SVector::<f64, 4>::zeros();
+    let before = allocations();
+    let iterations = solver.solve(&x0, &guess, &walker, &cost).unwrap().iterations;
+    let x1 = solver.solution().xs[1];
+    solver.shift(Tail::RepeatLast);
+    solver.solve_warm(&x1, &walker, &cost).unwrap();
+    let inside = allocations() - before;
+    assert!(iterations > 1, "a real solve");
+    assert_eq!(inside, 0, "allocations during the solves");
+}
+
 /// The global foothold search, triggered (a patch centred on a planned foothold, where the
 /// slope is zero), runs its search, guide solve and extra full solve without allocating.
 #[test]
