@@ -80,8 +80,10 @@ fn bench(c: &mut Criterion) {
         let mut adaptation = Adaptation::new(&estimated, &no_rebuild).unwrap();
         let hard = (s.planner.clearance_margin, s.planner.stance_speed_margin);
         let k = SMatrix::<f64, 6, 4>::zeros();
-        let (dc, ds) = adaptation.tightening(&dynamics, &k, s.horizon, hard);
-        dynamics.set_tightening(dc, ds).unwrap();
+        let t = adaptation.tightening(&dynamics, &k, s.horizon, hard);
+        dynamics
+            .set_tightening(t.clearance, t.stance_speed)
+            .unwrap();
         let view = sc.ground.view(0, 0.0);
         let cost = WalkingCost::new(estimated.gait().section, &view, s.cost).unwrap();
         let x0 = sc.setup.x0;

@@ -33,6 +33,7 @@
 //! new reference is the controller's command: the plant must track it
 //! ([`crate::mpc`] hands it over with the control).
 
+use crate::cost::{FootholdSpread, MAX_FOOTHOLD_SPREAD};
 use crate::error::Error;
 use crate::gait::Walker;
 use crate::models::compass_gait::{CompassGait, Controls, PARAM_NAMES, Params, Section};
@@ -125,6 +126,13 @@ pub struct EstimatorSettings {
     /// 18 mismatch cases of `examples/mismatch.rs`; with sensor noise it
     /// fell once in 12 hard runs, as 1 did (`docs/mpc.md`).
     pub margin_sigmas: f64,
+    /// Plan each foothold on the expected cost under this many standard
+    /// deviations of its own predicted spread (the same propagation as the
+    /// margins', component `p`): the spread `[cost] foothold_spread*` of
+    /// every replan raised to it, fitted as `σ_n = σ_1 + growth (n − 1)`
+    /// through the horizon's second and last footholds [–], in [0, 10];
+    /// 0 turns it off. Default 0 (`docs/planner.md`).
+    pub foothold_spread_sigmas: f64,
 }
 
 impl Default for EstimatorSettings {
@@ -141,6 +149,7 @@ impl Default for EstimatorSettings {
             gate: 100.0,
             iterations: 4,
             margin_sigmas: 3.0,
+            foothold_spread_sigmas: 0.0,
         }
     }
 }
@@ -209,6 +218,10 @@ impl EstimatorSettings {
         }
         if !(self.margin_sigmas.is_finite() && (0.0..=10.0).contains(&self.margin_sigmas)) {
             return bad("margin_sigmas", self.margin_sigmas, "must be in [0, 10]");
+        }
+        let f = self.foothold_spread_sigmas;
+        if !(f.is_finite() && (0.0..=10.0).contains(&f)) {
+            return bad("foothold_spread_sigmas", f, "must be in [0, 10]");
         }
         Ok(())
     }
@@ -599,16 +612,23 @@ impl Adaptation {
     /// zone while the estimate is young: then the planner steers away from
     /// the passive gait's own margins). `(0, 0)` when the margins are off or
     /// the gait cannot be linearised.
+    ///
+    /// Also the foothold spread for what is still unknown
+    /// ([`Unknowns::foothold_spread`]): `κ_f σ_p(n)`, `κ_f =
+    /// foothold_spread_sigmas`, `σ_p(n)` the std of `p` after `n` steps of
+    /// the same propagation, fitted linearly through `n = 2` and `n = N`.
     pub fn tightening(
         &mut self,
         dynamics: &WalkerDynamics,
         k: &SMatrix<f64, 6, 4>,
         horizon: usize,
         hard: (f64, f64),
-    ) -> (f64, f64) {
+    ) -> Unknowns {
         let kappa = self.estimator.settings.margin_sigmas;
-        if kappa == 0.0 {
-            return (0.0, 0.0);
+        let kappa_f = self.estimator.settings.foothold_spread_sigmas;
+        let none = Unknowns::default();
+        if kappa == 0.0 && kappa_f == 0.0 {
+            return none;
         }
         if self.gait_linearization.is_none() {
             let x = self.walker.gait().section;
@@ -621,7 +641,7 @@ impl Adaptation {
             self.gait_linearization = jac.zip(margins);
         }
         let Some((jac, margins)) = self.gait_linearization.as_ref() else {
-            return (0.0, 0.0);
+            return none;
         };
         let a_cl = jac.a + jac.b * k;
         let std = Section::from(self.estimator.settings.sensor_std);
@@ -635,11 +655,17 @@ impl Adaptation {
             .fixed_view_mut::<5, 5>(4, 4)
             .copy_from(&self.estimator.cov);
         let mut worst = [0.0f64; 2];
-        for _ in 0..horizon {
+        let mut p_std = (0.0, 0.0);
+        for step in 1..=horizon {
             sigma = a_bar * sigma * a_bar.transpose();
             let mut top = sigma.fixed_view_mut::<4, 4>(0, 0);
             top += n;
             let s_x: SMatrix<f64, 4, 4> = sigma.fixed_view::<4, 4>(0, 0).into();
+            let std = s_x[(3, 3)].max(0.0).sqrt();
+            if step == 2.min(horizon) {
+                p_std.0 = std;
+            }
+            p_std.1 = std;
             for (w, m) in worst
                 .iter_mut()
                 .zip([margins.clearance, margins.stance_speed])
@@ -652,11 +678,36 @@ impl Adaptation {
         let cap = |m: Option<crate::viability::Margin>, h: f64| {
             m.map_or(0.0, |m| (0.5 * (m.value - h)).max(0.0))
         };
-        (
-            (kappa * worst[0]).min(cap(margins.clearance, hard.0)),
-            (kappa * worst[1]).min(cap(margins.stance_speed, hard.1)),
-        )
+        let (first, last) = (
+            (kappa_f * p_std.0).min(MAX_FOOTHOLD_SPREAD),
+            (kappa_f * p_std.1).min(MAX_FOOTHOLD_SPREAD),
+        );
+        let growth = if horizon > 2 {
+            ((last - first) / (horizon - 2) as f64).max(0.0)
+        } else {
+            0.0
+        };
+        Unknowns {
+            clearance: (kappa * worst[0]).min(cap(margins.clearance, hard.0)),
+            stance_speed: (kappa * worst[1]).min(cap(margins.stance_speed, hard.1)),
+            foothold_spread: FootholdSpread {
+                first: (first - growth).max(0.0),
+                growth,
+                max: first.max(last),
+            },
+        }
     }
+}
+
+/// What the estimate still does not know, as the planner uses it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Unknowns {
+    /// Raise of the clearance margin [rad].
+    pub clearance: f64,
+    /// Raise of the stance-speed margin [rad/s].
+    pub stance_speed: f64,
+    /// The footholds' spread (all zero when `foothold_spread_sigmas` is 0).
+    pub foothold_spread: FootholdSpread,
 }
 
 /// Names of `θ`'s components, for outputs.

@@ -132,7 +132,8 @@ fn the_estimate_update_and_the_margins_do_not_allocate() {
     adaptation.record(&x0, &u);
     let before = counting_alloc::allocations();
     let rebuilt = adaptation.observe(&x1, false);
-    let (dc, ds) = adaptation.tightening(&dynamics, &k, 10, (0.01, 0.2));
+    let t = adaptation.tightening(&dynamics, &k, 10, (0.01, 0.2));
+    let (dc, ds) = (t.clearance, t.stance_speed);
     let allocated = counting_alloc::allocations() - before;
     assert!(!rebuilt);
     assert!(dc > 0.0 && ds > 0.0, "({dc}, {ds})");
@@ -158,4 +159,46 @@ fn a_bad_estimator_setting_is_an_error_naming_the_key() {
     assert!(sigmas.contains("estimator.margin_sigmas"), "{sigmas}");
     let unknown = load("forgetting = 0.9");
     assert!(unknown.contains("forgetting"), "{unknown}");
+}
+
+/// The footholds' spread for what is still unknown (`foothold_spread_sigmas`): wide while the
+/// estimate is the prior, wider for footholds further into the horizon (a parameter error is a
+/// bias the steps accumulate), and narrower once transitions of the plant have been seen.
+#[test]
+fn the_footholds_spread_narrows_as_the_estimate_learns_the_plant() {
+    use stepwise::estimate::{Adaptation, EstimatorSettings};
+    use stepwise::models::compass_gait::Controls;
+    use stepwise::planner::{PlannerSettings, WalkerDynamics};
+    let sc = Scenario::default_scenario().unwrap();
+    let walker = &sc.setup.walker;
+    let settings = EstimatorSettings {
+        foothold_spread_sigmas: 1.0,
+        margin_sigmas: 0.0,
+        ..EstimatorSettings::default()
+    };
+    let mut adaptation = Adaptation::new(walker, &settings).unwrap();
+    let dynamics = WalkerDynamics::new(walker, &PlannerSettings::default()).unwrap();
+    let k = nalgebra::SMatrix::<f64, 6, 4>::zeros();
+    let hard = (0.01, 0.2);
+    let prior = adaptation.tightening(&dynamics, &k, 10, hard);
+    let s = prior.foothold_spread;
+    assert_eq!((prior.clearance, prior.stance_speed), (0.0, 0.0), "margins off");
+    assert!(s.growth > 0.0 && s.max > s.at(Some(2)), "{s:?}");
+    // Transitions of the model itself, with a little excitation.
+    let mut x = walker.gait().section;
+    for i in 0..15 {
+        let u = Controls::from([0.0, 0.1 * (i % 3) as f64, 2.0, -1.0, 0.0, 0.0]);
+        adaptation.record(&x, &u);
+        x = walker.step(&x, &u).unwrap().impact().unwrap().x_next;
+        adaptation.observe(&x, false);
+    }
+    let learned = adaptation.tightening(&dynamics, &k, 10, hard).foothold_spread;
+    assert!(
+        learned.max < 0.5 * s.max,
+        "after 15 steps {learned:?}, prior {s:?}"
+    );
+    // Off: no spread.
+    let mut off = Adaptation::new(walker, &EstimatorSettings::default()).unwrap();
+    let t = off.tightening(&dynamics, &k, 10, hard);
+    assert_eq!(t.foothold_spread, Default::default());
 }

@@ -75,7 +75,10 @@ fn solves_on_the_cost_under_a_foothold_spread_do_not_allocate() {
     let guess = [SVector::<f64, 6>::zeros(); N];
     let x0 = SVector::<f64, 4>::zeros();
     let before = allocations();
-    let iterations = solver.solve(&x0, &guess, &walker, &cost).unwrap().iterations;
+    let iterations = solver
+        .solve(&x0, &guess, &walker, &cost)
+        .unwrap()
+        .iterations;
     let x1 = solver.solution().xs[1];
     solver.shift(Tail::RepeatLast);
     solver.solve_warm(&x1, &walker, &cost).unwrap();

@@ -198,7 +198,19 @@ impl Unified {
         };
         let p = &self.settings.planner;
         let hard = (p.clearance_margin, p.stance_speed_margin);
-        let (dc, ds) = adaptation.tightening(&self.dynamics, &k, self.guess.len(), hard);
+        let unknowns = adaptation.tightening(&self.dynamics, &k, self.guess.len(), hard);
+        // The user's spread, raised to the estimate's where that is wider.
+        let (user, est) = (self.settings.cost.spread(), unknowns.foothold_spread);
+        (
+            self.cost.foothold_spread,
+            self.cost.foothold_spread_growth,
+            self.cost.foothold_spread_max,
+        ) = (
+            user.first.max(est.first),
+            user.growth.max(est.growth),
+            user.max.max(est.max),
+        );
+        let (dc, ds) = (unknowns.clearance, unknowns.stance_speed);
         if let Some(robust) = self.robust.as_mut() {
             robust.update(
                 adaptation.estimator(),
