@@ -121,7 +121,8 @@ pub struct EpisodeStep<const NX: usize, const NU: usize> {
     pub foothold_cost: f64,
     /// The step's outcome label (`impact` or the fall).
     pub outcome: String,
-    pub status: Status,
+    /// The replan's status; `None` under a [`Policy::Feedback`].
+    pub status: Option<Status>,
     pub iterations: usize,
     /// Wall time of the replan [s] (the only non-reproducible field).
     pub replan_s: f64,
@@ -174,6 +175,70 @@ impl<const NQ: usize, const NX: usize, const NU: usize> Episode<NQ, NX, NU> {
     }
 }
 
+/// Who chooses each step's control.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Policy<const NX: usize, const NU: usize> {
+    /// Footstep MPC: an iLQR plan from every measured section state.
+    Mpc,
+    /// A fixed feedback law about the gait, `u = clamp(u_ref + (1 − α) K (x − x_ref))` within
+    /// the model's bounds, `α` the first of `0, ¼, ½, ¾, 1` whose step survives in the planner's
+    /// model (a linear law knows no state-dependent limit, e.g. the SLIP's leg that cannot be
+    /// placed from a low apex); `K = 0` is the gait's own controls, open loop (the passive
+    /// walker's counterpart). Footholds are not chosen: the terrain is not seen.
+    Feedback(SMatrix<f64, NU, NX>),
+}
+
+/// The one-step LQR gain `K` of the tracking cost's weights (`q`, `r` of `problem`) on the
+/// model's return map linearised at the gait (`x_ref` with `u_ref`), by the Riccati recursion
+/// to its fixed point (at most [`LQR_ITERATIONS`]): the baseline that tracks the gait with
+/// every control and sees no terrain — Raibert's foot placement is its one-gain special case.
+/// `Err` when the gait falls or the recursion does not settle.
+pub fn lqr_gain<M, const NQ: usize, const NX: usize, const NU: usize, const ND: usize>(
+    model: &M,
+    problem: &Problem<NX, NU>,
+) -> Result<SMatrix<f64, NU, NX>, Error>
+where
+    M: HybridModel<NQ, NX, NU>,
+{
+    problem.validate()?;
+    let dynamics = ModelDynamics::<M, NQ, ND>::new(model, Settings::accurate());
+    let (_, a, b) = crate::ilqr::Dynamics::linearize(&dynamics, &problem.x_ref, &problem.u_ref)
+        .ok_or(Error::InvalidParameter {
+            field: "x_ref",
+            value: problem.x_ref[0],
+            reason: "the gait falls: no linearisation for the LQR baseline",
+        })?;
+    let q = SMatrix::<f64, NX, NX>::from_diagonal(&problem.q);
+    let r = SMatrix::<f64, NU, NU>::from_diagonal(&problem.r);
+    let mut p = SMatrix::<f64, NX, NX>::from_diagonal(&problem.q_final);
+    let mut k = SMatrix::<f64, NU, NX>::zeros();
+    for _ in 0..LQR_ITERATIONS {
+        let s = r + b.transpose() * p * b;
+        let k_next = -s.try_inverse().ok_or(Error::InvalidParameter {
+            field: "r",
+            value: problem.r[0],
+            reason: "R + BᵀPB is singular: no LQR gain",
+        })? * b.transpose()
+            * p
+            * a;
+        let a_cl = a + b * k_next;
+        p = q + k_next.transpose() * r * k_next + a_cl.transpose() * p * a_cl;
+        let settled = (k_next - k).amax() <= 1e-12 * (1.0 + k_next.amax());
+        k = k_next;
+        if settled {
+            return Ok(k);
+        }
+    }
+    Err(Error::InvalidParameter {
+        field: "q",
+        value: problem.q[0],
+        reason: "the LQR recursion did not settle",
+    })
+}
+
+/// Most Riccati steps of [`lqr_gain`].
+pub const LQR_ITERATIONS: usize = 10_000;
+
 /// Runs `steps` steps of footstep MPC on the model (the plant is the model
 /// itself at the accurate setting) over `ground`, from `x0`, with `kicks`.
 /// A fall ends the episode (an outcome, not an error).
@@ -184,6 +249,23 @@ pub fn run<M, G, const NQ: usize, const NX: usize, const NU: usize, const ND: us
     x0: &SVector<f64, NX>,
     steps: usize,
     kicks: &[(usize, SVector<f64, NX>)],
+) -> Result<Episode<NQ, NX, NU>, Error>
+where
+    M: HybridModel<NQ, NX, NU>,
+    G: Ground,
+{
+    run_with::<M, G, NQ, NX, NU, ND>(model, ground, problem, x0, steps, kicks, &Policy::Mpc)
+}
+
+/// [`run`] with the controls chosen by `policy`.
+pub fn run_with<M, G, const NQ: usize, const NX: usize, const NU: usize, const ND: usize>(
+    model: &M,
+    ground: &G,
+    problem: &Problem<NX, NU>,
+    x0: &SVector<f64, NX>,
+    steps: usize,
+    kicks: &[(usize, SVector<f64, NX>)],
+    policy: &Policy<NX, NU>,
 ) -> Result<Episode<NQ, NX, NU>, Error>
 where
     M: HybridModel<NQ, NX, NU>,
@@ -210,6 +292,44 @@ where
     for n in 0..steps {
         for (_, dx) in kicks.iter().filter(|(k, _)| *k == n) {
             x += dx;
+        }
+        if let Policy::Feedback(k) = policy {
+            let (lower, upper) = model.control_bounds();
+            let du = k * (x - problem.x_ref);
+            let blend = |alpha: f64| {
+                crate::ilqr::clamp(&(problem.u_ref + du * (1.0 - alpha)), &lower, &upper)
+            };
+            let u = [0.0, 0.25, 0.5, 0.75]
+                .into_iter()
+                .map(blend)
+                .find(|u| crate::ilqr::Dynamics::step(&dynamics, &x, u).is_some())
+                .unwrap_or_else(|| blend(1.0));
+            let (step, next) = take_step(
+                &plant,
+                ground,
+                problem,
+                &x,
+                &u,
+                n,
+                t_start,
+                &mut records,
+                &mut trajectory,
+            );
+            out.push(EpisodeStep {
+                status: None,
+                iterations: 0,
+                replan_s: 0.0,
+                planned_footholds: Vec::new(),
+                ..step
+            });
+            t_start += out[out.len() - 1].duration;
+            match next {
+                Some(xn) => {
+                    x = xn;
+                    continue;
+                }
+                None => break,
+            }
         }
         let view = ground.view(n, x[problem.foothold_index]);
         let cost = problem.cost(&view);
@@ -243,42 +363,79 @@ where
                 .map(|x| x[problem.foothold_index])
                 .collect()
         };
-        records.clear();
-        let outcome = plant.step_phased::<NQ, NX, NU>(
+        let iterations = plan.iterations;
+        let (step, next) = take_step(
+            &plant,
+            ground,
+            problem,
             &x,
             &u,
-            Some(&mut |phase, r| records.push((phase, *r))),
-        );
-        let duration = match &outcome {
-            StepOutcome::Impact(s) => s.time,
-            StepOutcome::Fell { time, .. } | StepOutcome::NoImpact { time, .. } => *time,
-        };
-        sample_step(&mut trajectory, n, t_start, &records);
-        let x_next = outcome.impact().map(|s| s.x_next);
-        let foothold_cost = x_next.map_or(f64::NAN, |xn| ground.cost(xn[problem.foothold_index]));
-        out.push(EpisodeStep {
-            x,
-            u,
-            x_next,
-            foothold_cost,
-            outcome: outcome.label(),
-            status,
-            iterations: plan.iterations,
-            replan_s,
+            n,
             t_start,
-            duration,
+            &mut records,
+            &mut trajectory,
+        );
+        out.push(EpisodeStep {
+            status: Some(status),
+            iterations,
+            replan_s,
             planned_footholds,
+            ..step
         });
-        t_start += duration;
-        match outcome {
-            StepOutcome::Impact(s) => x = s.x_next,
-            _ => break,
+        t_start += out[out.len() - 1].duration;
+        match next {
+            Some(xn) => x = xn,
+            None => break,
         }
     }
     Ok(Episode {
         steps: out,
         trajectory,
     })
+}
+
+/// The plant's step `n` from `x` with `u` (begun at `t_start`): its record (the replan's fields
+/// empty) and the next section state, `None` after a fall; its trajectory appended.
+#[allow(clippy::too_many_arguments)]
+fn take_step<M, G, const NQ: usize, const NX: usize, const NU: usize>(
+    plant: &ReturnMap<'_, M>,
+    ground: &G,
+    problem: &Problem<NX, NU>,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+    n: usize,
+    t_start: f64,
+    records: &mut Vec<(usize, StepRecord<SVector<f64, NQ>>)>,
+    trajectory: &mut Vec<TrajectorySample<NQ>>,
+) -> (EpisodeStep<NX, NU>, Option<SVector<f64, NX>>)
+where
+    M: HybridModel<NQ, NX, NU>,
+    G: Ground,
+{
+    records.clear();
+    let outcome =
+        plant.step_phased::<NQ, NX, NU>(x, u, Some(&mut |phase, r| records.push((phase, *r))));
+    let duration = match &outcome {
+        StepOutcome::Impact(s) => s.time,
+        StepOutcome::Fell { time, .. } | StepOutcome::NoImpact { time, .. } => *time,
+    };
+    sample_step(trajectory, n, t_start, records);
+    let x_next = outcome.impact().map(|s| s.x_next);
+    let foothold_cost = x_next.map_or(f64::NAN, |xn| ground.cost(xn[problem.foothold_index]));
+    let step = EpisodeStep {
+        x: *x,
+        u: *u,
+        x_next,
+        foothold_cost,
+        outcome: outcome.label(),
+        status: None,
+        iterations: 0,
+        replan_s: 0.0,
+        t_start,
+        duration,
+        planned_footholds: Vec::new(),
+    };
+    (step, x_next)
 }
 
 /// Appends the samples of step `n` (begun at `t_start`) from its phase-

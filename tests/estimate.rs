@@ -182,7 +182,11 @@ fn the_footholds_spread_narrows_as_the_estimate_learns_the_plant() {
     let hard = (0.01, 0.2);
     let prior = adaptation.tightening(&dynamics, &k, 10, hard);
     let s = prior.foothold_spread;
-    assert_eq!((prior.clearance, prior.stance_speed), (0.0, 0.0), "margins off");
+    assert_eq!(
+        (prior.clearance, prior.stance_speed),
+        (0.0, 0.0),
+        "margins off"
+    );
     assert!(s.growth > 0.0 && s.max > s.at(Some(2)), "{s:?}");
     // Transitions of the model itself, with a little excitation.
     let mut x = walker.gait().section;
@@ -192,7 +196,9 @@ fn the_footholds_spread_narrows_as_the_estimate_learns_the_plant() {
         x = walker.step(&x, &u).unwrap().impact().unwrap().x_next;
         adaptation.observe(&x, false);
     }
-    let learned = adaptation.tightening(&dynamics, &k, 10, hard).foothold_spread;
+    let learned = adaptation
+        .tightening(&dynamics, &k, 10, hard)
+        .foothold_spread;
     assert!(
         learned.max < 0.5 * s.max,
         "after 15 steps {learned:?}, prior {s:?}"

@@ -189,7 +189,10 @@ fn bad_slip_input_gives_one_line_naming_the_flag_and_a_non_zero_exit() {
             &["fixed-point", "--model", "slip", "--energy", "-1"],
             "energy",
         ),
-        (&["walk", "--model", "slip", "--compare"], "--compare"),
+        (
+            &["walk", "--model", "slip", "--controllers", "unified"],
+            "--controllers",
+        ),
     ];
     for (args, needle) in cases {
         let (code, stdout, stderr) = stepwise(args);
@@ -198,4 +201,43 @@ fn bad_slip_input_gives_one_line_naming_the_flag_and_a_non_zero_exit() {
         assert_eq!(stderr.trim().lines().count(), 1, "{args:?}: {stderr}");
         assert!(stderr.contains(needle), "{args:?}: {stderr}");
     }
+}
+
+/// `walk --model slip --compare`: the MPC and its baselines on the same plant, a row each in
+/// the table and in `summary.json`.
+#[test]
+fn walk_compare_runs_the_mpc_beside_the_lqr_and_the_open_loop() {
+    let dir = std::env::temp_dir().join(format!("stepwise-slip-compare-{}", std::process::id()));
+    let out = dir.to_string_lossy().to_string();
+    let (code, stdout, stderr) = stepwise(&[
+        "walk",
+        "--model",
+        "slip",
+        "--compare",
+        "--quiet",
+        "--out",
+        &out,
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    for name in ["mpc", "lqr", "neutral"] {
+        assert!(stdout.lines().any(|l| l.starts_with(name)), "{stdout}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    let rows = summary["compare"].as_array().unwrap();
+    let names: Vec<&str> = rows
+        .iter()
+        .map(|r| r["controller"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["mpc", "lqr", "neutral"]);
+    // The MPC's own row is the walk's summary.
+    assert_eq!(
+        rows[0]["total_foothold_cost"],
+        summary["total_foothold_cost"]
+    );
+    assert!(
+        rows[2]["fell_at"].is_u64(),
+        "the open loop falls after the push"
+    );
+    std::fs::remove_dir_all(dir).ok();
 }

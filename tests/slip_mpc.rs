@@ -127,3 +127,60 @@ fn the_control_cost_expansion_matches_central_differences() {
     }
     assert_eq!(e.l_x, Vector4::zeros());
 }
+
+/// `walk --compare`'s `neutral` baseline is the plant at the gait's controls: the same
+/// footholds and the same fall as the independent loop above.
+#[test]
+fn the_neutral_baseline_is_the_runner_at_the_gaits_controls() {
+    let sc = SlipScenario::default_scenario().unwrap();
+    let [_, (name, neutral)] = sc.baselines().unwrap();
+    assert_eq!(name, "neutral");
+    let episode = sc.run_with(&neutral).unwrap();
+    let (costs, fell) = open_loop(&sc);
+    assert_eq!(episode.fell_at(), fell);
+    let walked: Vec<f64> = episode
+        .steps
+        .iter()
+        .filter(|s| s.x_next.is_some())
+        .map(|s| s.foothold_cost)
+        .collect();
+    assert_eq!(walked, costs);
+}
+
+/// The LQR on the apex map: with the energy control it turns the eigenvalue energy
+/// conservation puts at 1 into a contracting one, so the gait is asymptotically stable.
+#[test]
+fn the_lqr_gain_makes_the_gait_of_the_apex_map_contract() {
+    use stepwise::ilqr::Dynamics;
+    let sc = SlipScenario::default_scenario().unwrap();
+    let k = model_mpc::lqr_gain::<_, 6, 4, 2, 6>(&sc.slip, &sc.problem).unwrap();
+    let d = stepwise::model_dynamics::ModelDynamics::<_, 6, 6>::new(&sc.slip, Settings::accurate());
+    let (_, a, b) = d.linearize(&sc.problem.x_ref, &sc.problem.u_ref).unwrap();
+    let apex = |m: nalgebra::Matrix4<f64>| {
+        let m2 = m.fixed_view::<2, 2>(0, 0).into_owned();
+        m2.complex_eigenvalues()
+            .iter()
+            .map(|l| l.norm())
+            .fold(0.0, f64::max)
+    };
+    let open = apex(a);
+    let closed = apex(a + b * k);
+    assert!((open - 1.0).abs() < 1e-6, "open loop |λ|max = {open}");
+    assert!(closed < 0.9, "closed loop |λ|max = {closed}");
+}
+
+/// The baselines on the default scenario (patches on the passive touchdowns, a backward push
+/// at step 8): the LQR keeps the gait through the push, which the open loop falls from, but
+/// sees no terrain and lands on the patches; the MPC does neither.
+#[test]
+fn the_lqr_baseline_survives_the_push_but_lands_on_the_patches_the_mpc_avoids() {
+    let sc = SlipScenario::default_scenario().unwrap();
+    let [(_, lqr), (_, neutral)] = sc.baselines().unwrap();
+    let lqr = sc.run_with(&lqr).unwrap();
+    let neutral = sc.run_with(&neutral).unwrap();
+    let mpc = sc.run().unwrap();
+    assert_eq!(lqr.fell_at(), None);
+    assert!(neutral.fell_at().is_some());
+    assert!(lqr.foothold_costs().1 > 2.9, "{:?}", lqr.foothold_costs());
+    assert!(mpc.foothold_costs().0 < 0.01 * lqr.foothold_costs().0);
+}

@@ -294,10 +294,17 @@ pub fn is_slip_file(path: &Path) -> bool {
 /// `steps.csv`, `trajectory.csv` (the plant's integrated trajectory),
 /// `summary.json` and `report.html` (the hopper animated; no timings: the
 /// same bytes every run).
-pub fn walk(path: Option<&Path>, out: &Path, quiet: bool) -> Result<(), String> {
+pub fn walk(path: Option<&Path>, out: &Path, quiet: bool, compare: bool) -> Result<(), String> {
     super::util::check_out_dir(out)?;
     let sc = scenario(path)?;
     let episode = sc.run().map_err(|e| e.to_string())?;
+    // The baselines on the same plant, pushes and ground: one summary each.
+    let mut baselines = Vec::new();
+    if compare {
+        for (name, policy) in sc.baselines().map_err(|e| e.to_string())? {
+            baselines.push((name, sc.run_with(&policy).map_err(|e| e.to_string())?));
+        }
+    }
     let mut csv =
         String::from("step,z,xdot,s,theta,e,foothold,foothold_cost,outcome,status,iterations\n");
     if !quiet {
@@ -323,7 +330,8 @@ pub fn walk(path: Option<&Path>, out: &Path, quiet: bool) -> Result<(), String> 
             "{n},{},{},{:?},{}\n",
             fields.join(","),
             s.outcome,
-            s.status,
+            s.status
+                .expect("the MPC's steps carry their replan's status"),
             s.iterations
         ));
         if !quiet {
@@ -350,7 +358,7 @@ pub fn walk(path: Option<&Path>, out: &Path, quiet: bool) -> Result<(), String> 
     let (total, worst) = episode.foothold_costs();
     let fell_at = episode.fell_at();
     let steps_run = episode.steps.len() - usize::from(fell_at.is_some());
-    let summary = json!({
+    let mut summary = json!({
         "scenario": sc.spec.name,
         "model": "slip",
         "steps": steps_run,
@@ -358,6 +366,48 @@ pub fn walk(path: Option<&Path>, out: &Path, quiet: bool) -> Result<(), String> 
         "total_foothold_cost": total,
         "worst_foothold_cost": worst,
     });
+    if compare {
+        let rows = std::iter::once(("mpc", &episode))
+            .chain(baselines.iter().map(|(n, e)| (*n, e)))
+            .map(|(name, e)| {
+                let (total, worst) = e.foothold_costs();
+                let fell_at = e.fell_at();
+                let effort: f64 = e
+                    .steps
+                    .iter()
+                    .filter(|s| s.x_next.is_some())
+                    .map(|s| (s.u - sc.problem.u_ref).abs().sum())
+                    .sum();
+                json!({
+                    "controller": name,
+                    "steps": e.steps.len() - usize::from(fell_at.is_some()),
+                    "fell_at": fell_at,
+                    "total_foothold_cost": total,
+                    "worst_foothold_cost": worst,
+                    "control_deviation": effort,
+                })
+            })
+            .collect::<Vec<_>>();
+        println!(
+            "\n{:<10} {:>6} {:>10} {:>10} {:>12}  outcome",
+            "controller", "steps", "Σ cost", "worst", "Σ|u − u*|"
+        );
+        for r in &rows {
+            println!(
+                "{:<10} {:>6} {:>10.4} {:>10.4} {:>12.4}  {}",
+                r["controller"].as_str().unwrap_or(""),
+                r["steps"],
+                r["total_foothold_cost"].as_f64().unwrap_or(f64::NAN),
+                r["worst_foothold_cost"].as_f64().unwrap_or(f64::NAN),
+                r["control_deviation"].as_f64().unwrap_or(f64::NAN),
+                match r["fell_at"].as_u64() {
+                    Some(k) => format!("fell in step {k}"),
+                    None => "no fall".into(),
+                }
+            );
+        }
+        summary["compare"] = serde_json::Value::Array(rows);
+    }
     let bytes = stepwise::output::json_bytes(&summary).map_err(|e| e.to_string())?;
     let trajectory = stepwise::report::slip::trajectory_csv(&episode).map_err(|e| e.to_string())?;
     let report = stepwise::report::slip::report_data(&sc, &episode);

@@ -88,10 +88,18 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
         .as_deref()
         .is_some_and(super::slip::is_slip_file);
     if args.model == super::gait::ModelKind::Slip || slip_file {
-        if args.compare || !args.controllers.is_empty() {
-            return Err("--compare/--controllers: the SLIP runs its footstep MPC only".into());
+        if !args.controllers.is_empty() {
+            return Err(
+                "--controllers: the SLIP runs its footstep MPC (with --compare: and the lqr and neutral baselines)"
+                    .into(),
+            );
         }
-        return super::slip::walk(args.scenario.as_deref(), &args.out, args.quiet);
+        return super::slip::walk(
+            args.scenario.as_deref(),
+            &args.out,
+            args.quiet,
+            args.compare,
+        );
     }
     super::util::check_out_dir(&args.out)?;
     let sc = load(&args.scenario)?;

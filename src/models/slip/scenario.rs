@@ -22,7 +22,7 @@ use super::{Params, Section, Slip};
 use crate::error::Error;
 use crate::ilqr::Settings as SolverSettings;
 use crate::integrate::Settings;
-use crate::model_mpc::{Episode, Problem, run};
+use crate::model_mpc::{Episode, Policy, Problem, lqr_gain, run_with};
 use crate::mpc::TerrainGround;
 use crate::scenario::{ScenarioError, locate};
 use crate::terrain::{LocalModelSettings, PerceptionWindow, TerrainSpec};
@@ -333,14 +333,32 @@ impl SlipScenario {
 
     /// The closed-loop run: `walk.steps` steps of footstep MPC.
     pub fn run(&self) -> Result<Episode<6, 4, 2>, Error> {
-        run::<_, _, 6, 4, 2, 6>(
+        self.run_with(&Policy::Mpc)
+    }
+
+    /// The same run with the controls chosen by `policy`.
+    pub fn run_with(&self, policy: &Policy<4, 2>) -> Result<Episode<6, 4, 2>, Error> {
+        run_with::<_, _, 6, 4, 2, 6>(
             &self.slip,
             &self.ground,
             &self.problem,
             &self.x0,
             self.spec.walk.steps,
             &self.kicks,
+            policy,
         )
+    }
+
+    /// The baselines `walk --compare` runs beside the MPC: `lqr`, the one-step LQR on the
+    /// apex map at the gait with the scenario's tracking weights (touchdown angle and energy
+    /// from the apex error: Raibert's foot placement with a height loop, tuned by the model),
+    /// and `neutral`, the gait's own controls every step (the SLIP's passive walker).
+    pub fn baselines(&self) -> Result<[(&'static str, Policy<4, 2>); 2], Error> {
+        let k = lqr_gain::<_, 6, 4, 2, 6>(&self.slip, &self.problem)?;
+        Ok([
+            ("lqr", Policy::Feedback(k)),
+            ("neutral", Policy::Feedback(Default::default())),
+        ])
     }
 
     /// One open-loop plan over all `walk.steps` steps from the start apex,
