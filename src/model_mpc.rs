@@ -293,77 +293,52 @@ where
         for (_, dx) in kicks.iter().filter(|(k, _)| *k == n) {
             x += dx;
         }
-        if let Policy::Feedback(k) = policy {
-            let (lower, upper) = model.control_bounds();
-            let du = k * (x - problem.x_ref);
-            let blend = |alpha: f64| {
-                crate::ilqr::clamp(&(problem.u_ref + du * (1.0 - alpha)), &lower, &upper)
-            };
-            let u = [0.0, 0.25, 0.5, 0.75]
-                .into_iter()
-                .map(blend)
-                .find(|u| crate::ilqr::Dynamics::step(&dynamics, &x, u).is_some())
-                .unwrap_or_else(|| blend(1.0));
-            let (step, next) = take_step(
-                &plant,
-                ground,
-                problem,
-                &x,
-                &u,
-                n,
-                t_start,
-                &mut records,
-                &mut trajectory,
-            );
-            out.push(EpisodeStep {
-                status: None,
-                iterations: 0,
-                replan_s: 0.0,
-                planned_footholds: Vec::new(),
-                ..step
-            });
-            t_start += out[out.len() - 1].duration;
-            match next {
-                Some(xn) => {
-                    x = xn;
-                    continue;
+        // The control, and the replan's record: status, iterations, predicted footholds.
+        let mut start = Instant::now();
+        let (u, status, iterations, planned_footholds) = match policy {
+            Policy::Feedback(k) => {
+                let (lower, upper) = model.control_bounds();
+                let du = k * (x - problem.x_ref);
+                let blend = |alpha: f64| {
+                    crate::ilqr::clamp(&(problem.u_ref + du * (1.0 - alpha)), &lower, &upper)
+                };
+                let u = [0.0, 0.25, 0.5, 0.75]
+                    .into_iter()
+                    .map(blend)
+                    .find(|u| crate::ilqr::Dynamics::step(&dynamics, &x, u).is_some())
+                    .unwrap_or_else(|| blend(1.0));
+                (u, None, 0, Vec::new())
+            }
+            Policy::Mpc => {
+                let view = ground.view(n, x[problem.foothold_index]);
+                let cost = problem.cost(&view);
+                start = Instant::now(); // the replan, not the view's set-up
+                let mut status = if n == 0 {
+                    solver.solve(&x, &neutral, &dynamics, &cost)?.status
+                } else {
+                    solver.shift(Tail::RepeatLast);
+                    solver.solve_warm(&x, &dynamics, &cost)?.status
+                };
+                if status == Status::InitialRolloutFailed {
+                    // The shifted plan falls from this state (after a kick): start
+                    // again from a guess that does not fall.
+                    if let Some(guess) = greedy_guess(&dynamics, &cost, problem, &x) {
+                        status = solver.solve(&x, &guess, &dynamics, &cost)?.status;
+                    }
                 }
-                None => break,
+                let plan = solver.solution();
+                if status == Status::InitialRolloutFailed {
+                    (problem.u_ref, Some(status), plan.iterations, Vec::new())
+                } else {
+                    let footholds = plan.xs[1..]
+                        .iter()
+                        .map(|x| x[problem.foothold_index])
+                        .collect();
+                    (plan.us[0], Some(status), plan.iterations, footholds)
+                }
             }
-        }
-        let view = ground.view(n, x[problem.foothold_index]);
-        let cost = problem.cost(&view);
-        let start = Instant::now();
-        let mut status = if n == 0 {
-            solver.solve(&x, &neutral, &dynamics, &cost)?.status
-        } else {
-            solver.shift(Tail::RepeatLast);
-            solver.solve_warm(&x, &dynamics, &cost)?.status
         };
-        if status == Status::InitialRolloutFailed {
-            // The shifted plan falls from this state (after a kick): start
-            // again from a guess that does not fall.
-            if let Some(guess) = greedy_guess(&dynamics, &cost, problem, &x) {
-                status = solver.solve(&x, &guess, &dynamics, &cost)?.status;
-            }
-        }
         let replan_s = start.elapsed().as_secs_f64();
-        let plan = solver.solution();
-        let u = if status == Status::InitialRolloutFailed {
-            problem.u_ref
-        } else {
-            plan.us[0]
-        };
-        let planned_footholds = if status == Status::InitialRolloutFailed {
-            Vec::new()
-        } else {
-            plan.xs
-                .iter()
-                .skip(1)
-                .map(|x| x[problem.foothold_index])
-                .collect()
-        };
-        let iterations = plan.iterations;
         let (step, next) = take_step(
             &plant,
             ground,
@@ -375,14 +350,14 @@ where
             &mut records,
             &mut trajectory,
         );
+        t_start += step.duration;
         out.push(EpisodeStep {
-            status: Some(status),
+            status,
             iterations,
             replan_s,
             planned_footholds,
             ..step
         });
-        t_start += out[out.len() - 1].duration;
         match next {
             Some(xn) => x = xn,
             None => break,

@@ -50,7 +50,7 @@ impl TerrainMap {
         if sigma == 0.0 {
             return self.derivatives(p);
         }
-        if !(sigma > 0.0 && sigma.is_finite()) || !p.is_finite() {
+        if !(sigma > 0.0 && sigma.is_finite() && p.is_finite()) {
             return (f64::NAN, f64::NAN, f64::NAN);
         }
         let (s, c) = (self.s(), self.costs());
@@ -75,12 +75,12 @@ impl TerrainMap {
         };
         let (i, j) = self.index_range(p - REACH * sigma, p + REACH * sigma);
         let (mut v, mut v1, mut v2) = (0.0, 0.0, 0.0);
-        for m in i..j {
+        for (m, &s_m) in s.iter().enumerate().take(j).skip(i) {
             let dd = kink(m);
             if dd == 0.0 {
                 continue;
             }
-            let z = (p - s[m]) / sigma;
+            let z = (p - s_m) / sigma;
             let density = INV_SQRT_2PI * (-0.5 * z * z).exp();
             let tail = upper_tail(z);
             v += dd * (density - z.abs() * tail);
