@@ -245,6 +245,13 @@ pub trait HybridModel<const NQ: usize, const NX: usize, const NU: usize>: Sync {
         T::from(0.0)
     }
 
+    /// [`HybridModel::stance_foothold`] given `q_minus = lift(x)`, for a
+    /// caller that lifted `x` already (the compass gait's lift on uneven
+    /// ground is a Newton solve). Default: `stance_foothold(x)`.
+    fn stance_foothold_lifted<T: Real>(&self, x: &SVector<T, NX>, _q_minus: &SVector<T, NQ>) -> T {
+        self.stance_foothold(x)
+    }
+
     /// `∂stance_foothold/∂x`. Default zero.
     fn stance_foothold_gradient(&self, _x: &SVector<f64, NX>) -> SVector<f64, NX> {
         SVector::zeros()
@@ -303,6 +310,17 @@ pub trait HybridModel<const NQ: usize, const NX: usize, const NU: usize>: Sync {
     /// state at the next touchdown and the current section state (which
     /// carries the discrete states, e.g. the foothold).
     fn project<T: Real>(&self, q_next: &SVector<T, NQ>, x: &SVector<T, NX>) -> SVector<T, NX>;
+
+    /// [`HybridModel::project`] given `q_minus = lift(x)` (as
+    /// [`HybridModel::stance_foothold_lifted`]). Default: `project(q_next, x)`.
+    fn project_lifted<T: Real>(
+        &self,
+        q_next: &SVector<T, NQ>,
+        x: &SVector<T, NX>,
+        _q_minus: &SVector<T, NQ>,
+    ) -> SVector<T, NX> {
+        self.project(q_next, x)
+    }
 
     /// `(∂D/∂q⁻', ∂D/∂x)`.
     fn project_jacobians(

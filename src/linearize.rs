@@ -453,7 +453,7 @@ impl<M> ReturnMap<'_, M> {
             s_u: m_u,
             s_p: SMatrix::<f64, NQ, 0>::zeros(),
         };
-        let stance = model.stance_foothold(x);
+        let stance = model.stance_foothold_lifted(x, &q_minus);
         let mut observer = observer;
         let last = model.phase_count() - 1;
         let skip = M::RESET_CONTROLS;
@@ -478,7 +478,10 @@ impl<M> ReturnMap<'_, M> {
                 steps,
             } = ending
             else {
-                return (self.finish::<NQ, NX, NU, _>(x, q_plus, ending), None);
+                return (
+                    self.finish_after::<NQ, NX, NU, _>(x, &q_minus, q_plus, ending, 0),
+                    None,
+                );
             };
             if let Some(reason) = model.check_end_of(phase, &y.q, stance) {
                 let fell = StepOutcome::Fell {
@@ -520,7 +523,7 @@ impl<M> ReturnMap<'_, M> {
             }
             _ => None,
         };
-        let outcome = self.finish_after::<NQ, NX, NU, _>(x, q_plus, ending, steps_before);
+        let outcome = self.finish_after::<NQ, NX, NU, _>(x, &q_minus, q_plus, ending, steps_before);
         let jacobians = if outcome.impact().is_some() {
             jacobians
         } else {
@@ -642,7 +645,14 @@ impl<M> ReturnMap<'_, M> {
                 t: tc, y, steps, ..
             } = ending
             else {
-                let outcome = self.finish::<NQ, NX, NU, _>(x, q_plus.map(|v| v.re()), ending);
+                let lifted = model.lift(x);
+                let outcome = self.finish_after::<NQ, NX, NU, _>(
+                    x,
+                    &lifted,
+                    q_plus.map(|v| v.re()),
+                    ending,
+                    0,
+                );
                 return (outcome, None);
             };
             let y_re = y.map(|v| v.re());
@@ -683,8 +693,14 @@ impl<M> ReturnMap<'_, M> {
             }
             _ => None,
         };
-        let outcome =
-            self.finish_after::<NQ, NX, NU, _>(x, q_plus.map(|v| v.re()), ending, steps_before);
+        let lifted = model.lift(x);
+        let outcome = self.finish_after::<NQ, NX, NU, _>(
+            x,
+            &lifted,
+            q_plus.map(|v| v.re()),
+            ending,
+            steps_before,
+        );
         let jacobians = if outcome.impact().is_some() {
             jacobians
         } else {

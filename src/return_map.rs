@@ -152,8 +152,11 @@ impl<'a, M> ReturnMap<'a, M> {
         M: HybridModel<NQ, NX, NU>,
     {
         let mut observer = observer;
-        let q_plus = self.model.reset(&self.model.lift(x), u);
-        let stance = self.model.stance_foothold(x);
+        // One lift per step (on uneven ground a Newton solve): the reset, the
+        // stance foot and the projection all take it.
+        let lifted = self.model.lift(x);
+        let q_plus = self.model.reset(&lifted, u);
+        let stance = self.model.stance_foothold_lifted(x, &lifted);
         let last = self.model.phase_count() - 1;
         let (mut t, mut q, mut steps_before) = (0.0, q_plus, 0);
         for phase in 0..last {
@@ -179,7 +182,7 @@ impl<'a, M> ReturnMap<'a, M> {
                     t = tc;
                     steps_before += steps;
                 }
-                ending => return self.finish(x, q_plus, ending),
+                ending => return self.finish_after(x, &lifted, q_plus, ending, 0),
             }
         }
         let swing = Swing::<M, f64, NQ, NX, NU> {
@@ -190,7 +193,7 @@ impl<'a, M> ReturnMap<'a, M> {
         };
         let ending =
             integrate::integrate_span(&swing, t, q, f64::INFINITY, &self.settings, observer);
-        self.finish_after(x, q_plus, ending, steps_before)
+        self.finish_after(x, &lifted, q_plus, ending, steps_before)
     }
 
     /// Continue a swing from `(t0, q)` (time since the impact) with gains
@@ -211,36 +214,28 @@ impl<'a, M> ReturnMap<'a, M> {
     where
         M: HybridModel<NQ, NX, NU>,
     {
+        let lifted = self.model.lift(x);
         let swing = Swing::<M, f64, NQ, NX, NU> {
             model: self.model,
             u: *u,
-            stance: self.model.stance_foothold(x),
+            stance: self.model.stance_foothold_lifted(x, &lifted),
             phase: self.model.phase_count() - 1,
         };
         match integrate::integrate_span(&swing, t0, *q, t_pause, &self.settings, observer) {
             Ending::Paused { t, y, .. } => Swinging::Paused { time: t, q: y },
-            ending => Swinging::Ended(self.finish::<NQ, NX, NU, _>(x, *q, ending)),
+            ending => {
+                Swinging::Ended(self.finish_after::<NQ, NX, NU, _>(x, &lifted, *q, ending, 0))
+            }
         }
     }
 
-    pub(crate) fn finish<const NQ: usize, const NX: usize, const NU: usize, Y>(
-        &self,
-        x: &SVector<f64, NX>,
-        q_plus: SVector<f64, NQ>,
-        ending: Ending<Y>,
-    ) -> StepOutcome<NQ, NX>
-    where
-        M: HybridModel<NQ, NX, NU>,
-        Y: OdeState + Primary<NQ>,
-    {
-        self.finish_after(x, q_plus, ending, 0)
-    }
-
-    /// [`ReturnMap::finish`] of the last phase, after `steps_before`
-    /// accepted steps in the phases before it.
+    /// The step's outcome from how its last phase ended, after
+    /// `steps_before` accepted steps in the phases before it; `lifted` is
+    /// `lift(x)`.
     pub(crate) fn finish_after<const NQ: usize, const NX: usize, const NU: usize, Y>(
         &self,
         x: &SVector<f64, NX>,
+        lifted: &SVector<f64, NQ>,
         q_plus: SVector<f64, NQ>,
         ending: Ending<Y>,
         steps_before: usize,
@@ -252,7 +247,7 @@ impl<'a, M> ReturnMap<'a, M> {
         match ending {
             Ending::Event { t, y, steps, .. } => {
                 let q_minus = y.primary();
-                let stance = self.model.stance_foothold(x);
+                let stance = self.model.stance_foothold_lifted(x, lifted);
                 let last = self.model.phase_count() - 1;
                 if let Some(reason) = self.model.check_end_of(last, &q_minus, stance) {
                     return StepOutcome::Fell {
@@ -262,7 +257,7 @@ impl<'a, M> ReturnMap<'a, M> {
                     };
                 }
                 StepOutcome::Impact(Step {
-                    x_next: self.model.project(&q_minus, x),
+                    x_next: self.model.project_lifted(&q_minus, x, lifted),
                     q_plus,
                     q_minus,
                     time: t.re(),

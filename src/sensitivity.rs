@@ -143,7 +143,7 @@ impl<M> ReturnMap<'_, M> {
             s_u: m_u,
             s_p: model.initial_param_sensitivity(x, u),
         };
-        let stance = model.stance_foothold(x);
+        let stance = model.stance_foothold_lifted(x, &q_minus);
         let problem = Variational::<M, NQ, NX, NU, NP> {
             model,
             u: *u,
@@ -175,7 +175,7 @@ impl<M> ReturnMap<'_, M> {
             }
             _ => None,
         };
-        let outcome = self.finish::<NQ, NX, NU, _>(x, q_plus, ending);
+        let outcome = self.finish_after::<NQ, NX, NU, _>(x, &q_minus, q_plus, ending, 0);
         let jacobians = if outcome.impact().is_some() {
             jacobians
         } else {

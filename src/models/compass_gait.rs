@@ -788,7 +788,12 @@ impl HybridModel<4, 4, 6> for CompassGait {
     /// `p_st = p + ds(D⁻¹(x))`, the toe that lands at `x` and stands next.
     #[inline]
     fn stance_foothold<T: Real>(&self, x: &SVector<T, 4>) -> T {
-        x[3] + self.step_length(&self.lift(x))
+        self.stance_foothold_lifted(x, &self.lift(x))
+    }
+
+    #[inline]
+    fn stance_foothold_lifted<T: Real>(&self, x: &SVector<T, 4>, q_minus: &SVector<T, 4>) -> T {
+        x[3] + self.step_length(q_minus)
     }
 
     fn stance_foothold_gradient(&self, x: &Section) -> Section {
@@ -914,12 +919,20 @@ impl HybridModel<4, 4, 6> for CompassGait {
 
     #[inline]
     fn project<T: Real>(&self, q_next: &SVector<T, 4>, x: &SVector<T, 4>) -> SVector<T, 4> {
-        let q_minus = self.lift(x);
+        self.project_lifted(q_next, x, &self.lift(x))
+    }
+
+    fn project_lifted<T: Real>(
+        &self,
+        q_next: &SVector<T, 4>,
+        x: &SVector<T, 4>,
+        q_minus: &SVector<T, 4>,
+    ) -> SVector<T, 4> {
         Vector4::new(
             q_next[0],
             q_next[2],
             q_next[3],
-            x[3] + self.step_length(&q_minus),
+            self.stance_foothold_lifted(x, q_minus),
         )
     }
 
