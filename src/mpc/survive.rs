@@ -58,6 +58,35 @@ pub(crate) struct Lookahead<'a, D> {
     pub dynamics: &'a D,
     pub tracker: &'a FootholdsFirst,
     pub lookahead: bool,
+    /// The path a search found ([`Survive::found`]): its steps and its last
+    /// state's look-ahead are answered from it, so the solve that starts
+    /// from the path does not take them again (the same bits: each is the
+    /// step the search took from the same `x` with the same `u`).
+    pub found: Found<'a>,
+}
+
+/// A complete path of a search: the steps it took and its last state
+/// (whose look-ahead survived). Empty: nothing known.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Found<'a> {
+    steps: &'a [Taken],
+    terminal: Option<Section>,
+}
+
+/// A step `x → next` under `u` with its viability penalty.
+#[derive(Clone, Copy, Debug)]
+struct Taken {
+    x: Section,
+    u: Controls,
+    next: Section,
+    penalty: f64,
+}
+
+/// The same bits (`==` would take −0 for 0).
+fn same<const N: usize>(a: &nalgebra::SVector<f64, N>, b: &nalgebra::SVector<f64, N>) -> bool {
+    a.iter()
+        .zip(b.iter())
+        .all(|(a, b)| a.to_bits() == b.to_bits())
 }
 
 impl<'a> Lookahead<'a, WalkerDynamics> {
@@ -68,13 +97,31 @@ impl<'a> Lookahead<'a, WalkerDynamics> {
             dynamics,
             tracker,
             lookahead: dynamics.walker().model().heights().is_some(),
+            found: Found::default(),
         }
+    }
+
+    /// [`Lookahead::on`], with the steps of the path `found` known.
+    pub(crate) fn with_found(self, found: Found<'a>) -> Self {
+        Lookahead { found, ..self }
+    }
+}
+
+impl<D> Lookahead<'_, D> {
+    fn known(&self, x: &Section, u: &Controls) -> Option<&Taken> {
+        self.found
+            .steps
+            .iter()
+            .find(|t| same(&t.x, x) && same(&t.u, u))
     }
 }
 
 impl<D: Dynamics<4, 6>> Dynamics<4, 6> for Lookahead<'_, D> {
     fn step(&self, x: &Section, u: &Controls) -> Option<Section> {
-        self.dynamics.step(x, u)
+        match self.known(x, u) {
+            Some(t) => Some(t.next),
+            None => self.dynamics.step(x, u),
+        }
     }
     fn linearize(
         &self,
@@ -88,13 +135,17 @@ impl<D: Dynamics<4, 6>> Dynamics<4, 6> for Lookahead<'_, D> {
     }
     fn terminal_viable(&self, x: &Section) -> bool {
         !self.lookahead
+            || self.found.terminal.is_some_and(|t| same(&t, x))
             || self
                 .dynamics
                 .step(x, &self.tracker.track(x, self.tracker.passive_step()))
                 .is_some()
     }
     fn step_with_cost(&self, x: &Section, u: &Controls) -> Option<(Section, f64)> {
-        self.dynamics.step_with_cost(x, u)
+        match self.known(x, u) {
+            Some(t) => Some((t.next, t.penalty)),
+            None => self.dynamics.step_with_cost(x, u),
+        }
     }
     fn linearize_with_cost(
         &self,
@@ -120,6 +171,9 @@ pub(crate) struct Survive {
     /// The bounds the candidates were drawn in.
     bounds: Option<(Controls, Controls)>,
     path: Vec<Controls>,
+    /// The steps of `path`, and the last state of a complete one.
+    taken: Vec<Taken>,
+    terminal: Option<Section>,
     best: Vec<Controls>,
     budget: usize,
 }
@@ -130,8 +184,22 @@ impl Survive {
             candidates: Vec::with_capacity(CANDIDATES - 1),
             bounds: None,
             path: Vec::with_capacity(horizon),
+            taken: Vec::with_capacity(horizon),
+            terminal: None,
             best: Vec::with_capacity(horizon),
             budget: 0,
+        }
+    }
+
+    /// The steps of the complete path the last search returned (`Ok`), for
+    /// [`Lookahead::with_found`]; empty after one that found none.
+    pub(crate) fn found(&self) -> Found<'_> {
+        match self.terminal {
+            Some(_) => Found {
+                steps: &self.taken,
+                terminal: self.terminal,
+            },
+            None => Found::default(),
         }
     }
 
@@ -203,6 +271,8 @@ impl Survive {
         self.draw(dynamics.control_bounds());
         self.budget = budget;
         self.path.clear();
+        self.taken.clear();
+        self.terminal = None;
         self.best.clear();
         let horizon = out.len().min(self.path.capacity());
         // A path of `horizon` stages in `best` can still end doomed: only
@@ -231,7 +301,9 @@ impl Survive {
     ) -> bool {
         let n = self.path.len();
         if n == horizon {
-            return dynamics.terminal_viable(x);
+            let viable = dynamics.terminal_viable(x);
+            self.terminal = viable.then_some(*x);
+            return viable;
         }
         let planned = policy(n, x);
         let first = usize::from(planned.is_none());
@@ -245,8 +317,15 @@ impl Survive {
                 (1, _) => track(x),
                 _ => self.candidates[j - 2],
             };
-            if let Some(next) = dynamics.step(x, &u) {
+            // With the penalty (the same step), for the solve that starts from the path.
+            if let Some((next, penalty)) = dynamics.step_with_cost(x, &u) {
                 self.path.push(u);
+                self.taken.push(Taken {
+                    x: *x,
+                    u,
+                    next,
+                    penalty,
+                });
                 if self.path.len() > self.best.len() {
                     self.best.clone_from(&self.path);
                 }
@@ -254,6 +333,7 @@ impl Survive {
                     return true;
                 }
                 self.path.pop();
+                self.taken.pop();
             }
         }
         false

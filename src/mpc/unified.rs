@@ -327,6 +327,7 @@ impl Unified {
                 .survive
                 .repair(&lookahead, x, &mut self.scratch, &policy, &track);
             if repaired.is_ok() {
+                let lookahead = lookahead.with_found(self.survive.found());
                 return Ok(self
                     .solver
                     .solve(x, &self.scratch, &lookahead, cost)?
@@ -387,14 +388,10 @@ impl Unified {
             .survive
             .search(&lookahead, x, &mut self.scratch, &track);
         let tracker_u = self.scratch[0];
+        let lookahead = lookahead.with_found(self.survive.found());
         a.status = self
             .solver
-            .solve(
-                x,
-                &self.scratch,
-                &Lookahead::on(&self.dynamics, &self.tracker),
-                cost,
-            )?
+            .solve(x, &self.scratch, &lookahead, cost)?
             .status;
         a.fallback_u = Some(tracker_u);
         if a.failed() && self.reaction.recovery_guesses {
