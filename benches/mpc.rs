@@ -194,12 +194,13 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-/// The unified controller as the walk leaves it at touchdowns `FROM..FROM + COUNT`, with the
+/// The unified controller as the walk leaves it at touchdowns `from..from + COUNT`, with the
 /// measured state there: captured by walking the scenario (plant, estimator, filter, global layer
 /// and all) with a controller that keeps a copy of itself before each of those replans.
 struct Captured {
     inner: stepwise::mpc::Unified,
     n: usize,
+    from: usize,
     saved: Vec<(
         stepwise::mpc::Unified,
         usize,
@@ -209,6 +210,8 @@ struct Captured {
 }
 
 const FROM: usize = 5;
+/// Where `rough_ground.toml`'s replans are warm repairs only.
+const WARM_FROM: usize = 15;
 const COUNT: usize = 10;
 
 impl stepwise::mpc::Controller for Captured {
@@ -220,7 +223,7 @@ impl stepwise::mpc::Controller for Captured {
         x: &stepwise::models::compass_gait::Section,
         view: &dyn stepwise::cost::FootholdCost,
     ) -> Result<stepwise::mpc::Decision, stepwise::error::Error> {
-        if (FROM..FROM + COUNT).contains(&self.n) {
+        if (self.from..self.from + COUNT).contains(&self.n) {
             let centre = self.inner.next_foothold(x).unwrap();
             self.saved.push((self.inner.clone(), self.n, *x, centre));
         }
@@ -239,7 +242,9 @@ impl stepwise::mpc::Controller for Captured {
 /// and its fallbacks, the global layer, the safety filter) at ten consecutive touchdowns of a
 /// walk, each from the controller and measured state the walk had there: on the default
 /// scenario (no push) and on the uneven-ground scenarios (issue 13). One iteration is the ten
-/// replans; the time per replan is a tenth.
+/// replans; the time per replan is a tenth. Touchdowns 5–14 of `rough_ground.toml` include one
+/// replan whose warm repair fails (touchdown 5: a cold search of ~2500 model steps); touchdowns
+/// 15–24 are warm repairs only (the target's warm replan).
 fn replans_in_a_walk(c: &mut Criterion) {
     use stepwise::mpc::{Ground, Unified, walk_with};
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
@@ -247,25 +252,27 @@ fn replans_in_a_walk(c: &mut Criterion) {
     flat.setup.disturbances = Default::default();
     let load = |name: &str| Scenario::load(&dir.join(name)).unwrap();
     let cases = [
-        ("default scenario, no push", flat),
-        ("rough_ground.toml", load("rough_ground.toml")),
-        ("stairs_down.toml", load("stairs_down.toml")),
-        ("stairs_up.toml", load("stairs_up.toml")),
+        ("default scenario, no push", FROM, flat),
+        ("rough_ground.toml", FROM, load("rough_ground.toml")),
+        ("rough_ground.toml", WARM_FROM, load("rough_ground.toml")),
+        ("stairs_down.toml", FROM, load("stairs_down.toml")),
+        ("stairs_up.toml", FROM, load("stairs_up.toml")),
     ];
     let mut group = c.benchmark_group("mpc replans in a walk");
     group.sample_size(10);
-    for (label, mut sc) in cases {
-        sc.setup.settings.steps = FROM + COUNT;
+    for (label, from, mut sc) in cases {
+        sc.setup.settings.steps = from + COUNT;
         let mut captured = Captured {
             inner: Unified::new(&sc.setup.walker, &sc.setup.settings).unwrap(),
             n: 0,
+            from,
             saved: Vec::new(),
         };
         let walked = walk_with(&sc.setup, &sc.ground, &mut captured, &mut |_| {}).unwrap();
-        assert_eq!(walked.steps.len(), FROM + COUNT, "{label}: the walk fell");
+        assert_eq!(walked.steps.len(), from + COUNT, "{label}: the walk fell");
         let ground = &sc.ground;
         group.bench_function(
-            format!("{COUNT} replans of the unified controller at touchdowns {FROM}.., {label}"),
+            format!("{COUNT} replans of the unified controller at touchdowns {from}.., {label}"),
             |b| {
                 b.iter_batched_ref(
                     || captured.saved.clone(),
