@@ -409,6 +409,33 @@ mod tests {
     }
 
     #[test]
+    fn a_complete_search_keeps_the_steps_of_its_path_and_a_failed_one_none() {
+        let ledge = Ledge::new(f64::INFINITY);
+        let policy = |_: usize, _: &Section| Some(Controls::zeros());
+        let track = |_: &Section| Controls::zeros();
+        let mut out = [Controls::zeros(); 6];
+        let mut survive = Survive::new(6);
+        let x0 = Section::zeros();
+        assert_eq!(
+            survive.repair(&ledge, &x0, &mut out, &policy, &track),
+            Ok(6)
+        );
+        let found = survive.found();
+        assert_eq!(found.steps.len(), 6);
+        let mut x = x0;
+        for (taken, u) in found.steps.iter().zip(&out) {
+            assert_eq!((taken.x, taken.u), (x, *u));
+            assert_eq!(Some(taken.next), ledge.step(&taken.x, &taken.u));
+            x = taken.next;
+        }
+        assert_eq!(found.terminal, Some(x));
+        // Out of budget before a complete path: nothing is known.
+        let failed = survive.search_within(&ledge, &x0, &mut out, &|_, _| None, &track, 4);
+        assert_eq!(failed, Err(3));
+        assert!(survive.found().steps.is_empty() && survive.found().terminal.is_none());
+    }
+
+    #[test]
     fn a_policy_that_survives_is_the_start_at_the_cost_of_its_own_rollout() {
         let ledge = Ledge::new(f64::INFINITY);
         let mut survive = Survive::new(3);
