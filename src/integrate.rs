@@ -262,6 +262,12 @@ pub enum Ending<Y: OdeState> {
 /// Receives every accepted step (dense output).
 pub type Observer<'a, Y> = Option<&'a mut dyn FnMut(&StepRecord<Y>)>;
 
+/// An [`Observer`] that may stop the integration: `false` after an accepted
+/// step ends it there, reported as [`Ending::Paused`] at that step's end
+/// (for a caller that knows the outcome already, e.g. a swing that broke a
+/// hard margin).
+pub type Watcher<'a, Y> = Option<&'a mut dyn FnMut(&StepRecord<Y>) -> bool>;
+
 /// One accepted step, for dense output: cubic Hermite between the two ends.
 #[derive(Clone, Copy, Debug)]
 pub struct StepRecord<Y> {
@@ -601,9 +607,30 @@ pub fn integrate_span<P: Problem>(
     settings: &Settings,
     observer: Observer<'_, P::Y>,
 ) -> Ending<P::Y> {
+    match observer {
+        Some(observe) => {
+            let mut go_on = |r: &StepRecord<P::Y>| {
+                observe(r);
+                true
+            };
+            integrate_span_watched(p, t0, y0, t_pause, settings, Some(&mut go_on))
+        }
+        None => integrate_span_watched(p, t0, y0, t_pause, settings, None),
+    }
+}
+
+/// [`integrate_span`] with a [`Watcher`] that may stop it after any accepted step.
+pub fn integrate_span_watched<P: Problem>(
+    p: &P,
+    t0: f64,
+    y0: P::Y,
+    t_pause: f64,
+    settings: &Settings,
+    watcher: Watcher<'_, P::Y>,
+) -> Ending<P::Y> {
     match settings.method {
-        Method::Dopri5 => span::<P, Dopri5, 7, 1>(p, t0, y0, t_pause, settings, observer),
-        Method::Dop853 => span::<P, Dop853, 13, 2>(p, t0, y0, t_pause, settings, observer),
+        Method::Dopri5 => span::<P, Dopri5, 7, 1>(p, t0, y0, t_pause, settings, watcher),
+        Method::Dop853 => span::<P, Dop853, 13, 2>(p, t0, y0, t_pause, settings, watcher),
     }
 }
 
@@ -613,7 +640,7 @@ fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     y0: P::Y,
     t_pause: f64,
     settings: &Settings,
-    mut observer: Observer<'_, P::Y>,
+    mut observer: Watcher<'_, P::Y>,
 ) -> Ending<P::Y> {
     type T<P> = <<P as Problem>::Y as OdeState>::T;
     let real = |v: f64| T::<P>::from(v);
@@ -708,7 +735,8 @@ fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
             };
             let (tc, yc, fc) = locate_event::<P, M, S, R>(p, t, &y, &mut k, start, end);
             if let Some(obs) = observer.as_mut() {
-                obs(&StepRecord {
+                // The event ends the integration whatever the watcher says.
+                let _ = obs(&StepRecord {
                     t0: t,
                     y0: y,
                     f0: k[0],
@@ -724,15 +752,21 @@ fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
                 steps,
             };
         }
-        if let Some(obs) = observer.as_mut() {
-            obs(&StepRecord {
+        if let Some(obs) = observer.as_mut()
+            && !obs(&StepRecord {
                 t0: t,
                 y0: y,
                 f0: k[0],
                 t1,
                 y1,
                 f1: k[S - 1],
-            });
+            })
+        {
+            return Ending::Paused {
+                t: t1,
+                y: y1,
+                steps,
+            };
         }
         if let Some(reason) = p.check(&y1) {
             return Ending::Fell {

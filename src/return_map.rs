@@ -18,7 +18,7 @@
 //! step's duration [s], all phases together.
 
 use crate::hybrid::{FallReason, HybridModel, Real};
-use crate::integrate::{self, Ending, Observer, OdeState, Problem, Settings};
+use crate::integrate::{self, Ending, Observer, OdeState, Problem, Settings, StepRecord, Watcher};
 use nalgebra::{SMatrix, SVector};
 use num_dual::DualStruct;
 
@@ -151,7 +151,30 @@ impl<'a, M> ReturnMap<'a, M> {
     where
         M: HybridModel<NQ, NX, NU>,
     {
-        let mut observer = observer;
+        match observer {
+            Some(observe) => {
+                let mut go_on = |r: &StepRecord<SVector<f64, NQ>>| {
+                    observe(r);
+                    true
+                };
+                self.step_watched(x, u, Some(&mut go_on))
+            }
+            None => self.step_watched(x, u, None),
+        }
+    }
+
+    /// One step whose `watcher` may stop the swing after any accepted
+    /// integration step (the outcome is then [`StepOutcome::NoImpact`] there).
+    pub fn step_watched<const NQ: usize, const NX: usize, const NU: usize>(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        watcher: Watcher<'_, SVector<f64, NQ>>,
+    ) -> StepOutcome<NQ, NX>
+    where
+        M: HybridModel<NQ, NX, NU>,
+    {
+        let mut observer = watcher;
         // One lift per step (on uneven ground a Newton solve): the reset, the
         // stance foot and the projection all take it.
         let lifted = self.model.lift(x);
@@ -167,7 +190,14 @@ impl<'a, M> ReturnMap<'a, M> {
                 phase,
             };
             let obs = observer.as_mut().map(|o| &mut **o as _);
-            match integrate::integrate_span(&swing, t, q, f64::INFINITY, &self.settings, obs) {
+            match integrate::integrate_span_watched(
+                &swing,
+                t,
+                q,
+                f64::INFINITY,
+                &self.settings,
+                obs,
+            ) {
                 Ending::Event {
                     t: tc, y, steps, ..
                 } => {
@@ -191,8 +221,14 @@ impl<'a, M> ReturnMap<'a, M> {
             stance,
             phase: last,
         };
-        let ending =
-            integrate::integrate_span(&swing, t, q, f64::INFINITY, &self.settings, observer);
+        let ending = integrate::integrate_span_watched(
+            &swing,
+            t,
+            q,
+            f64::INFINITY,
+            &self.settings,
+            observer,
+        );
         self.finish_after(x, &lifted, q_plus, ending, steps_before)
     }
 
