@@ -417,6 +417,41 @@ fn pause_is_reached_exactly() {
     }
 }
 
+/// A watcher that says stop ends the integration at the end of that accepted
+/// step, as a pause there, with the state the integration had reached: the
+/// steps before it are those of the unwatched integration, bit for bit.
+#[test]
+fn a_watcher_stops_the_integration_at_the_step_it_rejects() {
+    for (method, _) in METHODS {
+        let settings = Settings {
+            method,
+            ..Settings::accurate()
+        };
+        let p = Oscillator::<f64>(PhantomData);
+        let y0 = Vector2::new(X0, V0);
+        let mut all = Vec::new();
+        let mut observer = |r: &integrate::StepRecord<Vector2<f64>>| all.push((r.t1, r.y1));
+        integrate::integrate_span(&p, 0.0, y0, 2.0, &settings, Some(&mut observer));
+        let mut seen = 0;
+        let mut watcher = |r: &integrate::StepRecord<Vector2<f64>>| {
+            seen += 1;
+            r.t1 < 0.5
+        };
+        let ending =
+            integrate::integrate_span_watched(&p, 0.0, y0, 2.0, &settings, Some(&mut watcher));
+        let Ending::Paused { t, y, steps } = ending else {
+            panic!("{method:?}: {ending:?}")
+        };
+        let first_past = all.iter().position(|(t1, _)| *t1 >= 0.5).unwrap();
+        assert_eq!((t, y), all[first_past], "{method:?}");
+        assert_eq!(
+            (steps, seen),
+            (first_past + 1, first_past + 1),
+            "{method:?}"
+        );
+    }
+}
+
 /// The passive swing of the default walker (`u = 0`), for the PD reference
 /// checks below.
 struct PassiveSwing<'a> {
