@@ -174,7 +174,7 @@ impl<'a, M> ReturnMap<'a, M> {
     where
         M: HybridModel<NQ, NX, NU>,
     {
-        let mut observer = watcher;
+        let mut watcher = watcher;
         // One lift per step (on uneven ground a Newton solve): the reset, the
         // stance foot and the projection all take it.
         let lifted = self.model.lift(x);
@@ -189,7 +189,7 @@ impl<'a, M> ReturnMap<'a, M> {
                 stance,
                 phase,
             };
-            let obs = observer.as_mut().map(|o| &mut **o as _);
+            let obs = watcher.as_mut().map(|o| &mut **o as _);
             match integrate::integrate_span_watched(
                 &swing,
                 t,
@@ -221,14 +221,8 @@ impl<'a, M> ReturnMap<'a, M> {
             stance,
             phase: last,
         };
-        let ending = integrate::integrate_span_watched(
-            &swing,
-            t,
-            q,
-            f64::INFINITY,
-            &self.settings,
-            observer,
-        );
+        let ending =
+            integrate::integrate_span_watched(&swing, t, q, f64::INFINITY, &self.settings, watcher);
         self.finish_after(x, &lifted, q_plus, ending, steps_before)
     }
 
