@@ -18,7 +18,7 @@
 //! step's duration [s], all phases together.
 
 use crate::hybrid::{FallReason, HybridModel, Real};
-use crate::integrate::{self, Ending, Observer, OdeState, Problem, Settings, StepRecord};
+use crate::integrate::{self, Ending, Observer, OdeState, Problem, Settings, StepRecord, Watcher};
 use nalgebra::{SMatrix, SVector};
 use num_dual::DualStruct;
 
@@ -71,9 +71,6 @@ impl<const NQ: usize, const NX: usize> StepOutcome<NQ, NX> {
     }
 }
 
-/// Receives every accepted integration step of a step with its phase index.
-pub type PhaseObserver<'a, Y> = Option<&'a mut dyn FnMut(usize, &StepRecord<Y>)>;
-
 /// A swing continued with [`ReturnMap::swing`]. In `Ended`, the outcome's
 /// `q_plus` is the state the swing was continued from.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -119,6 +116,9 @@ where
     }
 }
 
+/// Receives every accepted integration step of a step with its phase index.
+pub type PhaseObserver<'a, Y> = Option<&'a mut dyn FnMut(usize, &StepRecord<Y>)>;
+
 /// The return map of a model at a given integrator accuracy.
 #[derive(Clone, Copy, Debug)]
 pub struct ReturnMap<'a, M> {
@@ -155,8 +155,15 @@ impl<'a, M> ReturnMap<'a, M> {
         M: HybridModel<NQ, NX, NU>,
     {
         match observer {
-            Some(o) => self.step_phased(x, u, Some(&mut |_, r| o(r))),
-            None => self.step_phased(x, u, None),
+            Some(o) => self.step_core(
+                x,
+                u,
+                Some(&mut |_, r| {
+                    o(r);
+                    true
+                }),
+            ),
+            None => self.step_core(x, u, None),
         }
     }
 
@@ -167,13 +174,57 @@ impl<'a, M> ReturnMap<'a, M> {
         &self,
         x: &SVector<f64, NX>,
         u: &SVector<f64, NU>,
-        mut observer: PhaseObserver<'_, SVector<f64, NQ>>,
+        observer: PhaseObserver<'_, SVector<f64, NQ>>,
     ) -> StepOutcome<NQ, NX>
     where
         M: HybridModel<NQ, NX, NU>,
     {
-        let q_plus = self.model.reset(&self.model.lift(x), u);
-        let stance = self.model.stance_foothold(x);
+        match observer {
+            Some(o) => self.step_core(
+                x,
+                u,
+                Some(&mut |phase, r| {
+                    o(phase, r);
+                    true
+                }),
+            ),
+            None => self.step_core(x, u, None),
+        }
+    }
+
+    /// One step whose `watcher` may stop the swing after any accepted
+    /// integration step (the outcome is then [`StepOutcome::NoImpact`] there).
+    pub fn step_watched<const NQ: usize, const NX: usize, const NU: usize>(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        watcher: Watcher<'_, SVector<f64, NQ>>,
+    ) -> StepOutcome<NQ, NX>
+    where
+        M: HybridModel<NQ, NX, NU>,
+    {
+        match watcher {
+            Some(w) => self.step_core(x, u, Some(&mut |_, r| w(r))),
+            None => self.step_core(x, u, None),
+        }
+    }
+
+    /// The step of the three above: `watcher` is told each accepted
+    /// integration step with its phase, and `false` stops the swing there.
+    fn step_core<const NQ: usize, const NX: usize, const NU: usize>(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        mut watcher: Option<&mut dyn FnMut(usize, &StepRecord<SVector<f64, NQ>>) -> bool>,
+    ) -> StepOutcome<NQ, NX>
+    where
+        M: HybridModel<NQ, NX, NU>,
+    {
+        // One lift per step (on uneven ground a Newton solve): the reset, the
+        // stance foot and the projection all take it.
+        let lifted = self.model.lift(x);
+        let q_plus = self.model.reset(&lifted, u);
+        let stance = self.model.stance_foothold_lifted(x, &lifted);
         let last = self.model.phase_count() - 1;
         let mut phase_from = |phase: usize, t: f64, q: SVector<f64, NQ>| {
             let swing = Swing::<M, f64, NQ, NX, NU> {
@@ -183,10 +234,10 @@ impl<'a, M> ReturnMap<'a, M> {
                 phase,
             };
             let settings = &self.settings;
-            match observer.as_mut() {
-                Some(o) => {
-                    let mut in_phase = |r: &StepRecord<SVector<f64, NQ>>| o(phase, r);
-                    integrate::integrate_span(
+            match watcher.as_mut() {
+                Some(w) => {
+                    let mut in_phase = |r: &StepRecord<SVector<f64, NQ>>| w(phase, r);
+                    integrate::integrate_span_watched(
                         &swing,
                         t,
                         q,
@@ -195,7 +246,9 @@ impl<'a, M> ReturnMap<'a, M> {
                         Some(&mut in_phase),
                     )
                 }
-                None => integrate::integrate_span(&swing, t, q, f64::INFINITY, settings, None),
+                None => {
+                    integrate::integrate_span_watched(&swing, t, q, f64::INFINITY, settings, None)
+                }
             }
         };
         let (mut t, mut q, mut steps_before) = (0.0, q_plus, 0);
@@ -215,11 +268,11 @@ impl<'a, M> ReturnMap<'a, M> {
                     t = tc;
                     steps_before += steps;
                 }
-                ending => return self.finish(x, q_plus, ending),
+                ending => return self.finish_after(x, &lifted, q_plus, ending, 0),
             }
         }
         let ending = phase_from(last, t, q);
-        self.finish_after(x, q_plus, ending, steps_before)
+        self.finish_after(x, &lifted, q_plus, ending, steps_before)
     }
 
     /// Continue a swing from `(t0, q)` (time since the impact) with gains
@@ -240,36 +293,28 @@ impl<'a, M> ReturnMap<'a, M> {
     where
         M: HybridModel<NQ, NX, NU>,
     {
+        let lifted = self.model.lift(x);
         let swing = Swing::<M, f64, NQ, NX, NU> {
             model: self.model,
             u: *u,
-            stance: self.model.stance_foothold(x),
+            stance: self.model.stance_foothold_lifted(x, &lifted),
             phase: self.model.phase_count() - 1,
         };
         match integrate::integrate_span(&swing, t0, *q, t_pause, &self.settings, observer) {
             Ending::Paused { t, y, .. } => Swinging::Paused { time: t, q: y },
-            ending => Swinging::Ended(self.finish::<NQ, NX, NU, _>(x, *q, ending)),
+            ending => {
+                Swinging::Ended(self.finish_after::<NQ, NX, NU, _>(x, &lifted, *q, ending, 0))
+            }
         }
     }
 
-    pub(crate) fn finish<const NQ: usize, const NX: usize, const NU: usize, Y>(
-        &self,
-        x: &SVector<f64, NX>,
-        q_plus: SVector<f64, NQ>,
-        ending: Ending<Y>,
-    ) -> StepOutcome<NQ, NX>
-    where
-        M: HybridModel<NQ, NX, NU>,
-        Y: OdeState + Primary<NQ>,
-    {
-        self.finish_after(x, q_plus, ending, 0)
-    }
-
-    /// [`ReturnMap::finish`] of the last phase, after `steps_before`
-    /// accepted steps in the phases before it.
+    /// The step's outcome from how its last phase ended, after
+    /// `steps_before` accepted steps in the phases before it; `lifted` is
+    /// `lift(x)`.
     pub(crate) fn finish_after<const NQ: usize, const NX: usize, const NU: usize, Y>(
         &self,
         x: &SVector<f64, NX>,
+        lifted: &SVector<f64, NQ>,
         q_plus: SVector<f64, NQ>,
         ending: Ending<Y>,
         steps_before: usize,
@@ -281,7 +326,7 @@ impl<'a, M> ReturnMap<'a, M> {
         match ending {
             Ending::Event { t, y, steps, .. } => {
                 let q_minus = y.primary();
-                let stance = self.model.stance_foothold(x);
+                let stance = self.model.stance_foothold_lifted(x, lifted);
                 let last = self.model.phase_count() - 1;
                 if let Some(reason) = self.model.check_end_of(last, &q_minus, stance) {
                     return StepOutcome::Fell {
@@ -291,7 +336,7 @@ impl<'a, M> ReturnMap<'a, M> {
                     };
                 }
                 StepOutcome::Impact(Step {
-                    x_next: self.model.project(&q_minus, x),
+                    x_next: self.model.project_lifted(&q_minus, x, lifted),
                     q_plus,
                     q_minus,
                     time: t.re(),
