@@ -119,6 +119,9 @@ where
 /// Receives every accepted integration step of a step with its phase index.
 pub type PhaseObserver<'a, Y> = Option<&'a mut dyn FnMut(usize, &StepRecord<Y>)>;
 
+/// A [`PhaseObserver`] that may stop the swing: `false` ends it after that record.
+type PhaseWatcher<'a, Y> = Option<&'a mut dyn FnMut(usize, &StepRecord<Y>) -> bool>;
+
 /// The return map of a model at a given integrator accuracy.
 #[derive(Clone, Copy, Debug)]
 pub struct ReturnMap<'a, M> {
@@ -215,7 +218,7 @@ impl<'a, M> ReturnMap<'a, M> {
         &self,
         x: &SVector<f64, NX>,
         u: &SVector<f64, NU>,
-        mut watcher: Option<&mut dyn FnMut(usize, &StepRecord<SVector<f64, NQ>>) -> bool>,
+        mut watcher: PhaseWatcher<'_, SVector<f64, NQ>>,
     ) -> StepOutcome<NQ, NX>
     where
         M: HybridModel<NQ, NX, NU>,
