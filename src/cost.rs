@@ -379,6 +379,15 @@ pub struct FootholdSpread {
 }
 
 impl FootholdSpread {
+    /// The wider of the two in each of `first`, `growth` and `max`.
+    pub fn widest(self, other: FootholdSpread) -> FootholdSpread {
+        FootholdSpread {
+            first: self.first.max(other.first),
+            growth: self.growth.max(other.growth),
+            max: self.max.max(other.max),
+        }
+    }
+
     /// `σ_n` of stage `n`; `None` is the final foothold.
     pub fn at(&self, n: Option<usize>) -> f64 {
         match n {
@@ -587,6 +596,16 @@ impl WalkingCostSettings {
             first: self.foothold_spread,
             growth: self.foothold_spread_growth,
             max: self.foothold_spread_max,
+        }
+    }
+
+    /// These settings with the three `foothold_spread*` fields from `s`.
+    pub fn with_spread(self, s: FootholdSpread) -> WalkingCostSettings {
+        WalkingCostSettings {
+            foothold_spread: s.first,
+            foothold_spread_growth: s.growth,
+            foothold_spread_max: s.max,
+            ..self
         }
     }
 }

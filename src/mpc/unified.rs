@@ -200,17 +200,8 @@ impl Unified {
         let hard = (p.clearance_margin, p.stance_speed_margin);
         let unknowns = adaptation.tightening(&self.dynamics, &k, self.guess.len(), hard);
         // The user's spread, raised to the estimate's where that is wider.
-        let (user, est) = (self.settings.cost.spread(), unknowns.foothold_spread);
-        (
-            self.cost.foothold_spread,
-            self.cost.foothold_spread_growth,
-            self.cost.foothold_spread_max,
-        ) = (
-            user.first.max(est.first),
-            user.growth.max(est.growth),
-            user.max.max(est.max),
-        );
-        let (dc, ds) = (unknowns.clearance, unknowns.stance_speed);
+        let user = self.settings.cost;
+        self.cost = user.with_spread(user.spread().widest(unknowns.foothold_spread));
         if let Some(robust) = self.robust.as_mut() {
             robust.update(
                 adaptation.estimator(),
@@ -218,7 +209,8 @@ impl Unified {
                 adaptation.version(),
             );
         }
-        self.dynamics.set_tightening(dc, ds)
+        self.dynamics
+            .set_tightening(unknowns.clearance, unknowns.stance_speed)
     }
 
     /// The solver (its last plan).
