@@ -239,26 +239,11 @@ where
 /// Most Riccati steps of [`lqr_gain`].
 pub const LQR_ITERATIONS: usize = 10_000;
 
-/// Runs `steps` steps of footstep MPC on the model (the plant is the model
-/// itself at the accurate setting) over `ground`, from `x0`, with `kicks`.
-/// A fall ends the episode (an outcome, not an error).
+/// Runs `steps` steps on the model (the plant is the model itself at the
+/// accurate setting) over `ground`, from `x0`, with `kicks`, the controls
+/// chosen by `policy` (footstep MPC, or a baseline's feedback law). A fall
+/// ends the episode (an outcome, not an error).
 pub fn run<M, G, const NQ: usize, const NX: usize, const NU: usize, const ND: usize>(
-    model: &M,
-    ground: &G,
-    problem: &Problem<NX, NU>,
-    x0: &SVector<f64, NX>,
-    steps: usize,
-    kicks: &[(usize, SVector<f64, NX>)],
-) -> Result<Episode<NQ, NX, NU>, Error>
-where
-    M: HybridModel<NQ, NX, NU>,
-    G: Ground,
-{
-    run_with::<M, G, NQ, NX, NU, ND>(model, ground, problem, x0, steps, kicks, &Policy::Mpc)
-}
-
-/// [`run`] with the controls chosen by `policy`.
-pub fn run_with<M, G, const NQ: usize, const NX: usize, const NU: usize, const ND: usize>(
     model: &M,
     ground: &G,
     problem: &Problem<NX, NU>,

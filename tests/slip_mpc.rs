@@ -80,6 +80,7 @@ fn too_many_steps_is_a_typed_error_before_any_work() {
         &sc.x0,
         MAX_STEPS + 1,
         &[],
+        &model_mpc::Policy::Mpc,
     )
     .unwrap_err();
     assert!(err.to_string().contains("steps"), "{err}");

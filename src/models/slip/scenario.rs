@@ -22,7 +22,7 @@ use super::{Params, Section, Slip};
 use crate::error::Error;
 use crate::ilqr::Settings as SolverSettings;
 use crate::integrate::Settings;
-use crate::model_mpc::{Episode, Policy, Problem, lqr_gain, run_with};
+use crate::model_mpc::{Episode, Policy, Problem, lqr_gain, run};
 use crate::mpc::TerrainGround;
 use crate::scenario::{ScenarioError, locate};
 use crate::terrain::{LocalModelSettings, PerceptionWindow, TerrainSpec};
@@ -338,7 +338,7 @@ impl SlipScenario {
 
     /// The same run with the controls chosen by `policy`.
     pub fn run_with(&self, policy: &Policy<4, 2>) -> Result<Episode<6, 4, 2>, Error> {
-        run_with::<_, _, 6, 4, 2, 6>(
+        run::<_, _, 6, 4, 2, 6>(
             &self.slip,
             &self.ground,
             &self.problem,
