@@ -207,6 +207,16 @@ impl WalkerDynamics {
         Ok(())
     }
 
+    /// The amounts the margins are raised by ([`WalkerDynamics::set_tightening`]):
+    /// `(clearance [rad], stance_speed [rad/s])`.
+    pub fn tightening(&self) -> (f64, f64) {
+        let base = &self.base.0;
+        (
+            self.margins.clearance - base.clearance,
+            self.margins.stance_speed - base.stance_speed,
+        )
+    }
+
     /// Raise the hard and soft viability margins by `clearance` [rad] and
     /// `stance_speed` [rad/s] above their settings' values (margins for
     /// what the model does not know; `crate::estimate`). Negative or

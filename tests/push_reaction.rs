@@ -250,7 +250,8 @@ fn message(text: &str) -> String {
 fn the_reaction_keys_are_read_from_the_reaction_table() {
     let sc = parse(
         "[reaction]\nenabled = false\ndetection_delay = 0.05\n\
-         max_evaluations = 40\nrecovery_guesses = false\none_step_rescue = false\n",
+         max_evaluations = 40\nrecovery_guesses = false\none_step_rescue = false\n\
+         relax_margins = false\n",
     )
     .unwrap();
     assert_eq!(
@@ -261,6 +262,7 @@ fn the_reaction_keys_are_read_from_the_reaction_table() {
             max_evaluations: 40,
             recovery_guesses: false,
             one_step_rescue: false,
+            relax_margins: false,
         }
     );
     let d = parse("").unwrap();

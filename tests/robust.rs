@@ -117,7 +117,11 @@ fn the_safety_filter_keeps_the_walker_up_where_the_plan_of_the_nominal_model_fal
     // viable second step (plant 2 of `sweeps/mismatch_random.toml`).
     let keys = "seed = 102\n[plant]\nl = 1.0\nb = 0.525\nm = 5.42\nmh = 9.91\nslope = 0.0457\n\
                 [noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n";
-    let with = walks_only_with(keys, "[robust]\nenabled = false\n");
+    // Without the filter the relaxed margins alone also keep this plant up.
+    let with = walks_only_with(
+        keys,
+        "[robust]\nenabled = false\n[reaction]\nrelax_margins = false\n",
+    );
     let checks: Vec<_> = with
         .steps
         .iter()
@@ -139,7 +143,11 @@ fn where_no_ten_steps_survive_in_the_model_a_one_step_plan_keeps_the_walker_up()
     // chosen for a horizon that fell trips the plant.
     let keys = "seed = 105\n[plant]\nl = 0.936\nb = 0.515\nm = 5.43\nmh = 10.15\nslope = 0.0513\n\
                 [noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n";
-    let with = walks_only_with(keys, "[reaction]\none_step_rescue = false\n");
+    // Without the rescue the relaxed margins alone also keep this plant up.
+    let with = walks_only_with(
+        keys,
+        "[reaction]\none_step_rescue = false\nrelax_margins = false\n",
+    );
     let rescued = with
         .steps
         .iter()
@@ -148,6 +156,19 @@ fn where_no_ten_steps_survive_in_the_model_a_one_step_plan_keeps_the_walker_up()
         })
         .count();
     assert!(rescued >= 1);
+}
+
+#[test]
+fn where_the_margins_for_the_unknown_leave_no_room_a_control_viable_in_the_model_keeps_the_walker_up()
+ {
+    // Legs 7 % shorter, their mass lower, the ramp 0.6° shallower, with
+    // sensor noise (plant 11 of `sweeps/mismatch_fresh.toml`): after the
+    // first step the estimate is close, but the margins raised for what it
+    // does not know yet leave no control that survives even one step, and
+    // the control chosen from starts that all fell trips the plant.
+    let keys = "seed = 211\n[plant]\nl = 0.926\nb = 0.484\nm = 5.01\nmh = 10.26\nslope = 0.0423\n\
+                [noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n";
+    walks_only_with(keys, "[reaction]\nrelax_margins = false\n");
 }
 
 #[test]

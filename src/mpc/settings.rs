@@ -183,6 +183,12 @@ pub struct ReactionSettings {
     /// on the ramp only, not on uneven ground (measured: `scenarios/stairs_up.toml`).
     /// Default `true` (measured: `EXPERIMENTS.md`, mismatch benchmark).
     pub one_step_rescue: bool,
+    /// When no start survives (nor a rescue) with the viability margins
+    /// raised for what the parameter estimate does not know yet
+    /// ([`crate::estimate`]), try the same starts and rescue with the
+    /// settings' margins only ([`super::unified`]). Default `true`
+    /// (measured: `EXPERIMENTS.md`, mismatch benchmark).
+    pub relax_margins: bool,
 }
 
 impl Default for ReactionSettings {
@@ -193,6 +199,7 @@ impl Default for ReactionSettings {
             max_evaluations: 60,
             recovery_guesses: true,
             one_step_rescue: true,
+            relax_margins: true,
         }
     }
 }

@@ -10,7 +10,9 @@
 //! plan from the fallback control (the rescue: the horizon shrinks to what
 //! the model can still survive, as the one-step-horizon controller does) is
 //! applied if it survives its step, else the tracker's (or the best recovery
-//! guess's) control.
+//! guess's) control. When all of that fails with the viability margins
+//! raised for what the estimate does not know, it is tried once more with
+//! the settings' margins (`relax_margins`).
 //!
 //! Symbols: `x` measured section state, `x_ref` the passive gait's, `u`
 //! controls, `d` the model-error estimate (module [`super`]).
@@ -277,6 +279,9 @@ impl Unified {
         if a.failed() {
             self.rescue(x, cost, &mut a)?;
         }
+        if a.failed() {
+            self.without_tightening(x, cost, warm && !reacted, &mut a)?;
+        }
         if let Some(g) = self.global.as_mut() {
             let tracker = &self.tracker;
             let track = |x: &Section, l: f64| tracker.track(x, l);
@@ -448,6 +453,39 @@ impl Unified {
                 a.recovery = Some(RecoveryGuess::OneStep);
                 return Ok(());
             }
+        }
+        Ok(())
+    }
+
+    /// Nothing survives in the model with the margins raised for what is
+    /// unknown: the same starts and rescue with the settings' margins only.
+    /// The raised margins ask for room the plant may need; where no control
+    /// leaves that room, one that keeps the walker up in the model beats one
+    /// chosen from starts that all fell (the held-out mismatch sweep's
+    /// first-step falls, `EXPERIMENTS.md`). Restored afterwards.
+    fn without_tightening<C: Cost<4, 6>>(
+        &mut self,
+        x: &Section,
+        cost: &C,
+        policy: bool,
+        a: &mut Attempt,
+    ) -> Result<(), Error> {
+        let (clearance, stance_speed) = self.dynamics.tightening();
+        if !self.reaction.relax_margins || (clearance == 0.0 && stance_speed == 0.0) {
+            return Ok(());
+        }
+        self.dynamics.set_tightening(0.0, 0.0)?;
+        let mut retry = *a;
+        let result = self
+            .restart_from_tracker(x, cost, policy, &mut retry)
+            .and_then(|()| match retry.failed() {
+                true => self.rescue(x, cost, &mut retry),
+                false => Ok(()),
+            });
+        self.dynamics.set_tightening(clearance, stance_speed)?;
+        result?;
+        if !retry.failed() || retry.recovery == Some(RecoveryGuess::OneStep) {
+            *a = retry;
         }
         Ok(())
     }
