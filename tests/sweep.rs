@@ -312,3 +312,19 @@ fn an_override_sets_a_key_on_every_episode_and_is_checked_like_the_spec() {
     );
     assert!(Overrides::parse_set("cost.w_terrain").is_err());
 }
+
+#[test]
+fn every_shipped_sweep_spec_is_a_valid_spec() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps");
+    let mut specs: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    specs.sort();
+    assert!(specs.len() >= 8, "{specs:?}");
+    for spec in &specs {
+        let plan = SweepPlan::load(spec).unwrap_or_else(|e| panic!("{}: {e}", spec.display()));
+        assert!(!plan.episodes.is_empty(), "{}", spec.display());
+    }
+}
