@@ -328,3 +328,62 @@ fn every_shipped_sweep_spec_is_a_valid_spec() {
         assert!(!plan.episodes.is_empty(), "{}", spec.display());
     }
 }
+
+/// Whether the default SLIP run, open loop (`neutral`), survives its push at `impulse` [N·s].
+fn neutral_runner_survives(impulse: f64) -> bool {
+    use stepwise::models::slip::scenario::{DEFAULT as SLIP, SlipScenario};
+    let text = SLIP.replace(
+        "impulse = -60.0   # [N·s] backward: ẋ drops by 0.75 m/s",
+        &format!("impulse = {impulse:?}"),
+    );
+    assert_ne!(text, SLIP);
+    let sc = SlipScenario::from_str(&text, "check", Path::new(".")).unwrap();
+    let (_, neutral) = sc.baselines().unwrap().into_iter().nth(1).unwrap();
+    sc.run_with(&neutral).unwrap().fell_at().is_none()
+}
+
+#[test]
+fn a_sweep_of_slip_scenarios_runs_the_runners_controllers_and_brackets_their_push_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("slip.toml"),
+        stepwise::models::slip::scenario::DEFAULT,
+    )
+    .unwrap();
+    // No controllers named: a spec of SLIP scenarios runs the SLIP's three.
+    let spec = "scenarios = [\"slip.toml\"]\n\
+                [push_limit]\nmax = 100.0\ntolerance = 0.5\ndirections = [\"forward\", \"backward\"]\n";
+    let plan = SweepPlan::from_str(spec, "slip_push.toml", dir.path()).unwrap();
+    let names: Vec<&str> = plan
+        .episodes
+        .iter()
+        .map(|e| e.controller.as_str())
+        .collect();
+    assert_eq!(names, ["mpc", "mpc", "lqr", "lqr", "neutral", "neutral"]);
+    for (i, sign) in [(4, 1.0), (5, -1.0)] {
+        let row = run_episode(&plan, i);
+        assert_eq!(row.push_limit_reached_max, Some(false), "{row:?}");
+        let limit = row.push_limit.unwrap();
+        // Independent runs on each side of the bracket.
+        assert!(neutral_runner_survives(sign * limit), "{sign}: {limit}");
+        assert!(
+            !neutral_runner_survives(sign * (limit + 0.5)),
+            "{sign}: {limit}"
+        );
+        assert!(row.message.contains("fell at step"), "{}", row.message);
+    }
+    // A compass-gait controller is not one of the runner's.
+    let bad = "scenarios = [\"slip.toml\"]\ncontrollers = [\"unified\"]\n";
+    let err = SweepPlan::from_str(bad, "bad.toml", dir.path()).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "bad.toml line 2: controllers: unknown controller `unified` for scenario slip (one of mpc, lqr, neutral)"
+    );
+    // Nor is a compass-gait key one of its keys.
+    let bad = "scenarios = [\"slip.toml\"]\n[set]\n\"plant.l\" = 0.9\n";
+    let err = SweepPlan::from_str(bad, "bad.toml", dir.path()).unwrap_err();
+    assert!(
+        err.to_string().contains("not accepted by scenario slip"),
+        "{err}"
+    );
+}

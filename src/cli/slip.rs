@@ -372,12 +372,7 @@ pub fn walk(path: Option<&Path>, out: &Path, quiet: bool, compare: bool) -> Resu
             .map(|(name, e)| {
                 let (total, worst) = e.foothold_costs();
                 let fell_at = e.fell_at();
-                let effort: f64 = e
-                    .steps
-                    .iter()
-                    .filter(|s| s.x_next.is_some())
-                    .map(|s| (s.u - sc.problem.u_ref).abs().sum())
-                    .sum();
+                let effort = sc.control_deviation(e);
                 json!({
                     "controller": name,
                     "steps": e.steps.len() - usize::from(fell_at.is_some()),

@@ -3,6 +3,8 @@
 //! reduce the walk to one row. A fall is a row; so is a setup error.
 
 use super::spec::{Direction, Episode, SweepPlan, cell, set_path};
+use crate::model_mpc::Episode as SlipEpisode;
+use crate::models::slip::scenario::SlipScenario;
 use crate::mpc::{ControllerKind, Walk, walk};
 use crate::scenario::{Scenario, ScenarioError};
 use serde::{Deserialize, Serialize};
@@ -88,21 +90,63 @@ fn setup_message(e: &ScenarioError) -> String {
     }
 }
 
-/// Build episode `e`'s scenario with `extra` set on top.
-fn scenario(plan: &SweepPlan, e: &Episode, extra: Option<(&str, f64)>) -> Result<Scenario, String> {
+/// One episode's run: the compass gait's walk, or the SLIP's.
+enum Run {
+    Walker(Box<Scenario>, Walk),
+    Slip(Box<SlipScenario>, SlipEpisode<6, 4, 2>),
+}
+
+impl Run {
+    fn fell(&self) -> bool {
+        match self {
+            Run::Walker(_, w) => matches!(w.outcome, crate::mpc::WalkOutcome::Fell { .. }),
+            Run::Slip(_, ep) => ep.fell_at().is_some(),
+        }
+    }
+
+    /// How the run ended, in one line.
+    fn outcome(&self) -> String {
+        match self {
+            Run::Walker(sc, w) => {
+                w.summary(&sc.setup.settings, &sc.setup.disturbances)
+                    .outcome
+            }
+            Run::Slip(_, ep) => {
+                slip_outcome(ep).unwrap_or_else(|| format!("ran {} steps", ep.steps.len()))
+            }
+        }
+    }
+
+    /// The run's numbers into `row`.
+    fn fill(&self, row: &mut EpisodeResult) {
+        match self {
+            Run::Walker(sc, w) => fill(row, sc, w),
+            Run::Slip(sc, ep) => fill_slip(row, sc, ep),
+        }
+    }
+}
+
+/// Run episode `e` (with `extra` set on top of its scenario).
+fn run_one(plan: &SweepPlan, e: &Episode, extra: Option<(&str, f64)>) -> Result<Run, String> {
     let mut t = plan.table_of(e)?;
     if let Some((k, v)) = extra {
         set_path(&mut t, k, Value::Float(v))?;
     }
     let text = toml::to_string(&t).map_err(|e| e.to_string())?;
     let base = &plan.bases[e.base];
-    Scenario::from_str(&text, &base.label, &base.dir).map_err(|e| setup_message(&e))
-}
-
-fn walk_one(sc: &Scenario, name: &str) -> Result<Walk, String> {
-    let kind = ControllerKind::from_name(name, sc.footholds_first)
-        .ok_or_else(|| format!("unknown controller {name}"))?;
-    walk(&sc.setup, &sc.ground, &kind, &mut |_| {}).map_err(|e| e.to_string())
+    let name = &e.controller;
+    let unknown = || format!("unknown controller {name}");
+    if base.slip {
+        let sc =
+            SlipScenario::from_str(&text, &base.label, &base.dir).map_err(|e| setup_message(&e))?;
+        let ep = sc.run_named(name).ok_or_else(unknown)?;
+        let ep = ep.map_err(|e| e.to_string())?;
+        return Ok(Run::Slip(Box::new(sc), ep));
+    }
+    let sc = Scenario::from_str(&text, &base.label, &base.dir).map_err(|e| setup_message(&e))?;
+    let kind = ControllerKind::from_name(name, sc.footholds_first).ok_or_else(unknown)?;
+    let w = walk(&sc.setup, &sc.ground, &kind, &mut |_| {}).map_err(|e| e.to_string())?;
+    Ok(Run::Walker(Box::new(sc), w))
 }
 
 /// Run episode `index` of `plan`: a pure function of `(plan, index)` but for `timing`.
@@ -137,11 +181,7 @@ pub fn run_episode(plan: &SweepPlan, index: usize) -> EpisodeResult {
     };
     let result = match (&plan.spec.push_limit, e.direction) {
         (Some(pl), Some(d)) => push_limit(plan, e, &pl.key, pl.max, pl.tolerance, d, &mut row),
-        _ => scenario(plan, e, None).and_then(|sc| {
-            let w = walk_one(&sc, &e.controller)?;
-            fill(&mut row, &sc, &w);
-            Ok(())
-        }),
+        _ => run_one(plan, e, None).map(|run| run.fill(&mut row)),
     };
     if let Err(message) = result {
         row.status = Status::SetupError;
@@ -183,6 +223,58 @@ fn fill(row: &mut EpisodeResult, sc: &Scenario, w: &Walk) {
     }
 }
 
+/// `fell at step N: REASON` when the SLIP run fell.
+fn slip_outcome(ep: &SlipEpisode<6, 4, 2>) -> Option<String> {
+    let n = ep.fell_at()?;
+    let reason = &ep.steps[n].outcome;
+    Some(format!(
+        "fell at step {n}: {}",
+        reason.strip_prefix("fell: ").unwrap_or(reason)
+    ))
+}
+
+/// The SLIP run's numbers into `row`: no impulses or hip torques; the
+/// effort is the cost's control term `Σ ½ (u − u_ref)ᵀ diag(r) (u − u_ref)`
+/// over the steps completed.
+fn fill_slip(row: &mut EpisodeResult, sc: &SlipScenario, ep: &SlipEpisode<6, 4, 2>) {
+    let fell_at = ep.fell_at();
+    row.status = if fell_at.is_some() {
+        Status::Fell
+    } else {
+        Status::Walked
+    };
+    row.fell_step = fell_at;
+    row.message = slip_outcome(ep).unwrap_or_default();
+    row.steps_walked = ep.steps.len() - usize::from(fell_at.is_some());
+    (row.cost_sum, row.cost_worst) = ep.foothold_costs();
+    let p = &sc.problem;
+    let done = ep.steps.iter().filter(|s| s.x_next.is_some());
+    row.effort_cost = done
+        .map(|s| {
+            let d = s.u - p.u_ref;
+            0.5 * d.component_mul(&d).dot(&p.r)
+        })
+        .sum();
+    row.replans_not_converged = ep
+        .steps
+        .iter()
+        .filter(|s| {
+            s.status
+                .is_some_and(|st| st != crate::ilqr::Status::Converged)
+        })
+        .count();
+    let times: Vec<f64> = ep
+        .steps
+        .iter()
+        .filter(|s| s.status.is_some())
+        .map(|s| s.replan_s)
+        .collect();
+    if !times.is_empty() {
+        row.timing.replan_mean_s = Some(times.iter().sum::<f64>() / times.len() as f64);
+        row.timing.replan_max_s = Some(times.iter().copied().fold(0.0, f64::max));
+    }
+}
+
 /// Bisection on the push magnitude in `[0, max]`, assuming that a walk
 /// that survives a push survives every smaller one. The row's walk numbers
 /// are those of the largest magnitude walked; its message is how the
@@ -197,48 +289,37 @@ fn push_limit(
     row: &mut EpisodeResult,
 ) -> Result<(), String> {
     let mut walks = 0;
-    let mut attempt = |magnitude: f64| -> Result<(Scenario, Walk), String> {
+    let mut attempt = |magnitude: f64| -> Result<Run, String> {
         walks += 1;
-        let sc = scenario(plan, e, Some((key, d.sign() * magnitude)))?;
-        let w = walk_one(&sc, &e.controller)?;
-        Ok((sc, w))
+        run_one(plan, e, Some((key, d.sign() * magnitude)))
     };
-    let fell = |w: &Walk| matches!(w.outcome, crate::mpc::WalkOutcome::Fell { .. });
-    let (sc_top, w_top) = attempt(max)?;
-    if !fell(&w_top) {
-        fill(row, &sc_top, &w_top);
+    let top = attempt(max)?;
+    if !top.fell() {
+        top.fill(row);
         row.push_limit = Some(max);
         row.push_limit_reached_max = Some(true);
         row.push_walks = Some(1);
         return Ok(());
     }
-    let mut fail_message = w_top
-        .summary(&sc_top.setup.settings, &sc_top.setup.disturbances)
-        .outcome;
-    let (sc0, w0) = attempt(0.0)?;
-    let mut best = (sc0, w0);
+    let mut fail_message = top.outcome();
+    let mut best = attempt(0.0)?;
     let (mut lo, mut hi) = (0.0, max);
-    if fell(&best.1) {
+    if best.fell() {
         hi = 0.0;
-        fail_message = best
-            .1
-            .summary(&best.0.setup.settings, &best.0.setup.disturbances)
-            .outcome;
+        fail_message = best.outcome();
     }
     while hi - lo > tolerance {
         let mid = 0.5 * (lo + hi);
-        let (sc, w) = attempt(mid)?;
-        if fell(&w) {
+        let run = attempt(mid)?;
+        if run.fell() {
             hi = mid;
-            fail_message = w
-                .summary(&sc.setup.settings, &sc.setup.disturbances)
-                .outcome;
+            fail_message = run.outcome();
         } else {
             lo = mid;
-            best = (sc, w);
+            best = run;
         }
     }
-    fill(row, &best.0, &best.1);
+    best.fill(row);
     // The row reports the search, not the walk at `lo`: its status says whether it walked at 0.
     row.message = format!("at {:.3} N·s: {fail_message}", hi);
     row.push_limit = Some(lo);

@@ -8,6 +8,7 @@
 //! equal length); the tables of a case are crossed (a grid).
 
 use super::SweepError;
+use crate::models::slip::scenario::{self as slip, SlipScenarioSpec};
 use crate::mpc::ControllerKind;
 use crate::scenario::{DEFAULT, PAPER, ScenarioSpec};
 use serde::Deserialize;
@@ -99,7 +100,9 @@ pub struct SweepSpec {
     /// relative to the spec's folder. Default `["default"]`.
     #[serde(default = "default_scenarios")]
     pub scenarios: Vec<String>,
-    /// Controller names ([`ControllerKind::NAMES`]). Default all five.
+    /// Controller names ([`ControllerKind::NAMES`]; for SLIP scenarios
+    /// [`slip::CONTROLLERS`]). Default all five (all three when every base
+    /// scenario is a SLIP one).
     #[serde(default = "default_controllers")]
     pub controllers: Vec<String>,
     /// Keys set on every episode before the variations (dotted paths).
@@ -132,6 +135,27 @@ pub struct Base {
     pub text: String,
     pub dir: PathBuf,
     pub table: Table,
+    /// A SLIP scenario (`[model] kind = "slip"`): its controllers are
+    /// [`slip::CONTROLLERS`], its keys those of [`SlipScenarioSpec`].
+    pub slip: bool,
+}
+
+impl Base {
+    /// Whether `name` is one of this base's controllers.
+    fn runs(&self, name: &str) -> bool {
+        match self.slip {
+            true => slip::CONTROLLERS.contains(&name),
+            false => ControllerKind::from_name(name, Default::default()).is_some(),
+        }
+    }
+
+    /// The controller names this base accepts.
+    fn controller_names(&self) -> String {
+        match self.slip {
+            true => slip::CONTROLLERS.join(", "),
+            false => ControllerKind::NAMES.join(", "),
+        }
+    }
 }
 
 /// One point of one case: `(key, value)` pairs in the spec's order.
@@ -394,19 +418,6 @@ impl SweepPlan {
                 "must name at least one controller".into(),
             ));
         }
-        for c in &spec.controllers {
-            if ControllerKind::from_name(c, Default::default()).is_none() {
-                let (line, key) = origin("controllers");
-                return Err(err(
-                    line,
-                    Some(key),
-                    format!(
-                        "unknown controller `{c}` (one of {})",
-                        ControllerKind::NAMES.join(", ")
-                    ),
-                ));
-            }
-        }
         if let Some(p) = &spec.push_limit {
             let line = line_of_key(text, "[push_limit]");
             if !(p.max.is_finite() && p.max > 0.0 && p.max <= 1000.0) {
@@ -460,10 +471,30 @@ impl SweepPlan {
                 .map_err(|e| err(None, Some("scenarios".into()), format!("{s}: {e}")))?;
             bases.push(Base {
                 label,
+                slip: slip::is_slip(&text_b),
                 text: text_b,
                 dir: dir_b,
                 table,
             });
+        }
+        // A spec of SLIP scenarios that names no controllers runs the SLIP's.
+        let named = line_of_key(text, "controllers").is_some() || overrides.controllers.is_some();
+        if !named && bases.iter().all(|b| b.slip) {
+            spec.controllers = slip::CONTROLLERS.iter().map(|c| c.to_string()).collect();
+        }
+        for base in &bases {
+            if let Some(c) = spec.controllers.iter().find(|c| !base.runs(c)) {
+                let (line, key) = origin("controllers");
+                return Err(err(
+                    line,
+                    Some(key),
+                    format!(
+                        "unknown controller `{c}` for scenario {} (one of {})",
+                        base.label,
+                        base.controller_names()
+                    ),
+                ));
+            }
         }
         // Expand the cases.
         let mut cases = Vec::new();
@@ -546,7 +577,11 @@ impl SweepPlan {
                 set_path(&mut t, k, v.clone()).map_err(|m| err(line, Some(key.clone()), m))?;
                 let s =
                     toml::to_string(&t).map_err(|e| err(line, Some(key.clone()), e.to_string()))?;
-                toml::from_str::<ScenarioSpec>(&s).map(|_| ()).map_err(|e| {
+                let parsed = match base.slip {
+                    true => toml::from_str::<SlipScenarioSpec>(&s).map(|_| ()),
+                    false => toml::from_str::<ScenarioSpec>(&s).map(|_| ()),
+                };
+                parsed.map_err(|e| {
                     err(
                         line,
                         Some(key.clone()),
@@ -648,7 +683,10 @@ impl SweepPlan {
 
     /// Steps episode `e` walks (`walk.steps`, default 30) — for the bound.
     fn steps_of(&self, e: &Episode) -> u64 {
-        let default = crate::mpc::MpcSettings::default().steps as u64;
+        let default = match self.bases[e.base].slip {
+            true => slip::WalkSpec::default().steps,
+            false => crate::mpc::MpcSettings::default().steps,
+        } as u64;
         let lookup = |t: &Table| {
             t.get("walk")
                 .and_then(|w| w.get("steps"))

@@ -168,6 +168,10 @@ pub struct SlipScenario {
     pub kicks: Vec<(usize, Section)>,
 }
 
+/// The controllers of a SLIP scenario: the footstep MPC and the two
+/// baselines of [`SlipScenario::baselines`].
+pub const CONTROLLERS: [&str; 3] = ["mpc", "lqr", "neutral"];
+
 /// Whether a scenario text asks for the SLIP (`[model] kind = "slip"`).
 pub fn is_slip(text: &str) -> bool {
     let Ok(value) = text.parse::<toml::Table>() else {
@@ -359,6 +363,31 @@ impl SlipScenario {
             ("lqr", Policy::Feedback(k)),
             ("neutral", Policy::Feedback(Default::default())),
         ])
+    }
+
+    /// The run of controller `name` (one of [`CONTROLLERS`]); `None` for
+    /// another name.
+    pub fn run_named(&self, name: &str) -> Option<Result<Episode<6, 4, 2>, Error>> {
+        if name == "mpc" {
+            return Some(self.run());
+        }
+        let baselines = match self.baselines() {
+            Ok(b) => b,
+            Err(e) => return Some(Err(e)),
+        };
+        let (_, policy) = baselines.into_iter().find(|(n, _)| *n == name)?;
+        Some(self.run_with(&policy))
+    }
+
+    /// `Σ |u − u_ref|` over the steps of `episode` that completed: how far
+    /// the controls moved from the gait's.
+    pub fn control_deviation(&self, episode: &Episode<6, 4, 2>) -> f64 {
+        episode
+            .steps
+            .iter()
+            .filter(|s| s.x_next.is_some())
+            .map(|s| (s.u - self.problem.u_ref).abs().sum())
+            .sum()
     }
 
     /// One open-loop plan over all `walk.steps` steps from the start apex,
