@@ -329,8 +329,8 @@ fn every_shipped_sweep_spec_is_a_valid_spec() {
     }
 }
 
-/// Whether the default SLIP run, open loop (`neutral`), survives its push at `impulse` [N·s].
-fn neutral_runner_survives(impulse: f64) -> bool {
+/// Whether the default SLIP run under controller `name` survives its push at `impulse` [N·s].
+fn runner_survives(name: &str, impulse: f64) -> bool {
     use stepwise::models::slip::scenario::{DEFAULT as SLIP, SlipScenario};
     let text = SLIP.replace(
         "impulse = -60.0   # [N·s] backward: ẋ drops by 0.75 m/s",
@@ -338,22 +338,27 @@ fn neutral_runner_survives(impulse: f64) -> bool {
     );
     assert_ne!(text, SLIP);
     let sc = SlipScenario::from_str(&text, "check", Path::new(".")).unwrap();
-    let (_, neutral) = sc.baselines().unwrap().into_iter().nth(1).unwrap();
-    sc.run_with(&neutral).unwrap().fell_at().is_none()
+    let run = sc.run_named(name).unwrap().unwrap();
+    run.fell_at().is_none()
+}
+
+/// A sweep of `scenarios/slip.toml` (written to `dir`) with `spec`.
+fn slip_plan(dir: &Path, spec: &str) -> SweepPlan {
+    std::fs::write(
+        dir.join("slip.toml"),
+        stepwise::models::slip::scenario::DEFAULT,
+    )
+    .unwrap();
+    SweepPlan::from_str(spec, "slip_push.toml", dir).unwrap()
 }
 
 #[test]
 fn a_sweep_of_slip_scenarios_runs_the_runners_controllers_and_brackets_their_push_limit() {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(
-        dir.path().join("slip.toml"),
-        stepwise::models::slip::scenario::DEFAULT,
-    )
-    .unwrap();
     // No controllers named: a spec of SLIP scenarios runs the SLIP's three.
     let spec = "scenarios = [\"slip.toml\"]\n\
                 [push_limit]\nmax = 100.0\ntolerance = 0.5\ndirections = [\"forward\", \"backward\"]\n";
-    let plan = SweepPlan::from_str(spec, "slip_push.toml", dir.path()).unwrap();
+    let plan = slip_plan(dir.path(), spec);
     let names: Vec<&str> = plan
         .episodes
         .iter()
@@ -365,9 +370,9 @@ fn a_sweep_of_slip_scenarios_runs_the_runners_controllers_and_brackets_their_pus
         assert_eq!(row.push_limit_reached_max, Some(false), "{row:?}");
         let limit = row.push_limit.unwrap();
         // Independent runs on each side of the bracket.
-        assert!(neutral_runner_survives(sign * limit), "{sign}: {limit}");
+        assert!(runner_survives("neutral", sign * limit), "{sign}: {limit}");
         assert!(
-            !neutral_runner_survives(sign * (limit + 0.5)),
+            !runner_survives("neutral", sign * (limit + 0.5)),
             "{sign}: {limit}"
         );
         assert!(row.message.contains("fell at step"), "{}", row.message);
@@ -386,4 +391,29 @@ fn a_sweep_of_slip_scenarios_runs_the_runners_controllers_and_brackets_their_pus
         err.to_string().contains("not accepted by scenario slip"),
         "{err}"
     );
+}
+
+#[test]
+fn a_push_limit_lies_below_every_scanned_push_that_falls_even_where_a_larger_one_walks() {
+    // The SLIP's LQR baseline at the default gait falls after a backward
+    // push of 100 N·s but walks one of 180: survival is not monotone in the
+    // push, and a bisection from [0, 200] alone lands above 100.
+    assert!(!runner_survives("lqr", -100.0));
+    assert!(runner_survives("lqr", -180.0));
+    let dir = tempfile::tempdir().unwrap();
+    let spec = |scan: usize| {
+        format!(
+            "scenarios = [\"slip.toml\"]\ncontrollers = [\"lqr\"]\n\
+             [push_limit]\nmax = 200.0\ntolerance = 1.0\nscan = {scan}\ndirections = [\"backward\"]\n"
+        )
+    };
+    let limit = |scan: usize| {
+        run_episode(&slip_plan(dir.path(), &spec(scan)), 0)
+            .push_limit
+            .unwrap()
+    };
+    let scanned = limit(4);
+    assert!(scanned < 100.0, "{scanned}");
+    assert!(runner_survives("lqr", -scanned));
+    assert!(limit(1) > 100.0, "bisection alone");
 }

@@ -1,5 +1,5 @@
 //! Running one episode: build its scenario from the modified document, walk
-//! it with its controller (or search its push limit by bisection) and
+//! it with its controller (or search its push limit: a scan, then bisection) and
 //! reduce the walk to one row. A fall is a row; so is a setup error.
 
 use super::spec::{Direction, Episode, SweepPlan, cell, set_path};
@@ -180,7 +180,9 @@ pub fn run_episode(plan: &SweepPlan, index: usize) -> EpisodeResult {
         timing: Timing::default(),
     };
     let result = match (&plan.spec.push_limit, e.direction) {
-        (Some(pl), Some(d)) => push_limit(plan, e, &pl.key, pl.max, pl.tolerance, d, &mut row),
+        (Some(pl), Some(d)) => {
+            push_limit(plan, e, &pl.key, pl.max, pl.tolerance, pl.scan, d, &mut row)
+        }
         _ => run_one(plan, e, None).map(|run| run.fill(&mut row)),
     };
     if let Err(message) = result {
@@ -275,16 +277,20 @@ fn fill_slip(row: &mut EpisodeResult, sc: &SlipScenario, ep: &SlipEpisode<6, 4, 
     }
 }
 
-/// Bisection on the push magnitude in `[0, max]`, assuming that a walk
-/// that survives a push survives every smaller one. The row's walk numbers
-/// are those of the largest magnitude walked; its message is how the
-/// smallest magnitude that fell, fell.
+/// The push limit: the magnitudes `max · i / scan` walked in order up to
+/// the first that falls, then bisection between it and the last walked (or
+/// 0). The row's walk numbers are those of the largest magnitude walked
+/// below the first fall; its message is how the smallest magnitude that
+/// fell, fell. A fall between two walked grid points below the limit is not
+/// excluded; a fall at a grid point is.
+#[allow(clippy::too_many_arguments)]
 fn push_limit(
     plan: &SweepPlan,
     e: &Episode,
     key: &str,
     max: f64,
     tolerance: f64,
+    scan: usize,
     d: Direction,
     row: &mut EpisodeResult,
 ) -> Result<(), String> {
@@ -293,20 +299,33 @@ fn push_limit(
         walks += 1;
         run_one(plan, e, Some((key, d.sign() * magnitude)))
     };
-    let top = attempt(max)?;
-    if !top.fell() {
-        top.fill(row);
+    let mut best: Option<Run> = None;
+    let (mut lo, mut hi, mut fail_message) = (0.0, None, String::new());
+    for i in 1..=scan {
+        let magnitude = max * i as f64 / scan as f64;
+        let run = attempt(magnitude)?;
+        if run.fell() {
+            (hi, fail_message) = (Some(magnitude), run.outcome());
+            break;
+        }
+        (lo, best) = (magnitude, Some(run));
+    }
+    let Some(mut hi) = hi else {
+        if let Some(run) = &best {
+            run.fill(row);
+        }
         row.push_limit = Some(max);
         row.push_limit_reached_max = Some(true);
-        row.push_walks = Some(1);
+        row.push_walks = Some(walks);
         return Ok(());
-    }
-    let mut fail_message = top.outcome();
-    let mut best = attempt(0.0)?;
-    let (mut lo, mut hi) = (0.0, max);
-    if best.fell() {
-        hi = 0.0;
-        fail_message = best.outcome();
+    };
+    if best.is_none() {
+        let run = attempt(0.0)?;
+        if run.fell() {
+            hi = 0.0;
+            fail_message = run.outcome();
+        }
+        best = Some(run);
     }
     while hi - lo > tolerance {
         let mid = 0.5 * (lo + hi);
@@ -316,10 +335,12 @@ fn push_limit(
             fail_message = run.outcome();
         } else {
             lo = mid;
-            best = run;
+            best = Some(run);
         }
     }
-    best.fill(row);
+    if let Some(run) = &best {
+        run.fill(row);
+    }
     // The row reports the search, not the walk at `lo`: its status says whether it walked at 0.
     row.message = format!("at {:.3} N·s: {fail_message}", hi);
     row.push_limit = Some(lo);

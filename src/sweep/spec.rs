@@ -30,6 +30,12 @@ pub struct PushLimitSpec {
     pub max: f64,
     /// Bisection stops when the bracket is this narrow [N·s], in [1e-3, max]. Default 0.05.
     pub tolerance: f64,
+    /// Magnitudes `max · i / scan`, `i = 1 … scan`, walked in order before the
+    /// bisection, which then refines between the last walked and the first
+    /// that fell (a controller's survival need not be monotone in the push:
+    /// a bisection alone can report a limit above a push that falls). In
+    /// 1..=100. Default 8.
+    pub scan: usize,
     /// `"forward"` (positive impulse) and/or `"backward"`. Default both.
     pub directions: Vec<Direction>,
 }
@@ -40,15 +46,17 @@ impl Default for PushLimitSpec {
             key: "pushes[0].impulse".into(),
             max: 10.0,
             tolerance: 0.05,
+            scan: 8,
             directions: vec![Direction::Forward, Direction::Backward],
         }
     }
 }
 
 impl PushLimitSpec {
-    /// Walks one search makes at most: the two ends and the bisection.
+    /// Walks one search makes at most: the scan, the push of 0 and the bisection.
     pub fn max_walks(&self) -> usize {
-        2 + (self.max / self.tolerance).log2().ceil().max(0.0) as usize
+        let bracket = self.max / self.scan.max(1) as f64;
+        self.scan + 1 + (bracket / self.tolerance).log2().ceil().max(0.0) as usize
     }
 }
 
@@ -432,6 +440,13 @@ impl SweepPlan {
                     line,
                     Some("push_limit.tolerance".into()),
                     format!("{}: must be in [0.001, max] N·s", p.tolerance),
+                ));
+            }
+            if !(1..=100).contains(&p.scan) {
+                return Err(err(
+                    line,
+                    Some("push_limit.scan".into()),
+                    format!("{}: must be in 1..=100", p.scan),
                 ));
             }
             if p.directions.is_empty() {

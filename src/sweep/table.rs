@@ -234,7 +234,7 @@ fn summary(m: &Manifest, rows: &[EpisodeResult]) -> String {
         let _ = writeln!(s, "## Push limits per controller [N·s]\n");
         let _ = writeln!(
             s,
-            "Bisection on the push magnitude; `≥` when the largest tried was walked.\n"
+            "A scan of the push magnitude, then bisection; `≥` when the largest tried was walked.\n"
         );
         let _ = writeln!(s, "| controller | direction | median limit | min | max |");
         let _ = writeln!(s, "|---|---|---|---|---|");
