@@ -23,7 +23,7 @@
 use crate::cost::{ControlTracking, FootholdCost, FootholdTerm, QuadraticCost};
 use crate::error::{Error, ensure_fits};
 use crate::hybrid::HybridModel;
-use crate::ilqr::{Settings as SolverSettings, Solver, Status, Tail};
+use crate::ilqr::{Dynamics, Settings as SolverSettings, Solver, Status, Tail};
 use crate::integrate::{Settings, StepRecord};
 use crate::model_dynamics::ModelDynamics;
 use crate::mpc::Ground;
@@ -56,7 +56,18 @@ pub struct Problem<const NX: usize, const NU: usize> {
     pub solver: SolverSettings,
     /// The planner's integrator (the plant runs at the accurate setting).
     pub planner_integration: Settings,
+    /// Steps past the horizon that the LQR baseline's feedback law
+    /// ([`Policy::Feedback`] with [`lqr_gain`], its back-off included) must
+    /// survive from a plan's last state for the plan to be accepted, in
+    /// 0..=[`MAX_LOOKAHEAD`] (0: no condition). A plan over a few steps can
+    /// survive its horizon and still end where nothing does; the condition
+    /// makes the receding horizon recursively feasible as far as the law
+    /// reaches.
+    pub terminal_lookahead: usize,
 }
+
+/// Largest [`Problem::terminal_lookahead`] accepted [steps].
+pub const MAX_LOOKAHEAD: usize = 100;
 
 impl<const NX: usize, const NU: usize> Problem<NX, NU> {
     /// The cost of one plan over the terrain the planner sees.
@@ -97,6 +108,13 @@ impl<const NX: usize, const NU: usize> Problem<NX, NU> {
                     reason: "must be finite and ≥ 0",
                 });
             }
+        }
+        if self.terminal_lookahead > MAX_LOOKAHEAD {
+            return Err(Error::InvalidParameter {
+                field: "terminal_lookahead",
+                value: self.terminal_lookahead as f64,
+                reason: "must be at most 100 steps",
+            });
         }
         if self.foothold_index >= NX {
             return Err(Error::InvalidParameter {
@@ -188,6 +206,62 @@ pub enum Policy<const NX: usize, const NU: usize> {
     Feedback(SMatrix<f64, NU, NX>),
 }
 
+/// The feedback law of [`Policy::Feedback`] at `x`: `clamp(u_ref + (1 − α) K (x − x_ref))`,
+/// `α` the first of `0, ¼, ½, ¾` whose step survives in `dynamics`, else `α = 1`.
+fn feedback<D: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
+    dynamics: &D,
+    k: &SMatrix<f64, NU, NX>,
+    problem: &Problem<NX, NU>,
+    x: &SVector<f64, NX>,
+) -> SVector<f64, NU> {
+    let (lower, upper) = dynamics.control_bounds();
+    let du = k * (x - problem.x_ref);
+    let blend =
+        |alpha: f64| crate::ilqr::clamp(&(problem.u_ref + du * (1.0 - alpha)), &lower, &upper);
+    [0.0, 0.25, 0.5, 0.75]
+        .into_iter()
+        .map(blend)
+        .find(|u| dynamics.step(x, u).is_some())
+        .unwrap_or_else(|| blend(1.0))
+}
+
+/// The planner's dynamics with [`Problem::terminal_lookahead`] steps of the
+/// feedback law `k` past the horizon ([`Dynamics::terminal_viable`]).
+struct Lookahead<'a, D, const NX: usize, const NU: usize> {
+    dynamics: &'a D,
+    k: SMatrix<f64, NU, NX>,
+    problem: &'a Problem<NX, NU>,
+}
+
+impl<D: Dynamics<NX, NU>, const NX: usize, const NU: usize> Dynamics<NX, NU>
+    for Lookahead<'_, D, NX, NU>
+{
+    fn step(&self, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> Option<SVector<f64, NX>> {
+        self.dynamics.step(x, u)
+    }
+    fn linearize(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> Option<(SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>)> {
+        self.dynamics.linearize(x, u)
+    }
+    fn control_bounds(&self) -> (SVector<f64, NU>, SVector<f64, NU>) {
+        self.dynamics.control_bounds()
+    }
+    fn terminal_viable(&self, x: &SVector<f64, NX>) -> bool {
+        let mut x = *x;
+        for _ in 0..self.problem.terminal_lookahead {
+            let u = feedback(self.dynamics, &self.k, self.problem, &x);
+            match self.dynamics.step(&x, &u) {
+                Some(next) => x = next,
+                None => return false,
+            }
+        }
+        true
+    }
+}
+
 /// The one-step LQR gain `K` of the tracking cost's weights (`q`, `r` of `problem`) on the
 /// model's return map linearised at the gait (`x_ref` with `u_ref`), by the Riccati recursion
 /// to its fixed point (at most [`LQR_ITERATIONS`]): the baseline that tracks the gait with
@@ -267,6 +341,15 @@ where
     problem.validate()?;
     let mut solver = Solver::<NX, NU>::new(problem.horizon, problem.solver)?;
     let dynamics = ModelDynamics::<M, NQ, ND>::new(model, problem.planner_integration);
+    let k = match (policy, problem.terminal_lookahead) {
+        (Policy::Mpc, 1..) => lqr_gain::<M, NQ, NX, NU, ND>(model, problem)?,
+        _ => SMatrix::zeros(),
+    };
+    let lookahead = Lookahead {
+        dynamics: &dynamics,
+        k,
+        problem,
+    };
     let plant = ReturnMap::new(model, Settings::accurate());
     let neutral = vec![problem.u_ref; problem.horizon];
     let mut x = *x0;
@@ -281,39 +364,32 @@ where
         // The control, and the replan's record: status, iterations, predicted footholds.
         let mut start = Instant::now();
         let (u, status, iterations, planned_footholds) = match policy {
-            Policy::Feedback(k) => {
-                let (lower, upper) = model.control_bounds();
-                let du = k * (x - problem.x_ref);
-                let blend = |alpha: f64| {
-                    crate::ilqr::clamp(&(problem.u_ref + du * (1.0 - alpha)), &lower, &upper)
-                };
-                let u = [0.0, 0.25, 0.5, 0.75]
-                    .into_iter()
-                    .map(blend)
-                    .find(|u| crate::ilqr::Dynamics::step(&dynamics, &x, u).is_some())
-                    .unwrap_or_else(|| blend(1.0));
-                (u, None, 0, Vec::new())
-            }
+            Policy::Feedback(k) => (feedback(&dynamics, k, problem, &x), None, 0, Vec::new()),
             Policy::Mpc => {
                 let view = ground.view(n, x[problem.foothold_index]);
                 let cost = problem.cost(&view);
                 start = Instant::now(); // the replan, not the view's set-up
                 let mut status = if n == 0 {
-                    solver.solve(&x, &neutral, &dynamics, &cost)?.status
+                    solver.solve(&x, &neutral, &lookahead, &cost)?.status
                 } else {
                     solver.shift(Tail::RepeatLast);
-                    solver.solve_warm(&x, &dynamics, &cost)?.status
+                    solver.solve_warm(&x, &lookahead, &cost)?.status
                 };
                 if status == Status::InitialRolloutFailed {
                     // The shifted plan falls from this state (after a kick): start
                     // again from a guess that does not fall.
                     if let Some(guess) = greedy_guess(&dynamics, &cost, problem, &x) {
-                        status = solver.solve(&x, &guess, &dynamics, &cost)?.status;
+                        status = solver.solve(&x, &guess, &lookahead, &cost)?.status;
                     }
                 }
                 let plan = solver.solution();
                 if status == Status::InitialRolloutFailed {
-                    (problem.u_ref, Some(status), plan.iterations, Vec::new())
+                    // No plan: the gait's controls, or with the look-ahead its feedback law.
+                    let u = match problem.terminal_lookahead {
+                        0 => problem.u_ref,
+                        _ => feedback(&dynamics, &lookahead.k, problem, &x),
+                    };
+                    (u, Some(status), plan.iterations, Vec::new())
                 } else {
                     let footholds = plan.xs[1..]
                         .iter()

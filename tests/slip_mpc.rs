@@ -96,6 +96,15 @@ fn a_bad_scenario_names_the_file_line_and_key() {
         err.starts_with("bad.toml line 16: walk.horizon = 0"),
         "{err}"
     );
+    let text = stepwise::models::slip::scenario::DEFAULT
+        .replace("horizon = 4", "horizon = 4\nlookahead = 101");
+    let err = SlipScenario::from_str(&text, "bad.toml", std::path::Path::new("."))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.starts_with("bad.toml line 17: walk.lookahead = 101"),
+        "{err}"
+    );
     let text = stepwise::models::slip::scenario::DEFAULT.replace("energy = 2.1", "energy = 0.5");
     let err = SlipScenario::from_str(&text, "bad.toml", std::path::Path::new("."))
         .unwrap_err()
@@ -184,4 +193,37 @@ fn the_lqr_baseline_survives_the_push_but_lands_on_the_patches_the_mpc_avoids() 
     assert!(neutral.fell_at().is_some());
     assert!(lqr.foothold_costs().1 > 2.9, "{:?}", lqr.foothold_costs());
     assert!(mpc.foothold_costs().0 < 0.01 * lqr.foothold_costs().0);
+}
+
+/// The default scenario with its push set to `impulse` [N·s] and `[walk] lookahead = n`.
+fn pushed(impulse: f64, lookahead: usize) -> SlipScenario {
+    let text = stepwise::models::slip::scenario::DEFAULT
+        .replace(
+            "impulse = -60.0   # [N·s] backward: ẋ drops by 0.75 m/s",
+            &format!("impulse = {impulse:?}"),
+        )
+        .replace(
+            "horizon = 4   # steps planned ahead (8 m)",
+            &format!("horizon = 4\nlookahead = {lookahead}"),
+        );
+    SlipScenario::from_str(&text, "pushed", std::path::Path::new(".")).unwrap()
+}
+
+#[test]
+fn plans_that_leave_the_feedback_law_a_surviving_step_carry_the_runner_through_a_larger_push() {
+    // +300 N·s at the apex before step 8 (ẋ + 3.75 m/s): every plan of four
+    // steps survives its horizon in the model, yet without the look-ahead the
+    // receding horizon walks into a state from which no step survives.
+    let without = pushed(300.0, 0).run().unwrap();
+    let with = pushed(300.0, 1).run().unwrap();
+    assert!(without.fell_at().is_some());
+    assert_eq!(with.fell_at(), None);
+    assert_eq!(with.steps.len(), 20);
+    // Where the plans were viable anyway (the default push), nothing changes.
+    let a = pushed(-60.0, 0).run().unwrap();
+    let b = pushed(-60.0, 1).run().unwrap();
+    let footholds = |e: &model_mpc::Episode<6, 4, 2>| -> Vec<f64> {
+        e.steps.iter().map(|s| s.x_next.unwrap()[3]).collect()
+    };
+    assert_eq!(footholds(&a), footholds(&b));
 }

@@ -79,6 +79,10 @@ pub struct WalkSpec {
     pub steps: usize,
     /// Steps planned ahead. Default 6.
     pub horizon: usize,
+    /// Steps past the horizon the LQR baseline's feedback law must survive
+    /// from a plan's last state ([`crate::model_mpc::Problem::terminal_lookahead`]),
+    /// in 0..=100. Default 1 (measured: `EXPERIMENTS.md`, SLIP push limits).
+    pub lookahead: usize,
 }
 
 impl Default for WalkSpec {
@@ -86,6 +90,7 @@ impl Default for WalkSpec {
         WalkSpec {
             steps: 20,
             horizon: 6,
+            lookahead: 1,
         }
     }
 }
@@ -229,6 +234,13 @@ impl SlipScenario {
                 "must be in [1, 1000] steps",
             ));
         }
+        if spec.walk.lookahead > crate::model_mpc::MAX_LOOKAHEAD {
+            return Err(invalid(
+                "walk.lookahead",
+                spec.walk.lookahead.to_string(),
+                "must be at most 100 steps",
+            ));
+        }
         if spec.walk.steps > crate::model_mpc::MAX_STEPS {
             return Err(invalid(
                 "walk.steps",
@@ -304,6 +316,7 @@ impl SlipScenario {
             horizon: spec.walk.horizon,
             solver: spec.solver,
             planner_integration: Settings::fast(),
+            terminal_lookahead: spec.walk.lookahead,
         };
         let kicks = spec
             .pushes
