@@ -1,7 +1,8 @@
 //! The SLIP runner: Table I (one plain apex-to-apex step and each
 //! lineariser, at both integrator settings; ratios to the plain step in one
 //! run) and the footstep MPC's cold plan and warm replan on the default
-//! SLIP scenario. Run: `cargo bench --bench slip`.
+//! SLIP scenario, with its look-ahead past the horizon (as `walk` plans) and
+//! without. Run: `cargo bench --bench slip`.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use nalgebra::Vector4;
@@ -43,8 +44,21 @@ fn bench(c: &mut Criterion) {
     let cost = p.cost(&view);
     let guess = vec![p.u_ref; p.horizon];
     let mut solver = Solver::<4, 2>::new(p.horizon, p.solver).unwrap();
+    // As `walk` plans: with the scenario's look-ahead past the horizon.
+    let k = stepwise::model_mpc::lqr_gain::<_, 6, 4, 2, 6>(&sc.slip, p).unwrap();
+    let lookahead = stepwise::model_mpc::Lookahead::new(&dynamics, k, p);
     let mut group = c.benchmark_group("slip_mpc");
     group.bench_function("cold plan", |b| {
+        b.iter(|| {
+            black_box(
+                solver
+                    .solve(&sc.x0, &guess, &lookahead, &cost)
+                    .unwrap()
+                    .cost,
+            )
+        })
+    });
+    group.bench_function("cold plan, no look-ahead", |b| {
         b.iter(|| black_box(solver.solve(&sc.x0, &guess, &dynamics, &cost).unwrap().cost))
     });
     // Warm: the plan shifted by one step, replanned from its own x1.
@@ -52,10 +66,17 @@ fn bench(c: &mut Criterion) {
     let x1 = solver.solution().xs[1];
     let mut shifted = solver.clone();
     shifted.shift(Tail::RepeatLast);
-    group.bench_function("warm replan", |b| {
+    group.bench_function("warm replan, no look-ahead", |b| {
         b.iter_batched_ref(
             || shifted.clone(),
             |s| black_box(s.solve_warm(&x1, &dynamics, &cost).unwrap().cost),
+            BatchSize::SmallInput,
+        )
+    });
+    group.bench_function("warm replan", |b| {
+        b.iter_batched_ref(
+            || shifted.clone(),
+            |s| black_box(s.solve_warm(&x1, &lookahead, &cost).unwrap().cost),
             BatchSize::SmallInput,
         )
     });

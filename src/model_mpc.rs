@@ -226,11 +226,23 @@ fn feedback<D: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
 }
 
 /// The planner's dynamics with [`Problem::terminal_lookahead`] steps of the
-/// feedback law `k` past the horizon ([`Dynamics::terminal_viable`]).
-struct Lookahead<'a, D, const NX: usize, const NU: usize> {
+/// feedback law `k` past the horizon ([`Dynamics::terminal_viable`]): what
+/// [`run`] plans through.
+pub struct Lookahead<'a, D, const NX: usize, const NU: usize> {
     dynamics: &'a D,
     k: SMatrix<f64, NU, NX>,
     problem: &'a Problem<NX, NU>,
+}
+
+impl<'a, D, const NX: usize, const NU: usize> Lookahead<'a, D, NX, NU> {
+    /// `dynamics` with the look-ahead of `problem` under the law of gain `k` ([`lqr_gain`]).
+    pub fn new(dynamics: &'a D, k: SMatrix<f64, NU, NX>, problem: &'a Problem<NX, NU>) -> Self {
+        Lookahead {
+            dynamics,
+            k,
+            problem,
+        }
+    }
 }
 
 impl<D: Dynamics<NX, NU>, const NX: usize, const NU: usize> Dynamics<NX, NU>
@@ -345,11 +357,7 @@ where
         (Policy::Mpc, 1..) => lqr_gain::<M, NQ, NX, NU, ND>(model, problem)?,
         _ => SMatrix::zeros(),
     };
-    let lookahead = Lookahead {
-        dynamics: &dynamics,
-        k,
-        problem,
-    };
+    let lookahead = Lookahead::new(&dynamics, k, problem);
     let plant = ReturnMap::new(model, Settings::accurate());
     let neutral = vec![problem.u_ref; problem.horizon];
     let mut x = *x0;
