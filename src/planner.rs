@@ -27,7 +27,7 @@ use crate::linearize::Linearizer;
 use crate::models::compass_gait::State;
 use crate::models::compass_gait::{Controls, Section};
 use crate::return_map::{StepOutcome, Swinging};
-use crate::viability::{HardMargins, MarginTracker, Penalty};
+use crate::viability::{Ground, HardMargins, MarginTracker, Penalty};
 use nalgebra::SMatrix;
 
 /// How the planner simulates and linearises one step.
@@ -287,7 +287,8 @@ impl WalkerDynamics {
         if !x.iter().chain(u.iter()).all(|v| v.is_finite()) {
             return None;
         }
-        let mut tracker = MarginTracker::new(self.margins.slope);
+        let ground = Ground::of_step(self.walker.model(), x, false);
+        let mut tracker = MarginTracker::new(self.margins.slope).on(ground);
         // A swing that breaks a hard margin is stopped there: the margins
         // only fall, so it is rejected whatever follows (the same result for
         // less integration; a quarter of the planner's swings on rough ground).
@@ -322,7 +323,8 @@ impl WalkerDynamics {
         q: &State,
         u: &Controls,
     ) -> Option<(Section, f64)> {
-        let mut tracker = MarginTracker::new(self.margins.slope);
+        let ground = Ground::of_step(self.walker.model(), x, false);
+        let mut tracker = MarginTracker::new(self.margins.slope).on(ground);
         let mut observe = |r: &StepRecord<State>| tracker.observe(r);
         let out = self.walker.return_map().swing::<4, 4, 6>(
             x,
@@ -357,7 +359,8 @@ impl WalkerDynamics {
         if !x.iter().chain(u.iter()).all(|v| v.is_finite()) {
             return None;
         }
-        let mut tracker = MarginTracker::new(self.margins.slope);
+        let ground = Ground::of_step(self.walker.model(), x, true);
+        let mut tracker = MarginTracker::new(self.margins.slope).on(ground);
         let mut observe = |r: &StepRecord<_>, start: &_| tracker.observe_sensitivity(r, start);
         let (outcome, jac) =
             self.walker

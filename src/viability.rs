@@ -40,7 +40,8 @@
 
 use crate::integrate::StepRecord;
 use crate::linearize::{Sensitivity, Start};
-use crate::models::compass_gait::State;
+use crate::models::compass_gait::{CompassGait, Section, State};
+use crate::terrain::Heights;
 use nalgebra::SVector;
 
 /// Hard margins [rad, rad/s] (set from the planner's settings).
@@ -77,34 +78,96 @@ pub struct Margins {
     pub stance_speed: Option<Margin>,
 }
 
-/// A margin's definition: `min v(q)` while `e(q) < 0`, both linear,
-/// `e(q) = e0 + ∇e·q`, `v(q) = ∇v·q`.
+/// The ground between the feet of one swing on uneven ground: where the
+/// witness's legs'-crossing branch stops being the active one. On a height
+/// profile the swing toe meets the ground between the feet, not the ramp:
+/// Drake's corner `θsw = γ` moves to `θsw = γ − atan D`, `D` the chord
+/// slope from the stance toe to the ground under the swing toe
+/// (`CompassGait::branch_gap`). Read at the flat corner, the clearance of a
+/// swing over ground rising ahead of the stance toe missed the part of the
+/// phase where the legs pass (measured: every fall of the unified
+/// controller on 1 cm rough ground was such a strike, `EXPERIMENTS.md`).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Ground<'a> {
+    model: &'a CompassGait,
+    heights: &'a Heights,
+    /// The stance toe of the swing [m] and its gradient in the section
+    /// state the step starts from (zero for values only).
+    stance: f64,
+    stance_x: Section,
+}
+
+impl<'a> Ground<'a> {
+    /// The ground of the step from `x` of `model` (`None` on the nominal
+    /// ramp); with `gradient`, the stance toe's `∂/∂x` for the margins'
+    /// gradients.
+    pub fn of_step(model: &'a CompassGait, x: &Section, gradient: bool) -> Option<Ground<'a>> {
+        use crate::hybrid::HybridModel;
+        let heights = model.heights()?;
+        Some(Ground {
+            model,
+            heights,
+            stance: model.stance_foothold(x),
+            stance_x: if gradient {
+                model.stance_foothold_gradient(x)
+            } else {
+                Section::zeros()
+            },
+        })
+    }
+
+    /// `e(q)`, `∂e/∂q`, `∂e/∂stance` of the branch gap.
+    fn gap(&self, q: &State) -> (f64, State, f64) {
+        self.model.branch_gap(self.heights, q, self.stance)
+    }
+}
+
+/// A margin's definition: `min v(q)` while `e(q) < 0`, `v(q) = ∇v·q`
+/// linear, `e(q) = e0 + ∇e·q` affine — or, for the clearance on uneven
+/// ground, the branch gap of [`Ground`].
 #[derive(Clone, Copy)]
-struct Phase {
+struct Phase<'a> {
     e0: f64,
     grad_e: State,
     grad_v: State,
+    ground: Option<Ground<'a>>,
 }
 
-impl Phase {
-    fn clearance(slope: f64) -> Phase {
+impl<'a> Phase<'a> {
+    fn clearance(slope: f64, ground: Option<Ground<'a>>) -> Phase<'a> {
         Phase {
             e0: slope,
             grad_e: State::new(0.0, -1.0, 0.0, 0.0),
             grad_v: State::new(-1.0, 1.0, 0.0, 0.0),
+            ground,
         }
     }
 
-    fn stance_speed() -> Phase {
+    fn stance_speed() -> Phase<'a> {
         Phase {
             e0: 0.0,
             grad_e: State::new(1.0, 0.0, 0.0, 0.0),
             grad_v: State::new(0.0, 0.0, 1.0, 0.0),
+            ground: None,
         }
     }
 
     fn e(&self, q: &State) -> f64 {
-        self.e0 + self.grad_e.dot(q)
+        match &self.ground {
+            Some(g) => g.gap(q).0,
+            None => self.e0 + self.grad_e.dot(q),
+        }
+    }
+
+    /// Where `e` rises through zero within the step (`crossing`).
+    fn end(&self, r: &StepRecord<State>) -> Option<f64> {
+        match &self.ground {
+            Some(g) => crossing_by(r, |q| {
+                let (e, grad, _) = g.gap(q);
+                (e, grad)
+            }),
+            None => crossing(r, |q| self.e(q)),
+        }
     }
 }
 
@@ -140,7 +203,7 @@ impl PhaseMinimum {
         if r.t0 == 0.0 {
             keep(at(Point::Fixed, 0.0));
         }
-        let end = crossing(r, |q| phase.e(q));
+        let end = phase.end(r);
         for s in minima(r, &phase.grad_v) {
             if s < end.unwrap_or(1.0) {
                 keep(at(Point::Fixed, s));
@@ -155,19 +218,27 @@ impl PhaseMinimum {
 
 /// Collects the margins of a swing from its accepted steps, in order.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct MarginTracker {
+pub(crate) struct MarginTracker<'a> {
     slope: f64,
+    ground: Option<Ground<'a>>,
     clearance: PhaseMinimum,
     stance_speed: PhaseMinimum,
 }
 
-impl MarginTracker {
+impl<'a> MarginTracker<'a> {
     pub fn new(slope: f64) -> Self {
         MarginTracker {
             slope,
+            ground: None,
             clearance: PhaseMinimum::default(),
             stance_speed: PhaseMinimum::default(),
         }
+    }
+
+    /// On uneven ground: the clearance read until the witness's true corner
+    /// over `ground` ([`Ground`]); `None` keeps the ramp's.
+    pub fn on(self, ground: Option<Ground<'a>>) -> Self {
+        MarginTracker { ground, ..self }
     }
 
     /// The margins found so far.
@@ -181,7 +252,10 @@ impl MarginTracker {
     /// Values only, from a plain swing.
     pub fn observe(&mut self, r: &StepRecord<State>) {
         for (tracker, phase) in [
-            (&mut self.clearance, Phase::clearance(self.slope)),
+            (
+                &mut self.clearance,
+                Phase::clearance(self.slope, self.ground),
+            ),
             (&mut self.stance_speed, Phase::stance_speed()),
         ] {
             tracker.scan(&phase, r, |_, s| Margin {
@@ -201,25 +275,42 @@ impl MarginTracker {
     ) {
         let primary = hermite_primary(r);
         for (tracker, phase) in [
-            (&mut self.clearance, Phase::clearance(self.slope)),
+            (
+                &mut self.clearance,
+                Phase::clearance(self.slope, self.ground),
+            ),
             (&mut self.stance_speed, Phase::stance_speed()),
         ] {
             tracker.scan(&phase, &primary, |point, s| {
                 let (y, y_dot) = r.interpolate_with_rate(s);
                 let (s_x, s_u, _) = start.full(&y.s);
                 // dm/dz = ∇v·S (+ (∇v·q̇) ∂t_e at the end event,
-                // ∂t_e = −(∇e·S)/(∇e·q̇)).
-                let w = match point {
-                    Point::Fixed => phase.grad_v,
-                    Point::End => {
+                // ∂t_e = −(∇e·S + e_p ∂p_st/∂z)/(∇e·q̇); e_p, the branch
+                // gap's dependence on the stance toe, only on uneven ground).
+                let (w, stance_term) = match (point, &phase.ground) {
+                    (Point::Fixed, _) => (phase.grad_v, None),
+                    (Point::End, None) => (
                         phase.grad_v
                             - phase.grad_e
-                                * (phase.grad_v.dot(&y_dot.q) / phase.grad_e.dot(&y_dot.q))
+                                * (phase.grad_v.dot(&y_dot.q) / phase.grad_e.dot(&y_dot.q)),
+                        None,
+                    ),
+                    (Point::End, Some(g)) => {
+                        let (_, grad_e, e_p) = g.gap(&y.q);
+                        let rate = phase.grad_v.dot(&y_dot.q) / grad_e.dot(&y_dot.q);
+                        (
+                            phase.grad_v - grad_e * rate,
+                            Some(g.stance_x * (-rate * e_p)),
+                        )
                     }
                 };
+                let m_x = s_x.transpose() * w;
                 Margin {
                     value: phase.grad_v.dot(&y.q),
-                    m_x: s_x.transpose() * w,
+                    m_x: match stance_term {
+                        Some(t) => m_x + t,
+                        None => m_x,
+                    },
                     m_u: s_u.transpose() * w,
                 }
             });
@@ -260,6 +351,38 @@ fn crossing(r: &StepRecord<State>, e: impl Fn(&State) -> f64) -> Option<f64> {
         }
         // e is affine in q: its rate along s is (e(q̇) − e(0))·h.
         let rate = (e(&q_dot) - e(&State::zeros())) * h;
+        let mut next = s - g / rate;
+        if !(next > lo && next < hi && next.is_finite()) {
+            next = 0.5 * (lo + hi);
+        }
+        let done = (next - s).abs() < 1e-14 || hi - lo < 1e-14;
+        s = next;
+        if done {
+            break;
+        }
+    }
+    Some(s)
+}
+
+/// [`crossing`] for an `e` that is not affine in `q`: `e(q)` returns its
+/// value and gradient, and Newton's rate along `s` is `∇e(q)·q̇ h`.
+fn crossing_by(r: &StepRecord<State>, e: impl Fn(&State) -> (f64, State)) -> Option<f64> {
+    let (e0, e1) = (e(&r.y0).0, e(&r.y1).0);
+    if !(e0 < 0.0 && e1 >= 0.0) {
+        return None;
+    }
+    let h = r.t1 - r.t0;
+    let (mut lo, mut hi) = (0.0, 1.0);
+    let mut s = e0 / (e0 - e1);
+    for _ in 0..60 {
+        let (q, q_dot) = r.interpolate_with_rate(s);
+        let (g, grad) = e(&q);
+        if g < 0.0 {
+            lo = s;
+        } else {
+            hi = s;
+        }
+        let rate = grad.dot(&q_dot) * h;
         let mut next = s - g / rate;
         if !(next > lo && next < hi && next.is_finite()) {
             next = 0.5 * (lo + hi);

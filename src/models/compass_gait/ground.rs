@@ -172,6 +172,28 @@ impl CompassGait {
         Vector4::new(ds_st + ds_sw * d_st, 0.0, 0.0, 1.0 + ds_sw * d_p)
     }
 
+    /// Half the gap between the witness's two branches on uneven ground,
+    /// `e = (strike − legs)/2 = γ − θsw − atan D`, with `∂e/∂q` and
+    /// `∂e/∂stance`: the legs'-crossing branch is the active one while
+    /// `e < 0`, and the swing leg's mid-stance clearance is read until `e`
+    /// rises through zero (`crate::viability`). On flat ground (`D = 0`)
+    /// `e = γ − θsw`, the flat phase's end.
+    pub(crate) fn branch_gap(
+        &self,
+        heights: &Heights,
+        q: &State,
+        stance: f64,
+    ) -> (f64, State, f64) {
+        let strike = self.strike_on(heights, q, stance);
+        let e = 0.5 * (strike - (q[1] - q[0]));
+        let [r_st, r_sw, r_p] = self.strike_partials(heights, q[0], q[1], stance);
+        (
+            e,
+            Vector4::new(0.5 * (r_st + 1.0), 0.5 * (r_sw - 1.0), 0.0, 0.0),
+            0.5 * r_p,
+        )
+    }
+
     /// Is the strike branch the active one of the witness on uneven ground?
     #[inline]
     fn strike_branch_on<T: Real>(&self, heights: &Heights, q: &SVector<T, 4>, stance: T) -> bool {
