@@ -372,6 +372,18 @@ impl FootholdsFirst {
         clamp(&u, &self.lower, &self.upper)
     }
 
+    /// The tracker's feedback `u = K δx` about the passive gait, bounds
+    /// aside (the unconstrained QP: `K = −H⁻¹ Bᵀ W A`, no column for `p`):
+    /// the fixed closed loop the estimate's margins are propagated through.
+    pub fn feedback_gain(&self) -> SMatrix<f64, 6, 4> {
+        let mut a = self.a;
+        a.set_column(3, &SVector::<f64, 4>::zeros());
+        match self.h.cholesky() {
+            Some(c) => -(c.solve(&(self.b.transpose() * self.w * a))),
+            None => SMatrix::zeros(),
+        }
+    }
+
     /// The passive step length [m].
     pub fn passive_step(&self) -> f64 {
         self.step_passive

@@ -191,11 +191,15 @@ impl Unified {
             self.tracker =
                 FootholdsFirst::new(walker, &self.settings, &FootholdsFirstSettings::default())?;
         }
-        let k = if self.cold {
-            SMatrix::zeros()
-        } else {
-            self.solver.solution().k_fb[0]
-        };
+        // The closed loop the spread is propagated through: the fallback
+        // tracker's fixed feedback at the passive gait, so that the margins
+        // move only with what the estimate still does not know. With the
+        // plan's own `K₀` (the open loop after a replan that found none)
+        // they jumped with every plan — up to their cap after a failed
+        // replan — and on 1 cm rough ground the plan the previous replan
+        // left was infeasible under the next one's margins: MFPT 38.6
+        // against 420 steps (`EXPERIMENTS.md`, "Uneven ground").
+        let k = self.tracker.feedback_gain();
         let p = &self.settings.planner;
         let hard = (p.clearance_margin, p.stance_speed_margin);
         let unknowns = adaptation.tightening(&self.dynamics, &k, self.guess.len(), hard);
