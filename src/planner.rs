@@ -295,14 +295,14 @@ impl WalkerDynamics {
         let hard = &self.margins;
         let mut go_on = |r: &StepRecord<State>| {
             tracker.observe(r);
-            !hard.violated(&tracker.margins())
+            !(hard.violated(&tracker.margins()) || tracker.toe_dipped())
         };
         let outcome = self
             .walker
             .return_map()
             .step_watched::<4, 4, 6>(x, u, Some(&mut go_on));
         let margins = tracker.margins();
-        if self.margins.violated(&margins) {
+        if self.margins.violated(&margins) || tracker.toe_dipped() {
             return None;
         }
         outcome.impact().map(|s| (s.x_next + self.offset, margins))

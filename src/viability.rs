@@ -216,11 +216,18 @@ impl PhaseMinimum {
     }
 }
 
+/// Points per accepted integrator step at which the swing toe's height
+/// above uneven ground is checked (`MarginTracker::toe_dipped`): 1/8 of a
+/// planner step, of the order of a 1 cm riser at the toe's speed.
+pub(crate) const TOE_SAMPLES: usize = 8;
+
 /// Collects the margins of a swing from its accepted steps, in order.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct MarginTracker<'a> {
     slope: f64,
     ground: Option<Ground<'a>>,
+    /// The toe passed below the ground inside a step ([`MarginTracker::toe_dipped`]).
+    dipped: bool,
     clearance: PhaseMinimum,
     stance_speed: PhaseMinimum,
 }
@@ -230,6 +237,7 @@ impl<'a> MarginTracker<'a> {
         MarginTracker {
             slope,
             ground: None,
+            dipped: false,
             clearance: PhaseMinimum::default(),
             stance_speed: PhaseMinimum::default(),
         }
@@ -251,6 +259,11 @@ impl<'a> MarginTracker<'a> {
 
     /// Values only, from a plain swing.
     pub fn observe(&mut self, r: &StepRecord<State>) {
+        // Before the clearance phase's scan: a step that ends it starts on
+        // the legs' branch, where the witness cannot dip.
+        if self.clearance.over {
+            self.scan_toe(r);
+        }
         for (tracker, phase) in [
             (
                 &mut self.clearance,
@@ -264,6 +277,32 @@ impl<'a> MarginTracker<'a> {
                 m_u: SVector::zeros(),
             });
         }
+    }
+
+    /// On uneven ground, past the corner (the strike branch `2e + θsw − θst`
+    /// is the witness): the swing toe below the ground at one of
+    /// [`TOE_SAMPLES`] points inside the step — a dip the integrator's
+    /// event check, which sees the witness's sign only at the ends of its
+    /// steps, steps over. The plant meets the ground there (a toe scuffing a
+    /// riser's edge or a bump, or an earlier touchdown): a fall for the
+    /// planner ([`MarginTracker::toe_dipped`]).
+    fn scan_toe(&mut self, r: &StepRecord<State>) {
+        let Some(g) = self.ground.as_ref() else {
+            return;
+        };
+        if self.dipped {
+            return;
+        }
+        self.dipped = (1..TOE_SAMPLES).any(|k| {
+            let q = r.interpolate(k as f64 / TOE_SAMPLES as f64);
+            2.0 * g.gap(&q).0 + (q[1] - q[0]) < 0.0
+        });
+    }
+
+    /// Did the swing toe pass below the ground between the integrator's
+    /// steps (uneven ground only; values only, [`MarginTracker::observe`])?
+    pub fn toe_dipped(&self) -> bool {
+        self.dipped
     }
 
     /// Values and gradients, from a swing integrated with its
