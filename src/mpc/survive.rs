@@ -49,6 +49,14 @@ pub const BUDGET: usize = 3000;
 /// repair that needs more falls back to the cold starts.
 pub const REPAIR_BUDGET: usize = 4 * CANDIDATES;
 
+/// The step lengths, as fractions of the passive step, the tracker aims at
+/// in the look-ahead, in order (the first that survives ends the check): a
+/// step of its own length first, then shorter and longer ones — before a
+/// riser or a bump the passive length can put the toe on its edge where a
+/// shorter or longer step clears it (measured: `EXPERIMENTS.md`, "Uneven
+/// ground").
+pub(crate) const LOOKAHEAD_STEPS: [f64; 5] = [1.0, 0.85, 1.15, 0.7, 1.3];
+
 /// The planner's dynamics with one step of look-ahead past the horizon: a
 /// plan is viable only if the tracker's control survives one more step from
 /// its last state ([`Dynamics::terminal_viable`]), so that the next replan
@@ -136,10 +144,12 @@ impl<D: Dynamics<4, 6>> Dynamics<4, 6> for Lookahead<'_, D> {
     fn terminal_viable(&self, x: &Section) -> bool {
         !self.lookahead
             || self.found.terminal.is_some_and(|t| same(&t, x))
-            || self
-                .dynamics
-                .step(x, &self.tracker.track(x, self.tracker.passive_step()))
-                .is_some()
+            || LOOKAHEAD_STEPS.iter().any(|f| {
+                let step = self.tracker.passive_step() * f;
+                self.dynamics
+                    .step(x, &self.tracker.track(x, step))
+                    .is_some()
+            })
     }
     fn step_with_cost(&self, x: &Section, u: &Controls) -> Option<(Section, f64)> {
         match self.known(x, u) {
