@@ -1,0 +1,212 @@
+//! What the planner must see of uneven ground to walk it (issue 13): the
+//! swing toe meets the ground between the feet, not the ramp, and a dip of
+//! the toe below it between two of the fast integrator's steps is a fall in
+//! the plant. Each recorded step below was accepted by the planner and
+//! walked into a fall by the plant before the planner's margins followed
+//! the height profile; the walks are the episodes those falls ended.
+
+use std::path::Path;
+use stepwise::hybrid::FallReason;
+use stepwise::integrate::Settings;
+use stepwise::models::compass_gait::{Controls, Section};
+use stepwise::mpc::{ControllerKind, FootholdsFirst, FootholdsFirstSettings, WalkOutcome, walk};
+use stepwise::planner::WalkerDynamics;
+use stepwise::return_map::StepOutcome;
+use stepwise::scenario::Scenario;
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A scenario file of `scenarios/` with its lines `from` replaced by `to`.
+fn edited(name: &str, edits: &[(&str, &str)]) -> Scenario {
+    let path = root().join("scenarios").join(format!("{name}.toml"));
+    let mut text = std::fs::read_to_string(&path).expect("scenario file");
+    for (from, to) in edits {
+        assert!(text.contains(from), "{name}: no line {from}");
+        text = text.replace(from, to);
+    }
+    Scenario::from_str(&text, name, &root().join("scenarios")).expect("scenario")
+}
+
+/// `rough_ground.toml` (1 cm std, 0.3 m correlation) with ground seed 6
+/// on the 560 m grid of `sweeps/mfpt_rough.toml` (the grid sets the
+/// ground's normalisation), `steps` steps.
+fn rough_seed_6(steps: usize) -> Scenario {
+    let steps = format!("steps = {steps}");
+    edited(
+        "rough_ground",
+        &[
+            ("seed = 1\n", "seed = 6\n"),
+            ("end = 24.0", "end = 560.0"),
+            ("steps = 30", &steps),
+        ],
+    )
+}
+
+fn steps_walked(sc: &Scenario, kind: &ControllerKind) -> usize {
+    let w = walk(&sc.setup, &sc.ground, kind, &mut |_| {}).expect("walk");
+    match w.outcome {
+        WalkOutcome::Completed { steps } => steps,
+        WalkOutcome::Fell { step, .. } => step,
+    }
+}
+
+fn fell(outcome: &StepOutcome<4, 4>) -> Option<FallReason> {
+    match outcome {
+        StepOutcome::Fell { reason, .. } => Some(*reason),
+        _ => None,
+    }
+}
+
+/// The plant's step, the fast integrator's bare step and the planner's.
+fn three_views(sc: &Scenario, x: &Section, u: &Controls) -> [bool; 3] {
+    let at = |s: Settings| {
+        let w = sc.setup.walker.with_settings(s).expect("settings");
+        w.step(x, u).expect("step")
+    };
+    let plant = at(Settings::accurate());
+    let fast = at(Settings::fast());
+    let planner = WalkerDynamics::new(&sc.setup.walker, &sc.setup.settings.planner)
+        .expect("planner")
+        .step_with_margins(x, u);
+    [
+        fell(&plant).is_none(),
+        fast.impact().is_some(),
+        planner.is_some(),
+    ]
+}
+
+#[test]
+fn legs_passing_over_ground_that_rises_ahead_of_the_stance_toe_is_a_fall_for_the_planner() {
+    // Step 6 of the unified controller's walk on seed 6 before the fix: the
+    // legs pass where the ground rises ahead of the stance toe, so the
+    // witness's corner comes before the ramp's `θsw = γ`, and the swing leg
+    // strikes the ground as the legs pass. The fast integrator steps over
+    // the brief dip; the clearance read at the ramp's corner was 0.041 rad,
+    // above its margin. Read at the real corner it is below it.
+    let sc = rough_seed_6(30);
+    let x = Section::from([
+        0.19579461774646073,
+        1.1577663865884134,
+        1.388984138063906,
+        2.652915923592077,
+    ]);
+    let u = Controls::from([
+        0.7807857791185597,
+        0.029796652970819355,
+        1.904654386154,
+        -4.845128086555427,
+        -4.593770929775898,
+        11.425309595293864,
+    ]);
+    let plant = sc
+        .setup
+        .walker
+        .with_settings(Settings::accurate())
+        .unwrap()
+        .step(&x, &u)
+        .unwrap();
+    assert_eq!(fell(&plant), Some(FallReason::StrikeAtMidStance));
+    assert_eq!(three_views(&sc, &x, &u), [false, true, false]);
+}
+
+#[test]
+fn a_toe_that_passes_through_a_risers_edge_between_integrator_steps_is_a_fall_for_the_planner() {
+    // Step 22 of a walk up `stairs_up.toml` (+2 cm): the toe clips the edge
+    // of a riser inside one of the fast integrator's steps, which sees the
+    // witness positive at both ends; the plant scuffs there.
+    let sc = edited("stairs_up", &[]);
+    let x = Section::from([
+        0.3185032619900986,
+        1.4181331170160636,
+        0.7194800400286636,
+        10.916794631066415,
+    ]);
+    let u = Controls::from([
+        0.1997532335007893,
+        1.6071619410292075,
+        22.96471145385357,
+        -34.48458508022249,
+        -1.9614467133355802,
+        6.830738490833203,
+    ]);
+    let plant = sc
+        .setup
+        .walker
+        .with_settings(Settings::accurate())
+        .unwrap()
+        .step(&x, &u)
+        .unwrap();
+    assert_eq!(fell(&plant), Some(FallReason::ToeScuffed));
+    assert_eq!(three_views(&sc, &x, &u), [false, true, false]);
+}
+
+#[test]
+fn the_unified_controller_walks_the_rough_ground_where_its_planner_missed_a_strike() {
+    // Before the margins followed the ground this episode fell at step 6
+    // (the step of the first test); passive falls within a few steps.
+    let sc = rough_seed_6(40);
+    assert!(steps_walked(&sc, &ControllerKind::Passive) < 10);
+    assert_eq!(steps_walked(&sc, &ControllerKind::Unified), 40);
+}
+
+#[test]
+fn the_unified_controller_walks_30_steps_up_1_and_1_5_cm_risers() {
+    // Before: 16 and 13 steps (a scuffed riser); passive falls at the first.
+    for rise in ["0.01", "0.015"] {
+        let line = format!("rise = {rise}     # [m] (up)");
+        let sc = edited("stairs_up", &[("rise = 0.02     # [m] (up)", &line)]);
+        assert!(steps_walked(&sc, &ControllerKind::Passive) < 10, "{rise}");
+        assert_eq!(
+            steps_walked(&sc, &ControllerKind::Unified),
+            30,
+            "rise {rise}"
+        );
+    }
+}
+
+#[test]
+fn the_trackers_feedback_gain_is_its_linear_response_about_the_passive_gait() {
+    // The estimate's margins are propagated through this gain: it must be
+    // the tracker's own control law where no bound is active.
+    let sc = Scenario::default_scenario().expect("default");
+    let walker = &sc.setup.walker;
+    let tracker = FootholdsFirst::new(
+        walker,
+        &sc.setup.settings,
+        &FootholdsFirstSettings::default(),
+    )
+    .expect("tracker");
+    let k = tracker.feedback_gain();
+    let x_ref = walker.gait().section;
+    let u0 = tracker.track(&x_ref, tracker.passive_step());
+    assert!(u0.norm() < 1e-12, "{u0}");
+    // Where a bound is active (the impulses are ≥ 0) the QP's answer is
+    // not linear: along the directions of θst, θ̇st, θ̇sw in which both
+    // impulses of `K δx` are the same small positive amount, none is.
+    let (r0, r1) = (
+        k.fixed_view::<1, 3>(0, 0).transpose(),
+        k.fixed_view::<1, 3>(1, 0).transpose(),
+    );
+    let gram = nalgebra::Matrix2::new(r0.dot(&r0), r0.dot(&r1), r0.dot(&r1), r1.dot(&r1));
+    let (lo, hi) = walker.model().bounds().vectors();
+    for amount in [1e-3, 1e-2] {
+        let ab = gram
+            .lu()
+            .solve(&nalgebra::Vector2::new(amount, amount))
+            .expect("independent rows");
+        let d3 = r0 * ab[0] + r1 * ab[1];
+        let dx = Section::new(d3[0], d3[1], d3[2], 0.0);
+        let lin = k * dx;
+        assert!((lin[0] - amount).abs() < 1e-12 && (lin[1] - amount).abs() < 1e-12);
+        assert!((0..6).all(|j| lin[j] >= lo[j] && lin[j] <= hi[j]), "{lin}");
+        let u = tracker.track(&(x_ref + dx), tracker.passive_step());
+        assert!(
+            (u - lin).norm() < 1e-8 * lin.norm(),
+            "along {dx}: {u} vs {lin}"
+        );
+    }
+    // Along p the tracker does not act (the step length is its target).
+    assert_eq!(k.column(3).norm(), 0.0);
+}
