@@ -171,43 +171,48 @@ fn a_triggered_global_search_does_not_allocate() {
 
 /// On uneven ground the unified controller's replan (the warm repair of the surviving start,
 /// the look-ahead, the solve and its fallbacks, the estimate, the safety filter) allocates
-/// nothing beyond the record it returns: at each of touchdowns 1..10 of a walk over
-/// `scenarios/rough_ground.toml` (warm repairs and cold searches among them), `decide`
-/// allocates exactly as often as cloning its decision. The first replan is left out: it
-/// sets up what the controller keeps (measured: 13 allocations against the record's 2).
+/// nothing beyond the record it returns: at each of touchdowns 1..10 of walks over
+/// `scenarios/rough_ground.toml` (warm repairs) and `scenarios/stairs_up.toml` (cold searches
+/// at its risers), `decide` allocates exactly as often as cloning its decision. The first
+/// replan is left out: it sets up what the controller keeps (measured: 13 allocations against
+/// the record's 2).
 #[test]
 fn a_replan_on_rough_ground_allocates_only_the_record_it_returns() {
     use stepwise::mpc::{Controller, Ground, Unified};
     use stepwise::scenario::Scenario;
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/rough_ground.toml");
-    let sc = Scenario::load(&path).unwrap();
-    let mut controller = Unified::new(&sc.setup.walker, &sc.setup.settings).unwrap();
-    let mut x = sc.setup.x0;
     let (mut repaired, mut searched) = (0, 0);
-    for n in 0..10 {
-        let centre = controller.next_foothold(&x).unwrap();
-        let view = sc.ground.view(n, centre);
-        let before = allocations();
-        let decision = controller.decide(&x, &view).unwrap();
-        let inside = allocations() - before;
-        let before = allocations();
-        let record = std::hint::black_box(decision.clone());
-        let of_record = allocations() - before;
-        drop(record);
-        let replan = decision.replan.as_ref().unwrap();
-        if n >= 1 {
-            assert_eq!(inside, of_record, "touchdown {n}: {replan:?}");
-            repaired += usize::from(!replan.cold_restart);
-            searched += usize::from(replan.cold_restart);
+    for name in ["rough_ground", "stairs_up"] {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenarios")
+            .join(format!("{name}.toml"));
+        let sc = Scenario::load(&path).unwrap();
+        let mut controller = Unified::new(&sc.setup.walker, &sc.setup.settings).unwrap();
+        let mut x = sc.setup.x0;
+        for n in 0..10 {
+            let centre = controller.next_foothold(&x).unwrap();
+            let view = sc.ground.view(n, centre);
+            let before = allocations();
+            let decision = controller.decide(&x, &view).unwrap();
+            let inside = allocations() - before;
+            let before = allocations();
+            let record = std::hint::black_box(decision.clone());
+            let of_record = allocations() - before;
+            drop(record);
+            let replan = decision.replan.as_ref().unwrap();
+            if n >= 1 {
+                assert_eq!(inside, of_record, "{name}, touchdown {n}: {replan:?}");
+                repaired += usize::from(!replan.cold_restart);
+                searched += usize::from(replan.cold_restart);
+            }
+            x = sc
+                .setup
+                .walker
+                .step(&x, &decision.u)
+                .unwrap()
+                .impact()
+                .unwrap()
+                .x_next;
         }
-        x = sc
-            .setup
-            .walker
-            .step(&x, &decision.u)
-            .unwrap()
-            .impact()
-            .unwrap()
-            .x_next;
     }
     assert!(
         repaired > 0 && searched > 0,
