@@ -111,11 +111,14 @@ fn walks_only_with(keys: &str, off: &str) -> Walk {
 
 #[test]
 fn the_safety_filter_keeps_the_walker_up_where_the_plan_of_the_nominal_model_falls() {
-    // Every parameter a little off (legs 8 % heavier with their mass 2.5 cm
-    // lower, the ramp 0.4° shallower), with sensor noise: a first step
-    // planned for the model, committed unchecked, leaves the plant no
-    // viable second step (plant 2 of `sweeps/mismatch_random.toml`).
-    let keys = "seed = 102\n[plant]\nl = 1.0\nb = 0.525\nm = 5.42\nmh = 9.91\nslope = 0.0457\n\
+    // Every parameter a little off (hip mass 7.5 % heavier, legs 5 %
+    // lighter with their mass 4 mm nearer the hip, the ramp 0.54° steeper),
+    // with sensor noise: a first step planned for the model, committed
+    // unchecked, leaves the plant no viable second step (plant 3 of
+    // `sweeps/mismatch_random.toml`; plant 2 was the case until the
+    // estimate's margins were propagated through the tracker's fixed gain,
+    // with which it walks without the filter too).
+    let keys = "seed = 103\n[plant]\nl = 1.002\nb = 0.496\nm = 4.76\nmh = 10.75\nslope = 0.0618\n\
                 [noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n";
     let with = walks_only_with(keys, "[robust]\nenabled = false\n");
     let checks: Vec<_> = with
