@@ -27,7 +27,7 @@ use crate::linearize::Linearizer;
 use crate::models::compass_gait::State;
 use crate::models::compass_gait::{Controls, Section};
 use crate::return_map::{StepOutcome, Swinging};
-use crate::viability::{HardMargins, MarginTracker, Penalty};
+use crate::viability::{Ground, HardMargins, MarginTracker, Penalty};
 use nalgebra::SMatrix;
 
 /// How the planner simulates and linearises one step.
@@ -297,21 +297,22 @@ impl WalkerDynamics {
         if !x.iter().chain(u.iter()).all(|v| v.is_finite()) {
             return None;
         }
-        let mut tracker = MarginTracker::new(self.margins.slope);
+        let ground = Ground::of_step(self.walker.model(), x, false);
+        let mut tracker = MarginTracker::new(self.margins.slope).on(ground);
         // A swing that breaks a hard margin is stopped there: the margins
         // only fall, so it is rejected whatever follows (the same result for
         // less integration; a quarter of the planner's swings on rough ground).
         let hard = &self.margins;
         let mut go_on = |r: &StepRecord<State>| {
             tracker.observe(r);
-            !hard.violated(&tracker.margins())
+            !(hard.violated(&tracker.margins()) || tracker.toe_dipped())
         };
         let outcome = self
             .walker
             .return_map()
             .step_watched::<4, 4, 6>(x, u, Some(&mut go_on));
         let margins = tracker.margins();
-        if self.margins.violated(&margins) {
+        if self.margins.violated(&margins) || tracker.toe_dipped() {
             return None;
         }
         outcome.impact().map(|s| (s.x_next + self.offset, margins))
@@ -332,7 +333,8 @@ impl WalkerDynamics {
         q: &State,
         u: &Controls,
     ) -> Option<(Section, f64)> {
-        let mut tracker = MarginTracker::new(self.margins.slope);
+        let ground = Ground::of_step(self.walker.model(), x, false);
+        let mut tracker = MarginTracker::new(self.margins.slope).on(ground);
         let mut observe = |r: &StepRecord<State>| tracker.observe(r);
         let out = self.walker.return_map().swing::<4, 4, 6>(
             x,
@@ -367,7 +369,8 @@ impl WalkerDynamics {
         if !x.iter().chain(u.iter()).all(|v| v.is_finite()) {
             return None;
         }
-        let mut tracker = MarginTracker::new(self.margins.slope);
+        let ground = Ground::of_step(self.walker.model(), x, true);
+        let mut tracker = MarginTracker::new(self.margins.slope).on(ground);
         let mut observe = |r: &StepRecord<_>, start: &_| tracker.observe_sensitivity(r, start);
         let (outcome, jac) =
             self.walker
