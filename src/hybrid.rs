@@ -119,6 +119,22 @@ pub trait HybridModel<const NQ: usize, const NX: usize, const NU: usize>: Sync {
         self.flow_sensitivity(t, q, u, s_x, s_u)
     }
 
+    /// The state rate of [`HybridModel::flow_sensitivity_in`] alone, equal
+    /// to its first output to the bit (the event location's trial steps
+    /// need only the state). Default: that function with no columns.
+    #[inline(always)]
+    fn flow_sensitivity_primary_in(
+        &self,
+        phase: usize,
+        t: f64,
+        q: &SVector<f64, NQ>,
+        u: &SVector<f64, NU>,
+    ) -> SVector<f64, NQ> {
+        let none = SMatrix::<f64, NQ, 0>::zeros();
+        self.flow_sensitivity_in::<0, 0>(phase, t, q, u, &none, &none)
+            .0
+    }
+
     /// The guard of `phase` (positive during it; the phase ends at its first
     /// downward zero crossing). Default [`HybridModel::guard_on`].
     #[inline(always)]

@@ -160,6 +160,14 @@ pub trait OdeState: Copy {
     fn combine_into(out: &mut Self, y: &Self, h: Self::T, a: &[f64], k: &[Self]) {
         *out = Self::combine(y, h, a, k);
     }
+    /// [`OdeState::combine_into`] on the primary components only (those of
+    /// the error measure, the guard and its rate); the others of `out` are
+    /// left as they are. For the event location's trial steps
+    /// ([`Problem::PRIMARY_TRIALS`]). Default: the full sum.
+    #[inline(always)]
+    fn combine_primary_into(out: &mut Self, y: &Self, h: Self::T, a: &[f64], k: &[Self]) {
+        Self::combine_into(out, y, h, a, k);
+    }
     /// For each of the `R` local error estimates `est = h Σ_j e_rj k_j`,
     /// Hairer's scaled mean square `(1/n) Σ_i (est_i / sc_i)²` with
     /// `sc_i = atol + rtol·max(|y0_i|, |y1_i|)`, taken over the `n` primary
@@ -226,7 +234,21 @@ pub trait Problem {
     fn rhs_into(&self, t: <Self::Y as OdeState>::T, y: &Self::Y, out: &mut Self::Y) {
         *out = self.rhs(t, y);
     }
-    /// Event function; the integration ends at its first downward zero crossing.
+    /// Whether [`Problem::rhs_primary_into`] is cheaper than
+    /// [`Problem::rhs_into`]: then the event location's re-taken steps
+    /// carry the primary components only, and one full step at the root
+    /// adds the rest. Default `false` (every re-taken step is full).
+    const PRIMARY_TRIALS: bool = false;
+    /// [`Problem::rhs_into`] on the primary components only (the others of
+    /// `out` are left as they are), equal to its primary components to the
+    /// bit. Default: the full right-hand side.
+    #[inline(always)]
+    fn rhs_primary_into(&self, t: <Self::Y as OdeState>::T, y: &Self::Y, out: &mut Self::Y) {
+        self.rhs_into(t, y, out);
+    }
+    /// Event function; the integration ends at its first downward zero
+    /// crossing. With [`Problem::PRIMARY_TRIALS`] it (and
+    /// [`Problem::guard_rate`]) must read the primary components only.
     fn guard(&self, y: &Self::Y) -> <Self::Y as OdeState>::T;
     /// Time derivative of the guard along `y_dot`.
     fn guard_rate(&self, y: &Self::Y, y_dot: &Self::Y) -> <Self::Y as OdeState>::T;
@@ -549,8 +571,22 @@ impl Pair<13, 2> for Dop853 {
 
 /// One step from `(t, y)` with `k[0] = f(t, y)` given: fills the other
 /// stage slopes `k` (`k[S − 1] = f(t + h, y1)`) and returns `y1`.
-#[inline]
+#[inline(always)]
 fn rk_step<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
+    p: &P,
+    t: <P::Y as OdeState>::T,
+    y: &P::Y,
+    k: &mut [P::Y; S],
+    h: <P::Y as OdeState>::T,
+) -> P::Y {
+    rk_step_of::<P, M, S, R, true>(p, t, y, k, h)
+}
+
+/// [`rk_step`], or with `FULL = false` a trial step on the primary
+/// components only (their values are those of the full step to the bit;
+/// the other components of the result and of `k[1..]` are left stale).
+#[inline(always)]
+fn rk_step_of<P: Problem, M: Pair<S, R>, const S: usize, const R: usize, const FULL: bool>(
     p: &P,
     t: <P::Y as OdeState>::T,
     y: &P::Y,
@@ -561,7 +597,7 @@ fn rk_step<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     // Unrolled at compile time: each stage's coefficients are constants,
     // so its sum has no loop and no zero terms.
     macro_rules! stages {
-        ($($i:literal)*) => { $( stage::<P, M, S, R, $i>(p, t, y, k, h, &mut ys); )* };
+        ($($i:literal)*) => { $( stage::<P, M, S, R, $i, FULL>(p, t, y, k, h, &mut ys); )* };
     }
     stages!(1 2 3 4 5 6 7 8 9 10 11 12);
     // The last stage is evaluated at y1 itself (FSAL).
@@ -571,7 +607,14 @@ fn rk_step<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
 /// Stage `I` of [`rk_step`] (nothing for `I ≥ S`): `ys = y + h Σ_j a_Ij k_j`,
 /// `k_I = f(t + c_I h, ys)`.
 #[inline(always)]
-fn stage<P: Problem, M: Pair<S, R>, const S: usize, const R: usize, const I: usize>(
+fn stage<
+    P: Problem,
+    M: Pair<S, R>,
+    const S: usize,
+    const R: usize,
+    const I: usize,
+    const FULL: bool,
+>(
     p: &P,
     t: <P::Y as OdeState>::T,
     y: &P::Y,
@@ -582,8 +625,13 @@ fn stage<P: Problem, M: Pair<S, R>, const S: usize, const R: usize, const I: usi
     let (Some(a), Some(c)) = (M::A.get(I), M::C.get(I)) else {
         return;
     };
-    P::Y::combine_into(ys, y, h, &a[..I], &k[..I]);
-    p.rhs_into(t + h * *c, ys, &mut k[I]);
+    if FULL {
+        P::Y::combine_into(ys, y, h, &a[..I], &k[..I]);
+        p.rhs_into(t + h * *c, ys, &mut k[I]);
+    } else {
+        P::Y::combine_primary_into(ys, y, h, &a[..I], &k[..I]);
+        p.rhs_primary_into(t + h * *c, ys, &mut k[I]);
+    }
 }
 
 /// Integrate `p` from `t = 0`, `y0` until its event, a fall, or the limits.
@@ -628,12 +676,50 @@ pub fn integrate_span_watched<P: Problem>(
     settings: &Settings,
     watcher: Watcher<'_, P::Y>,
 ) -> Ending<P::Y> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { span_avx2(p, t0, y0, t_pause, settings, watcher) };
+    }
+    span_by_method(p, t0, y0, t_pause, settings, watcher)
+}
+
+/// [`span_by_method`] compiled for AVX2 (the stage sums of the analytic
+/// pass's 36-wide state then take 4 numbers per instruction with the load
+/// folded in, instead of 2 and a separate load). The operations and their
+/// order are the same (no FMA: Rust does not contract `a * b + c`), so the
+/// results are those of the baseline build to the bit. Everything from the
+/// step loop down to the stage sums is `#[inline(always)]` so that it is
+/// compiled inside this function, with its features.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn span_avx2<P: Problem>(
+    p: &P,
+    t0: f64,
+    y0: P::Y,
+    t_pause: f64,
+    settings: &Settings,
+    watcher: Watcher<'_, P::Y>,
+) -> Ending<P::Y> {
+    span_by_method(p, t0, y0, t_pause, settings, watcher)
+}
+
+#[inline(always)]
+fn span_by_method<P: Problem>(
+    p: &P,
+    t0: f64,
+    y0: P::Y,
+    t_pause: f64,
+    settings: &Settings,
+    watcher: Watcher<'_, P::Y>,
+) -> Ending<P::Y> {
     match settings.method {
         Method::Dopri5 => span::<P, Dopri5, 7, 1>(p, t0, y0, t_pause, settings, watcher),
         Method::Dop853 => span::<P, Dop853, 13, 2>(p, t0, y0, t_pause, settings, watcher),
     }
 }
 
+#[inline(always)]
 fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     p: &P,
     t0: f64,
@@ -845,6 +931,7 @@ fn hermite_root(a: GuardPoint, b: GuardPoint, start: f64, lo: f64, hi: f64) -> O
 /// For a dual scalar one more Newton update in dual arithmetic follows
 /// (another re-take): it carries the implicit-function derivative of the
 /// event time. For `f64` it would only move the root by round-off.
+#[inline(always)]
 fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     p: &P,
     t: f64,
@@ -856,6 +943,17 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     type T<P> = <<P as Problem>::Y as OdeState>::T;
     let real = |v: f64| T::<P>::from(v);
     let step = |k: &mut [P::Y; S], hc| rk_step::<P, M, S, R>(p, real(t), y, k, hc);
+    // The iterates' steps need only the guard: with `PRIMARY_TRIALS` they
+    // carry the primary components only, and the root's step is re-taken
+    // in full (or taken in full at once when it is known to be the last).
+    let trial = |k: &mut [P::Y; S], hc| {
+        if P::PRIMARY_TRIALS {
+            rk_step_of::<P, M, S, R, false>(p, real(t), y, k, hc)
+        } else {
+            step(k, hc)
+        }
+    };
+    let mut full = !P::PRIMARY_TRIALS;
     let h = end.h;
     let tol = 1e-15 * (1.0 + t + h);
     let (mut lo, mut hi) = (0.0, h);
@@ -867,7 +965,7 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     // The nearest known points below and above the root.
     let (mut below, mut above) = (start, end);
     let mut last_correction = f64::NAN;
-    let mut yc = step(k, real(hc));
+    let mut yc = trial(k, real(hc));
     for _ in 0..50 {
         let g = p.guard(&yc).re();
         if g == 0.0 {
@@ -916,10 +1014,16 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
         let predicted_converged = !bisected && 2.0 * curvature * correction * correction <= tol;
         last_correction = correction;
         hc = next;
-        yc = step(k, real(hc));
         if predicted_converged {
+            yc = step(k, real(hc));
+            full = true;
             break;
         }
+        yc = trial(k, real(hc));
+    }
+    if !full {
+        // The same primary components, now with the rest.
+        yc = step(k, real(hc));
     }
     if is_plain_f64::<T<P>>() {
         return (real(hc + t), yc, k[S - 1]);

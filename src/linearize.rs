@@ -209,6 +209,21 @@ impl<const NQ: usize, const NU: usize, const NP: usize> OdeState for Sensitivity
         fused_columns(&mut out.s.w_p.data.0, 0, |t| &t.s.w_p.data.0, terms);
         out.s.skip = y.s.skip;
     }
+    /// `q` alone, summed as in [`OdeState::combine_into`].
+    #[inline(always)]
+    fn combine_primary_into(out: &mut Self, y: &Self, h: f64, a: &[f64], k: &[Self]) {
+        const MAX: usize = 13;
+        let mut terms = [(0.0, y); MAX];
+        let mut n = 0;
+        for (aj, kj) in a.iter().zip(k) {
+            if *aj != 0.0 && n < MAX {
+                terms[n] = (h * *aj, kj);
+                n += 1;
+            }
+        }
+        out.q = y.q;
+        fused_column(&mut out.q.data.0[0], |t| &t.q.data.0[0], &terms[..n]);
+    }
     fn error_mean_squares<const S: usize, const R: usize>(
         k: &[Self; S],
         e: &[[f64; S]; R],
@@ -271,6 +286,13 @@ where
     M: HybridModel<NQ, NX, NU>,
 {
     type Y = Sensitivity<NQ, NU, 0>;
+    const PRIMARY_TRIALS: bool = true;
+    #[inline(always)]
+    fn rhs_primary_into(&self, t: f64, y: &Self::Y, out: &mut Self::Y) {
+        out.q = self
+            .model
+            .flow_sensitivity_primary_in(self.phase, t, &y.q, &self.u);
+    }
     #[inline(always)]
     fn rhs_into(&self, t: f64, y: &Self::Y, out: &mut Self::Y) {
         let (q, phi, w) = self

@@ -452,7 +452,7 @@ impl CompassGait {
     /// Accelerations and their partial derivatives, sharing one evaluation
     /// of the trigonometric terms:
     /// `∂q̈/∂q = M⁻¹ (∂r/∂q − (∂M/∂q) q̈)`, `∂q̈/∂k = M⁻¹ B ∂τ/∂k`.
-    #[inline]
+    #[inline(always)]
     fn accel_partials(&self, t: f64, q: &State, u: &Controls) -> AccelPartials {
         let Coefficients {
             m11,
