@@ -119,6 +119,27 @@ pub trait HybridModel<const NQ: usize, const NX: usize, const NU: usize>: Sync {
         self.flow_sensitivity(t, q, u, s_x, s_u)
     }
 
+    /// [`HybridModel::flow_sensitivity_in`] for an `s_u` whose first `zero`
+    /// columns are zero (the reset controls' columns of the transition
+    /// form, which act only through the reset): those columns of the result
+    /// are zero too, and a model may skip them unread. Default: the plain
+    /// one.
+    #[allow(clippy::type_complexity, clippy::too_many_arguments)]
+    #[inline(always)]
+    fn flow_sensitivity_skipping_in<const NS: usize, const NV: usize>(
+        &self,
+        phase: usize,
+        t: f64,
+        q: &SVector<f64, NQ>,
+        u: &SVector<f64, NU>,
+        s_x: &SMatrix<f64, NQ, NS>,
+        s_u: &SMatrix<f64, NQ, NV>,
+        zero: usize,
+    ) -> (SVector<f64, NQ>, SMatrix<f64, NQ, NS>, SMatrix<f64, NQ, NV>) {
+        let _ = zero;
+        self.flow_sensitivity_in(phase, t, q, u, s_x, s_u)
+    }
+
     /// The state rate of [`HybridModel::flow_sensitivity_in`] alone, equal
     /// to its first output to the bit (the event location's trial steps
     /// need only the state). Default: that function with no columns.

@@ -942,17 +942,25 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
 ) -> (<P::Y as OdeState>::T, P::Y, P::Y) {
     type T<P> = <<P as Problem>::Y as OdeState>::T;
     let real = |v: f64| T::<P>::from(v);
-    let step = |k: &mut [P::Y; S], hc| rk_step::<P, M, S, R>(p, real(t), y, k, hc);
+    // Macros rather than closures: a closure would be compiled on its own,
+    // outside `span_avx2` and without its target features.
+    macro_rules! step {
+        ($hc:expr) => {
+            rk_step::<P, M, S, R>(p, real(t), y, k, $hc)
+        };
+    }
     // The iterates' steps need only the guard: with `PRIMARY_TRIALS` they
     // carry the primary components only, and the root's step is re-taken
     // in full (or taken in full at once when it is known to be the last).
-    let trial = |k: &mut [P::Y; S], hc| {
-        if P::PRIMARY_TRIALS {
-            rk_step_of::<P, M, S, R, false>(p, real(t), y, k, hc)
-        } else {
-            step(k, hc)
-        }
-    };
+    macro_rules! trial {
+        ($hc:expr) => {
+            if P::PRIMARY_TRIALS {
+                rk_step_of::<P, M, S, R, false>(p, real(t), y, k, $hc)
+            } else {
+                step!($hc)
+            }
+        };
+    }
     let mut full = !P::PRIMARY_TRIALS;
     let h = end.h;
     let tol = 1e-15 * (1.0 + t + h);
@@ -965,7 +973,7 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     // The nearest known points below and above the root.
     let (mut below, mut above) = (start, end);
     let mut last_correction = f64::NAN;
-    let mut yc = trial(k, real(hc));
+    let mut yc = trial!(real(hc));
     for _ in 0..50 {
         let g = p.guard(&yc).re();
         if g == 0.0 {
@@ -1015,15 +1023,15 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
         last_correction = correction;
         hc = next;
         if predicted_converged {
-            yc = step(k, real(hc));
+            yc = step!(real(hc));
             full = true;
             break;
         }
-        yc = trial(k, real(hc));
+        yc = trial!(real(hc));
     }
     if !full {
         // The same primary components, now with the rest.
-        yc = step(k, real(hc));
+        yc = step!(real(hc));
     }
     if is_plain_f64::<T<P>>() {
         return (real(hc + t), yc, k[S - 1]);
@@ -1031,7 +1039,7 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     // Final update in the state's own arithmetic: for dual numbers this
     // carries dt_c = −(∇φ·S)/(∇φ·ẏ) (implicit function theorem).
     let hd = real(hc) - p.guard(&yc) / p.guard_rate(&yc, &k[S - 1]);
-    let yc = step(k, hd);
+    let yc = step!(hd);
     (hd + t, yc, k[S - 1])
 }
 

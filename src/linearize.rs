@@ -295,9 +295,10 @@ where
     }
     #[inline(always)]
     fn rhs_into(&self, t: f64, y: &Self::Y, out: &mut Self::Y) {
+        // The reset columns of `W` are zero throughout (`Transition`).
         let (q, phi, w) = self
             .model
-            .flow_sensitivity_in(self.phase, t, &y.q, &self.u, &y.s.phi, &y.s.w);
+            .flow_sensitivity_skipping_in(self.phase, t, &y.q, &self.u, &y.s.phi, &y.s.w, y.s.skip);
         out.q = q;
         out.s.phi = phi;
         out.s.w = w;

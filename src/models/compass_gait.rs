@@ -176,18 +176,21 @@ impl ControlBounds {
 
 /// `[[0, I], [acc_q]] · s` for a second-order system, plus `f_u` on the
 /// gain columns `2..6` (`f_u = [0, 0, acc_tau]ᵀ · tau_k`) where `s` has them.
+/// The first `zero` columns of `s` are known to be zero (impulse columns
+/// `< 2` only): their results are zero, unread.
 #[inline(always)]
 fn propagate_sensitivity<const C: usize>(
     p: &AccelPartials,
     s: &SMatrix<f64, 4, C>,
     gain_columns: bool,
+    zero: usize,
 ) -> SMatrix<f64, 4, C> {
     let [a0, a1] = p.acc_q;
     // The two rows of ∂q̈/∂q by column, as pairs: both accelerations of
     // a column in one pass (the same sums, in the same order).
     let rows: [[f64; 2]; 4] = std::array::from_fn(|i| [a0[i], a1[i]]);
     let mut ds = SMatrix::<f64, 4, C>::zeros();
-    for (d, col) in ds.data.0.iter_mut().zip(&s.data.0) {
+    for (d, col) in ds.data.0.iter_mut().zip(&s.data.0).skip(zero) {
         // A zero column of `S_u` (the impulses' in the transition form)
         // has `F_q·0 = 0`; `F_u` is added below.
         if gain_columns && *col == [0.0; 4] {
@@ -755,11 +758,27 @@ impl HybridModel<4, 4, 6> for CompassGait {
         s_x: &SMatrix<f64, 4, NS>,
         s_u: &SMatrix<f64, 4, NV>,
     ) -> (State, SMatrix<f64, 4, NS>, SMatrix<f64, 4, NV>) {
+        self.flow_sensitivity_skipping_in(0, t, q, u, s_x, s_u, 0)
+    }
+
+    /// The impulse columns `< zero` of `s_u` are skipped unread (zero in,
+    /// zero out); the gain columns are never skipped.
+    #[inline(always)]
+    fn flow_sensitivity_skipping_in<const NS: usize, const NV: usize>(
+        &self,
+        _phase: usize,
+        t: f64,
+        q: &State,
+        u: &Controls,
+        s_x: &SMatrix<f64, 4, NS>,
+        s_u: &SMatrix<f64, 4, NV>,
+        zero: usize,
+    ) -> (State, SMatrix<f64, 4, NS>, SMatrix<f64, 4, NV>) {
         let p = self.accel_partials(t, q, u);
         (
             Vector4::new(q[2], q[3], p.acc[0], p.acc[1]),
-            propagate_sensitivity(&p, s_x, false),
-            propagate_sensitivity(&p, s_u, true),
+            propagate_sensitivity(&p, s_x, false, 0),
+            propagate_sensitivity(&p, s_u, true, zero.min(2)),
         )
     }
 
