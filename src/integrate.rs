@@ -570,38 +570,26 @@ impl Pair<13, 2> for Dop853 {
 }
 
 /// One step from `(t, y)` with `k[0] = f(t, y)` given: fills the other
-/// stage slopes `k` (`k[S − 1] = f(t + h, y1)`) and returns `y1`.
+/// stage slopes `k` (`k[S − 1] = f(t + h, y1)`) and writes `y1` into `ys`
+/// (whatever it holds is overwritten: a large state is not copied in and
+/// out). With `FULL = false` a trial step on the primary components only (their values are those of the full step to the
+/// bit; the other components of `ys` and of `k[1..]` are left stale).
 #[inline(always)]
-fn rk_step<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
+fn rk_step<P: Problem, M: Pair<S, R>, const S: usize, const R: usize, const FULL: bool>(
     p: &P,
     t: <P::Y as OdeState>::T,
     y: &P::Y,
     k: &mut [P::Y; S],
     h: <P::Y as OdeState>::T,
-) -> P::Y {
-    rk_step_of::<P, M, S, R, true>(p, t, y, k, h)
-}
-
-/// [`rk_step`], or with `FULL = false` a trial step on the primary
-/// components only (their values are those of the full step to the bit;
-/// the other components of the result and of `k[1..]` are left stale).
-#[inline(always)]
-fn rk_step_of<P: Problem, M: Pair<S, R>, const S: usize, const R: usize, const FULL: bool>(
-    p: &P,
-    t: <P::Y as OdeState>::T,
-    y: &P::Y,
-    k: &mut [P::Y; S],
-    h: <P::Y as OdeState>::T,
-) -> P::Y {
-    let mut ys = *y;
+    ys: &mut P::Y,
+) {
     // Unrolled at compile time: each stage's coefficients are constants,
     // so its sum has no loop and no zero terms.
     macro_rules! stages {
-        ($($i:literal)*) => { $( stage::<P, M, S, R, $i, FULL>(p, t, y, k, h, &mut ys); )* };
+        ($($i:literal)*) => { $( stage::<P, M, S, R, $i, FULL>(p, t, y, k, h, ys); )* };
     }
     stages!(1 2 3 4 5 6 7 8 9 10 11 12);
     // The last stage is evaluated at y1 itself (FSAL).
-    ys
 }
 
 /// Stage `I` of [`rk_step`] (nothing for `I ≥ S`): `ys = y + h Σ_j a_Ij k_j`,
@@ -733,6 +721,8 @@ fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     let mut t = t0;
     let mut y = y0;
     let mut k = [p.rhs(real(t), &y); S];
+    // The step's end, written in place by every attempt.
+    let mut y1 = y;
     let mut h = (0.2 * settings.rtol.max(1e-15).powf(M::EXPONENT)).min(settings.h_max);
     let mut g_prev = p.guard(&y).re();
     let mut steps = 0;
@@ -763,7 +753,7 @@ fn span<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
         if h_try >= to_break - 1e-14 {
             h_try = to_break;
         }
-        let y1 = rk_step::<P, M, S, R>(p, real(t), &y, &mut k, real(h_try));
+        rk_step::<P, M, S, R, true>(p, real(t), &y, &mut k, real(h_try), &mut y1);
         let err = M::norm(P::Y::error_mean_squares(
             &k,
             &M::E,
@@ -942,11 +932,13 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
 ) -> (<P::Y as OdeState>::T, P::Y, P::Y) {
     type T<P> = <<P as Problem>::Y as OdeState>::T;
     let real = |v: f64| T::<P>::from(v);
+    // The re-taken steps' end, written in place.
+    let mut yc = *y;
     // Macros rather than closures: a closure would be compiled on its own,
     // outside `span_avx2` and without its target features.
     macro_rules! step {
         ($hc:expr) => {
-            rk_step::<P, M, S, R>(p, real(t), y, k, $hc)
+            rk_step::<P, M, S, R, true>(p, real(t), y, k, $hc, &mut yc)
         };
     }
     // The iterates' steps need only the guard: with `PRIMARY_TRIALS` they
@@ -955,7 +947,7 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     macro_rules! trial {
         ($hc:expr) => {
             if P::PRIMARY_TRIALS {
-                rk_step_of::<P, M, S, R, false>(p, real(t), y, k, $hc)
+                rk_step::<P, M, S, R, false>(p, real(t), y, k, $hc, &mut yc)
             } else {
                 step!($hc)
             }
@@ -973,7 +965,7 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     // The nearest known points below and above the root.
     let (mut below, mut above) = (start, end);
     let mut last_correction = f64::NAN;
-    let mut yc = trial!(real(hc));
+    trial!(real(hc));
     for _ in 0..50 {
         let g = p.guard(&yc).re();
         if g == 0.0 {
@@ -1023,15 +1015,15 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
         last_correction = correction;
         hc = next;
         if predicted_converged {
-            yc = step!(real(hc));
+            step!(real(hc));
             full = true;
             break;
         }
-        yc = trial!(real(hc));
+        trial!(real(hc));
     }
     if !full {
         // The same primary components, now with the rest.
-        yc = step!(real(hc));
+        step!(real(hc));
     }
     if is_plain_f64::<T<P>>() {
         return (real(hc + t), yc, k[S - 1]);
@@ -1039,7 +1031,7 @@ fn locate_event<P: Problem, M: Pair<S, R>, const S: usize, const R: usize>(
     // Final update in the state's own arithmetic: for dual numbers this
     // carries dt_c = −(∇φ·S)/(∇φ·ẏ) (implicit function theorem).
     let hd = real(hc) - p.guard(&yc) / p.guard_rate(&yc, &k[S - 1]);
-    let yc = step!(hd);
+    step!(hd);
     (hd + t, yc, k[S - 1])
 }
 

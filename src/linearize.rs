@@ -144,8 +144,11 @@ fn fused_columns<const N: usize, const C: usize, Y>(
     columns: impl Fn(&Y) -> &[[f64; N]; C],
     terms: &[(f64, &Y)],
 ) {
-    for (c, yc) in y.iter_mut().enumerate().skip(from) {
-        fused_column(yc, |t| &columns(t)[c], terms);
+    // A fixed trip count with a test (not `skip`): unrolled.
+    for (c, yc) in y.iter_mut().enumerate() {
+        if c >= from {
+            fused_column(yc, |t| &columns(t)[c], terms);
+        }
     }
 }
 

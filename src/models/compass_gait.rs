@@ -190,10 +190,11 @@ fn propagate_sensitivity<const C: usize>(
     // a column in one pass (the same sums, in the same order).
     let rows: [[f64; 2]; 4] = std::array::from_fn(|i| [a0[i], a1[i]]);
     let mut ds = SMatrix::<f64, 4, C>::zeros();
-    for (d, col) in ds.data.0.iter_mut().zip(&s.data.0).skip(zero) {
+    for (c, (d, col)) in ds.data.0.iter_mut().zip(&s.data.0).enumerate() {
         // A zero column of `S_u` (the impulses' in the transition form)
-        // has `F_q·0 = 0`; `F_u` is added below.
-        if gain_columns && *col == [0.0; 4] {
+        // has `F_q·0 = 0`; `F_u` is added below. (A test, not `skip`: the
+        // loop is unrolled.)
+        if c < zero || (gain_columns && *col == [0.0; 4]) {
             continue;
         }
         let acc: [f64; 2] = std::array::from_fn(|r| {
