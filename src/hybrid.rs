@@ -119,25 +119,32 @@ pub trait HybridModel<const NQ: usize, const NX: usize, const NU: usize>: Sync {
         self.flow_sensitivity(t, q, u, s_x, s_u)
     }
 
-    /// [`HybridModel::flow_sensitivity_in`] for an `s_u` whose first `zero`
-    /// columns are zero (the reset controls' columns of the transition
-    /// form, which act only through the reset): those columns of the result
-    /// are zero too, and a model may skip them unread. Default: the plain
-    /// one.
-    #[allow(clippy::type_complexity, clippy::too_many_arguments)]
+    /// [`HybridModel::flow_sensitivity_in`] of `(q, s_x, s_u)` written into
+    /// `(q̇, ṡ_x, ṡ_u)`, for an `s_u` whose first `zero` columns are zero
+    /// (the reset controls' columns of the transition form, which act only
+    /// through the reset): those columns of `ṡ_u` are zero too, and a model
+    /// may skip them unread. Default: the plain one, copied.
+    #[allow(clippy::type_complexity)]
     #[inline(always)]
-    fn flow_sensitivity_skipping_in<const NS: usize, const NV: usize>(
+    fn flow_sensitivity_skipping_into<const NS: usize, const NV: usize>(
         &self,
         phase: usize,
         t: f64,
-        q: &SVector<f64, NQ>,
         u: &SVector<f64, NU>,
-        s_x: &SMatrix<f64, NQ, NS>,
-        s_u: &SMatrix<f64, NQ, NV>,
+        (q, s_x, s_u): (
+            &SVector<f64, NQ>,
+            &SMatrix<f64, NQ, NS>,
+            &SMatrix<f64, NQ, NV>,
+        ),
         zero: usize,
-    ) -> (SVector<f64, NQ>, SMatrix<f64, NQ, NS>, SMatrix<f64, NQ, NV>) {
+        out: (
+            &mut SVector<f64, NQ>,
+            &mut SMatrix<f64, NQ, NS>,
+            &mut SMatrix<f64, NQ, NV>,
+        ),
+    ) {
         let _ = zero;
-        self.flow_sensitivity_in(phase, t, q, u, s_x, s_u)
+        (*out.0, *out.1, *out.2) = self.flow_sensitivity_in(phase, t, q, u, s_x, s_u);
     }
 
     /// The state rate of [`HybridModel::flow_sensitivity_in`] alone, equal

@@ -299,13 +299,12 @@ where
     #[inline(always)]
     fn rhs_into(&self, t: f64, y: &Self::Y, out: &mut Self::Y) {
         // The reset columns of `W` are zero throughout (`Transition`).
-        let (q, phi, w) = self
-            .model
-            .flow_sensitivity_skipping_in(self.phase, t, &y.q, &self.u, &y.s.phi, &y.s.w, y.s.skip);
-        out.q = q;
-        out.s.phi = phi;
-        out.s.w = w;
-        out.s.skip = y.s.skip;
+        let o = &mut out.s;
+        let ins = (&y.q, &y.s.phi, &y.s.w);
+        let outs = (&mut out.q, &mut o.phi, &mut o.w);
+        self.model
+            .flow_sensitivity_skipping_into(self.phase, t, &self.u, ins, y.s.skip, outs);
+        o.skip = y.s.skip;
     }
     #[inline]
     fn rhs(&self, t: f64, y: &Self::Y) -> Self::Y {

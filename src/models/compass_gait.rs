@@ -176,25 +176,38 @@ impl ControlBounds {
 
 /// `[[0, I], [acc_q]] · s` for a second-order system, plus `f_u` on the
 /// gain columns `2..6` (`f_u = [0, 0, acc_tau]ᵀ · tau_k`) where `s` has them.
-/// The first `zero` columns of `s` are known to be zero (impulse columns
-/// `< 2` only): their results are zero, unread.
 #[inline(always)]
 fn propagate_sensitivity<const C: usize>(
     p: &AccelPartials,
     s: &SMatrix<f64, 4, C>,
     gain_columns: bool,
-    zero: usize,
 ) -> SMatrix<f64, 4, C> {
+    let mut ds = SMatrix::<f64, 4, C>::zeros();
+    propagate_sensitivity_into(p, s, gain_columns, 0, &mut ds);
+    ds
+}
+
+/// [`propagate_sensitivity`] written into `ds` (every entry). The first
+/// `zero` columns of `s` are known to be zero (impulse columns `< 2`
+/// only): their results are zero, unread.
+#[inline(always)]
+fn propagate_sensitivity_into<const C: usize>(
+    p: &AccelPartials,
+    s: &SMatrix<f64, 4, C>,
+    gain_columns: bool,
+    zero: usize,
+    ds: &mut SMatrix<f64, 4, C>,
+) {
     let [a0, a1] = p.acc_q;
     // The two rows of ∂q̈/∂q by column, as pairs: both accelerations of
     // a column in one pass (the same sums, in the same order).
     let rows: [[f64; 2]; 4] = std::array::from_fn(|i| [a0[i], a1[i]]);
-    let mut ds = SMatrix::<f64, 4, C>::zeros();
     for (c, (d, col)) in ds.data.0.iter_mut().zip(&s.data.0).enumerate() {
         // A zero column of `S_u` (the impulses' in the transition form)
         // has `F_q·0 = 0`; `F_u` is added below. (A test, not `skip`: the
         // loop is unrolled.)
         if c < zero || (gain_columns && *col == [0.0; 4]) {
+            *d = [0.0; 4];
             continue;
         }
         let acc: [f64; 2] = std::array::from_fn(|r| {
@@ -210,7 +223,6 @@ fn propagate_sensitivity<const C: usize>(
             ds[(3, 2 + j)] += p.acc_tau[1] * p.tau_k[j];
         }
     }
-    ds
 }
 
 /// `q̈`, the rows of `∂q̈/∂q`, `∂q̈/∂τ` and `∂τ/∂[kp1, kp2, kd1, kd2]`.
@@ -759,28 +771,34 @@ impl HybridModel<4, 4, 6> for CompassGait {
         s_x: &SMatrix<f64, 4, NS>,
         s_u: &SMatrix<f64, 4, NV>,
     ) -> (State, SMatrix<f64, 4, NS>, SMatrix<f64, 4, NV>) {
-        self.flow_sensitivity_skipping_in(0, t, q, u, s_x, s_u, 0)
+        let p = self.accel_partials(t, q, u);
+        (
+            Vector4::new(q[2], q[3], p.acc[0], p.acc[1]),
+            propagate_sensitivity(&p, s_x, false),
+            propagate_sensitivity(&p, s_u, true),
+        )
     }
 
     /// The impulse columns `< zero` of `s_u` are skipped unread (zero in,
     /// zero out); the gain columns are never skipped.
     #[inline(always)]
-    fn flow_sensitivity_skipping_in<const NS: usize, const NV: usize>(
+    fn flow_sensitivity_skipping_into<const NS: usize, const NV: usize>(
         &self,
         _phase: usize,
         t: f64,
-        q: &State,
         u: &Controls,
-        s_x: &SMatrix<f64, 4, NS>,
-        s_u: &SMatrix<f64, 4, NV>,
+        (q, s_x, s_u): (&State, &SMatrix<f64, 4, NS>, &SMatrix<f64, 4, NV>),
         zero: usize,
-    ) -> (State, SMatrix<f64, 4, NS>, SMatrix<f64, 4, NV>) {
+        (q_dot, ds_x, ds_u): (
+            &mut State,
+            &mut SMatrix<f64, 4, NS>,
+            &mut SMatrix<f64, 4, NV>,
+        ),
+    ) {
         let p = self.accel_partials(t, q, u);
-        (
-            Vector4::new(q[2], q[3], p.acc[0], p.acc[1]),
-            propagate_sensitivity(&p, s_x, false, 0),
-            propagate_sensitivity(&p, s_u, true, zero.min(2)),
-        )
+        *q_dot = Vector4::new(q[2], q[3], p.acc[0], p.acc[1]);
+        propagate_sensitivity_into(&p, s_x, false, 0, ds_x);
+        propagate_sensitivity_into(&p, s_u, true, zero.min(2), ds_u);
     }
 
     /// Drake's witness `max(2γ − θst − θsw, θsw − θst)`: the toe may pass

@@ -104,7 +104,7 @@ impl crate::sensitivity::ParametricModel<4, 4, 6, 5> for CompassGait {
         s_p: &SMatrix<f64, 4, 5>,
     ) -> SMatrix<f64, 4, 5> {
         let p = self.accel_partials(t, q, u);
-        let mut ds = propagate_sensitivity(&p, s_p, false, 0);
+        let mut ds = propagate_sensitivity(&p, s_p, false);
         let f_p = self.accel_param_partials(t, q, u);
         for j in 0..5 {
             ds[(2, j)] += f_p[0][j];
