@@ -664,8 +664,10 @@ pub fn integrate_span_watched<P: Problem>(
     settings: &Settings,
     watcher: Watcher<'_, P::Y>,
 ) -> Ending<P::Y> {
+    // Only for large states (the analytic pass's 36 numbers): the plain
+    // 4-number step took fewer instructions there but more time.
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if std::mem::size_of::<P::Y>() > 128 && std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (checked just above).
         return unsafe { span_avx2(p, t0, y0, t_pause, settings, watcher) };
     }
