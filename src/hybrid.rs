@@ -119,6 +119,50 @@ pub trait HybridModel<const NQ: usize, const NX: usize, const NU: usize>: Sync {
         self.flow_sensitivity(t, q, u, s_x, s_u)
     }
 
+    /// [`HybridModel::flow_sensitivity_in`] of `(q, s_x, s_u)` written into
+    /// `(q̇, ṡ_x, ṡ_u)`, for an `s_u` whose first `zero` columns are zero
+    /// (the reset controls' columns of the transition form, which act only
+    /// through the reset): those columns of `ṡ_u` are zero too, and a model
+    /// may skip them unread. Default: the plain one, copied.
+    #[allow(clippy::type_complexity)]
+    #[inline(always)]
+    fn flow_sensitivity_skipping_into<const NS: usize, const NV: usize>(
+        &self,
+        phase: usize,
+        t: f64,
+        u: &SVector<f64, NU>,
+        (q, s_x, s_u): (
+            &SVector<f64, NQ>,
+            &SMatrix<f64, NQ, NS>,
+            &SMatrix<f64, NQ, NV>,
+        ),
+        zero: usize,
+        out: (
+            &mut SVector<f64, NQ>,
+            &mut SMatrix<f64, NQ, NS>,
+            &mut SMatrix<f64, NQ, NV>,
+        ),
+    ) {
+        let _ = zero;
+        (*out.0, *out.1, *out.2) = self.flow_sensitivity_in(phase, t, q, u, s_x, s_u);
+    }
+
+    /// The state rate of [`HybridModel::flow_sensitivity_in`] alone, equal
+    /// to its first output to the bit (the event location's trial steps
+    /// need only the state). Default: that function with no columns.
+    #[inline(always)]
+    fn flow_sensitivity_primary_in(
+        &self,
+        phase: usize,
+        t: f64,
+        q: &SVector<f64, NQ>,
+        u: &SVector<f64, NU>,
+    ) -> SVector<f64, NQ> {
+        let none = SMatrix::<f64, NQ, 0>::zeros();
+        self.flow_sensitivity_in::<0, 0>(phase, t, q, u, &none, &none)
+            .0
+    }
+
     /// The guard of `phase` (positive during it; the phase ends at its first
     /// downward zero crossing). Default [`HybridModel::guard_on`].
     #[inline(always)]

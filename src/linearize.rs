@@ -144,8 +144,11 @@ fn fused_columns<const N: usize, const C: usize, Y>(
     columns: impl Fn(&Y) -> &[[f64; N]; C],
     terms: &[(f64, &Y)],
 ) {
-    for (c, yc) in y.iter_mut().enumerate().skip(from) {
-        fused_column(yc, |t| &columns(t)[c], terms);
+    // A fixed trip count with a test (not `skip`): unrolled.
+    for (c, yc) in y.iter_mut().enumerate() {
+        if c >= from {
+            fused_column(yc, |t| &columns(t)[c], terms);
+        }
     }
 }
 
@@ -209,6 +212,21 @@ impl<const NQ: usize, const NU: usize, const NP: usize> OdeState for Sensitivity
         fused_columns(&mut out.s.w_p.data.0, 0, |t| &t.s.w_p.data.0, terms);
         out.s.skip = y.s.skip;
     }
+    /// `q` alone, summed as in [`OdeState::combine_into`].
+    #[inline(always)]
+    fn combine_primary_into(out: &mut Self, y: &Self, h: f64, a: &[f64], k: &[Self]) {
+        const MAX: usize = 13;
+        let mut terms = [(0.0, y); MAX];
+        let mut n = 0;
+        for (aj, kj) in a.iter().zip(k) {
+            if *aj != 0.0 && n < MAX {
+                terms[n] = (h * *aj, kj);
+                n += 1;
+            }
+        }
+        out.q = y.q;
+        fused_column(&mut out.q.data.0[0], |t| &t.q.data.0[0], &terms[..n]);
+    }
     fn error_mean_squares<const S: usize, const R: usize>(
         k: &[Self; S],
         e: &[[f64; S]; R],
@@ -271,15 +289,22 @@ where
     M: HybridModel<NQ, NX, NU>,
 {
     type Y = Sensitivity<NQ, NU, 0>;
+    const PRIMARY_TRIALS: bool = true;
+    #[inline(always)]
+    fn rhs_primary_into(&self, t: f64, y: &Self::Y, out: &mut Self::Y) {
+        out.q = self
+            .model
+            .flow_sensitivity_primary_in(self.phase, t, &y.q, &self.u);
+    }
     #[inline(always)]
     fn rhs_into(&self, t: f64, y: &Self::Y, out: &mut Self::Y) {
-        let (q, phi, w) = self
-            .model
-            .flow_sensitivity_in(self.phase, t, &y.q, &self.u, &y.s.phi, &y.s.w);
-        out.q = q;
-        out.s.phi = phi;
-        out.s.w = w;
-        out.s.skip = y.s.skip;
+        // The reset columns of `W` are zero throughout (`Transition`).
+        let o = &mut out.s;
+        let ins = (&y.q, &y.s.phi, &y.s.w);
+        let outs = (&mut out.q, &mut o.phi, &mut o.w);
+        self.model
+            .flow_sensitivity_skipping_into(self.phase, t, &self.u, ins, y.s.skip, outs);
+        o.skip = y.s.skip;
     }
     #[inline]
     fn rhs(&self, t: f64, y: &Self::Y) -> Self::Y {
