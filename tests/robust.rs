@@ -120,11 +120,7 @@ fn the_safety_filter_keeps_the_walker_up_where_the_plan_of_the_nominal_model_fal
     // with which it walks without the filter too).
     let keys = "seed = 103\n[plant]\nl = 1.002\nb = 0.496\nm = 4.76\nmh = 10.75\nslope = 0.0618\n\
                 [noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n";
-    // Without the filter the relaxed margins alone also keep this plant up.
-    let with = walks_only_with(
-        keys,
-        "[robust]\nenabled = false\n[reaction]\nrelax_margins = false\n",
-    );
+    let with = walks_only_with(keys, "[robust]\nenabled = false\n");
     let checks: Vec<_> = with
         .steps
         .iter()
