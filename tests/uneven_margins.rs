@@ -59,6 +59,12 @@ fn fell(outcome: &StepOutcome<4, 4>) -> Option<FallReason> {
     }
 }
 
+/// How the plant (the accurate integrator) falls in the step from `x` under `u`, if it does.
+fn plant_fall(sc: &Scenario, x: &Section, u: &Controls) -> Option<FallReason> {
+    let plant = sc.setup.walker.with_settings(Settings::accurate()).unwrap();
+    fell(&plant.step(x, u).unwrap())
+}
+
 /// The plant's step, the fast integrator's bare step and the planner's.
 fn three_views(sc: &Scenario, x: &Section, u: &Controls) -> [bool; 3] {
     let at = |s: Settings| {
@@ -100,14 +106,7 @@ fn legs_passing_over_ground_that_rises_ahead_of_the_stance_toe_is_a_fall_for_the
         -4.593770929775898,
         11.425309595293864,
     ]);
-    let plant = sc
-        .setup
-        .walker
-        .with_settings(Settings::accurate())
-        .unwrap()
-        .step(&x, &u)
-        .unwrap();
-    assert_eq!(fell(&plant), Some(FallReason::StrikeAtMidStance));
+    assert_eq!(plant_fall(&sc, &x, &u), Some(FallReason::StrikeAtMidStance));
     assert_eq!(three_views(&sc, &x, &u), [false, true, false]);
 }
 
@@ -131,14 +130,7 @@ fn a_toe_that_passes_through_a_risers_edge_between_integrator_steps_is_a_fall_fo
         -1.9614467133355802,
         6.830738490833203,
     ]);
-    let plant = sc
-        .setup
-        .walker
-        .with_settings(Settings::accurate())
-        .unwrap()
-        .step(&x, &u)
-        .unwrap();
-    assert_eq!(fell(&plant), Some(FallReason::ToeScuffed));
+    assert_eq!(plant_fall(&sc, &x, &u), Some(FallReason::ToeScuffed));
     assert_eq!(three_views(&sc, &x, &u), [false, true, false]);
 }
 

@@ -186,7 +186,8 @@ pub struct ReactionSettings {
     /// When no start survives (nor a rescue) with the viability margins
     /// raised for what the parameter estimate does not know yet
     /// ([`crate::estimate`]), try the same starts and rescue with the
-    /// settings' margins only ([`super::unified`]). Default `true`
+    /// settings' margins only ([`super::unified`]); on the ramp only, not on
+    /// uneven ground (measured: `scenarios/stairs_up.toml`). Default `true`
     /// (measured: `EXPERIMENTS.md`, mismatch benchmark).
     pub relax_margins: bool,
 }

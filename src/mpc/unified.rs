@@ -462,7 +462,8 @@ impl Unified {
     }
 
     /// Nothing survives in the model with the margins raised for what is
-    /// unknown: the same starts and rescue with the settings' margins only.
+    /// unknown: on the ramp, the same starts and rescue with the settings'
+    /// margins only.
     /// The raised margins ask for room the plant may need; where no control
     /// leaves that room, one that keeps the walker up in the model beats one
     /// chosen from starts that all fell (the held-out mismatch sweep's
@@ -474,8 +475,12 @@ impl Unified {
         policy: bool,
         a: &mut Attempt,
     ) -> Result<(), Error> {
+        // Not on uneven ground, where the searched surviving start is the
+        // fallback (as for the rescue): there the relaxed plan walked
+        // `scenarios/stairs_up.toml` at +1.5 cm risers 24 steps against 30.
         let (clearance, stance_speed) = self.dynamics.tightening();
-        if !self.reaction.relax_margins || (clearance == 0.0 && stance_speed == 0.0) {
+        let uneven = self.dynamics.walker().model().heights().is_some();
+        if !self.reaction.relax_margins || uneven || (clearance == 0.0 && stance_speed == 0.0) {
             return Ok(());
         }
         self.dynamics.set_tightening(0.0, 0.0)?;
