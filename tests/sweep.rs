@@ -283,6 +283,24 @@ fn an_override_sets_a_key_on_every_episode_and_is_checked_like_the_spec() {
         assert_eq!(t["cost"]["foothold_spread"].as_float(), Some(0.01));
         assert!(t["plant"]["l"].as_float().is_some(), "the variation stays");
     }
+    // An indexed key sets the scenario's own list entry.
+    let ov = Overrides {
+        set: vec![Overrides::parse_set("pushes[0].impulse=-1.5").unwrap()],
+        controllers: Some(vec!["passive".into()]),
+    };
+    let over = SweepPlan::from_str_with(spec, "s.toml", dir, &ov).unwrap();
+    let t = over.table_of(&over.episodes[0]).unwrap();
+    assert_eq!(t["pushes"][0]["impulse"].as_float(), Some(-1.5));
+    let bad = Overrides {
+        set: vec![Overrides::parse_set("pushes[5].impulse=1.0").unwrap()],
+        ..Default::default()
+    };
+    let err = SweepPlan::from_str_with(spec, "s.toml", dir, &bad).unwrap_err();
+    assert!(
+        err.to_string()
+            .starts_with("s.toml: --set pushes[5].impulse: "),
+        "{err}"
+    );
     // A key the scenario does not accept, and an unknown controller.
     let bad = Overrides {
         set: vec![Overrides::parse_set("cost.spread=0.01").unwrap()],

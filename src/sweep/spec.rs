@@ -201,6 +201,8 @@ pub struct SweepPlan {
     pub keys: Vec<String>,
     /// FNV-1a of the spec and base texts: shards and resumed runs must agree.
     pub hash: u64,
+    /// `--set` keys, applied after the spec's `[set]` in every episode.
+    pub overrides: Vec<(String, Value)>,
 }
 
 /// 64-bit FNV-1a.
@@ -407,9 +409,10 @@ impl SweepPlan {
         if let Some(c) = &overrides.controllers {
             spec.controllers = c.clone();
         }
-        for (k, v) in &overrides.set {
-            set_path(&mut spec.set, k, v.clone())
-                .map_err(|m| err(None, Some(format!("--set {k}")), m))?;
+        // Applied after the spec's `[set]` in every episode (an indexed key
+        // such as `pushes[0].step` needs the scenario's list, not `[set]`'s).
+        for (k, _) in &overrides.set {
+            segments(k).map_err(|m| err(None, Some(format!("--set {k}")), m))?;
         }
         if spec.scenarios.is_empty() {
             return Err(err(
@@ -608,7 +611,7 @@ impl SweepPlan {
                     )
                 })
             };
-            for (k, v) in &flatten(&spec.set) {
+            for (k, v) in flatten(&spec.set).iter().chain(&overrides.set) {
                 check(k, v)?;
             }
             for c in &cases {
@@ -665,6 +668,7 @@ impl SweepPlan {
         }
         let plan = SweepPlan {
             hash: fnv1a(&parts),
+            overrides: overrides.set.clone(),
             spec,
             file: file.into(),
             bases,
@@ -690,6 +694,9 @@ impl SweepPlan {
         for (k, v) in flatten(&self.spec.set) {
             set_path(&mut t, &k, v)?;
         }
+        for (k, v) in &self.overrides {
+            set_path(&mut t, k, v.clone())?;
+        }
         for (k, v) in &self.cases[e.case].points[e.point] {
             set_path(&mut t, k, v.clone())?;
         }
@@ -711,8 +718,12 @@ impl SweepPlan {
             .iter()
             .find(|(k, _)| k == "walk.steps")
             .and_then(|(_, v)| v.as_integer());
-        let set = flatten(&self.spec.set)
-            .into_iter()
+        let set = self
+            .overrides
+            .iter()
+            .rev()
+            .cloned()
+            .chain(flatten(&self.spec.set))
             .find(|(k, _)| k == "walk.steps")
             .and_then(|(_, v)| v.as_integer());
         varied
