@@ -192,15 +192,7 @@ impl<const NQ: usize, const NU: usize, const NP: usize> OdeState for Sensitivity
     }
     #[inline(always)]
     fn combine_into(out: &mut Self, y: &Self, h: f64, a: &[f64], k: &[Self]) {
-        const MAX: usize = 13;
-        let mut terms = [(0.0, y); MAX];
-        let mut n = 0;
-        for (aj, kj) in a.iter().zip(k) {
-            if *aj != 0.0 && n < MAX {
-                terms[n] = (h * *aj, kj);
-                n += 1;
-            }
-        }
+        let (terms, n) = stage_terms(y, h, a, k);
         let terms = &terms[..n];
         out.q = y.q;
         fused_column(&mut out.q.data.0[0], |t| &t.q.data.0[0], terms);
@@ -215,15 +207,7 @@ impl<const NQ: usize, const NU: usize, const NP: usize> OdeState for Sensitivity
     /// `q` alone, summed as in [`OdeState::combine_into`].
     #[inline(always)]
     fn combine_primary_into(out: &mut Self, y: &Self, h: f64, a: &[f64], k: &[Self]) {
-        const MAX: usize = 13;
-        let mut terms = [(0.0, y); MAX];
-        let mut n = 0;
-        for (aj, kj) in a.iter().zip(k) {
-            if *aj != 0.0 && n < MAX {
-                terms[n] = (h * *aj, kj);
-                n += 1;
-            }
-        }
+        let (terms, n) = stage_terms(y, h, a, k);
         out.q = y.q;
         fused_column(&mut out.q.data.0[0], |t| &t.q.data.0[0], &terms[..n]);
     }
@@ -239,6 +223,27 @@ impl<const NQ: usize, const NU: usize, const NP: usize> OdeState for Sensitivity
         let kq: [SVector<f64, NQ>; S] = std::array::from_fn(|j| k[j].q);
         <SVector<f64, NQ> as OdeState>::error_mean_squares(&kq, e, h, &y0.q, &y1.q, rtol, atol)
     }
+}
+
+/// The nonzero terms `(h a_j, k_j)` of one stage combination, in order (at
+/// most 13, DOP853's stages), and how many there are.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn stage_terms<'a, const NQ: usize, const NU: usize, const NP: usize>(
+    y: &'a Sensitivity<NQ, NU, NP>,
+    h: f64,
+    a: &[f64],
+    k: &'a [Sensitivity<NQ, NU, NP>],
+) -> ([(f64, &'a Sensitivity<NQ, NU, NP>); 13], usize) {
+    let mut terms = [(0.0, y); 13];
+    let mut n = 0;
+    for (aj, kj) in a.iter().zip(k) {
+        if *aj != 0.0 && n < 13 {
+            terms[n] = (h * *aj, kj);
+            n += 1;
+        }
+    }
+    (terms, n)
 }
 
 impl<const NQ: usize, const NU: usize, const NP: usize> Primary<NQ> for Sensitivity<NQ, NU, NP> {

@@ -373,55 +373,44 @@ fn hermite_primary(r: &StepRecord<Sensitivity<4, 6, 0>>) -> StepRecord<State> {
 /// (`e(start) < 0 ≤ e(end)`)? Bisection-safeguarded Newton on the Hermite
 /// interpolant, to ~1e-14 in `s`. `e` must be affine in `q`.
 fn crossing(r: &StepRecord<State>, e: impl Fn(&State) -> f64) -> Option<f64> {
-    let (e0, e1) = (e(&r.y0), e(&r.y1));
-    if !(e0 < 0.0 && e1 >= 0.0) {
-        return None;
-    }
     let h = r.t1 - r.t0;
-    let (mut lo, mut hi) = (0.0, 1.0);
-    let mut s = e0 / (e0 - e1);
-    for _ in 0..60 {
-        let (q, q_dot) = r.interpolate_with_rate(s);
-        let g = e(&q);
-        if g < 0.0 {
-            lo = s;
-        } else {
-            hi = s;
-        }
-        // e is affine in q: its rate along s is (e(q̇) − e(0))·h.
-        let rate = (e(&q_dot) - e(&State::zeros())) * h;
-        let mut next = s - g / rate;
-        if !(next > lo && next < hi && next.is_finite()) {
-            next = 0.5 * (lo + hi);
-        }
-        let done = (next - s).abs() < 1e-14 || hi - lo < 1e-14;
-        s = next;
-        if done {
-            break;
-        }
-    }
-    Some(s)
+    // e is affine in q: its rate along s is (e(q̇) − e(0))·h.
+    newton_crossing(r, e(&r.y0), e(&r.y1), |q, q_dot| {
+        (e(q), (e(q_dot) - e(&State::zeros())) * h)
+    })
 }
 
 /// [`crossing`] for an `e` that is not affine in `q`: `e(q)` returns its
 /// value and gradient, and Newton's rate along `s` is `∇e(q)·q̇ h`.
 fn crossing_by(r: &StepRecord<State>, e: impl Fn(&State) -> (f64, State)) -> Option<f64> {
-    let (e0, e1) = (e(&r.y0).0, e(&r.y1).0);
+    let h = r.t1 - r.t0;
+    newton_crossing(r, e(&r.y0).0, e(&r.y1).0, |q, q_dot| {
+        let (g, grad) = e(q);
+        (g, grad.dot(q_dot) * h)
+    })
+}
+
+/// The Newton iteration of [`crossing`] from the end values `e0`, `e1`;
+/// `value_and_rate(q, q̇)` gives `e` and its rate along `s`.
+fn newton_crossing(
+    r: &StepRecord<State>,
+    e0: f64,
+    e1: f64,
+    value_and_rate: impl Fn(&State, &State) -> (f64, f64),
+) -> Option<f64> {
     if !(e0 < 0.0 && e1 >= 0.0) {
         return None;
     }
-    let h = r.t1 - r.t0;
     let (mut lo, mut hi) = (0.0, 1.0);
     let mut s = e0 / (e0 - e1);
     for _ in 0..60 {
         let (q, q_dot) = r.interpolate_with_rate(s);
-        let (g, grad) = e(&q);
+        let (g, rate) = value_and_rate(&q, &q_dot);
         if g < 0.0 {
             lo = s;
         } else {
             hi = s;
         }
-        let rate = grad.dot(&q_dot) * h;
         let mut next = s - g / rate;
         if !(next > lo && next < hi && next.is_finite()) {
             next = 0.5 * (lo + hi);
