@@ -783,3 +783,126 @@ fn bad_setups_are_typed_errors_with_the_numbers() {
         .is_err()
     );
 }
+
+// ---------------------------------------------------------------- seeding a solve
+
+/// The default walker's planner model and a 10-step problem with a patch on the passive
+/// foothold 4, as the global foothold search sees it.
+fn walker_problem() -> (
+    stepwise::planner::WalkerDynamics,
+    WalkingCost<GaussianBump>,
+    V4,
+) {
+    let walker = stepwise::gait::Walker::default_walker().unwrap();
+    let dynamics = stepwise::planner::WalkerDynamics::new(
+        &walker,
+        &stepwise::planner::PlannerSettings::default(),
+    )
+    .unwrap();
+    let gait = walker.gait();
+    let bump = GaussianBump {
+        height: 3.0,
+        center: 4.0 * gait.step_length,
+        width: 0.08,
+    };
+    let cost = WalkingCost::new(gait.section, bump, WalkingCostSettings::default()).unwrap();
+    (dynamics, cost, gait.section)
+}
+
+fn solution_bits(s: &Solution<4, 6>) -> Vec<u64> {
+    let mut v = vec![
+        s.cost.to_bits(),
+        s.terrain_cost.to_bits(),
+        s.iterations as u64,
+    ];
+    v.extend(s.xs.iter().flat_map(|x| x.iter().map(|e| e.to_bits())));
+    v.extend(s.us.iter().flat_map(|x| x.iter().map(|e| e.to_bits())));
+    v.extend(s.k_fb.iter().flat_map(|x| x.iter().map(|e| e.to_bits())));
+    v
+}
+
+#[test]
+fn a_plan_taken_over_from_another_solve_continues_as_if_its_controls_were_rolled_out_again() {
+    let (dynamics, cost, x0) = walker_problem();
+    // A first solve on another cost (the flat ground) whose plan pays the viability
+    // penalty the model carries, so taking it over must carry that cost too.
+    let flat = WalkingCost::new(x0, Flat, WalkingCostSettings::default()).unwrap();
+    let guess = [V6::from([3.0, 0.0, 0.0, 0.0, 0.0, 0.0]); N];
+    // One short step from the guess, so the plan still pays it.
+    let short = Settings {
+        max_iterations: 1,
+        step_initial: 1e-3,
+        step_min: 1e-3,
+        ..Settings::default()
+    };
+    let mut first = Solver::<4, 6>::new(N, short).unwrap();
+    let plan = first.solve(&x0, &guess, &dynamics, &flat).unwrap().clone();
+    assert_ne!(plan.status, Status::InitialRolloutFailed);
+    let carried: f64 = (0..N)
+        .map(|n| dynamics.step_with_cost(&plan.xs[n], &plan.us[n]).unwrap().1)
+        .sum();
+    assert!(
+        carried > 0.0,
+        "the premise: the plan pays a penalty ({carried})"
+    );
+
+    // With one short step the outcome turns on the plan's cost before it; with the default
+    // settings on where the iterations lead.
+    for settings in [short, Settings::default()] {
+        let mut rolled = Solver::<4, 6>::new(N, settings).unwrap();
+        let mut taken = rolled.clone();
+        let a = rolled
+            .solve(&x0, &plan.us, &dynamics, &cost)
+            .unwrap()
+            .clone();
+        let b = taken
+            .solve_from_plan(&x0, &first, &dynamics, &cost)
+            .unwrap()
+            .clone();
+        assert_eq!(a.status, b.status);
+        assert_eq!(solution_bits(&a), solution_bits(&b));
+        // From another state the plan is not the rollout's: its controls are rolled out again.
+        let x0b = x0 + V4::from([0.002, 0.0, 0.0, 0.0]);
+        let a = rolled
+            .solve(&x0b, &plan.us, &dynamics, &cost)
+            .unwrap()
+            .clone();
+        let b = taken
+            .solve_from_plan(&x0b, &first, &dynamics, &cost)
+            .unwrap()
+            .clone();
+        assert_eq!(solution_bits(&a), solution_bits(&b));
+    }
+}
+
+#[test]
+fn a_feedback_law_chooses_the_first_rollouts_controls_from_the_states_it_meets() {
+    let (dynamics, cost, x0) = walker_problem();
+    // A law with feedback on the stance leg's rate, and a gain beyond its bound (clamped).
+    let law = |n: usize, x: &V4| {
+        let kp2 = if n == 3 { 1e3 } else { 0.0 };
+        V6::from([0.2 + 2.0 * (x0[1] - x[1]), 0.0, 0.0, kp2, 0.0, 0.0])
+    };
+    let (lower, upper) = dynamics.control_bounds();
+    let mut us = Vec::new();
+    let mut x = x0;
+    for n in 0..N {
+        let u = law(n, &x).zip_zip_map(&lower, &upper, |u, l, h| u.clamp(l, h));
+        x = dynamics.step(&x, &u).unwrap();
+        us.push(u);
+    }
+    let mut by_hand = Solver::<4, 6>::new(N, Settings::default()).unwrap();
+    let mut by_law = by_hand.clone();
+    let a = by_hand.solve(&x0, &us, &dynamics, &cost).unwrap().clone();
+    let b = by_law
+        .solve_from_law(&x0, &mut |n, x| law(n, x), &dynamics, &cost)
+        .unwrap()
+        .clone();
+    assert_eq!(a.status, b.status);
+    assert_eq!(solution_bits(&a), solution_bits(&b));
+
+    let failed = by_law
+        .solve_from_law(&x0, &mut |_, _| V6::repeat(f64::NAN), &dynamics, &cost)
+        .unwrap();
+    assert_eq!(failed.status, Status::InitialRolloutFailed);
+}

@@ -58,6 +58,8 @@ pub(super) struct Grid {
     /// the previous point (`u32::MAX`: from `f_0`).
     value: Vec<f64>,
     back: Vec<u32>,
+    /// `kernel[m]`: the stage cost of a step of `m` grid spacings.
+    kernel: Vec<f64>,
 }
 
 impl Grid {
@@ -74,6 +76,7 @@ impl Grid {
             previous: vec![0.0; np],
             value: vec![f64::INFINITY; n_steps.max(1) * np],
             back: vec![u32::MAX; n_steps.max(1) * np],
+            kernel: vec![0.0; np],
         }
     }
 
@@ -134,6 +137,10 @@ impl Grid {
         let m_min = ((lo / d).ceil() as usize).max(1);
         let m_max = ((hi / d).floor() as usize).max(m_min);
         let stage_len = |l: f64| w_nominal * (l - step_passive).powi(2);
+        let m_top = m_max.min(np - 1);
+        for m in m_min..=m_top {
+            self.kernel[m] = stage_len(m as f64 * d);
+        }
         self.value[..n_steps * np].fill(f64::INFINITY);
         self.back[..n_steps * np].fill(u32::MAX);
         // Points reachable at stage k: [first + k m_min, last + k m_max].
@@ -155,16 +162,14 @@ impl Grid {
             let back = &mut self.back[k * np..(k + 1) * np];
             let reachable = (first + k * m_min).min(np)..(last + k * m_max + 1).min(np);
             for p2 in reachable {
-                let mut best = (f64::INFINITY, u32::MAX);
-                for m in m_min..=m_max.min(p2) {
-                    let v = prev[p2 - m] + stage_len(m as f64 * d);
-                    if v < best.0 {
-                        best = (v, (p2 - m) as u32);
-                    }
+                let top = m_top.min(p2);
+                if top < m_min {
+                    continue;
                 }
-                if best.0.is_finite() {
-                    cur[p2] = best.0 + w_terrain * self.cost[p2];
-                    back[p2] = best.1;
+                let (v, m) = first_min(&prev[p2 - top..=p2 - m_min], &self.kernel[m_min..=top]);
+                if v.is_finite() {
+                    cur[p2] = v + w_terrain * self.cost[p2];
+                    back[p2] = (p2 - m_min - m) as u32;
                 }
             }
         }
@@ -182,6 +187,35 @@ impl Grid {
         }
         total
     }
+}
+
+/// `min_i (before[len − 1 − i] + kernel[i])` and the first `i` that attains
+/// it (`f64::INFINITY` if none is finite): the DP's inner loop, `before` the
+/// cost-to-come of the points behind in position order, `kernel` the step
+/// costs from the shortest step. Four independent running minima, so the
+/// loop is not one chain of dependent compares.
+fn first_min(before: &[f64], kernel: &[f64]) -> (f64, usize) {
+    const LANES: usize = 4;
+    let mut best = [(f64::INFINITY, usize::MAX); LANES];
+    let mut values = before.iter().rev().zip(kernel).map(|(v, k)| v + k);
+    let mut i = 0;
+    'chunks: loop {
+        for lane in best.iter_mut() {
+            let Some(v) = values.next() else {
+                break 'chunks;
+            };
+            if v < lane.0 {
+                *lane = (v, i);
+            }
+            i += 1;
+        }
+    }
+    best.iter().fold((f64::INFINITY, usize::MAX), |a, &b| {
+        match b.0 < a.0 || (b.0 == a.0 && b.1 < a.1) {
+            true => b,
+            false => a,
+        }
+    })
 }
 
 #[cfg(test)]

@@ -26,14 +26,14 @@
 //!    lower true cost wins and is left in the controller's solver.
 //!
 //! **Budget**: steps 3–4 spend at most `budget_iterations` iLQR iterations
-//! per replan. A candidate that is not finished is kept and moves one step
-//! with the plan (its controls shifted, like the incumbent's warm start, and
-//! its targets with them); the next replan continues it from the measured
-//! state. When the first foothold the controls can still move (`x_2[3]`) is
-//! the costly one there is no next replan: the candidate is finished in this
-//! one (guide `budget − 1` iterations, one full iteration). Counting
-//! iterations, not wall time, keeps a replan deterministic (same inputs,
-//! same bytes). Everything is allocated in [`GlobalSearch::new`];
+//! per replan. A candidate that loses is not kept (its controls were planned
+//! from this touchdown and are not applied); the layer tries again at the
+//! next replan while the cost ahead is still blind, the obstacle one step
+//! closer. The tracker's seed is rolled out once, as the guide's first
+//! rollout ([`Solver::solve_from_law`]), and the full solve takes the guide's
+//! plan over without rolling it out again ([`Solver::solve_from_plan`]).
+//! Counting iterations, not wall time, keeps a replan deterministic (same
+//! inputs, same bytes). Everything is allocated in [`GlobalSearch::new`];
 //! [`GlobalSearch::improve`] does not allocate (`tests/no_alloc.rs`).
 //!
 //! **Model**: the search's `L*` is the passive step of the model the
@@ -190,12 +190,8 @@ pub struct GlobalSearch {
     /// `targets[n]`: the searched foothold for `x_n[3]` (NaN: free).
     targets: Vec<f64>,
     zeros: Vec<Controls>,
-    /// The candidate's seed (the tracker's controls).
-    policy: Vec<Controls>,
     guide: Solver<4, 6>,
     extra: Solver<4, 6>,
-    /// The last seed fell in the model.
-    seed_fell: bool,
 }
 
 impl GlobalSearch {
@@ -231,10 +227,8 @@ impl GlobalSearch {
             grid,
             targets: vec![f64::NAN; horizon + 1],
             zeros: vec![Controls::zeros(); horizon],
-            policy: vec![Controls::zeros(); horizon],
             guide: Solver::new(horizon, guide_settings)?,
             extra: Solver::new(horizon, full_settings)?,
-            seed_fell: false,
         })
     }
 
@@ -343,28 +337,39 @@ impl GlobalSearch {
             return Ok((outcome, status));
         }
         outcome.starts = 1;
-        self.seed(x0, step, dynamics, track);
-        if self.seed_fell {
-            // The tracker falls in the model: guide from the incumbent.
-            let from = match infeasible {
-                true => &self.zeros,
-                false => &solver.solution().us,
-            };
-            self.policy.copy_from_slice(from);
-        }
         let guided = Guided {
             quadratic: &cost.quadratic,
             targets: &self.targets,
             weight: self.settings.guide_weight,
         };
-        let g = self.guide.solve(x0, &self.policy, dynamics, &guided)?;
+        // Seeded by the tracker aimed at the searched footholds, rolled out
+        // once through the model: `u_n` sets the step from `x_{n+1}[3]` to
+        // `x_{n+2}[3]` (the passive step past the targets).
+        let targets = &self.targets;
+        let mut law = |n: usize, x: &Section| {
+            let next = x[3] + model.step_length(&model.lift(x));
+            let l = match targets.get(n + 2) {
+                Some(&f) if f.is_finite() => f - next,
+                _ => step,
+            };
+            track(x, l)
+        };
+        let mut g = self.guide.solve_from_law(x0, &mut law, dynamics, &guided)?;
+        if g.status == Status::InitialRolloutFailed {
+            // The tracker falls in the model: guide from the incumbent.
+            let from = match infeasible {
+                true => &self.zeros,
+                false => &solver.solution().us,
+            };
+            g = self.guide.solve(x0, from, dynamics, &guided)?;
+        }
         outcome.iterations += g.iterations;
         if g.status == Status::InitialRolloutFailed {
             return Ok((outcome, status));
         }
         let s = self
             .extra
-            .solve(x0, &self.guide.solution().us, dynamics, cost)?;
+            .solve_from_plan(x0, &self.guide, dynamics, cost)?;
         outcome.iterations += s.iterations;
         let s = s.status;
         let incumbent = match infeasible {
@@ -385,36 +390,6 @@ impl GlobalSearch {
             return Ok((outcome, s));
         }
         Ok((outcome, status))
-    }
-
-    /// The candidate's seed in `policy`: the tracker aimed at the searched
-    /// footholds through the model (`u_n` sets the step from `x_{n+1}[3]`
-    /// to `x_{n+2}[3]`; `u = 0` past the targets).
-    fn seed(
-        &mut self,
-        x0: &Section,
-        step: f64,
-        dynamics: &WalkerDynamics,
-        track: &dyn Fn(&Section, f64) -> Controls,
-    ) {
-        let model = dynamics.walker().model();
-        let mut x = *x0;
-        self.seed_fell = false;
-        for n in 0..self.policy.len() {
-            let next = x[3] + model.step_length(&model.lift(&x));
-            let l = match self.targets.get(n + 2) {
-                Some(&f) if f.is_finite() => f - next,
-                _ => step,
-            };
-            self.policy[n] = track(&x, l);
-            match crate::ilqr::Dynamics::step(dynamics, &x, &self.policy[n]) {
-                Some(next) => x = next,
-                None => {
-                    self.seed_fell = true;
-                    return;
-                }
-            }
-        }
     }
 }
 

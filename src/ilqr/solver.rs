@@ -8,6 +8,10 @@ use super::box_qp::solve_box_qp;
 use super::{Dynamics, Iteration, MAX_HORIZON, Settings, SetupError, Solution, Status, Tail};
 use crate::cost::{Cost, FinalExpansion, StageExpansion};
 
+/// A feedback law `u_n = law(n, x_n)` for a first rollout.
+type Law<'a, const NX: usize, const NU: usize> =
+    &'a mut dyn FnMut(usize, &SVector<f64, NX>) -> SVector<f64, NU>;
+
 /// The backward pass met an indefinite (or non-finite) `q_uu + μI`.
 struct NotPositiveDefinite;
 
@@ -21,6 +25,12 @@ pub struct Solver<const NX: usize, const NU: usize> {
     solution: Solution<NX, NU>,
     xs_new: Vec<SVector<f64, NX>>,
     us_new: Vec<SVector<f64, NU>>,
+    /// The cost the dynamics carries on each stage of the nominal
+    /// ([`Dynamics::step_with_cost`]), and of the line search's candidate:
+    /// what [`solve_from_plan`](Self::solve_from_plan) needs to take over a
+    /// nominal without rolling it out again.
+    carried: Vec<f64>,
+    carried_new: Vec<f64>,
     a: Vec<SMatrix<f64, NX, NX>>,
     b: Vec<SMatrix<f64, NX, NU>>,
     stage: Vec<StageExpansion<NX, NU>>,
@@ -64,6 +74,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             },
             xs_new: vec![SVector::zeros(); n + 1],
             us_new: vec![SVector::zeros(); n],
+            carried: vec![0.0; n],
+            carried_new: vec![0.0; n],
             a: vec![SMatrix::zeros(); n],
             b: vec![SMatrix::zeros(); n],
             stage: vec![StageExpansion::zero(); n],
@@ -165,8 +177,72 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     ) -> Result<&Solution<NX, NU>, SetupError> {
         let start = Instant::now();
         self.set_up(x0, dynamics)?;
+        let rolled_out = self.initial_rollout(x0, None, dynamics, cost);
+        self.iterate(start, rolled_out, x0, dynamics, cost)
+    }
 
-        if !self.initial_rollout(x0, dynamics, cost) {
+    /// Solves from `x0` with the initial controls chosen along the first rollout by the
+    /// feedback law `law(n, x_n)` (clamped to the bounds; a non-finite control fails the
+    /// rollout): a closed-loop guess such as a tracker, rolled out once. See
+    /// [`solve_warm`](Self::solve_warm).
+    pub fn solve_from_law<D: Dynamics<NX, NU>, C: Cost<NX, NU>>(
+        &mut self,
+        x0: &SVector<f64, NX>,
+        law: Law<'_, NX, NU>,
+        dynamics: &D,
+        cost: &C,
+    ) -> Result<&Solution<NX, NU>, SetupError> {
+        let start = Instant::now();
+        self.set_up(x0, dynamics)?;
+        let rolled_out = self.initial_rollout(x0, Some(law), dynamics, cost);
+        self.iterate(start, rolled_out, x0, dynamics, cost)
+    }
+
+    /// Solves from the plan `from` holds (another solver of the same horizon whose last solve,
+    /// from this `x0` through this `dynamics`, succeeded), on this solver's `cost`: the
+    /// nominal is taken over, only its cost is re-summed — the same bits as rolling its
+    /// controls out again, without the rollout. `Err` for another horizon or another `x0`.
+    pub fn solve_from_plan<D: Dynamics<NX, NU>, C: Cost<NX, NU>>(
+        &mut self,
+        x0: &SVector<f64, NX>,
+        from: &Solver<NX, NU>,
+        dynamics: &D,
+        cost: &C,
+    ) -> Result<&Solution<NX, NU>, SetupError> {
+        if from.horizon != self.horizon {
+            return Err(SetupError::GuessLength {
+                expected: self.horizon,
+                found: from.horizon,
+            });
+        }
+        let start = Instant::now();
+        self.set_up(x0, dynamics)?;
+        let held = &from.solution;
+        let rolled_out = match held.status != Status::InitialRolloutFailed && held.xs[0] == *x0 {
+            true => {
+                self.solution.xs.copy_from_slice(&held.xs);
+                self.solution.us.copy_from_slice(&held.us);
+                self.carried.copy_from_slice(&from.carried);
+                self.sum_nominal_cost(dynamics, cost)
+            }
+            false => {
+                self.solution.us.copy_from_slice(&held.us);
+                self.initial_rollout(x0, None, dynamics, cost)
+            }
+        };
+        self.iterate(start, rolled_out, x0, dynamics, cost)
+    }
+
+    /// The iterations after the first rollout (`rolled_out`: it succeeded).
+    fn iterate<D: Dynamics<NX, NU>, C: Cost<NX, NU>>(
+        &mut self,
+        start: Instant,
+        rolled_out: bool,
+        x0: &SVector<f64, NX>,
+        dynamics: &D,
+        cost: &C,
+    ) -> Result<&Solution<NX, NU>, SetupError> {
+        if !rolled_out {
             self.solution.status = Status::InitialRolloutFailed;
             return Ok(&self.solution);
         }
@@ -204,6 +280,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                     let reduction = self.solution.cost - cost_new;
                     std::mem::swap(&mut self.solution.xs, &mut self.xs_new);
                     std::mem::swap(&mut self.solution.us, &mut self.us_new);
+                    std::mem::swap(&mut self.carried, &mut self.carried_new);
                     let cost_old = self.solution.cost;
                     self.solution.cost = cost_new;
                     self.solution.terrain_cost = self.terrain_cost(cost);
@@ -270,27 +347,49 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         Ok(())
     }
 
-    /// Rolls out the (clamped) held controls from `x0`; false if it falls or the cost is not finite.
+    /// Rolls out the (clamped) held controls from `x0`, or the controls of `law` when given;
+    /// false if it falls or the cost is not finite.
     fn initial_rollout<D: Dynamics<NX, NU>, C: Cost<NX, NU>>(
         &mut self,
         x0: &SVector<f64, NX>,
+        mut law: Option<Law<'_, NX, NU>>,
         dynamics: &D,
         cost: &C,
     ) -> bool {
         let s = &mut self.solution;
         s.xs[0] = *x0;
-        let mut j = 0.0;
         for n in 0..self.horizon {
+            if let Some(law) = law.as_mut() {
+                s.us[n] = law(n, &s.xs[n]);
+                if !is_finite(&s.us[n]) {
+                    return false;
+                }
+            }
             let u = clamp(&s.us[n], &self.u_lower, &self.u_upper);
             s.us[n] = u;
-            j += cost.stage_cost(n, &s.xs[n], &u);
             match dynamics.step_with_cost(&s.xs[n], &u) {
                 Some((x, l)) if is_finite(&x) => {
                     s.xs[n + 1] = x;
-                    j += l;
+                    self.carried[n] = l;
                 }
                 _ => return false,
             }
+        }
+        self.sum_nominal_cost(dynamics, cost)
+    }
+
+    /// The true cost of the nominal (its carried costs already in `carried`), summed in the
+    /// rollout's order; false if it is not finite or the last state is not viable.
+    fn sum_nominal_cost<D: Dynamics<NX, NU>, C: Cost<NX, NU>>(
+        &mut self,
+        dynamics: &D,
+        cost: &C,
+    ) -> bool {
+        let s = &mut self.solution;
+        let mut j = 0.0;
+        for n in 0..self.horizon {
+            j += cost.stage_cost(n, &s.xs[n], &s.us[n]);
+            j += self.carried[n];
         }
         j += cost.final_cost(&s.xs[self.horizon]);
         if !j.is_finite() || !dynamics.terminal_viable(&s.xs[self.horizon]) {
@@ -445,6 +544,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 return None;
             }
             j += l;
+            self.carried_new[n] = l;
             self.xs_new[n + 1] = x_next;
         }
         j += cost.final_cost(&self.xs_new[self.horizon]);
