@@ -171,6 +171,55 @@ fn where_the_margins_for_the_unknown_leave_no_room_a_control_viable_in_the_model
 }
 
 #[test]
+fn a_long_step_whose_landing_the_sensor_noise_decides_is_shortened_where_noisy_starts_fall() {
+    // Every parameter off (plant 9 of `sweeps/mismatch_third.toml`), sensor
+    // noise, the 0.55 m no-go band: the step over the band, planned on a
+    // converged estimate, lands 13 cm longer than planned and leaves no
+    // viable next step. Checked from the measured state moved two sensor
+    // stds along each axis, one of the eight starts falls in the step
+    // after; a quarter of the way back toward the tracker all survive, and
+    // the shorter step still clears the band.
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let base = std::fs::read_to_string(dir.join("band_55.toml"))
+        .unwrap()
+        .replace("seed = 7", "seed = 309");
+    let plant = "\n[plant]\nl = 0.977\nb = 0.497\nmh = 9.71\nm = 5.28\nslope = 0.0457\n\
+                 [noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n";
+    let run = |robust: &str| {
+        let text = format!("{base}{plant}{robust}");
+        let sc = Scenario::from_str(&text, "band_55", &dir).unwrap();
+        walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap()
+    };
+    let without = run("");
+    assert!(
+        matches!(without.outcome, WalkOutcome::Fell { .. }),
+        "{}",
+        without.outcome.describe()
+    );
+    let with = run("[robust]\nstate_sigmas = 2\n");
+    assert_eq!(with.outcome, WalkOutcome::Completed { steps: 20 });
+    let worst = with
+        .steps
+        .iter()
+        .map(|s| s.foothold_cost)
+        .fold(0.0, f64::max);
+    assert!(worst < 0.1, "a foothold in the band: {worst}");
+    let checks: Vec<_> = with
+        .steps
+        .iter()
+        .filter_map(|s| s.replan.as_ref()?.safety)
+        .collect();
+    // Once the estimate has converged only the eight noisy starts are left.
+    assert!(checks[8..].iter().all(|c| c.models == 8), "{checks:?}");
+    assert!(
+        checks[8..]
+            .iter()
+            .any(|c| c.survived_plan < c.models && c.survived == c.models && c.backed_off()),
+        "{checks:?}"
+    );
+}
+
+#[test]
 fn once_the_estimate_has_converged_the_filter_leaves_the_plan_alone() {
     let sc = Scenario::default_scenario().unwrap();
     let w = walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).unwrap();
@@ -207,6 +256,11 @@ fn a_bad_robust_setting_is_an_error_naming_the_key() {
     );
     let sigmas = load("sigmas = -1");
     assert!(sigmas.contains("robust.sigmas"), "{sigmas}");
+    let state = load("state_sigmas = 11");
+    assert!(
+        state.contains("robust.state_sigmas") && state.contains("11"),
+        "{state}"
+    );
     let unknown = load("samples = 3");
     assert!(unknown.contains("samples"), "{unknown}");
 }

@@ -70,6 +70,15 @@ pub struct RobustSettings {
     /// fell in half of the sigma models 0.0002 rad of slope apart, and
     /// walked in the plant).
     pub min_prior_fraction: f64,
+    /// Also check the step from the measured state moved this many of the
+    /// estimator's assumed sensor standard deviations along each state axis,
+    /// both ways (eight starts), in the estimated model, on the ramp [–], in
+    /// [0, 10]; 0 turns it off. Default 0. At 2 it catches the long step
+    /// over a band whose outcome the sensor noise decides (a 0.65–0.72 m
+    /// step that landed 6–13 cm longer than planned and left no viable next
+    /// step), but it also backs the nominal walker off the 0.65 m band's
+    /// crossing at the edge of its reach, into the band (`docs/mpc.md`).
+    pub state_sigmas: f64,
 }
 
 impl Default for RobustSettings {
@@ -80,6 +89,7 @@ impl Default for RobustSettings {
             depth: 2,
             blends: 4,
             min_prior_fraction: 0.25,
+            state_sigmas: 0.0,
         }
     }
 }
@@ -111,6 +121,13 @@ impl RobustSettings {
                 "robust.min_prior_fraction",
                 self.min_prior_fraction,
                 "must be in [0, 1]",
+            );
+        }
+        if !(self.state_sigmas.is_finite() && (0.0..=10.0).contains(&self.state_sigmas)) {
+            return bad(
+                "robust.state_sigmas",
+                self.state_sigmas,
+                "must be in [0, 10]",
             );
         }
         if !(1..=MAX_BLENDS).contains(&self.blends) {
@@ -150,6 +167,8 @@ pub struct Robust {
     /// placed), tracking the controller's PD reference.
     models: Vec<CompassGait>,
     used: usize,
+    /// Offsets of the measured state checked beside it (`state_sigmas`).
+    offsets: Vec<Section>,
     /// The reference version the models were built with.
     reference_version: Option<u64>,
 }
@@ -162,6 +181,7 @@ impl Robust {
             integrator: planner.integrator,
             models: Vec::new(),
             used: 0,
+            offsets: Vec::new(),
             reference_version: None,
         })
     }
@@ -175,6 +195,16 @@ impl Robust {
             let model = walker.model().clone();
             self.models = vec![model; 2 * 5];
             self.reference_version = Some(version);
+        }
+        if self.offsets.is_empty() && self.settings.state_sigmas > 0.0 {
+            let std = estimator.settings().sensor_std;
+            for i in 0..4 {
+                for sign in [1.0, -1.0] {
+                    let mut d = Section::zeros();
+                    d[i] = sign * self.settings.state_sigmas * std[i];
+                    self.offsets.push(d);
+                }
+            }
         }
         let theta = estimator.theta();
         let eigen = nalgebra::SymmetricEigen::new(*estimator.covariance());
@@ -234,10 +264,19 @@ impl Robust {
                 survived += usize::from(n == walk.depth);
                 steps += n;
             }
+            let estimated = dynamics.walker().model();
+            // On the ramp only (on uneven ground it made `stairs_up` fall sooner).
+            let offsets = if flat { &self.offsets[..] } else { &[] };
+            for d in offsets {
+                let n = walk.steps(&|x, u| self.step(estimated, x, u), &(x + d), u);
+                survived += usize::from(n == walk.depth);
+                steps += n;
+            }
             (nominal, survived, steps)
         };
         let planned = score(u_plan);
-        let all = (true, models.len(), models.len() * walk.depth);
+        let checks = models.len() + if flat { self.offsets.len() } else { 0 };
+        let all = (true, checks, checks * walk.depth);
         let mut best = (*u_plan, planned, Some(0.0));
         if planned != all {
             let u_safe = tracker.track(x, tracker.passive_step());
@@ -267,7 +306,7 @@ impl Robust {
         (
             best.0,
             SafetyCheck {
-                models: models.len(),
+                models: checks,
                 survived_plan: planned.1,
                 survived: best.1.1,
                 alpha: best.2,
