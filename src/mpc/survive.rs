@@ -22,8 +22,10 @@
 //! control first, then candidates drawn from a fixed seed in a fixed order
 //! — the same state gives the same controls, on any thread — inside the
 //! control bounds (impulses over their whole range, gains over the middle
-//! half of theirs), at most [`CANDIDATES`] per step (the policy's besides), and at most a budget of
-//! model steps in all ([`BUDGET`] cold, [`REPAIR_BUDGET`] for a repair). It
+//! half of theirs), at most [`CANDIDATES`] per step (the policy's and, at a
+//! repair's unplanned stage, the tracker's other look-ahead lengths
+//! besides), and at most a budget of model steps in all ([`BUDGET`] cold,
+//! [`REPAIR_BUDGET`] for a repair). It
 //! returns the longest surviving prefix found. The buffers are allocated
 //! once ([`Survive::new`]): a search allocates nothing.
 //!
@@ -186,6 +188,9 @@ pub(crate) struct Survive {
     terminal: Option<Section>,
     best: Vec<Controls>,
     budget: usize,
+    /// The tracker's step lengths (fractions of its passive step) tried at
+    /// a stage the policy has no plan for.
+    unplanned: &'static [f64],
 }
 
 impl Survive {
@@ -198,6 +203,7 @@ impl Survive {
             terminal: None,
             best: Vec::with_capacity(horizon),
             budget: 0,
+            unplanned: &LOOKAHEAD_STEPS[..1],
         }
     }
 
@@ -247,9 +253,10 @@ impl Survive {
         dynamics: &D,
         x: &Section,
         out: &mut [Controls],
-        track: &dyn Fn(&Section) -> Controls,
+        track: &dyn Fn(&Section, f64) -> Controls,
     ) -> Result<usize, usize> {
-        self.search_within(dynamics, x, out, &|_, _| None, track, BUDGET)
+        let passive = &LOOKAHEAD_STEPS[..1];
+        self.search_within(dynamics, x, out, &|_, _| None, track, passive, BUDGET)
     }
 
     /// The warm start: the search with `policy(n, x_n)` tried first at every
@@ -257,16 +264,26 @@ impl Survive {
     /// first path tried is the policy's own rollout, and a stage that falls
     /// is repaired there or a few stages before, within [`REPAIR_BUDGET`]
     /// model steps beyond that rollout. Returns as [`Survive::search`].
+    ///
+    /// At a stage without a plan — the one the shift leaves, whose step the
+    /// previous plan's look-ahead certified — the tracker is tried at the
+    /// look-ahead's step lengths in the look-ahead's order
+    /// ([`LOOKAHEAD_STEPS`]), so the control that certified the plan is
+    /// among the first tried. At the passive length alone the repair
+    /// dropped it whenever another length had certified the plan: on
+    /// `stairs_up.toml` the look-ahead before a riser often passes at 1.15
+    /// or 1.3 of the passive step only, and the repair then fell through
+    /// to the cold search (measured: `EXPERIMENTS.md`, "Uneven ground").
     pub(crate) fn repair<D: Dynamics<4, 6>>(
         &mut self,
         dynamics: &D,
         x: &Section,
         out: &mut [Controls],
         policy: &dyn Fn(usize, &Section) -> Option<Controls>,
-        track: &dyn Fn(&Section) -> Controls,
+        track: &dyn Fn(&Section, f64) -> Controls,
     ) -> Result<usize, usize> {
         let budget = out.len() + REPAIR_BUDGET;
-        self.search_within(dynamics, x, out, policy, track, budget)
+        self.search_within(dynamics, x, out, policy, track, &LOOKAHEAD_STEPS, budget)
     }
 
     fn search_within<D: Dynamics<4, 6>>(
@@ -275,11 +292,13 @@ impl Survive {
         x: &Section,
         out: &mut [Controls],
         policy: &dyn Fn(usize, &Section) -> Option<Controls>,
-        track: &dyn Fn(&Section) -> Controls,
+        track: &dyn Fn(&Section, f64) -> Controls,
+        unplanned: &'static [f64],
         budget: usize,
     ) -> Result<usize, usize> {
         self.draw(dynamics.control_bounds());
         self.budget = budget;
+        self.unplanned = unplanned;
         self.path.clear();
         self.taken.clear();
         self.terminal = None;
@@ -300,14 +319,16 @@ impl Survive {
 
     /// Depth first from `x` at stage `self.path.len()`; `true` when the
     /// horizon is complete. Candidates in order: the policy's control (if
-    /// any), the tracker's, the drawn ones.
+    /// any); the tracker's — at a stage without a plan at each of
+    /// `self.unplanned`'s step lengths, else at the passive step; the drawn
+    /// ones.
     fn dive<D: Dynamics<4, 6>>(
         &mut self,
         dynamics: &D,
         x: &Section,
         horizon: usize,
         policy: &dyn Fn(usize, &Section) -> Option<Controls>,
-        track: &dyn Fn(&Section) -> Controls,
+        track: &dyn Fn(&Section, f64) -> Controls,
     ) -> bool {
         let n = self.path.len();
         if n == horizon {
@@ -316,16 +337,20 @@ impl Survive {
             return viable;
         }
         let planned = policy(n, x);
+        let lengths = match planned {
+            Some(_) => &LOOKAHEAD_STEPS[..1],
+            None => self.unplanned,
+        };
         let first = usize::from(planned.is_none());
-        for j in first..=CANDIDATES {
+        for j in first..=lengths.len() + self.candidates.len() {
             if self.budget == 0 {
                 return false;
             }
             self.budget -= 1;
-            let u = match (j, planned) {
-                (0, Some(u)) => u,
-                (1, _) => track(x),
-                _ => self.candidates[j - 2],
+            let u = match planned.filter(|_| j == 0) {
+                Some(u) => u,
+                None if j <= lengths.len() => track(x, lengths[j - 1]),
+                None => self.candidates[j - 1 - lengths.len()],
             };
             // With the penalty (the same step), for the solve that starts from the path.
             if let Some((next, penalty)) = dynamics.step_with_cost(x, &u) {
@@ -405,7 +430,7 @@ mod tests {
         // within reach; with no budget beyond the rollout it reports no start.
         let ledge = Ledge::new(0.5);
         let policy = |_: usize, _: &Section| Some(Controls::repeat(0.3));
-        let track = |_: &Section| Controls::repeat(-1.0);
+        let track = |_: &Section, _: f64| Controls::repeat(-1.0);
         let mut out = [Controls::zeros(); 3];
         let mut survive = Survive::new(3);
         assert_eq!(
@@ -414,15 +439,72 @@ mod tests {
         );
         assert_eq!(out[..2], [Controls::repeat(0.3); 2]);
         assert!(out.iter().map(|u| u[1]).sum::<f64>() <= 0.5, "{out:?}");
-        let found = survive.search_within(&ledge, &Section::zeros(), &mut out, &policy, &track, 3);
+        let found = survive.search_within(
+            &ledge,
+            &Section::zeros(),
+            &mut out,
+            &policy,
+            &track,
+            &[1.0],
+            3,
+        );
         assert_eq!(found, Err(3));
+    }
+
+    #[test]
+    fn the_repair_tries_the_step_lengths_that_certified_the_plan_at_the_stage_the_shift_left() {
+        // The shift leaves stage 3 unplanned; from there only the tracker aimed at 1.15
+        // of its passive step survives (the toy's ledge). The previous plan's look-ahead
+        // tries the lengths in `LOOKAHEAD_STEPS`' order, so it was certified by 1.15: the
+        // repair finds it at the third try after the policy's rollout, before any drawn
+        // candidate. Offered the passive length alone (the cold search's order), the
+        // tracker's one try there falls and the stage is left to the drawn candidates.
+        let ledge = Ledge::new(f64::INFINITY);
+        let policy = |n: usize, _: &Section| (n < 3).then(Controls::zeros);
+        let track = |_: &Section, f: f64| {
+            let mut u = Controls::zeros();
+            u[0] = if f == 1.15 { -0.9 } else { 0.0 };
+            u
+        };
+        let mut out = [Controls::zeros(); 4];
+        let mut survive = Survive::new(4);
+        let tries = LOOKAHEAD_STEPS.iter().position(|&f| f == 1.15).unwrap() + 1;
+        let budget = 3 + tries;
+        let found = survive.search_within(
+            &ledge,
+            &Section::zeros(),
+            &mut out,
+            &policy,
+            &track,
+            &LOOKAHEAD_STEPS,
+            budget,
+        );
+        assert_eq!(found, Ok(4));
+        assert_eq!(out[3], track(&Section::zeros(), 1.15));
+        assert_eq!(ledge.steps.get(), budget);
+        let passive = survive.search_within(
+            &ledge,
+            &Section::zeros(),
+            &mut out,
+            &policy,
+            &track,
+            &LOOKAHEAD_STEPS[..1],
+            3 + 1,
+        );
+        assert_eq!(passive, Err(3));
+        // `repair` offers the look-ahead's lengths.
+        assert_eq!(
+            survive.repair(&ledge, &Section::zeros(), &mut out, &policy, &track),
+            Ok(4)
+        );
+        assert_eq!(out[3], track(&Section::zeros(), 1.15));
     }
 
     #[test]
     fn a_complete_search_keeps_the_steps_of_its_path_and_a_failed_one_none() {
         let ledge = Ledge::new(f64::INFINITY);
         let policy = |_: usize, _: &Section| Some(Controls::zeros());
-        let track = |_: &Section| Controls::zeros();
+        let track = |_: &Section, _: f64| Controls::zeros();
         let mut out = [Controls::zeros(); 6];
         let mut survive = Survive::new(6);
         let x0 = Section::zeros();
@@ -440,7 +522,7 @@ mod tests {
         }
         assert_eq!(found.terminal, Some(x));
         // Out of budget before a complete path: nothing is known.
-        let failed = survive.search_within(&ledge, &x0, &mut out, &|_, _| None, &track, 4);
+        let failed = survive.search_within(&ledge, &x0, &mut out, &|_, _| None, &track, &[1.0], 4);
         assert_eq!(failed, Err(3));
         assert!(survive.found().steps.is_empty() && survive.found().terminal.is_none());
     }
@@ -451,7 +533,7 @@ mod tests {
         let mut survive = Survive::new(3);
         let mut out = [Controls::zeros(); 3];
         let policy = |n: usize, _: &Section| Some(Controls::repeat(0.1 * n as f64));
-        let track = |_: &Section| Controls::repeat(0.9);
+        let track = |_: &Section, _: f64| Controls::repeat(0.9);
         let survived = survive.repair(&ledge, &Section::zeros(), &mut out, &policy, &track);
         assert_eq!(survived, Ok(3));
         assert_eq!(ledge.steps.get(), 3);
@@ -465,7 +547,7 @@ mod tests {
         let ledge = Ledge::new(f64::INFINITY);
         let mut survive = Survive::new(6);
         let policy = |_: usize, _: &Section| Some(Controls::zeros());
-        let track = |_: &Section| Controls::zeros();
+        let track = |_: &Section, _: f64| Controls::zeros();
         let mut out = [Controls::zeros(); 6];
         let survived = survive.repair(&ledge, &Section::zeros(), &mut out, &policy, &track);
         assert_eq!(survived, Ok(6));
@@ -485,6 +567,7 @@ mod tests {
             &mut cold,
             &|_, _| None,
             &track,
+            &[1.0],
             4,
         );
         assert_eq!(found, Err(3));

@@ -334,7 +334,7 @@ impl Unified {
                 (n < last).then(|| clamp(&(us[n] + ks[n] * (x - xs[n])), &lower, &upper))
             };
             let tracker = &self.tracker;
-            let track = |x: &Section| tracker.track(x, tracker.passive_step());
+            let track = |x: &Section, f: f64| tracker.track(x, tracker.passive_step() * f);
             let lookahead = Lookahead::on(&self.dynamics, tracker);
             let repaired = self
                 .survive
@@ -394,7 +394,7 @@ impl Unified {
         // the plant reached can fall where a searched one walks (the
         // held-out mismatch sweep's first-step falls, `EXPERIMENTS.md`).
         let tracker = &self.tracker;
-        let track = |x: &Section| tracker.track(x, tracker.passive_step());
+        let track = |x: &Section, f: f64| tracker.track(x, tracker.passive_step() * f);
         let lookahead = Lookahead::on(&self.dynamics, tracker);
         // An incomplete prefix is still tried: `u = 0` past it may survive.
         let _ = self
