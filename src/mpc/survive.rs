@@ -51,15 +51,6 @@ pub const BUDGET: usize = 3000;
 /// repair that needs more falls back to the cold starts.
 pub const REPAIR_BUDGET: usize = 4 * CANDIDATES;
 
-/// States kept per stage by the breadth-first search ([`Survive::beam`]).
-pub const BEAM_WIDTH: usize = 8;
-
-/// Least distance between two states the breadth-first search keeps at
-/// one stage, in the stance toe [m] or else in the stance angle at the
-/// touchdown [rad] (which sets where the foot lands: 0.01 rad ≈ 2 cm of
-/// step): the kept states spread over where the feet are.
-pub const BEAM_SPACING: (f64, f64) = (0.02, 0.01);
-
 /// The step lengths, as fractions of the passive step, the tracker aims at
 /// in the look-ahead, in order (the first that survives ends the check): a
 /// step of its own length first, then shorter and longer ones — before a
@@ -200,22 +191,6 @@ pub(crate) struct Survive {
     /// The tracker's step lengths (fractions of its passive step) tried at
     /// a stage the policy has no plan for.
     unplanned: &'static [f64],
-    /// The breadth-first search's kept states (`BEAM_WIDTH` per stage at
-    /// most, stage after stage) and one stage's children.
-    beam: Vec<Node>,
-    children: Vec<Node>,
-}
-
-/// A state the breadth-first search reached: the step into it and the
-/// summed viability penalty of its path.
-#[derive(Clone, Copy, Debug)]
-struct Node {
-    step: Taken,
-    /// Index of the parent in `Survive::beam` (`usize::MAX`: the start).
-    parent: usize,
-    score: f64,
-    /// Generation order, the tie-break.
-    order: usize,
 }
 
 impl Survive {
@@ -229,8 +204,6 @@ impl Survive {
             best: Vec::with_capacity(horizon),
             budget: 0,
             unplanned: &LOOKAHEAD_STEPS[..1],
-            beam: Vec::with_capacity(horizon * BEAM_WIDTH),
-            children: Vec::with_capacity(BEAM_WIDTH * (CANDIDATES + LOOKAHEAD_STEPS.len())),
         }
     }
 
@@ -311,112 +284,6 @@ impl Survive {
     ) -> Result<usize, usize> {
         let budget = out.len() + REPAIR_BUDGET;
         self.search_within(dynamics, x, out, policy, track, &LOOKAHEAD_STEPS, budget)
-    }
-
-    /// The breadth-first search (uneven ground, after [`Survive::search`]
-    /// found no start): stage by stage, every kept state is stepped with
-    /// the tracker at each of [`LOOKAHEAD_STEPS`]' lengths and the drawn
-    /// candidates, and the [`BEAM_WIDTH`] children of least summed
-    /// viability penalty (spread by [`BEAM_SPACING`]; ties in the order
-    /// generated) are kept; at the last stage only children
-    /// whose look-ahead survives ([`Dynamics::terminal_viable`]). The
-    /// depth-first search spends its budget on the last stages of its first
-    /// path, so a fall decided many steps before it happens (a riser the
-    /// approach leaves no control to climb) is never repaired; this one
-    /// varies every stage alike. At most `BEAM_WIDTH × (CANDIDATES + 4)`
-    /// model steps a stage. `Ok(N)` with the controls in `out` (and the
-    /// path's steps kept, [`Survive::found`]); `Err(())` leaves `out` as it
-    /// was and nothing found.
-    pub(crate) fn beam<D: Dynamics<4, 6>>(
-        &mut self,
-        dynamics: &D,
-        x: &Section,
-        out: &mut [Controls],
-        track: &dyn Fn(&Section, f64) -> Controls,
-    ) -> Result<usize, ()> {
-        self.draw(dynamics.control_bounds());
-        self.path.clear();
-        self.taken.clear();
-        self.terminal = None;
-        self.beam.clear();
-        let horizon = out.len().min(self.path.capacity());
-        if horizon == 0 {
-            return Err(());
-        }
-        // The kept states of the stage being expanded: `beam[from..]`.
-        let mut from = 0;
-        for n in 0..horizon {
-            self.children.clear();
-            let parents = if n == 0 { 0..1 } else { from..self.beam.len() };
-            for parent in parents {
-                let (state, score) = match n {
-                    0 => (*x, 0.0),
-                    _ => (self.beam[parent].step.next, self.beam[parent].score),
-                };
-                let lengths = LOOKAHEAD_STEPS.len();
-                for j in 0..lengths + self.candidates.len() {
-                    let u = match j < lengths {
-                        true => track(&state, LOOKAHEAD_STEPS[j]),
-                        false => self.candidates[j - lengths],
-                    };
-                    let Some((next, penalty)) = dynamics.step_with_cost(&state, &u) else {
-                        continue;
-                    };
-                    if n + 1 == horizon && !dynamics.terminal_viable(&next) {
-                        continue;
-                    }
-                    let order = self.children.len();
-                    self.children.push(Node {
-                        step: Taken {
-                            x: state,
-                            u,
-                            next,
-                            penalty,
-                        },
-                        parent: if n == 0 { usize::MAX } else { parent },
-                        score: score + penalty,
-                        order,
-                    });
-                }
-            }
-            if self.children.is_empty() {
-                return Err(());
-            }
-            self.children
-                .sort_unstable_by(|a, b| a.score.total_cmp(&b.score).then(a.order.cmp(&b.order)));
-            from = self.beam.len();
-            for child in &self.children {
-                let kept = &self.beam[from..];
-                if kept.len() == BEAM_WIDTH {
-                    break;
-                }
-                let (a, b) = (&child.step.next, |k: &Node| k.step.next);
-                let near = |k: &Node| {
-                    (b(k)[3] - a[3]).abs() < BEAM_SPACING.0
-                        && (b(k)[0] - a[0]).abs() < BEAM_SPACING.1
-                };
-                if !kept.iter().any(near) {
-                    self.beam.push(*child);
-                }
-            }
-        }
-        // The least penalised complete path, read back from its last state.
-        let mut i = from;
-        for n in (0..horizon).rev() {
-            let node = self.beam[i];
-            out[n] = node.step.u;
-            i = node.parent;
-        }
-        self.terminal = Some(self.beam[from].step.next);
-        let mut i = from;
-        while i != usize::MAX {
-            self.taken.push(self.beam[i].step);
-            i = self.beam[i].parent;
-        }
-        self.taken.reverse();
-        self.path.extend(self.taken.iter().map(|t| t.u));
-        out[horizon..].fill(Controls::zeros());
-        Ok(horizon)
     }
 
     fn search_within<D: Dynamics<4, 6>>(

@@ -397,14 +397,9 @@ impl Unified {
         let track = |x: &Section, f: f64| tracker.track(x, tracker.passive_step() * f);
         let lookahead = Lookahead::on(&self.dynamics, tracker);
         // An incomplete prefix is still tried: `u = 0` past it may survive.
-        let searched = self
+        let _ = self
             .survive
             .search(&lookahead, x, &mut self.scratch, &track);
-        // On uneven ground a fall decided many steps ahead is beyond the
-        // depth-first search: then the breadth-first one (`Survive::beam`).
-        if searched.is_err() && lookahead.lookahead {
-            let _ = self.survive.beam(&lookahead, x, &mut self.scratch, &track);
-        }
         let tracker_u = self.scratch[0];
         let lookahead = lookahead.with_found(self.survive.found());
         a.status = self
