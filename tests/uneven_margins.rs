@@ -202,3 +202,18 @@ fn the_trackers_feedback_gain_is_its_linear_response_about_the_passive_gait() {
     // Along p the tracker does not act (the step length is its target).
     assert_eq!(k.column(3).norm(), 0.0);
 }
+
+#[test]
+fn the_unified_controller_climbs_past_the_sixth_2_cm_riser() {
+    // `stairs_up.toml`: risers 1 cm wide at 1.9 + 1.6 k m. The controller
+    // fell by the fifth (8.3 m) when its warm repair offered the tracker
+    // only at the passive step at the stage the shift leaves unplanned,
+    // though the previous plan's look-ahead had passed at a longer one:
+    // before every riser the repair then fell through to the cold search,
+    // and five of those failed in a row by the fifth.
+    let sc = edited("stairs_up", &[]);
+    let w = walk(&sc.setup, &sc.ground, &ControllerKind::Unified, &mut |_| {}).expect("walk");
+    let sixth = 1.9 + 5.0 * 1.6 + 0.01;
+    let furthest = w.steps.iter().map(|s| s.foothold).fold(f64::MIN, f64::max);
+    assert!(furthest > sixth, "furthest foothold {furthest} m");
+}

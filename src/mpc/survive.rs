@@ -9,9 +9,11 @@
 //! a step before it (where the foot lands). Two ways in, one search:
 //!
 //! - [`Survive::repair`], the warm start: the shifted plan's feedback policy
-//!   `clamp(u_n + K_n (x − x_n*))` tried first at every stage, the stage the
-//!   shift left without a plan (the last) the tracker's control first instead
-//!   of `u = 0`. The first path tried is the policy's rollout; only where it
+//!   `clamp(u_n + K_n (x − x_n*))` tried first at every stage, at the stage
+//!   the shift left without a plan (the last) the tracker aimed at each of
+//!   the look-ahead's step lengths ([`LOOKAHEAD_STEPS`], the lengths that
+//!   certified the previous plan's end) instead of `u = 0`. The first path
+//!   tried is the policy's rollout; only where it
 //!   falls does the search backtrack (often a stage or two: the previous
 //!   plan ended in a state from which no control survives the new last step),
 //!   so a replan pays for a search only where the plan met ground it had not
