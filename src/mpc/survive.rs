@@ -175,6 +175,16 @@ impl<D: Dynamics<4, 6>> Dynamics<4, 6> for Lookahead<'_, D> {
     }
 }
 
+/// What one search may try.
+#[derive(Clone, Copy, Debug)]
+struct Scope {
+    /// The tracker's step lengths (fractions of its passive step) at a
+    /// stage the policy has no plan for.
+    unplanned: &'static [f64],
+    /// Most model steps in all.
+    budget: usize,
+}
+
 /// The seed of the candidate sequence.
 const SEED: u64 = 0x5EED_0013;
 
@@ -257,8 +267,11 @@ impl Survive {
         out: &mut [Controls],
         track: &dyn Fn(&Section, f64) -> Controls,
     ) -> Result<usize, usize> {
-        let passive = &LOOKAHEAD_STEPS[..1];
-        self.search_within(dynamics, x, out, &|_, _| None, track, passive, BUDGET)
+        let scope = Scope {
+            unplanned: &LOOKAHEAD_STEPS[..1],
+            budget: BUDGET,
+        };
+        self.search_within(dynamics, x, out, &|_, _| None, track, scope)
     }
 
     /// The warm start: the search with `policy(n, x_n)` tried first at every
@@ -284,8 +297,11 @@ impl Survive {
         policy: &dyn Fn(usize, &Section) -> Option<Controls>,
         track: &dyn Fn(&Section, f64) -> Controls,
     ) -> Result<usize, usize> {
-        let budget = out.len() + REPAIR_BUDGET;
-        self.search_within(dynamics, x, out, policy, track, &LOOKAHEAD_STEPS, budget)
+        let scope = Scope {
+            unplanned: &LOOKAHEAD_STEPS,
+            budget: out.len() + REPAIR_BUDGET,
+        };
+        self.search_within(dynamics, x, out, policy, track, scope)
     }
 
     fn search_within<D: Dynamics<4, 6>>(
@@ -295,12 +311,11 @@ impl Survive {
         out: &mut [Controls],
         policy: &dyn Fn(usize, &Section) -> Option<Controls>,
         track: &dyn Fn(&Section, f64) -> Controls,
-        unplanned: &'static [f64],
-        budget: usize,
+        scope: Scope,
     ) -> Result<usize, usize> {
         self.draw(dynamics.control_bounds());
-        self.budget = budget;
-        self.unplanned = unplanned;
+        self.budget = scope.budget;
+        self.unplanned = scope.unplanned;
         self.path.clear();
         self.taken.clear();
         self.terminal = None;
@@ -447,8 +462,10 @@ mod tests {
             &mut out,
             &policy,
             &track,
-            &[1.0],
-            3,
+            Scope {
+                unplanned: &[1.0],
+                budget: 3,
+            },
         );
         assert_eq!(found, Err(3));
     }
@@ -478,8 +495,10 @@ mod tests {
             &mut out,
             &policy,
             &track,
-            &LOOKAHEAD_STEPS,
-            budget,
+            Scope {
+                unplanned: &LOOKAHEAD_STEPS,
+                budget,
+            },
         );
         assert_eq!(found, Ok(4));
         assert_eq!(out[3], track(&Section::zeros(), 1.15));
@@ -490,8 +509,10 @@ mod tests {
             &mut out,
             &policy,
             &track,
-            &LOOKAHEAD_STEPS[..1],
-            3 + 1,
+            Scope {
+                unplanned: &LOOKAHEAD_STEPS[..1],
+                budget: 3 + 1,
+            },
         );
         assert_eq!(passive, Err(3));
         // `repair` offers the look-ahead's lengths.
@@ -524,7 +545,17 @@ mod tests {
         }
         assert_eq!(found.terminal, Some(x));
         // Out of budget before a complete path: nothing is known.
-        let failed = survive.search_within(&ledge, &x0, &mut out, &|_, _| None, &track, &[1.0], 4);
+        let failed = survive.search_within(
+            &ledge,
+            &x0,
+            &mut out,
+            &|_, _| None,
+            &track,
+            Scope {
+                unplanned: &[1.0],
+                budget: 4,
+            },
+        );
         assert_eq!(failed, Err(3));
         assert!(survive.found().steps.is_empty() && survive.found().terminal.is_none());
     }
@@ -569,8 +600,10 @@ mod tests {
             &mut cold,
             &|_, _| None,
             &track,
-            &[1.0],
-            4,
+            Scope {
+                unplanned: &[1.0],
+                budget: 4,
+            },
         );
         assert_eq!(found, Err(3));
         assert!(cold.iter().all(|u| *u == Controls::zeros()));
