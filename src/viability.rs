@@ -216,10 +216,21 @@ impl PhaseMinimum {
     }
 }
 
-/// Points per accepted integrator step at which the swing toe's height
-/// above uneven ground is checked (`MarginTracker::toe_dipped`): 1/8 of a
-/// planner step, of the order of a 1 cm riser at the toe's speed.
+/// Fewest points per accepted integrator step at which the swing toe's
+/// height above uneven ground is checked (`MarginTracker::toe_dipped`).
 pub(crate) const TOE_SAMPLES: usize = 8;
+
+/// Most toe samples in one integrator step.
+pub(crate) const TOE_SAMPLES_MAX: usize = 64;
+
+/// Largest travel of the toe along the ramp between two toe samples [m]
+/// (up to [`TOE_SAMPLES_MAX`]): a quarter of the 1 cm risers of the
+/// scenarios. With 8 samples a step the samples were ≈ 1 cm of toe travel
+/// apart, the width of a riser, and a toe's clip of a riser's edge could
+/// fall between two: on made-up stairs of 2 m runs unified fell at step 10
+/// (+2 cm) and 15 (+1.5 cm) where it now walks 30 (`EXPERIMENTS.md`,
+/// "Uneven ground").
+pub(crate) const TOE_SPACING: f64 = 0.0025;
 
 /// Collects the margins of a swing from its accepted steps, in order.
 #[derive(Clone, Copy, Debug)]
@@ -280,8 +291,9 @@ impl<'a> MarginTracker<'a> {
     }
 
     /// On uneven ground, past the corner (the strike branch `2e + θsw − θst`
-    /// is the witness): the swing toe below the ground at one of
-    /// [`TOE_SAMPLES`] points inside the step — a dip the integrator's
+    /// is the witness): the swing toe below the ground at one of the points
+    /// inside the step — at least [`TOE_SAMPLES`], at most [`TOE_SPACING`]
+    /// of toe travel apart (up to [`TOE_SAMPLES_MAX`]) — a dip the integrator's
     /// event check, which sees the witness's sign only at the ends of its
     /// steps, steps over. The plant meets the ground there (a toe scuffing a
     /// riser's edge or a bump, or an earlier touchdown): a fall for the
@@ -293,8 +305,11 @@ impl<'a> MarginTracker<'a> {
         if self.dipped {
             return;
         }
-        self.dipped = (1..TOE_SAMPLES).any(|k| {
-            let q = r.interpolate(k as f64 / TOE_SAMPLES as f64);
+        let toe = |q: &State| g.model.swing_toe(q)[0];
+        let travel = (toe(&r.y1) - toe(&r.y0)).abs();
+        let samples = ((travel / TOE_SPACING).ceil() as usize).clamp(TOE_SAMPLES, TOE_SAMPLES_MAX);
+        self.dipped = (1..samples).any(|k| {
+            let q = r.interpolate(k as f64 / samples as f64);
             2.0 * g.gap(&q).0 + (q[1] - q[0]) < 0.0
         });
     }
