@@ -217,3 +217,15 @@ fn the_unified_controller_climbs_past_the_sixth_2_cm_riser() {
     let furthest = w.steps.iter().map(|s| s.foothold).fold(f64::MIN, f64::max);
     assert!(furthest > sixth, "furthest foothold {furthest} m");
 }
+
+#[test]
+fn the_unified_controller_walks_30_steps_up_2_cm_risers_every_2_m() {
+    // Made-up stairs (risers every 2 m, ≈ 3.7 passive steps). With the toe's
+    // height checked at 8 points per integrator step — about a 1 cm riser's
+    // width of toe travel apart — the planner let steps clip riser edges and
+    // the walk fell at step 10; sampled at most 2.5 mm of travel apart
+    // (`viability::TOE_SPACING`) it walks all 30.
+    let sc = edited("stairs_up", &[("run = 1.6 ", "run = 2.0 ")]);
+    assert!(steps_walked(&sc, &ControllerKind::Passive) < 10);
+    assert_eq!(steps_walked(&sc, &ControllerKind::Unified), 30);
+}
