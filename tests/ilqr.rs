@@ -851,27 +851,19 @@ fn a_plan_taken_over_from_another_solve_continues_as_if_its_controls_were_rolled
     for settings in [short, Settings::default()] {
         let mut rolled = Solver::<4, 6>::new(N, settings).unwrap();
         let mut taken = rolled.clone();
-        let a = rolled
-            .solve(&x0, &plan.us, &dynamics, &cost)
-            .unwrap()
-            .clone();
-        let b = taken
-            .solve_from_plan(&x0, &first, &dynamics, &cost)
-            .unwrap()
-            .clone();
-        assert_eq!(a.status, b.status);
-        assert_eq!(solution_bits(&a), solution_bits(&b));
-        // From another state the plan is not the rollout's: its controls are rolled out again.
-        let x0b = x0 + V4::from([0.002, 0.0, 0.0, 0.0]);
-        let a = rolled
-            .solve(&x0b, &plan.us, &dynamics, &cost)
-            .unwrap()
-            .clone();
-        let b = taken
-            .solve_from_plan(&x0b, &first, &dynamics, &cost)
-            .unwrap()
-            .clone();
-        assert_eq!(solution_bits(&a), solution_bits(&b));
+        // From another state than the plan's its controls are rolled out again.
+        for start in [x0, x0 + V4::from([0.002, 0.0, 0.0, 0.0])] {
+            let a = rolled
+                .solve(&start, &plan.us, &dynamics, &cost)
+                .unwrap()
+                .clone();
+            let b = taken
+                .solve_from_plan(&start, &first, &dynamics, &cost)
+                .unwrap()
+                .clone();
+            assert_eq!(a.status, b.status);
+            assert_eq!(solution_bits(&a), solution_bits(&b));
+        }
     }
 }
 
