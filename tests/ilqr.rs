@@ -865,6 +865,18 @@ fn a_plan_taken_over_from_another_solve_continues_as_if_its_controls_were_rolled
             assert_eq!(solution_bits(&a), solution_bits(&b));
         }
     }
+    // A shifted plan is not a rollout (its last state is repeated): taken over from its own
+    // first state, its controls are rolled out again.
+    first.shift(Tail::Zero);
+    let (start, us) = (first.solution().xs[0], first.solution().us.clone());
+    let mut rolled = Solver::<4, 6>::new(N, Settings::default()).unwrap();
+    let mut taken = rolled.clone();
+    let a = rolled.solve(&start, &us, &dynamics, &cost).unwrap().clone();
+    let b = taken
+        .solve_from_plan(&start, &first, &dynamics, &cost)
+        .unwrap()
+        .clone();
+    assert_eq!(solution_bits(&a), solution_bits(&b));
 }
 
 #[test]

@@ -31,6 +31,9 @@ pub struct Solver<const NX: usize, const NU: usize> {
     /// nominal without rolling it out again.
     carried: Vec<f64>,
     carried_new: Vec<f64>,
+    /// The solution's `xs` are the rollout of its `us` from `xs[0]` (false before any solve,
+    /// after a failed first rollout and after a shift).
+    rolled_out: bool,
     a: Vec<SMatrix<f64, NX, NX>>,
     b: Vec<SMatrix<f64, NX, NU>>,
     stage: Vec<StageExpansion<NX, NU>>,
@@ -76,6 +79,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             us_new: vec![SVector::zeros(); n],
             carried: vec![0.0; n],
             carried_new: vec![0.0; n],
+            rolled_out: false,
             a: vec![SMatrix::zeros(); n],
             b: vec![SMatrix::zeros(); n],
             stage: vec![StageExpansion::zero(); n],
@@ -122,6 +126,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     /// Warm start for MPC: drop `u_0` (and `x_0`, `K_0`), move the rest one step earlier and fill
     /// the last stage per `tail`. The next [`solve_warm`](Self::solve_warm) starts from this plan.
     pub fn shift(&mut self, tail: Tail) {
+        self.rolled_out = false;
         let s = &mut self.solution;
         let last_u = s.us[self.horizon - 1];
         let last_k = s.k_fb[self.horizon - 1];
@@ -198,10 +203,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         self.iterate(start, rolled_out, x0, dynamics, cost)
     }
 
-    /// Solves from the plan `from` holds (another solver of the same horizon whose last solve,
-    /// from this `x0` through this `dynamics`, succeeded), on this solver's `cost`: the
-    /// nominal is taken over, only its cost is re-summed — the same bits as rolling its
-    /// controls out again, without the rollout. `Err` for another horizon or another `x0`.
+    /// Solves from the plan `from` holds (another solver of the same horizon, whose last solve
+    /// ran from this `x0` through this `dynamics`), on this solver's `cost`: the nominal is
+    /// taken over and only its cost re-summed — the same bits as rolling its controls out
+    /// again, without the rollout. From another `x0`, after a failed solve or a shift, its
+    /// controls are rolled out. `Err` for another horizon.
     pub fn solve_from_plan<D: Dynamics<NX, NU>, C: Cost<NX, NU>>(
         &mut self,
         x0: &SVector<f64, NX>,
@@ -218,7 +224,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let start = Instant::now();
         self.set_up(x0, dynamics)?;
         let held = &from.solution;
-        let rolled_out = match held.status != Status::InitialRolloutFailed && held.xs[0] == *x0 {
+        let rolled_out = match from.rolled_out && held.xs[0] == *x0 {
             true => {
                 self.solution.xs.copy_from_slice(&held.xs);
                 self.solution.us.copy_from_slice(&held.us);
@@ -242,6 +248,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         dynamics: &D,
         cost: &C,
     ) -> Result<&Solution<NX, NU>, SetupError> {
+        self.rolled_out = rolled_out;
         if !rolled_out {
             self.solution.status = Status::InitialRolloutFailed;
             return Ok(&self.solution);
