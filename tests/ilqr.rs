@@ -384,14 +384,7 @@ fn same_inputs_give_identical_bits_even_on_a_reused_solver() {
     let b = reused.solve(&x0, &guess, &walker, &cost).unwrap().clone();
 
     let bits = |s: &Solution<4, 6>| {
-        let mut v: Vec<u64> = vec![
-            s.cost.to_bits(),
-            s.terrain_cost.to_bits(),
-            s.iterations as u64,
-        ];
-        v.extend(s.xs.iter().flat_map(|x| x.iter().map(|e| e.to_bits())));
-        v.extend(s.us.iter().flat_map(|x| x.iter().map(|e| e.to_bits())));
-        v.extend(s.k_fb.iter().flat_map(|x| x.iter().map(|e| e.to_bits())));
+        let mut v = solution_bits(s);
         for it in &s.history {
             v.extend([
                 it.cost.to_bits(),
