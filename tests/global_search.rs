@@ -76,6 +76,37 @@ fn a_band_wider_than_a_step_is_crossed_in_one_long_step_only_with_the_global_sea
     }
 }
 
+/// The 0.55 m band under the default sensor noise, three seeds: the layer
+/// still finds and lands the crossing (the 0.65 m band it does not, nor does
+/// any baseline: `sweeps/band_widths.toml`, `EXPERIMENTS.md`).
+#[test]
+fn a_band_within_the_reach_is_crossed_under_sensor_noise() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let text = std::fs::read_to_string(dir.join("band_55.toml")).unwrap();
+    for seed in [1, 2, 3] {
+        let noisy = format!(
+            "{}\n[noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n",
+            text.replace("seed = 7", &format!("seed = {seed}"))
+        );
+        let sc = Scenario::from_str(&noisy, "band_55 with noise", &dir).unwrap();
+        let w = unified(&sc, 13);
+        assert!(
+            matches!(w.outcome, WalkOutcome::Completed { .. }),
+            "seed {seed}: {}",
+            w.outcome.describe()
+        );
+        let footholds: Vec<f64> = w.steps.iter().map(|s| s.foothold).collect();
+        assert!(
+            footholds.iter().any(|&f| f > 5.55),
+            "seed {seed}: {footholds:?}"
+        );
+        assert!(
+            w.steps.iter().all(|s| s.foothold_cost < 0.5),
+            "seed {seed}: {footholds:?}"
+        );
+    }
+}
+
 /// The layer runs only where a planned foothold is costly: never on the
 /// default walk, whose patches the gradient sees (its plan is the same bit
 /// for bit with the layer off), and within its budget where it does.
