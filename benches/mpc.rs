@@ -328,7 +328,16 @@ fn global_search(c: &mut Criterion) {
     let guess = vec![SVector::<f64, 6>::zeros(); s.horizon];
     let mut solver = Solver::<4, 6>::new(s.horizon, s.solver).unwrap();
     let layer = |g: &GlobalSearchSettings| {
-        GlobalSearch::new(&dynamics, &x_ref, s.horizon, s.solver, &s.cost, g).unwrap()
+        GlobalSearch::new(
+            &dynamics,
+            &x_ref,
+            s.horizon,
+            s.solver,
+            &s.cost,
+            g,
+            &s.estimator.sensor_std,
+        )
+        .unwrap()
     };
     let mut global = layer(&s.global);
     let big = layer(&GlobalSearchSettings {

@@ -207,6 +207,12 @@ impl WalkerDynamics {
         Ok(())
     }
 
+    /// The settings' hard margins, before any tightening: `(clearance [rad],
+    /// stance_speed [rad/s])`.
+    pub fn base_margins(&self) -> (f64, f64) {
+        (self.base.0.clearance, self.base.0.stance_speed)
+    }
+
     /// The amounts the margins are raised by ([`WalkerDynamics::set_tightening`]):
     /// `(clearance [rad], stance_speed [rad/s])`.
     pub fn tightening(&self) -> (f64, f64) {

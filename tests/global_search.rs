@@ -107,6 +107,38 @@ fn a_band_within_the_reach_is_crossed_under_sensor_noise() {
     }
 }
 
+/// A 0.62 m band with the sensor noise of seed 2: a candidate crossing at
+/// the edge of the reach leaves its stance-speed margin 1.5 std of the
+/// noise propagated along it above the hard margin. Taken, it lands long
+/// and the walker falls backwards in the next step; refused, the walker
+/// walks on (a foothold on the band's edge is the price).
+#[test]
+fn a_crossing_the_sensor_noise_could_topple_is_not_taken() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let text = std::fs::read_to_string(dir.join("band_65.toml"))
+        .unwrap()
+        .replace("seed = 7", "seed = 2")
+        .replace("end = 5.65", "end = 5.62");
+    let run = |kappa: f64| {
+        let noisy = format!(
+            "{text}\n[noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n\n[global]\nnoise_sigmas = {kappa:?}\n"
+        );
+        unified(&Scenario::from_str(&noisy, "band 0.62", &dir).unwrap(), 14)
+    };
+    let checked = run(GlobalSearchSettings::default().noise_sigmas);
+    assert!(
+        matches!(checked.outcome, WalkOutcome::Completed { .. }),
+        "{}",
+        checked.outcome.describe()
+    );
+    let unchecked = run(0.0);
+    assert!(
+        matches!(unchecked.outcome, WalkOutcome::Fell { .. }),
+        "{}",
+        unchecked.outcome.describe()
+    );
+}
+
 /// The layer runs only where a planned foothold is costly: never on the
 /// default walk, whose patches the gradient sees (its plan is the same bit
 /// for bit with the layer off), and within its budget where it does.
@@ -207,6 +239,12 @@ fn bad_global_settings_name_the_field() {
     };
     let e = bad.validate().unwrap_err().to_string();
     assert!(e.contains("trigger_cost") && e.contains("-1"), "{e}");
+    let bad = GlobalSearchSettings {
+        noise_sigmas: 11.0,
+        ..GlobalSearchSettings::default()
+    };
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("noise_sigmas") && e.contains("11"), "{e}");
     let text = format!(
         "{}\n[global]\nguide_iterations = 0\n",
         stepwise::scenario::DEFAULT

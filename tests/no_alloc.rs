@@ -132,6 +132,7 @@ fn a_triggered_global_search_does_not_allocate() {
         settings,
         &cost_settings,
         &GlobalSearchSettings::default(),
+        &stepwise::estimate::EstimatorSettings::default().sensor_std,
     )
     .unwrap();
     let status = solver

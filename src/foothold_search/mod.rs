@@ -23,7 +23,16 @@
 //!    ([`guide`]), `guide_iterations` in all.
 //! 4. **Full unified solve** on the true cost from the guide's controls,
 //!    the solver's `max_iterations` in all. Then the feasible plan with the
-//!    lower true cost wins and is left in the controller's solver.
+//!    lower true cost wins and is left in the controller's solver — if it
+//!    is not one the sensor noise could topple: every viability margin
+//!    along its plan must stay `noise_sigmas` standard deviations above its
+//!    hard margin, the deviation that of the sensor noise `N` propagated
+//!    through the candidate's own closed loop,
+//!    `Σ_{n+1} = (A_n + B_n K_n) Σ_n (A_n + B_n K_n)ᵀ + N`, `Σ_0 = N`
+//!    (a margin `m` with gradient `m_x` has the std `√(m_xᵀ Σ_n m_x)`). A
+//!    long step at the edge of the reach amplifies the noise several times
+//!    over; the estimate's margins are propagated at the passive gait and
+//!    do not see that (`EXPERIMENTS.md`, issue 11 under sensor noise).
 //!
 //! **Budget**: steps 3–4 spend at most `budget_iterations` iLQR iterations
 //! per replan. A candidate that loses is not kept (its controls were planned
@@ -62,6 +71,7 @@ use crate::models::compass_gait::{Controls, Section};
 use crate::planner::WalkerDynamics;
 use grid::{Grid, objective};
 use guide::Guided;
+use nalgebra::SMatrix;
 
 /// Settings of the global foothold search. Defaults in `Default`.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -95,6 +105,10 @@ pub struct GlobalSearchSettings {
     /// The guide's share of `budget_iterations` (at least 1, less than the
     /// budget); the full solve gets the rest. Default 2.
     pub guide_iterations: usize,
+    /// How many standard deviations of the propagated sensor noise a winning
+    /// candidate's viability margins must keep above the hard margins
+    /// [–], in [0, 10]. Default 2; 0 turns the check off.
+    pub noise_sigmas: f64,
 }
 
 impl Default for GlobalSearchSettings {
@@ -110,6 +124,7 @@ impl Default for GlobalSearchSettings {
             reach_margin: 0.02,
             guide_weight: 1e4,
             guide_iterations: 2,
+            noise_sigmas: 2.0,
         }
     }
 }
@@ -143,6 +158,9 @@ impl GlobalSearchSettings {
                 self.step_spacing,
                 "must be in [0.001, 0.1] m",
             );
+        }
+        if !(self.noise_sigmas.is_finite() && (0.0..=10.0).contains(&self.noise_sigmas)) {
+            return bad("noise_sigmas", self.noise_sigmas, "must be in [0, 10]");
         }
         if !(self.reach_margin.is_finite() && (0.0..=0.2).contains(&self.reach_margin)) {
             return bad("reach_margin", self.reach_margin, "must be in [0, 0.2] m");
@@ -192,11 +210,17 @@ pub struct GlobalSearch {
     zeros: Vec<Controls>,
     guide: Solver<4, 6>,
     extra: Solver<4, 6>,
+    /// `N = diag(sensor_std²)`, the measurement noise the candidate's
+    /// margins are checked against.
+    noise: SMatrix<f64, 4, 4>,
 }
 
 impl GlobalSearch {
     /// Measures the walker's reach on `dynamics` (from `x_ref`, the passive
-    /// gait) and allocates every buffer for `horizon` steps.
+    /// gait) and allocates every buffer for `horizon` steps; `sensor_std`
+    /// is the std of each measured state component (the estimator's
+    /// `sensor_std`).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         dynamics: &WalkerDynamics,
         x_ref: &Section,
@@ -204,8 +228,17 @@ impl GlobalSearch {
         solver: SolverSettings,
         cost: &WalkingCostSettings,
         settings: &GlobalSearchSettings,
+        sensor_std: &[f64; 4],
     ) -> Result<GlobalSearch, Error> {
         settings.validate()?;
+        if let Some(&v) = sensor_std.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
+            return Err(Error::InvalidParameter {
+                field: "sensor_std",
+                value: v,
+                reason: "must be finite and >= 0",
+            });
+        }
+        let std = Section::from(*sensor_std);
         let guide_settings = SolverSettings {
             max_iterations: settings.guide_iterations,
             ..solver
@@ -229,6 +262,7 @@ impl GlobalSearch {
             zeros: vec![Controls::zeros(); horizon],
             guide: Solver::new(horizon, guide_settings)?,
             extra: Solver::new(horizon, full_settings)?,
+            noise: SMatrix::from_diagonal(&std.component_mul(&std)),
         })
     }
 
@@ -261,6 +295,38 @@ impl GlobalSearch {
         let lo = self.reach.one_step.0 * scale + m;
         let hi = (self.reach.one_step.1 * scale - m).max(lo);
         (step, (lo, hi))
+    }
+
+    /// Whether the candidate's plan keeps every viability margin
+    /// `noise_sigmas` standard deviations of the propagated sensor noise
+    /// above its hard margin (module docs, step 4).
+    fn clears_noise(&self, dynamics: &WalkerDynamics) -> bool {
+        let kappa = self.settings.noise_sigmas;
+        if kappa == 0.0 {
+            return true;
+        }
+        let (clearance, stance_speed) = dynamics.base_margins();
+        let plan = self.extra.solution();
+        let mut sigma = self.noise;
+        for ((x, u), k) in plan.xs.iter().zip(&plan.us).zip(&plan.k_fb) {
+            let Some((_, jac, margins)) = dynamics.linearize_with_margins(x, u) else {
+                return false;
+            };
+            for (hard, margin) in [
+                (clearance, margins.clearance),
+                (stance_speed, margins.stance_speed),
+            ] {
+                if let Some(m) = margin {
+                    let std = (m.m_x.transpose() * sigma * m.m_x)[(0, 0)].max(0.0).sqrt();
+                    if m.value - hard < kappa * std {
+                        return false;
+                    }
+                }
+            }
+            let a_cl = jac.a + jac.b * k;
+            sigma = a_cl * sigma * a_cl.transpose() + self.noise;
+        }
+        true
     }
 
     /// Search from `f0` into `targets[2..]`; whether the optimum beats the
@@ -376,7 +442,10 @@ impl GlobalSearch {
             true => f64::INFINITY,
             false => solver.solution().cost,
         };
-        if s != Status::InitialRolloutFailed && self.extra.solution().cost < incumbent {
+        if s != Status::InitialRolloutFailed
+            && self.extra.solution().cost < incumbent
+            && self.clears_noise(dynamics)
+        {
             // The controller's solver and the extra one trade plans and keep
             // their own iteration limits.
             let (mine, theirs) = (
@@ -431,6 +500,7 @@ mod tests {
             SolverSettings::default(),
             &WalkingCostSettings::default(),
             &settings,
+            &crate::estimate::EstimatorSettings::default().sensor_std,
         )
         .unwrap();
         let cost = WalkingCost::new(x_ref, Band, WalkingCostSettings::default()).unwrap();

@@ -120,6 +120,7 @@ impl Unified {
                 settings.solver,
                 &settings.cost,
                 &settings.global,
+                &settings.estimator.sensor_std,
             )?)),
             false => None,
         };
