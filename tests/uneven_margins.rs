@@ -229,3 +229,27 @@ fn the_unified_controller_walks_30_steps_up_2_cm_risers_every_2_m() {
     assert!(steps_walked(&sc, &ControllerKind::Passive) < 10);
     assert_eq!(steps_walked(&sc, &ControllerKind::Unified), 30);
 }
+
+#[test]
+fn a_cold_search_restarted_with_fresh_candidates_finds_the_plans_up_2_cm_risers_every_1_4_m() {
+    // Made-up stairs: +2 cm risers every 1.4 m (≈ 2.6 passive steps), the first
+    // at 2.25 m. Searched in one pass (`search_restarts = 0`), no start survives
+    // the horizon at the first riser and the walker falls there; with the
+    // default restarts, a pass whose candidates are drawn afresh finds one.
+    let stairs = |restarts: &str| {
+        edited(
+            "stairs_up",
+            &[
+                ("start = 1.9 ", "start = 2.25 "),
+                ("run = 1.6 ", "run = 1.4 "),
+                ("horizon = 10\n", restarts),
+            ],
+        )
+    };
+    let once = stairs("horizon = 10\nsearch_restarts = 0\n");
+    assert!(steps_walked(&once, &ControllerKind::Unified) < 10);
+    assert_eq!(
+        steps_walked(&stairs("horizon = 10\n"), &ControllerKind::Unified),
+        30
+    );
+}

@@ -69,6 +69,16 @@ pub struct MpcSettings {
     /// mismatched or noisy variants of the default walk it turned three
     /// falls into two different ones (`docs/mpc.md`).
     pub model_error_gain: f64,
+    /// Most model steps one pass of the unified controller's cold search
+    /// for a start that survives the horizon takes (`mpc::survive`), in
+    /// 1..=[`MAX_SEARCH_BUDGET`]. Default 3000.
+    pub search_budget: usize,
+    /// On uneven ground, further passes of that search, each with its own
+    /// candidates and `search_budget`, while none has found a start, in
+    /// 0..=[`MAX_SEARCH_RESTARTS`] (a replan's search takes at most
+    /// `(1 + search_restarts) · search_budget` model steps). Default 2
+    /// (measured: `EXPERIMENTS.md`, "Uneven ground"); the ramp searches once.
+    pub search_restarts: usize,
     /// The unified controller's global foothold search (scenario
     /// `[global]`, issue 11). Default [`GlobalSearchSettings::default`] (on).
     #[serde(skip)]
@@ -100,6 +110,8 @@ impl Default for MpcSettings {
             recovery_tolerance: 0.02,
             reaction: ReactionSettings::default(),
             model_error_gain: 0.0,
+            search_budget: super::survive::BUDGET,
+            search_restarts: super::survive::RESTARTS,
             global: GlobalSearchSettings::default(),
             estimator: EstimatorSettings::default(),
             robust: RobustSettings::default(),
@@ -109,6 +121,10 @@ impl Default for MpcSettings {
 
 /// Longest walk accepted [steps].
 pub const MAX_STEPS: usize = 100_000;
+/// Largest `search_budget` accepted [model steps].
+pub const MAX_SEARCH_BUDGET: usize = 100_000;
+/// Most `search_restarts` accepted.
+pub const MAX_SEARCH_RESTARTS: usize = 10;
 
 impl MpcSettings {
     /// Check ranges, the nested settings' too. The error names the field
@@ -149,6 +165,20 @@ impl MpcSettings {
                 "model_error_gain",
                 self.model_error_gain,
                 "must be in [0, 1]",
+            );
+        }
+        if self.search_budget == 0 || self.search_budget > MAX_SEARCH_BUDGET {
+            return bad(
+                "search_budget",
+                self.search_budget as f64,
+                "must be in 1..=100000 model steps",
+            );
+        }
+        if self.search_restarts > MAX_SEARCH_RESTARTS {
+            return bad(
+                "search_restarts",
+                self.search_restarts as f64,
+                "must be in 0..=10",
             );
         }
         self.reaction.validate()?;

@@ -46,8 +46,13 @@ use rand_core::{Rng, SeedableRng};
 /// Most candidate controls tried at one step of the search (the tracker's included).
 pub const CANDIDATES: usize = 24;
 
-/// Most model steps one cold search takes.
+/// Most model steps one pass of a cold search takes, by default
+/// ([`MpcSettings::search_budget`](super::MpcSettings::search_budget)).
 pub const BUDGET: usize = 3000;
+
+/// Further passes of a cold search on uneven ground that found no start, by
+/// default ([`MpcSettings::search_restarts`](super::MpcSettings::search_restarts)).
+pub const RESTARTS: usize = 2;
 
 /// Most model steps a warm repair takes beyond the policy's rollout: a
 /// repair that needs more falls back to the cold starts.
@@ -183,6 +188,9 @@ struct Scope {
     unplanned: &'static [f64],
     /// Most model steps in all.
     budget: usize,
+    /// Which candidate sequence (`0`: the first; each pass of a restarted
+    /// search draws its own).
+    pass: u64,
 }
 
 /// The seed of the candidate sequence.
@@ -192,13 +200,15 @@ const SEED: u64 = 0x5EED_0013;
 #[derive(Clone, Debug)]
 pub(crate) struct Survive {
     candidates: Vec<Controls>,
-    /// The bounds the candidates were drawn in.
-    bounds: Option<(Controls, Controls)>,
+    /// The bounds and the pass the candidates were drawn for.
+    bounds: Option<(Controls, Controls, u64)>,
     path: Vec<Controls>,
     /// The steps of `path`, and the last state of a complete one.
     taken: Vec<Taken>,
     terminal: Option<Section>,
     best: Vec<Controls>,
+    /// The longest prefix of the passes before (a restarted search).
+    kept: Vec<Controls>,
     budget: usize,
     /// The tracker's step lengths (fractions of its passive step) tried at
     /// a stage the policy has no plan for.
@@ -214,6 +224,7 @@ impl Survive {
             taken: Vec::with_capacity(horizon),
             terminal: None,
             best: Vec::with_capacity(horizon),
+            kept: Vec::with_capacity(horizon),
             budget: 0,
             unplanned: &LOOKAHEAD_STEPS[..1],
         }
@@ -231,12 +242,13 @@ impl Survive {
         }
     }
 
-    /// Draw the candidates inside `bounds` (again only when they changed).
-    fn draw(&mut self, (lower, upper): (Controls, Controls)) {
-        if self.bounds == Some((lower, upper)) {
+    /// Draw the candidates of `pass` inside `bounds` (again only when
+    /// either changed): pass 0 from [`SEED`], pass `k` from `SEED + k`.
+    fn draw(&mut self, (lower, upper): (Controls, Controls), pass: u64) {
+        if self.bounds == Some((lower, upper, pass)) {
             return;
         }
-        let mut rng = ChaCha8Rng::seed_from_u64(SEED);
+        let mut rng = ChaCha8Rng::seed_from_u64(SEED.wrapping_add(pass));
         let mut uniform = || (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
         self.candidates.clear();
         for _ in 1..CANDIDATES {
@@ -252,7 +264,7 @@ impl Survive {
                 }
             }));
         }
-        self.bounds = Some((lower, upper));
+        self.bounds = Some((lower, upper, pass));
     }
 
     /// Controls for the `out.len()` steps from `x` (written to `out`): the
@@ -260,18 +272,49 @@ impl Survive {
     /// prefix found, the rest `u = 0`. Returns `Ok(N)` for a start the
     /// solver accepts (every stage survives and the last state is
     /// [`Dynamics::terminal_viable`]), else `Err` with the stages that survive.
+    ///
+    /// `budget` model steps a pass; a pass that finds no start is followed,
+    /// up to `restarts` times, by another from the same `x` with candidates
+    /// drawn afresh (the tracker's control still first), each within
+    /// `budget`: a depth-first search that spends its budget below a
+    /// doomed prefix is not helped by going on there, and the next pass's
+    /// other candidates take it elsewhere at every stage (randomised
+    /// restarts of a backtracking search; measured: `EXPERIMENTS.md`,
+    /// "Uneven ground"). With no start found, the longest prefix of all
+    /// passes (the first pass's on a tie).
     pub(crate) fn search<D: Dynamics<4, 6>>(
         &mut self,
         dynamics: &D,
         x: &Section,
         out: &mut [Controls],
         track: &dyn Fn(&Section, f64) -> Controls,
+        budget: usize,
+        restarts: usize,
     ) -> Result<usize, usize> {
-        let scope = Scope {
+        let mut scope = Scope {
             unplanned: &LOOKAHEAD_STEPS[..1],
-            budget: BUDGET,
+            budget,
+            pass: 0,
         };
-        self.search_within(dynamics, x, out, &|_, _| None, track, scope)
+        let mut found = self.search_within(dynamics, x, out, &|_, _| None, track, scope);
+        for _ in 0..restarts {
+            let Err(longest) = found else {
+                break;
+            };
+            self.kept.clear();
+            self.kept.extend_from_slice(&out[..longest]);
+            scope.pass += 1;
+            found = self.search_within(dynamics, x, out, &|_, _| None, track, scope);
+            if let Err(n) = found
+                && n <= longest
+            {
+                // This pass got no further: the longest prefix stays.
+                out.fill(Controls::zeros());
+                out[..longest].copy_from_slice(&self.kept);
+                found = Err(longest);
+            }
+        }
+        found
     }
 
     /// The warm start: the search with `policy(n, x_n)` tried first at every
@@ -300,6 +343,7 @@ impl Survive {
         let scope = Scope {
             unplanned: &LOOKAHEAD_STEPS,
             budget: out.len() + REPAIR_BUDGET,
+            pass: 0,
         };
         self.search_within(dynamics, x, out, policy, track, scope)
     }
@@ -313,7 +357,7 @@ impl Survive {
         track: &dyn Fn(&Section, f64) -> Controls,
         scope: Scope,
     ) -> Result<usize, usize> {
-        self.draw(dynamics.control_bounds());
+        self.draw(dynamics.control_bounds(), scope.pass);
         self.budget = scope.budget;
         self.unplanned = scope.unplanned;
         self.path.clear();
@@ -398,12 +442,13 @@ mod tests {
     use std::cell::Cell;
 
     /// A toy with the walker's sizes: `x[0]` counts the steps, and the step
-    /// from stage `FALL` falls unless its first impulse is below `−0.5`.
-    /// Counts the steps it takes.
+    /// from stage `FALL` falls unless its first impulse is inside `window`
+    /// (below `−0.5`). Counts the steps it takes.
     struct Ledge {
         steps: Cell<usize>,
         /// The motion goes on past the horizon only from `x[3] ≤ reach`.
         reach: f64,
+        window: (f64, f64),
     }
 
     impl Ledge {
@@ -411,6 +456,7 @@ mod tests {
             Ledge {
                 steps: Cell::new(0),
                 reach,
+                window: (f64::NEG_INFINITY, -0.5),
             }
         }
     }
@@ -423,7 +469,8 @@ mod tests {
             let mut next = *x;
             next[0] += 1.0;
             next[3] += u[1];
-            (x[0] != FALL || u[0] < -0.5).then_some(next)
+            let (lo, hi) = self.window;
+            (x[0] != FALL || (lo < u[0] && u[0] < hi)).then_some(next)
         }
         fn linearize(
             &self,
@@ -465,6 +512,7 @@ mod tests {
             Scope {
                 unplanned: &[1.0],
                 budget: 3,
+                pass: 0,
             },
         );
         assert_eq!(found, Err(3));
@@ -498,6 +546,7 @@ mod tests {
             Scope {
                 unplanned: &LOOKAHEAD_STEPS,
                 budget,
+                pass: 0,
             },
         );
         assert_eq!(found, Ok(4));
@@ -512,6 +561,7 @@ mod tests {
             Scope {
                 unplanned: &LOOKAHEAD_STEPS[..1],
                 budget: 3 + 1,
+                pass: 0,
             },
         );
         assert_eq!(passive, Err(3));
@@ -521,6 +571,65 @@ mod tests {
             Ok(4)
         );
         assert_eq!(out[3], track(&Section::zeros(), 1.15));
+    }
+
+    #[test]
+    fn a_cold_search_restarted_with_fresh_candidates_passes_a_ledge_its_first_candidates_cannot() {
+        // Stage 3 survives only impulses in a narrow window that holds one of the
+        // second pass's drawn impulses and none of the first's (nor the tracker's
+        // zero): the first pass spends its whole budget backtracking below stage 3,
+        // where more budget cannot help. The second pass draws other candidates, one
+        // of them inside the window: it finds the start.
+        let mut survive = Survive::new(6);
+        let bounds = (Controls::repeat(-1.0), Controls::repeat(1.0));
+        survive.draw(bounds, 1);
+        let inside = survive.candidates[0][0];
+        survive.draw(bounds, 0);
+        let gap = survive
+            .candidates
+            .iter()
+            .map(|u| u[0])
+            .chain([0.0])
+            .map(|v| (v - inside).abs())
+            .fold(f64::MAX, f64::min);
+        assert!(gap > 0.0);
+        let ledge = Ledge {
+            window: (inside - 0.5 * gap, inside + 0.5 * gap),
+            ..Ledge::new(f64::INFINITY)
+        };
+        let track = |_: &Section, _: f64| Controls::zeros();
+        let x0 = Section::zeros();
+        let mut out = [Controls::zeros(); 6];
+        let budget = 200;
+        assert_eq!(
+            survive.search(&ledge, &x0, &mut out, &track, budget, 0),
+            Err(3)
+        );
+        assert_eq!(ledge.steps.get(), budget);
+        // Ten times the budget in one pass does no better.
+        assert_eq!(
+            survive.search(&ledge, &x0, &mut out, &track, 10 * budget, 0),
+            Err(3)
+        );
+        ledge.steps.set(0);
+        assert_eq!(
+            survive.search(&ledge, &x0, &mut out, &track, budget, 1),
+            Ok(6)
+        );
+        assert_eq!(out[3][0], inside);
+        assert!(ledge.steps.get() <= 2 * budget);
+        // Every pass failing: the longest prefix found, the stages before the ledge.
+        let wall = Ledge {
+            window: (0.0, 0.0),
+            ..Ledge::new(f64::INFINITY)
+        };
+        let mut failed = [Controls::repeat(7.0); 6];
+        assert_eq!(
+            survive.search(&wall, &x0, &mut failed, &track, budget, 2),
+            Err(3)
+        );
+        assert_eq!(wall.steps.get(), 3 * budget);
+        assert!(failed.iter().all(|u| *u == Controls::zeros()));
     }
 
     #[test]
@@ -554,6 +663,7 @@ mod tests {
             Scope {
                 unplanned: &[1.0],
                 budget: 4,
+                pass: 0,
             },
         );
         assert_eq!(failed, Err(3));
@@ -603,6 +713,7 @@ mod tests {
             Scope {
                 unplanned: &[1.0],
                 budget: 4,
+                pass: 0,
             },
         );
         assert_eq!(found, Err(3));

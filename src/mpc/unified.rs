@@ -397,9 +397,20 @@ impl Unified {
         let track = |x: &Section, f: f64| tracker.track(x, tracker.passive_step() * f);
         let lookahead = Lookahead::on(&self.dynamics, tracker);
         // An incomplete prefix is still tried: `u = 0` past it may survive.
-        let _ = self
-            .survive
-            .search(&lookahead, x, &mut self.scratch, &track);
+        // Restarted with fresh candidates on uneven ground only (the ramp
+        // keeps its one pass, and its bits).
+        let restarts = match lookahead.lookahead {
+            true => self.settings.search_restarts,
+            false => 0,
+        };
+        let _ = self.survive.search(
+            &lookahead,
+            x,
+            &mut self.scratch,
+            &track,
+            self.settings.search_budget,
+            restarts,
+        );
         let tracker_u = self.scratch[0];
         let lookahead = lookahead.with_found(self.survive.found());
         a.status = self
