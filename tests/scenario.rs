@@ -143,6 +143,26 @@ fn the_model_error_gain_is_read_and_range_checked() {
 }
 
 #[test]
+fn the_cold_search_budget_and_restarts_are_read_and_range_checked() {
+    let sc = parse("[walk]\nsearch_budget = 500\nsearch_restarts = 0\n").unwrap();
+    assert_eq!(
+        (
+            sc.setup.settings.search_budget,
+            sc.setup.settings.search_restarts
+        ),
+        (500, 0)
+    );
+    for (text, key) in [
+        ("[walk]\nsearch_budget = 0\n", "search_budget"),
+        ("[walk]\nsearch_budget = 100001\n", "search_budget"),
+        ("[walk]\nsearch_restarts = 11\n", "search_restarts"),
+    ] {
+        let m = message(text);
+        assert!(m.contains(key), "{m}");
+    }
+}
+
+#[test]
 fn each_value_is_blamed_on_its_own_key_and_nothing_is_silently_dropped() {
     let m = message("[start]\nfirst_foothold = nan\n");
     assert!(

@@ -18,7 +18,9 @@
 //!   plan ended in a state from which no control survives the new last step),
 //!   so a replan pays for a search only where the plan met ground it had not
 //!   planned for.
-//! - [`Survive::search`], the cold start: the whole horizon searched.
+//! - [`Survive::search`], the cold start: the whole horizon searched, and
+//!   on uneven ground searched again with candidates drawn afresh while no
+//!   pass has found a start (randomised restarts).
 //!
 //! The search is depth first with backtracking: at each step the tracker's
 //! control first, then candidates drawn from a fixed seed in a fixed order
@@ -26,8 +28,8 @@
 //! control bounds (impulses over their whole range, gains over the middle
 //! half of theirs), at most [`CANDIDATES`] per step (the policy's and, at a
 //! repair's unplanned stage, the tracker's other look-ahead lengths
-//! besides), and at most a budget of model steps in all ([`BUDGET`] cold,
-//! [`REPAIR_BUDGET`] for a repair). It
+//! besides), and at most a budget of model steps in all ([`BUDGET`] a cold
+//! pass by default, [`REPAIR_BUDGET`] for a repair). It
 //! returns the longest surviving prefix found. The buffers are allocated
 //! once ([`Survive::new`]): a search allocates nothing.
 //!
