@@ -57,6 +57,7 @@ pub mod models;
 pub mod mpc;
 pub mod numbers;
 pub mod output;
+pub mod overrides;
 pub mod paper;
 pub mod planner;
 pub mod plot;

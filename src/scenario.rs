@@ -69,6 +69,37 @@ pub enum ScenarioError {
     Model { file: String, source: Error },
 }
 
+impl ScenarioError {
+    /// The error without its line: for a document written out again after
+    /// `--set`, whose lines are not the user's file's.
+    pub fn without_line(self) -> ScenarioError {
+        match self {
+            ScenarioError::Parse {
+                file, key, message, ..
+            } => ScenarioError::Parse {
+                file,
+                line: None,
+                key,
+                message,
+            },
+            ScenarioError::Invalid {
+                file,
+                key,
+                value,
+                reason,
+                ..
+            } => ScenarioError::Invalid {
+                file,
+                line: None,
+                key,
+                value,
+                reason,
+            },
+            other => other,
+        }
+    }
+}
+
 /// `[start]`: the initial state.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]

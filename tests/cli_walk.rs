@@ -194,3 +194,67 @@ fn a_walk_whose_planner_never_produced_a_plan_says_so_and_fails() {
         .to_string();
     assert!(outcome.contains("never produced a plan"), "{summary}");
 }
+
+#[test]
+fn a_key_set_on_the_command_line_walks_as_the_same_key_written_in_the_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plain = short_scenario(tmp.path(), 6, "");
+    let edited = tmp.path().join("edited.toml");
+    let text = std::fs::read_to_string(&plain).unwrap();
+    let text = text.replace("impulse = 2.0", "impulse = -1.5");
+    std::fs::write(&edited, format!("{text}\n[plant]\nl = 0.96\n")).unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let run = |scenario: &Path, out: &Path, set: &[&str]| {
+        let mut args = vec![
+            "walk",
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--controllers",
+            "unified,passive",
+        ];
+        for s in set {
+            args.extend(["--set", s]);
+        }
+        let o = stepwise(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    run(&edited, &a, &[]);
+    run(
+        Path::new(&plain),
+        &b,
+        &["plant.l=0.96", "pushes[0].impulse=-1.5"],
+    );
+    for name in ["steps.csv", "trajectory.csv", "plans.csv"] {
+        let (x, y) = (
+            std::fs::read(a.join(name)).unwrap(),
+            std::fs::read(b.join(name)).unwrap(),
+        );
+        assert!(x == y, "{name}: --set walked another walk than the file");
+    }
+}
+
+#[test]
+fn a_bad_key_set_on_the_command_line_fails_naming_it_and_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    for (set, named) in [
+        ("plant.leg=0.95", "plant.leg"),
+        ("walk.horizon=0", "walk.horizon = 0"),
+        ("pushes[4].impulse=1", "pushes[4].impulse"),
+        ("noise.std=[0.1, 0.1]", "noise.std"),
+        ("l0.95", "expected KEY=VALUE"),
+    ] {
+        let o = stepwise(&["walk", "--set", set, "--out", out.to_str().unwrap()]);
+        assert!(!o.status.success(), "--set {set} was accepted");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(named), "--set {set}: {err}");
+        assert!(
+            !err.contains(" line "),
+            "--set {set}: a line of no file: {err}"
+        );
+        assert!(!out.exists(), "nothing may be written on error");
+    }
+}

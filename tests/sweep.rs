@@ -272,7 +272,7 @@ fn an_override_sets_a_key_on_every_episode_and_is_checked_like_the_spec() {
     let dir = Path::new(".");
     let plain = SweepPlan::from_str(spec, "s.toml", dir).unwrap();
     let ov = Overrides {
-        set: vec![Overrides::parse_set("cost.foothold_spread=0.01").unwrap()],
+        set: vec![stepwise::overrides::parse("cost.foothold_spread=0.01").unwrap()],
         controllers: Some(vec!["unified".into()]),
     };
     let over = SweepPlan::from_str_with(spec, "s.toml", dir, &ov).unwrap();
@@ -285,14 +285,14 @@ fn an_override_sets_a_key_on_every_episode_and_is_checked_like_the_spec() {
     }
     // An indexed key sets the scenario's own list entry.
     let ov = Overrides {
-        set: vec![Overrides::parse_set("pushes[0].impulse=-1.5").unwrap()],
+        set: vec![stepwise::overrides::parse("pushes[0].impulse=-1.5").unwrap()],
         controllers: Some(vec!["passive".into()]),
     };
     let over = SweepPlan::from_str_with(spec, "s.toml", dir, &ov).unwrap();
     let t = over.table_of(&over.episodes[0]).unwrap();
     assert_eq!(t["pushes"][0]["impulse"].as_float(), Some(-1.5));
     let bad = Overrides {
-        set: vec![Overrides::parse_set("pushes[5].impulse=1.0").unwrap()],
+        set: vec![stepwise::overrides::parse("pushes[5].impulse=1.0").unwrap()],
         ..Default::default()
     };
     let err = SweepPlan::from_str_with(spec, "s.toml", dir, &bad).unwrap_err();
@@ -303,7 +303,7 @@ fn an_override_sets_a_key_on_every_episode_and_is_checked_like_the_spec() {
     );
     // A key the scenario does not accept, and an unknown controller.
     let bad = Overrides {
-        set: vec![Overrides::parse_set("cost.spread=0.01").unwrap()],
+        set: vec![stepwise::overrides::parse("cost.spread=0.01").unwrap()],
         ..Default::default()
     };
     let err = SweepPlan::from_str_with(spec, "s.toml", dir, &bad).unwrap_err();
@@ -323,12 +323,12 @@ fn an_override_sets_a_key_on_every_episode_and_is_checked_like_the_spec() {
     );
     // A value is TOML when it parses as TOML, else a string.
     assert_eq!(
-        Overrides::parse_set("local_model.model.kind=paper_eq14")
+        stepwise::overrides::parse("local_model.model.kind=paper_eq14")
             .unwrap()
             .1,
         toml::Value::String("paper_eq14".into())
     );
-    assert!(Overrides::parse_set("cost.w_terrain").is_err());
+    assert!(stepwise::overrides::parse("cost.w_terrain").is_err());
 }
 
 #[test]

@@ -294,9 +294,14 @@ pub fn is_slip_file(path: &Path) -> bool {
 /// `steps.csv`, `trajectory.csv` (the plant's integrated trajectory),
 /// `summary.json` and `report.html` (the hopper animated; no timings: the
 /// same bytes every run).
-pub fn walk(path: Option<&Path>, out: &Path, quiet: bool, compare: bool) -> Result<(), String> {
+pub fn walk(
+    src: &super::walk::Source,
+    out: &Path,
+    quiet: bool,
+    compare: bool,
+) -> Result<(), String> {
     super::util::check_out_dir(out)?;
-    let sc = scenario(path)?;
+    let sc = SlipScenario::from_str(&src.text, &src.file, &src.dir).map_err(|e| src.error(e))?;
     let episode = sc.run().map_err(|e| e.to_string())?;
     // The baselines on the same plant, pushes and ground: one summary each.
     let mut baselines = Vec::new();

@@ -137,7 +137,7 @@ pub fn run(args: SweepArgs) -> Result<(), String> {
         set: args
             .set
             .iter()
-            .map(|s| Overrides::parse_set(s))
+            .map(|s| stepwise::overrides::parse(s))
             .collect::<Result<_, _>>()?,
         controllers: args.controllers,
     };

@@ -14,10 +14,13 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::path::{Path, PathBuf};
 use stepwise::ilqr::Status;
+use stepwise::input::{MAX_TOML_BYTES, read_text};
+use stepwise::models::slip::scenario as slip;
 use stepwise::mpc::{ControllerKind, Ground, StepLog, WalkSummary, walk};
 use stepwise::output::write_atomic;
+use stepwise::overrides;
 use stepwise::report::walk_files::walk_files;
-use stepwise::scenario::Scenario;
+use stepwise::scenario::{DEFAULT, Scenario, ScenarioError};
 
 #[derive(Args)]
 pub struct WalkArgs {
@@ -41,14 +44,73 @@ pub struct WalkArgs {
     /// The legged system (a scenario with `[model] kind = "slip"` runs the SLIP).
     #[arg(long, value_enum, default_value_t = super::gait::ModelKind::CompassGait)]
     model: super::gait::ModelKind,
+    /// Set a scenario key before the walk (repeatable): `--set plant.l=0.95`,
+    /// `--set pushes[0].impulse=-3`, `--set seed=3`. The value is read as TOML,
+    /// else as a string; the key must be one the scenario format accepts.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
 }
 
-pub fn load(scenario: &Option<PathBuf>) -> Result<Scenario, String> {
-    match scenario {
-        Some(p) => Scenario::load(p),
-        None => Scenario::default_scenario(),
+/// A scenario's text with the `--set` keys applied, the name errors give it and
+/// the folder its relative paths resolve against.
+pub struct Source {
+    pub text: String,
+    pub file: String,
+    pub dir: PathBuf,
+    overridden: bool,
+}
+
+impl Source {
+    /// `--scenario FILE` (else `default`, the embedded default) and `--set`.
+    /// Without `--set` the text is the file's own, so its errors keep their lines.
+    pub fn read(
+        scenario: Option<&Path>,
+        default: (&str, &str),
+        set: &[String],
+    ) -> Result<Source, String> {
+        let (text, file, dir) = match scenario {
+            Some(p) => (
+                read_text(p, MAX_TOML_BYTES).map_err(|err| format!("{}: {err}", p.display()))?,
+                p.display().to_string(),
+                p.parent()
+                    .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
+            ),
+            None => (
+                default.0.to_string(),
+                default.1.to_string(),
+                PathBuf::from("."),
+            ),
+        };
+        if set.is_empty() {
+            return Ok(Source {
+                text,
+                file,
+                dir,
+                overridden: false,
+            });
+        }
+        let set = set
+            .iter()
+            .map(|s| overrides::parse(s))
+            .collect::<Result<Vec<_>, _>>()?;
+        let text = overrides::apply(&text, &set).map_err(|m| format!("{file}: {m}"))?;
+        let keys: Vec<&str> = set.iter().map(|(k, _)| k.as_str()).collect();
+        let file = format!("{file} with --set {}", keys.join(", "));
+        Ok(Source {
+            text,
+            file,
+            dir,
+            overridden: true,
+        })
     }
-    .map_err(|e| e.to_string())
+
+    /// A build error as the user's message (no line numbers after `--set`).
+    pub fn error(&self, err: ScenarioError) -> String {
+        match self.overridden {
+            true => err.without_line().to_string(),
+            false => err.to_string(),
+        }
+    }
 }
 
 /// A replan's status in the console table: the iteration cap of a
@@ -83,26 +145,23 @@ fn e(err: impl std::fmt::Display) -> String {
 }
 
 pub fn run(args: WalkArgs) -> Result<(), String> {
-    let slip_file = args
-        .scenario
-        .as_deref()
-        .is_some_and(super::slip::is_slip_file);
-    if args.model == super::gait::ModelKind::Slip || slip_file {
+    let slip = args.model == super::gait::ModelKind::Slip;
+    let default = match slip {
+        true => (slip::DEFAULT, "<slip>"),
+        false => (DEFAULT, "<default>"),
+    };
+    let src = Source::read(args.scenario.as_deref(), default, &args.set)?;
+    if slip || slip::is_slip(&src.text) {
         if !args.controllers.is_empty() {
             return Err(
                 "--controllers: the SLIP runs its footstep MPC (with --compare: and the lqr and neutral baselines)"
                     .into(),
             );
         }
-        return super::slip::walk(
-            args.scenario.as_deref(),
-            &args.out,
-            args.quiet,
-            args.compare,
-        );
+        return super::slip::walk(&src, &args.out, args.quiet, args.compare);
     }
     super::util::check_out_dir(&args.out)?;
-    let sc = load(&args.scenario)?;
+    let sc = Scenario::from_str(&src.text, &src.file, &src.dir).map_err(|err| src.error(err))?;
     let names: Vec<&str> = if !args.controllers.is_empty() {
         args.controllers.iter().map(String::as_str).collect()
     } else if args.compare {

@@ -2,10 +2,11 @@
 //! it with its controller (or search its push limit: a scan, then bisection) and
 //! reduce the walk to one row. A fall is a row; so is a setup error.
 
-use super::spec::{Direction, Episode, SweepPlan, cell, set_path};
+use super::spec::{Direction, Episode, SweepPlan, cell};
 use crate::model_mpc::Episode as SlipEpisode;
 use crate::models::slip::scenario::SlipScenario;
 use crate::mpc::{ControllerKind, Walk, walk};
+use crate::overrides::set_path;
 use crate::scenario::{Scenario, ScenarioError};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;

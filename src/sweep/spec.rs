@@ -10,6 +10,7 @@
 use super::SweepError;
 use crate::models::slip::scenario::{self as slip, SlipScenarioSpec};
 use crate::mpc::ControllerKind;
+use crate::overrides::{flatten, segments, set_path};
 use crate::scenario::{DEFAULT, PAPER, ScenarioSpec};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -228,81 +229,6 @@ fn line_of_key(text: &str, key: &str) -> Option<usize> {
         .map(|i| i + 1)
 }
 
-/// One segment of a dotted path: a key and an optional array index.
-fn segments(path: &str) -> Result<Vec<(String, Option<usize>)>, String> {
-    path.split('.')
-        .map(|seg| match seg.split_once('[') {
-            Some((k, rest)) => {
-                let i = rest
-                    .strip_suffix(']')
-                    .and_then(|i| i.parse::<usize>().ok())
-                    .ok_or_else(|| format!("bad index in `{seg}`"))?;
-                Ok((k.to_string(), Some(i)))
-            }
-            None if seg.is_empty() => Err("empty key segment".to_string()),
-            None => Ok((seg.to_string(), None)),
-        })
-        .collect()
-}
-
-/// Set dotted `path` to `value` in `table`, creating missing tables.
-pub fn set_path(table: &mut Table, path: &str, value: Value) -> Result<(), String> {
-    let segs = segments(path)?;
-    let mut cur = table;
-    for (n, (key, index)) in segs.iter().enumerate() {
-        let last = n + 1 == segs.len();
-        match index {
-            None if last => {
-                cur.insert(key.clone(), value);
-                return Ok(());
-            }
-            None => {
-                let entry = cur
-                    .entry(key.clone())
-                    .or_insert_with(|| Value::Table(Table::new()));
-                cur = entry
-                    .as_table_mut()
-                    .ok_or_else(|| format!("`{key}` is not a table"))?;
-            }
-            Some(i) => {
-                let arr = cur
-                    .get_mut(key)
-                    .and_then(Value::as_array_mut)
-                    .ok_or_else(|| format!("the scenario has no `{key}` list"))?;
-                let len = arr.len();
-                let item = arr
-                    .get_mut(*i)
-                    .ok_or_else(|| format!("`{key}` has {len} entries, no [{i}]"))?;
-                if last {
-                    *item = value;
-                    return Ok(());
-                }
-                cur = item
-                    .as_table_mut()
-                    .ok_or_else(|| format!("`{key}[{i}]` is not a table"))?;
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Dotted keys written unquoted (`plant.l = …`) parse as nested tables:
-/// flatten them back to `("plant.l", …)`, in order.
-pub fn flatten(table: &Table) -> Vec<(String, Value)> {
-    let mut out = Vec::new();
-    for (k, v) in table {
-        match v {
-            Value::Table(t) => out.extend(
-                flatten(t)
-                    .into_iter()
-                    .map(|(k2, v2)| (format!("{k}.{k2}"), v2)),
-            ),
-            other => out.push((k.clone(), other.clone())),
-        }
-    }
-    out
-}
-
 /// A value as a CSV cell: strings without quotes.
 pub fn cell(v: &Value) -> String {
     match v {
@@ -323,23 +249,6 @@ pub struct Overrides {
 }
 
 impl Overrides {
-    /// `KEY=VALUE`, the value read as TOML (`0.01`, `true`, `"paper_eq14"`, `[1, 2]`), else
-    /// as a string.
-    pub fn parse_set(arg: &str) -> Result<(String, Value), String> {
-        let (k, v) = arg
-            .split_once('=')
-            .ok_or_else(|| format!("--set {arg}: expected KEY=VALUE"))?;
-        let k = k.trim();
-        if k.is_empty() {
-            return Err(format!("--set {arg}: empty KEY"));
-        }
-        let value = toml::from_str::<Table>(&format!("v = {v}"))
-            .ok()
-            .and_then(|mut t| t.remove("v"))
-            .unwrap_or_else(|| Value::String(v.trim().to_string()));
-        Ok((k.to_string(), value))
-    }
-
     /// The overrides as text, for the spec hash.
     fn text(&self) -> String {
         let mut s = String::new();

@@ -1,0 +1,108 @@
+//! `KEY=VALUE` changes to a TOML document from outside its file: `walk --set`,
+//! `sweep --set` and a sweep's varied keys. A key is a dotted path into the
+//! document (`plant.l`, `cost.w_terrain`, `pushes[0].impulse`); a missing table
+//! is created, a list entry must exist.
+
+use toml::{Table, Value};
+
+/// `KEY=VALUE`, the value read as TOML (`0.01`, `true`, `"paper_eq14"`, `[1, 2]`), else
+/// as a string.
+pub fn parse(arg: &str) -> Result<(String, Value), String> {
+    let (k, v) = arg
+        .split_once('=')
+        .ok_or_else(|| format!("--set {arg}: expected KEY=VALUE"))?;
+    let k = k.trim();
+    if k.is_empty() {
+        return Err(format!("--set {arg}: empty KEY"));
+    }
+    let value = toml::from_str::<Table>(&format!("v = {v}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| Value::String(v.trim().to_string()));
+    Ok((k.to_string(), value))
+}
+
+/// `text` (a TOML document) with every `(key, value)` of `set` applied in order,
+/// written out again. The error names the key.
+pub fn apply(text: &str, set: &[(String, Value)]) -> Result<String, String> {
+    let mut table: Table = toml::from_str(text).map_err(|e| e.message().trim().to_string())?;
+    for (k, v) in set {
+        set_path(&mut table, k, v.clone()).map_err(|m| format!("--set {k}: {m}"))?;
+    }
+    toml::to_string(&table).map_err(|e| e.to_string())
+}
+
+/// One segment of a dotted path: a key and an optional array index.
+pub fn segments(path: &str) -> Result<Vec<(String, Option<usize>)>, String> {
+    path.split('.')
+        .map(|seg| match seg.split_once('[') {
+            Some((k, rest)) => {
+                let i = rest
+                    .strip_suffix(']')
+                    .and_then(|i| i.parse::<usize>().ok())
+                    .ok_or_else(|| format!("bad index in `{seg}`"))?;
+                Ok((k.to_string(), Some(i)))
+            }
+            None if seg.is_empty() => Err("empty key segment".to_string()),
+            None => Ok((seg.to_string(), None)),
+        })
+        .collect()
+}
+
+/// Set dotted `path` to `value` in `table`, creating missing tables.
+pub fn set_path(table: &mut Table, path: &str, value: Value) -> Result<(), String> {
+    let segs = segments(path)?;
+    let mut cur = table;
+    for (n, (key, index)) in segs.iter().enumerate() {
+        let last = n + 1 == segs.len();
+        match index {
+            None if last => {
+                cur.insert(key.clone(), value);
+                return Ok(());
+            }
+            None => {
+                let entry = cur
+                    .entry(key.clone())
+                    .or_insert_with(|| Value::Table(Table::new()));
+                cur = entry
+                    .as_table_mut()
+                    .ok_or_else(|| format!("`{key}` is not a table"))?;
+            }
+            Some(i) => {
+                let arr = cur
+                    .get_mut(key)
+                    .and_then(Value::as_array_mut)
+                    .ok_or_else(|| format!("the scenario has no `{key}` list"))?;
+                let len = arr.len();
+                let item = arr
+                    .get_mut(*i)
+                    .ok_or_else(|| format!("`{key}` has {len} entries, no [{i}]"))?;
+                if last {
+                    *item = value;
+                    return Ok(());
+                }
+                cur = item
+                    .as_table_mut()
+                    .ok_or_else(|| format!("`{key}[{i}]` is not a table"))?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Dotted keys written unquoted (`plant.l = …`) parse as nested tables:
+/// flatten them back to `("plant.l", …)`, in order.
+pub fn flatten(table: &Table) -> Vec<(String, Value)> {
+    let mut out = Vec::new();
+    for (k, v) in table {
+        match v {
+            Value::Table(t) => out.extend(
+                flatten(t)
+                    .into_iter()
+                    .map(|(k2, v2)| (format!("{k}.{k2}"), v2)),
+            ),
+            other => out.push((k.clone(), other.clone())),
+        }
+    }
+    out
+}
