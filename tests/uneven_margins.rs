@@ -253,3 +253,39 @@ fn a_cold_search_restarted_with_fresh_candidates_finds_the_plans_up_2_cm_risers_
         30
     );
 }
+
+#[test]
+fn a_step_whose_toe_passes_a_riser_within_the_fast_integrators_error_is_not_committed() {
+    // Made-up stairs, +1 cm every 1.2 m. Step 8 of the walk without the
+    // check: the fast integrator lands the step, the planner's margins pass
+    // it, and the plant (the same model, integrated accurately) scuffs.
+    let stairs = |robust: &str| {
+        edited(
+            "stairs_up",
+            &[
+                ("run = 1.6 ", "run = 1.2 "),
+                ("rise = 0.02 ", "rise = 0.01 "),
+                ("[cost]\n", &format!("{robust}[cost]\n")),
+            ],
+        )
+    };
+    let unchecked = stairs("[robust]\naccurate_step = false\n");
+    let x = Section::from([
+        0.32112215447456655,
+        1.4645724045157846,
+        1.5339035205622624,
+        3.6660447593703385,
+    ]);
+    let u = Controls::from([
+        0.0,
+        0.0013350127607101377,
+        -0.42496579345843755,
+        -2.035940041933262,
+        -1.2255546257952783,
+        -5.780863630114314,
+    ]);
+    assert_eq!(plant_fall(&unchecked, &x, &u), Some(FallReason::ToeScuffed));
+    assert_eq!(three_views(&unchecked, &x, &u), [false, true, true]);
+    assert_eq!(steps_walked(&unchecked, &ControllerKind::Unified), 8);
+    assert_eq!(steps_walked(&stairs(""), &ControllerKind::Unified), 30);
+}

@@ -79,6 +79,16 @@ pub struct RobustSettings {
     /// step), but it also backs the nominal walker off the 0.65 m band's
     /// crossing at the edge of its reach, into the band (`docs/mpc.md`).
     pub state_sigmas: f64,
+    /// On uneven ground, the committed step must also touch down when
+    /// integrated at the plant's default accuracy ([`Settings::accurate`]) in
+    /// the planner's model, not only at the planner's own. Default `true`.
+    /// Where the swing toe passes a riser's edge or a bump within the fast
+    /// integrator's error, that error decides the step: on made-up stairs
+    /// (+1 cm every 1.2 m) the planner's step landed and the plant's scuffed,
+    /// and unified fell at step 8; with the check it walks 30 (`docs/mpc.md`).
+    /// Costs one accurate step per replan there (and one per blend tried
+    /// when it fails). On the ramp the hard margins stand for that error.
+    pub accurate_step: bool,
 }
 
 impl Default for RobustSettings {
@@ -90,6 +100,7 @@ impl Default for RobustSettings {
             blends: 4,
             min_prior_fraction: 0.25,
             state_sigmas: 0.0,
+            accurate_step: true,
         }
     }
 }
@@ -256,8 +267,13 @@ impl Robust {
         // Lexicographic: walks in the planner's model, then sigma models
         // survived, then steps survived in all of them (a control that
         // falls later in the models that fall is further from the edge).
+        let accurate = ReturnMap::new(dynamics.walker().model(), Settings::accurate());
+        let lands = |u: &Controls| {
+            flat || !self.settings.accurate_step
+                || accurate.step::<4, 4, 6>(x, u).impact().is_some()
+        };
         let score = |u: &Controls| {
-            let nominal = walk.steps(&|x, u| dynamics.step(x, u), x, u) == walk.depth;
+            let nominal = walk.steps(&|x, u| dynamics.step(x, u), x, u) == walk.depth && lands(u);
             let (mut survived, mut steps) = (0, 0);
             for m in models {
                 let n = walk.steps(&|x, u| self.step(m, x, u), x, u);
