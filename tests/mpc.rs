@@ -224,6 +224,37 @@ fn disturbances_act_where_and_when_they_are_given() {
 }
 
 #[test]
+fn a_push_timed_after_the_touchdown_is_reported_as_missed_not_dropped_silently() {
+    let mut sc = default_short(5);
+    sc.setup.disturbances.pushes = vec![Push {
+        step: 2,
+        time: 2.5,
+        impulse: 1.0,
+        vertical: 0.0,
+    }];
+    for kind in [ControllerKind::Passive, ControllerKind::Unified] {
+        let w = run(&sc.setup, &sc.ground, &kind);
+        assert!(!w.events.iter().any(|e| e.kind == EventKind::Push));
+        let missed: Vec<_> = w
+            .events
+            .iter()
+            .filter(|e| e.kind == EventKind::PushMissed)
+            .collect();
+        assert_eq!(missed.len(), 1, "{}", kind.name());
+        assert_eq!(missed[0].step, 2);
+        // Logged at the step's end, which comes before the push's time.
+        assert!((missed[0].t - w.steps[3].t_start).abs() < 1e-12);
+        assert!(missed[0].label.contains("not applied"));
+        // The walk is the walk without the push.
+        let mut s = sc.clone();
+        s.setup.disturbances = Default::default();
+        let undisturbed = run(&s.setup, &s.ground, &kind);
+        let footholds = |w: &Walk| w.steps.iter().map(|s| s.foothold).collect::<Vec<_>>();
+        assert_eq!(footholds(&w), footholds(&undisturbed));
+    }
+}
+
+#[test]
 fn a_mismatched_plant_is_still_walked_by_the_unified_controller() {
     let mut sc = default_short(10);
     let walker = sc.setup.walker.clone();

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use stepwise::ilqr::Status;
 use stepwise::input::{MAX_TOML_BYTES, read_text};
 use stepwise::models::slip::scenario as slip;
-use stepwise::mpc::{ControllerKind, Ground, StepLog, WalkSummary, walk};
+use stepwise::mpc::{ControllerKind, EventKind, Ground, StepLog, WalkSummary, walk};
 use stepwise::output::write_atomic;
 use stepwise::overrides;
 use stepwise::report::walk_files::walk_files;
@@ -236,6 +236,15 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
     }
 
     print_summary(&summaries);
+    for w in &walks {
+        for ev in w
+            .events
+            .iter()
+            .filter(|ev| ev.kind == EventKind::PushMissed)
+        {
+            println!("note: {}: step {}: {}", w.controller, ev.step, ev.label);
+        }
+    }
     println!(
         "wrote {}/{{steps,trajectory,plans,iterations,timings}}.csv, summary.json, report.html",
         args.out.display()

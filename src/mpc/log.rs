@@ -52,16 +52,19 @@ pub enum EventKind {
     Obstacle,
     /// An in-step reaction changed the gains.
     Reaction,
+    /// A push did not act: the step ended (touchdown or fall) before its time.
+    PushMissed,
 }
 
 impl EventKind {
-    /// `push`, `slip`, `obstacle`, `reaction`.
+    /// `push`, `slip`, `obstacle`, `reaction`, `push_missed`.
     pub fn name(&self) -> &'static str {
         match self {
             EventKind::Push => "push",
             EventKind::Slip => "slip",
             EventKind::Obstacle => "obstacle",
             EventKind::Reaction => "reaction",
+            EventKind::PushMissed => "push_missed",
         }
     }
 }

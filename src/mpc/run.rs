@@ -301,9 +301,24 @@ impl<'a> Run<'a> {
             _ => plant.step(&self.x, u, push, &mut self.records),
         };
         let reaction = reaction.transpose()?.flatten();
-        if let (Some(p), Some(tp)) = (push, ps.push_time) {
-            let label = format!("push {:+.2} N·s", p.impulse);
-            self.event(n, self.t + tp, EventKind::Push, p.impulse, label);
+        match (push, ps.push_time) {
+            (Some(p), Some(tp)) => {
+                let label = format!("push {:+.2} N·s", p.impulse);
+                self.event(n, self.t + tp, EventKind::Push, p.impulse, label);
+            }
+            // Said, not dropped: a push timed after the step's end never acts.
+            (Some(p), None) => {
+                let end = match &ps.outcome {
+                    StepOutcome::Impact(s) => s.time,
+                    StepOutcome::Fell { time, .. } | StepOutcome::NoImpact { time, .. } => *time,
+                };
+                let label = format!(
+                    "push {:+.2} N·s at {} s not applied: the step ended at {end:.3} s",
+                    p.impulse, p.time
+                );
+                self.event(n, self.t + end, EventKind::PushMissed, p.impulse, label);
+            }
+            (None, _) => {}
         }
         if let Some(r) = reaction.as_ref().filter(|r| r.changed()) {
             let label = format!(
