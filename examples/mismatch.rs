@@ -45,7 +45,7 @@ fn run(base: &str, plant: &str, estimator: &str, kind: &str) -> Result<String, S
         _ => ControllerKind::Unified,
     };
     let w = walk(&sc.setup, &sc.ground, &kind, &mut |_| {}).map_err(|e| e.to_string())?;
-    let s = w.summary(&sc.setup.settings, &sc.setup.disturbances);
+    let s = w.summary(&sc.setup.settings);
     Ok(if s.fell {
         format!("falls at {}", s.steps_walked)
     } else {

@@ -179,7 +179,7 @@ fn a_plant_fall_ends_the_walk_and_is_reported_not_a_panic() {
     };
     assert_eq!(*step, 2);
     assert_eq!(w.steps.len(), 3);
-    let summary = w.summary(&sc.setup.settings, &sc.setup.disturbances);
+    let summary = w.summary(&sc.setup.settings);
     assert!(summary.fell);
     assert_eq!(summary.steps_walked, 2);
     assert!(

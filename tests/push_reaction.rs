@@ -68,7 +68,7 @@ fn unified_controller_reacting_within_the_step_survives_a_push_that_fells_both_b
     assert!(!completed(&without), "{:?}", without.outcome);
     let with = run(&sc, &ControllerKind::Unified);
     assert!(completed(&with), "{:?}", with.outcome);
-    let summary = with.summary(&sc.setup.settings, &sc.setup.disturbances);
+    let summary = with.summary(&sc.setup.settings);
     assert_eq!(summary.reactions, 1);
     assert!(summary.recovery_steps.is_some(), "back to the passive gait");
 }
@@ -137,7 +137,7 @@ fn with_the_reaction_off_the_default_walk_is_the_walk_that_never_detects_the_pus
         common::without_times(run(&off, &ControllerKind::Unified)),
         common::without_times(run(&never, &ControllerKind::Unified)),
     );
-    let s = a.summary(&off.setup.settings, &off.setup.disturbances);
+    let s = a.summary(&off.setup.settings);
     assert_eq!(s.steps_walked, 30);
     assert_eq!(s.reactions, 0);
     assert!(a.steps.iter().all(|s| s.reaction.is_none()));

@@ -8,7 +8,6 @@
 //! [`super`]); energies [J]; `∫ τ² dt` [N²·m²·s].
 
 use super::controller::{Reaction, Replan};
-use super::disturbance::Disturbances;
 use super::settings::MpcSettings;
 use crate::ilqr::Status;
 use crate::models::compass_gait::{Controls, Section, State};
@@ -160,9 +159,9 @@ pub struct WalkSummary {
     pub torque_sq_total: f64,
     /// `Σ ½ uᵀ R u` with the scenario's effort weights.
     pub effort_cost: f64,
-    /// Steps after the (first) push until the deviation from the passive gait
-    /// is within the recovery tolerance; `None` when there was no push or no
-    /// recovery.
+    /// Steps after the first push that acted until the deviation from the
+    /// passive gait is within the recovery tolerance; `None` when no push
+    /// acted or there was no recovery.
     pub recovery_steps: Option<usize>,
     pub max_deviation: f64,
     pub mean_iterations: Option<f64>,
@@ -194,7 +193,7 @@ impl Walk {
     }
 
     /// The comparison numbers.
-    pub fn summary(&self, settings: &MpcSettings, disturbances: &Disturbances) -> WalkSummary {
+    pub fn summary(&self, settings: &MpcSettings) -> WalkSummary {
         let completed: Vec<&StepLog> = self
             .steps
             .iter()
@@ -206,7 +205,13 @@ impl Walk {
                 + c.r_kp * (u[2] * u[2] + u[3] * u[3])
                 + c.r_kd * (u[4] * u[4] + u[5] * u[5]))
         };
-        let first_push = disturbances.pushes.iter().map(|p| p.step).min();
+        // The first push that acted (one timed after its step's end did not).
+        let first_push = self
+            .events
+            .iter()
+            .filter(|e| e.kind == EventKind::Push)
+            .map(|e| e.step)
+            .min();
         // Deviation at touchdown n + 1 is the state after step n.
         let recovery_steps = first_push.and_then(|k| {
             self.steps

@@ -330,7 +330,7 @@ pub(crate) fn terrain_profile(m: &TerrainMap) -> TerrainProfile {
 pub fn walk_files(sc: &Scenario, walks: &[Walk]) -> Result<(Vec<WalkSummary>, Files), FilesError> {
     let summaries: Vec<WalkSummary> = walks
         .iter()
-        .map(|w| w.summary(&sc.setup.settings, &sc.setup.disturbances))
+        .map(|w| w.summary(&sc.setup.settings))
         .collect();
     // Everything in memory first.
     let steps_csv = csv_bytes(walks.iter().flat_map(step_rows))?;

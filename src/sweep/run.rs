@@ -108,10 +108,7 @@ impl Run {
     /// How the run ended, in one line.
     fn outcome(&self) -> String {
         match self {
-            Run::Walker(sc, w) => {
-                w.summary(&sc.setup.settings, &sc.setup.disturbances)
-                    .outcome
-            }
+            Run::Walker(sc, w) => w.summary(&sc.setup.settings).outcome,
             Run::Slip(_, ep) => {
                 slip_outcome(ep).unwrap_or_else(|| format!("ran {} steps", ep.steps.len()))
             }
@@ -196,7 +193,7 @@ pub fn run_episode(plan: &SweepPlan, index: usize) -> EpisodeResult {
 
 /// The walk's numbers into `row`.
 fn fill(row: &mut EpisodeResult, sc: &Scenario, w: &Walk) {
-    let s = w.summary(&sc.setup.settings, &sc.setup.disturbances);
+    let s = w.summary(&sc.setup.settings);
     row.status = if s.fell { Status::Fell } else { Status::Walked };
     row.message = if s.fell {
         s.outcome.clone()
