@@ -117,7 +117,7 @@ impl Grid {
             return Err(TerrainError::param(
                 "grid.spacing",
                 self.spacing,
-                "gives more than 20 000 000 points",
+                "gives more than 20 000 000 points between grid.start and grid.end",
             ));
         }
         let n = steps as usize + 1;

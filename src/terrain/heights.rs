@@ -453,7 +453,7 @@ impl HeightsSpec {
             return Err(TerrainError::param(
                 "heights.spacing",
                 spacing,
-                "gives more than 2 000 000 points",
+                "gives more than 2 000 000 points between heights.start and heights.end",
             ));
         }
         let s: Vec<f64> = (0..steps as usize + 1)
