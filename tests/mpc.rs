@@ -3,11 +3,12 @@
 //! disturbances, and no allocation inside a replan.
 
 use stepwise::cost::{Flat, GaussianBump, WalkingCost, WalkingCostSettings};
+use stepwise::hybrid::HybridModel;
 use stepwise::ilqr::{Solver, Status, Tail};
 use stepwise::models::compass_gait::Params;
 use stepwise::mpc::{
-    Controller, ControllerKind, EventKind, Ground, MpcSettings, Plant, Push, SensorNoise, Slip,
-    Static, Walk, WalkOutcome, WalkSetup, deviation, open_loop_plan, walk,
+    Controller, ControllerKind, EventKind, Ground, MpcSettings, Online, Plant, Push, SensorNoise,
+    Slip, Static, Walk, WalkOutcome, WalkSetup, deviation, open_loop_plan, walk,
 };
 use stepwise::planner::WalkerDynamics;
 use stepwise::scenario::Scenario;
@@ -420,4 +421,37 @@ fn the_model_error_estimate_moves_by_its_gain_times_the_prediction_error() {
     );
     // The longer legs take a longer step: the estimate says so.
     assert!(unified.model_error()[3] > 1e-3);
+}
+
+#[test]
+fn a_controller_driven_from_outside_decides_as_in_the_walk_loop() {
+    // The caller's own loop: the library's plant stands in for a robot. With
+    // no disturbance and no sensor noise it walks the walk's footholds exactly.
+    let sc = default_short(8);
+    let mut setup = sc.setup.clone();
+    setup.disturbances = Default::default();
+    let reference = run(&setup, &sc.ground, &ControllerKind::Unified);
+    let mut online = Online::new(
+        setup.walker.clone(),
+        &setup.settings,
+        sc.ground.clone(),
+        &ControllerKind::Unified,
+    )
+    .unwrap();
+    let mut plant = setup.plant.clone();
+    let mut x = setup.x0;
+    let mut records = Vec::new();
+    for (n, logged) in reference.steps.iter().enumerate() {
+        let d = online.decide(n, &x).unwrap();
+        assert_eq!(d.u, logged.u, "step {n}");
+        plant.set_reference(online.reference());
+        let q = plant.model().reset(&plant.model().lift(&x), &d.u);
+        assert_eq!(
+            online.hip_torque(0.1, &q, &d.u),
+            plant.model().hip_torque(0.1, &q, &d.u)
+        );
+        let step = plant.step(&x, &d.u, None, &mut records);
+        x = step.outcome.impact().expect("a touchdown").x_next;
+        assert_eq!(x[3], logged.foothold, "step {n}");
+    }
 }

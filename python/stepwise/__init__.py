@@ -19,6 +19,8 @@ u = [ι1, ι2, kp1, kp2, kd1, kd2] (6,): toe impulses [N·s] and hip PD gains
     >>> res = stepwise.walk(stepwise.Scenario.default())
     >>> res.summary["runs"][0]["steps_walked"]
     >>> rows = stepwise.sweep("sweeps/push_limit.toml").rows   # stepwise sweep's CSV rows
+    >>> c = stepwise.Controller(stepwise.Scenario.default())  # in your own loop:
+    >>> d = c.decide(x_measured, step=0)                      # d["u"] for the coming step
 
 Bad input raises StepwiseError (a ValueError) with the command line's
 message; a fall of the walker is an outcome, never an exception.
@@ -26,6 +28,7 @@ message; a fall of the walker is an outcome, never an exception.
 
 from ._native import (
     CompassGait,
+    Controller,
     PassiveGait,
     PlanResult,
     Scenario,
@@ -41,6 +44,7 @@ from ._native import (
 
 __all__ = [
     "CompassGait",
+    "Controller",
     "PassiveGait",
     "PlanResult",
     "Scenario",

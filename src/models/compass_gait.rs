@@ -312,6 +312,13 @@ fn sin_cos<T: Real>(x: T) -> (T, T) {
     }
 }
 
+/// Hip torque of the PD law `τ = −[kp1 kp2 kd1 kd2]·(q − qᵈ)` at the reference
+/// value `qd` [N·m].
+#[inline]
+pub fn pd_torque<T: Real>(qd: &SVector<T, 4>, q: &SVector<T, 4>, u: &SVector<T, 6>) -> T {
+    -(u[2] * (q[0] - qd[0]) + u[3] * (q[1] - qd[1]) + u[4] * (q[2] - qd[2]) + u[5] * (q[3] - qd[3]))
+}
+
 /// The compass gait walker: parameters, control bounds and the PD reference.
 #[derive(Clone, Debug)]
 pub struct CompassGait {
@@ -431,11 +438,7 @@ impl CompassGait {
     /// Hip torque of the PD law `τ = −[kp1 kp2 kd1 kd2]·(q − qᵈ(t))` [N·m].
     #[inline]
     pub fn hip_torque<T: Real>(&self, t: T, q: &SVector<T, 4>, u: &SVector<T, 6>) -> T {
-        let qd = self.reference.eval(t);
-        -(u[2] * (q[0] - qd[0])
-            + u[3] * (q[1] - qd[1])
-            + u[4] * (q[2] - qd[2])
-            + u[5] * (q[3] - qd[3]))
+        pd_torque(&self.reference.eval(t), q, u)
     }
 
     /// Accelerations `q̈ = M⁻¹ (Bτ − bias)`, with `sin`/`cos` of the leg

@@ -80,7 +80,7 @@ pub use open_loop::{OpenLoopPlan, open_loop_plan};
 pub use plant::{Plant, PlantStep};
 pub use reaction::{GAIN_PRESETS, recovery_candidates};
 pub use robust::{Robust, RobustSettings, SafetyCheck};
-pub use run::{ControllerKind, WalkSetup, start_state, walk, walk_with};
+pub use run::{ControllerKind, Online, WalkSetup, start_state, walk, walk_with};
 pub use settings::{
     MAX_DETECTION_DELAY, MAX_EVALUATIONS, MAX_SEARCH_BUDGET, MAX_SEARCH_RESTARTS, MAX_STEPS,
     MpcSettings, PlanFrom, ReactionSettings,

@@ -163,10 +163,7 @@ pub fn walk_with<G: Ground>(
     for n in 0..setup.settings.steps {
         run.disturb_touchdown(n);
         let x_meas = run.sensors.section(&run.x);
-        let centre = controller
-            .next_foothold(&x_meas)
-            .unwrap_or_else(|| run.perceived_foothold(&x_meas));
-        let view = ground.view(n, centre);
+        let view = ground.view(n, view_centre(controller, &setup.walker, &x_meas));
         let decision = controller.decide(&x_meas, &view)?;
         if let Some((version, reference)) = controller.reference()
             && version != run.reference_version
@@ -187,6 +184,75 @@ pub fn walk_with<G: Ground>(
         }
     }
     Ok(run.walk)
+}
+
+/// Where the controller's view of the terrain is centred at a touchdown: the
+/// stance foot of the coming step as the controller predicts it, else as the
+/// set-up model does from the measured state.
+fn view_centre(controller: &dyn Controller, walker: &Walker, x_meas: &Section) -> f64 {
+    controller.next_foothold(x_meas).unwrap_or_else(|| {
+        let model = walker.model();
+        x_meas[3] + model.step_length(&model.lift(x_meas))
+    })
+}
+
+/// A controller driven touchdown by touchdown from outside — the caller's own
+/// simulator or robot, in place of [`walk`]'s plant: at touchdown `n` it gets
+/// the measured section state and decides with the view of `ground` that
+/// [`walk`] would give it. The robot's hip tracks [`Online::reference`]
+/// during the step with the decided gains (`τ = −[kp1 kp2 kd1 kd2]·(q − qᵈ(t))`,
+/// [`Online::hip_torque`]) and takes the toe impulses at the touchdown. Pushes
+/// are the caller's; the in-step reaction is not offered here.
+pub struct Online<G: Ground> {
+    controller: Box<dyn Controller>,
+    walker: Walker,
+    ground: G,
+}
+
+impl<G: Ground> Online<G> {
+    /// The controller of `kind`, planning with `walker` over `ground`.
+    pub fn new(
+        walker: Walker,
+        settings: &MpcSettings,
+        ground: G,
+        kind: &ControllerKind,
+    ) -> Result<Online<G>, Error> {
+        settings.validate()?;
+        Ok(Online {
+            controller: kind.build(&walker, settings)?,
+            walker,
+            ground,
+        })
+    }
+
+    /// The controls for the step that starts at touchdown `n` (which sets the
+    /// map's timed updates) from the measured section state `x`.
+    pub fn decide(&mut self, n: usize, x: &Section) -> Result<Decision, Error> {
+        let view = self
+            .ground
+            .view(n, view_centre(self.controller.as_ref(), &self.walker, x));
+        self.controller.decide(x, &view)
+    }
+
+    /// The PD reference `qᵈ(t)` the hip tracks in the coming step (the
+    /// controller's, which an estimating controller re-finds, else the
+    /// set-up walker's).
+    pub fn reference(&self) -> &crate::reference::Reference<4> {
+        self.controller
+            .reference()
+            .map_or_else(|| self.walker.model().reference(), |(_, r)| r)
+    }
+
+    /// The hip torque of the decided gains `u` at time `t` [s] after the
+    /// impact, in full state `q` [N·m].
+    pub fn hip_torque(&self, t: f64, q: &State, u: &Controls) -> f64 {
+        crate::models::compass_gait::pd_torque(&self.reference().eval(t), q, u)
+    }
+
+    /// The controller's name (`unified`, …).
+    pub fn name(&self) -> &'static str {
+        self.controller.name()
+    }
 }
 
 /// The state of a walk in progress.
@@ -264,11 +330,6 @@ impl<'a> Run<'a> {
     /// The next foothold from what the controller measured and the model it
     /// was set up with (the centre of its view unless the controller has a
     /// newer model of its own, [`Controller::next_foothold`]).
-    fn perceived_foothold(&self, x_meas: &Section) -> f64 {
-        let model = self.setup.walker.model();
-        x_meas[3] + model.step_length(&model.lift(x_meas))
-    }
-
     /// The plant takes step `n` with `u`; a push during it pauses the swing,
     /// and a controller that reacts within the step gets the measured state
     /// after the detection delay.

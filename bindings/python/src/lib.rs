@@ -11,6 +11,7 @@
 //! walker or a scenario, `walk`, `plan`, `sweep`) release the GIL.
 
 mod errors;
+mod online;
 mod scenario;
 mod sweep;
 mod walker;
@@ -24,6 +25,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<walker::PassiveGait>()?;
     m.add_class::<walker::StepResult>()?;
     m.add_class::<scenario::Scenario>()?;
+    m.add_class::<online::Controller>()?;
     m.add_class::<scenario::WalkResult>()?;
     m.add_class::<scenario::PlanResult>()?;
     m.add_function(wrap_pyfunction!(scenario::walk, m)?)?;

@@ -20,7 +20,7 @@ use stepwise::report::walk_files::{Files, plan_files, walk_files};
 /// file, line and key.
 #[pyclass(module = "stepwise", frozen)]
 pub struct Scenario {
-    sc: stepwise::scenario::Scenario,
+    pub(crate) sc: stepwise::scenario::Scenario,
 }
 
 fn built(

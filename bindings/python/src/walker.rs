@@ -17,7 +17,7 @@ use stepwise::return_map::StepOutcome;
 /// The entries of `obj` as f64: a float64 numpy array without a copy of
 /// its Python objects, anything else (list, tuple, other dtype) through
 /// the sequence protocol. `what` names the argument in errors.
-fn floats(obj: &Bound<'_, PyAny>, what: &'static str) -> PyResult<Vec<f64>> {
+pub(crate) fn floats(obj: &Bound<'_, PyAny>, what: &'static str) -> PyResult<Vec<f64>> {
     let v: Vec<f64> = if let Ok(a) = obj.extract::<PyReadonlyArray1<'_, f64>>() {
         a.as_array().iter().copied().collect()
     } else {
@@ -35,7 +35,7 @@ fn floats(obj: &Bound<'_, PyAny>, what: &'static str) -> PyResult<Vec<f64>> {
 }
 
 /// Section state from 3 entries (`p = 0`, as the CLI's `--state`) or 4.
-fn section(obj: &Bound<'_, PyAny>) -> PyResult<Section> {
+pub(crate) fn section(obj: &Bound<'_, PyAny>) -> PyResult<Section> {
     let v = floats(obj, "x")?;
     match v.len() {
         3 => Ok(Section::new(v[0], v[1], v[2], 0.0)),
@@ -48,7 +48,7 @@ fn section(obj: &Bound<'_, PyAny>) -> PyResult<Section> {
     }
 }
 
-fn controls(obj: &Bound<'_, PyAny>) -> PyResult<Controls> {
+pub(crate) fn controls(obj: &Bound<'_, PyAny>) -> PyResult<Controls> {
     let v = floats(obj, "u")?;
     if v.len() != 6 {
         return Err(value_error(Error::DimensionMismatch {

@@ -13,7 +13,7 @@ PASSIVE = np.zeros(6)
 
 def test_the_package_exports_its_curated_names_and_nothing_private():
     assert sorted(stepwise.__all__) == sorted(
-        ["CompassGait", "PassiveGait", "PlanResult", "Scenario", "StepResult",
+        ["CompassGait", "Controller", "PassiveGait", "PlanResult", "Scenario", "StepResult",
          "StepwiseError", "Sweep", "SweepResult", "WalkResult", "plan", "sweep", "walk"]
     )
     for name in stepwise.__all__:
