@@ -10,13 +10,15 @@
 //! timings, so the bytes are reproducible).
 
 use super::util::z;
+use super::walk::Source;
 use clap::Args;
 use std::path::PathBuf;
+use stepwise::models::slip::scenario as slip_scenario;
 use stepwise::mpc::Ground;
 use stepwise::output::write_atomic;
 use stepwise::paper::plan_experiment;
 use stepwise::report::walk_files::plan_files;
-use stepwise::scenario::Scenario;
+use stepwise::scenario::{PAPER, Scenario};
 
 #[derive(Args)]
 pub struct PlanArgs {
@@ -29,22 +31,24 @@ pub struct PlanArgs {
     /// The legged system (a scenario with `[model] kind = "slip"` plans the SLIP).
     #[arg(long, value_enum, default_value_t = super::gait::ModelKind::CompassGait)]
     model: super::gait::ModelKind,
+    /// Set a scenario key before planning (repeatable), as `walk --set`:
+    /// `--set cost.w_terrain=30`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
 }
 
 pub fn run(args: PlanArgs) -> Result<(), String> {
-    let slip_file = args
-        .scenario
-        .as_deref()
-        .is_some_and(super::slip::is_slip_file);
-    if args.model == super::gait::ModelKind::Slip || slip_file {
-        return super::slip::plan(args.scenario.as_deref(), &args.out);
+    let slip = args.model == super::gait::ModelKind::Slip;
+    let default = match slip {
+        true => (slip_scenario::DEFAULT, "<slip>"),
+        false => (PAPER, "<paper>"),
+    };
+    let src = Source::read(args.scenario.as_deref(), default, &args.set)?;
+    if slip || slip_scenario::is_slip(&src.text) {
+        return super::slip::plan(&src, &args.out);
     }
     super::util::check_out_dir(&args.out)?;
-    let sc = match &args.scenario {
-        Some(p) => Scenario::load(p),
-        None => Scenario::paper(),
-    }
-    .map_err(|e| e.to_string())?;
+    let sc = Scenario::from_str(&src.text, &src.file, &src.dir).map_err(|e| src.error(e))?;
     let ex = plan_experiment(&sc).map_err(|e| e.to_string())?;
     let plan = &ex.plan;
     let files = plan_files(&sc, &ex).map_err(|e| e.to_string())?;

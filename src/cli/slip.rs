@@ -12,7 +12,7 @@ use std::path::Path;
 use stepwise::integrate::Settings;
 use stepwise::linearize::{Linearizer, relative_disagreement};
 use stepwise::models::slip::fixed_point::{FixedPoint, eigenvalues_2x2};
-use stepwise::models::slip::scenario::{SlipScenario, is_slip};
+use stepwise::models::slip::scenario::SlipScenario;
 use stepwise::models::slip::{CONTROL_NAMES, Controls, Params, Section, Slip};
 use stepwise::mpc::Ground;
 use stepwise::return_map::{Jacobians, ReturnMap, StepOutcome};
@@ -275,21 +275,6 @@ pub fn linearize(
     Ok(())
 }
 
-/// The SLIP scenario of `--scenario` (or the embedded default).
-fn scenario(path: Option<&Path>) -> Result<SlipScenario, String> {
-    match path {
-        Some(p) => SlipScenario::load(p),
-        None => SlipScenario::default_scenario(),
-    }
-    .map_err(|e| e.to_string())
-}
-
-/// Whether `--scenario FILE` is a SLIP scenario (`[model] kind = "slip"`).
-pub fn is_slip_file(path: &Path) -> bool {
-    stepwise::input::read_text(path, stepwise::input::MAX_TOML_BYTES)
-        .is_ok_and(|text| is_slip(&text))
-}
-
 /// `walk --model slip`: the footstep MPC over the scenario; writes
 /// `steps.csv`, `trajectory.csv` (the plant's integrated trajectory),
 /// `summary.json` and `report.html` (the hopper animated; no timings: the
@@ -439,9 +424,9 @@ pub fn walk(
 }
 
 /// `plan --model slip`: one open-loop plan over every step of the scenario.
-pub fn plan(path: Option<&Path>, out: &Path) -> Result<(), String> {
+pub fn plan(src: &super::walk::Source, out: &Path) -> Result<(), String> {
     super::util::check_out_dir(out)?;
-    let sc = scenario(path)?;
+    let sc = SlipScenario::from_str(&src.text, &src.file, &src.dir).map_err(|e| src.error(e))?;
     let plan = sc.plan().map_err(|e| e.to_string())?;
     // The n-th touchdown of the unperturbed gait, from the start apex at s = 0.
     let gait_foothold = |n: usize| sc.gait.foothold + sc.gait.step_length * n as f64;
