@@ -9,11 +9,9 @@
 //! step), `plan.json` (status, iterations, footholds settled after; no
 //! timings, so the bytes are reproducible).
 
-use super::util::z;
-use super::walk::Source;
+use super::util::{Source, z};
 use clap::Args;
 use std::path::PathBuf;
-use stepwise::models::slip::scenario as slip_scenario;
 use stepwise::mpc::Ground;
 use stepwise::output::write_atomic;
 use stepwise::paper::plan_experiment;
@@ -38,13 +36,13 @@ pub struct PlanArgs {
 }
 
 pub fn run(args: PlanArgs) -> Result<(), String> {
-    let slip = args.model == super::gait::ModelKind::Slip;
-    let default = match slip {
-        true => (slip_scenario::DEFAULT, "<slip>"),
-        false => (PAPER, "<paper>"),
-    };
-    let src = Source::read(args.scenario.as_deref(), default, &args.set)?;
-    if slip || slip_scenario::is_slip(&src.text) {
+    let (src, slip) = Source::for_model(
+        args.scenario.as_deref(),
+        args.model,
+        (PAPER, "<paper>"),
+        &args.set,
+    )?;
+    if slip {
         return super::slip::plan(&src, &args.out);
     }
     super::util::check_out_dir(&args.out)?;

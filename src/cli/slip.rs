@@ -280,7 +280,7 @@ pub fn linearize(
 /// `summary.json` and `report.html` (the hopper animated; no timings: the
 /// same bytes every run).
 pub fn walk(
-    src: &super::walk::Source,
+    src: &super::util::Source,
     out: &Path,
     quiet: bool,
     compare: bool,
@@ -424,7 +424,7 @@ pub fn walk(
 }
 
 /// `plan --model slip`: one open-loop plan over every step of the scenario.
-pub fn plan(src: &super::walk::Source, out: &Path) -> Result<(), String> {
+pub fn plan(src: &super::util::Source, out: &Path) -> Result<(), String> {
     super::util::check_out_dir(out)?;
     let sc = SlipScenario::from_str(&src.text, &src.file, &src.dir).map_err(|e| src.error(e))?;
     let plan = sc.plan().map_err(|e| e.to_string())?;

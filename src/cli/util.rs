@@ -1,7 +1,94 @@
-//! Small helpers shared by the subcommands: the output-folder check made
-//! before any work, and console numbers without a minus sign on zero.
+//! Small helpers shared by the subcommands: the scenario source with its
+//! `--set` keys, the output-folder check made before any work, and console
+//! numbers without a minus sign on zero.
 
-use std::path::Path;
+use super::gait::ModelKind;
+use std::path::{Path, PathBuf};
+use stepwise::input::{MAX_TOML_BYTES, read_text};
+use stepwise::models::slip::scenario as slip;
+use stepwise::overrides;
+use stepwise::scenario::ScenarioError;
+
+/// A scenario's text with the `--set` keys applied, the name errors give it and
+/// the folder its relative paths resolve against.
+pub struct Source {
+    pub text: String,
+    pub file: String,
+    pub dir: PathBuf,
+    overridden: bool,
+}
+
+impl Source {
+    /// `walk`'s and `plan`'s `--scenario`, `--model` and `--set`: the source
+    /// (the SLIP's embedded default for `--model slip`, else `compass`), and
+    /// whether it is a SLIP scenario.
+    pub fn for_model(
+        scenario: Option<&Path>,
+        model: ModelKind,
+        compass: (&str, &str),
+        set: &[String],
+    ) -> Result<(Source, bool), String> {
+        let asked = model == ModelKind::Slip;
+        let default = match asked {
+            true => (slip::DEFAULT, "<slip>"),
+            false => compass,
+        };
+        let src = Source::read(scenario, default, set)?;
+        let is_slip = asked || slip::is_slip(&src.text);
+        Ok((src, is_slip))
+    }
+
+    /// `--scenario FILE` (else `default`, the embedded default) and `--set`.
+    /// Without `--set` the text is the file's own, so its errors keep their lines.
+    pub fn read(
+        scenario: Option<&Path>,
+        default: (&str, &str),
+        set: &[String],
+    ) -> Result<Source, String> {
+        let (text, file, dir) = match scenario {
+            Some(p) => (
+                read_text(p, MAX_TOML_BYTES).map_err(|err| format!("{}: {err}", p.display()))?,
+                p.display().to_string(),
+                p.parent()
+                    .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
+            ),
+            None => (
+                default.0.to_string(),
+                default.1.to_string(),
+                PathBuf::from("."),
+            ),
+        };
+        if set.is_empty() {
+            return Ok(Source {
+                text,
+                file,
+                dir,
+                overridden: false,
+            });
+        }
+        let set = set
+            .iter()
+            .map(|s| overrides::parse(s))
+            .collect::<Result<Vec<_>, _>>()?;
+        let text = overrides::apply(&text, &set).map_err(|m| format!("{file}: {m}"))?;
+        let keys: Vec<&str> = set.iter().map(|(k, _)| k.as_str()).collect();
+        let file = format!("{file} with --set {}", keys.join(", "));
+        Ok(Source {
+            text,
+            file,
+            dir,
+            overridden: true,
+        })
+    }
+
+    /// A build error as the user's message (no line numbers after `--set`).
+    pub fn error(&self, err: ScenarioError) -> String {
+        match self.overridden {
+            true => err.without_line().to_string(),
+            false => err.to_string(),
+        }
+    }
+}
 
 /// Fails at once (before a walk or plan is computed) when `--out` cannot
 /// become a folder: `path` exists and is not a folder, or one of its

@@ -9,18 +9,15 @@
 //! scenario gives the same bytes — and `timings.csv` (wall times of the
 //! replans; the only non-deterministic file).
 
-use super::util::z;
+use super::util::{Source, z};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::path::{Path, PathBuf};
 use stepwise::ilqr::Status;
-use stepwise::input::{MAX_TOML_BYTES, read_text};
-use stepwise::models::slip::scenario as slip;
 use stepwise::mpc::{ControllerKind, EventKind, Ground, StepLog, WalkSummary, walk};
 use stepwise::output::write_atomic;
-use stepwise::overrides;
 use stepwise::report::walk_files::walk_files;
-use stepwise::scenario::{DEFAULT, Scenario, ScenarioError};
+use stepwise::scenario::{DEFAULT, Scenario};
 
 #[derive(Args)]
 pub struct WalkArgs {
@@ -49,68 +46,6 @@ pub struct WalkArgs {
     /// else as a string; the key must be one the scenario format accepts.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
-}
-
-/// A scenario's text with the `--set` keys applied, the name errors give it and
-/// the folder its relative paths resolve against.
-pub struct Source {
-    pub text: String,
-    pub file: String,
-    pub dir: PathBuf,
-    overridden: bool,
-}
-
-impl Source {
-    /// `--scenario FILE` (else `default`, the embedded default) and `--set`.
-    /// Without `--set` the text is the file's own, so its errors keep their lines.
-    pub fn read(
-        scenario: Option<&Path>,
-        default: (&str, &str),
-        set: &[String],
-    ) -> Result<Source, String> {
-        let (text, file, dir) = match scenario {
-            Some(p) => (
-                read_text(p, MAX_TOML_BYTES).map_err(|err| format!("{}: {err}", p.display()))?,
-                p.display().to_string(),
-                p.parent()
-                    .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
-            ),
-            None => (
-                default.0.to_string(),
-                default.1.to_string(),
-                PathBuf::from("."),
-            ),
-        };
-        if set.is_empty() {
-            return Ok(Source {
-                text,
-                file,
-                dir,
-                overridden: false,
-            });
-        }
-        let set = set
-            .iter()
-            .map(|s| overrides::parse(s))
-            .collect::<Result<Vec<_>, _>>()?;
-        let text = overrides::apply(&text, &set).map_err(|m| format!("{file}: {m}"))?;
-        let keys: Vec<&str> = set.iter().map(|(k, _)| k.as_str()).collect();
-        let file = format!("{file} with --set {}", keys.join(", "));
-        Ok(Source {
-            text,
-            file,
-            dir,
-            overridden: true,
-        })
-    }
-
-    /// A build error as the user's message (no line numbers after `--set`).
-    pub fn error(&self, err: ScenarioError) -> String {
-        match self.overridden {
-            true => err.without_line().to_string(),
-            false => err.to_string(),
-        }
-    }
 }
 
 /// A replan's status in the console table: the iteration cap of a
@@ -145,13 +80,13 @@ fn e(err: impl std::fmt::Display) -> String {
 }
 
 pub fn run(args: WalkArgs) -> Result<(), String> {
-    let slip = args.model == super::gait::ModelKind::Slip;
-    let default = match slip {
-        true => (slip::DEFAULT, "<slip>"),
-        false => (DEFAULT, "<default>"),
-    };
-    let src = Source::read(args.scenario.as_deref(), default, &args.set)?;
-    if slip || slip::is_slip(&src.text) {
+    let (src, slip) = Source::for_model(
+        args.scenario.as_deref(),
+        args.model,
+        (DEFAULT, "<default>"),
+        &args.set,
+    )?;
+    if slip {
         if !args.controllers.is_empty() {
             return Err(
                 "--controllers: the SLIP runs its footstep MPC (with --compare: and the lqr and neutral baselines)"
