@@ -106,3 +106,45 @@ pub fn flatten(table: &Table) -> Vec<(String, Value)> {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DOC: &str = "seed = 7\n[walk]\nsteps = 30\n[[pushes]]\nstep = 6\nimpulse = 2.0\n";
+
+    #[test]
+    fn a_value_set_by_its_dotted_path_is_read_back_and_the_rest_is_kept() {
+        let set = [
+            parse("walk.steps=5").unwrap(),
+            parse("pushes[0].impulse=-3.5").unwrap(),
+            parse("plant.l=0.95").unwrap(),
+        ];
+        let t: Table = toml::from_str(&apply(DOC, &set).unwrap()).unwrap();
+        assert_eq!(t["walk"]["steps"].as_integer(), Some(5));
+        assert_eq!(t["pushes"][0]["impulse"].as_float(), Some(-3.5));
+        assert_eq!(t["pushes"][0]["step"].as_integer(), Some(6));
+        assert_eq!(t["plant"]["l"].as_float(), Some(0.95));
+        assert_eq!(t["seed"].as_integer(), Some(7));
+    }
+
+    #[test]
+    fn a_value_that_is_not_toml_is_a_string_and_a_list_stays_a_list() {
+        assert_eq!(
+            parse("k=paper_eq14").unwrap().1.as_str(),
+            Some("paper_eq14")
+        );
+        let (_, v) = parse("noise.std=[0.1, 0.2]").unwrap();
+        assert_eq!(v.as_array().map(Vec::len), Some(2));
+    }
+
+    #[test]
+    fn a_path_the_document_cannot_take_is_an_error_naming_the_key() {
+        let bad = |arg: &str| apply(DOC, &[parse(arg).unwrap()]).unwrap_err();
+        assert!(bad("pushes[1].step=2").contains("pushes[1].step"));
+        assert!(bad("seed.x=1").contains("`seed` is not a table"));
+        assert!(bad("walk..steps=1").contains("empty key segment"));
+        assert!(parse("steps").unwrap_err().contains("expected KEY=VALUE"));
+        assert!(parse("=3").unwrap_err().contains("empty KEY"));
+    }
+}
