@@ -234,6 +234,22 @@ fn push_limit_bisection_brackets_the_passive_walkers_limit_within_its_tolerance(
     }
 }
 
+#[test]
+fn a_push_timed_after_its_steps_end_is_named_in_the_episodes_message() {
+    let spec = "controllers = [\"passive\"]\n[set]\n\"walk.steps\" = 8\n\
+                [[cases]]\nname = \"push time\"\n[[cases.vary]]\n\"pushes[0].time\" = [0.2, 2.5]\n";
+    let plan = SweepPlan::from_str(spec, "late.toml", Path::new(".")).unwrap();
+    let (acted, missed) = (run_episode(&plan, 0), run_episode(&plan, 1));
+    assert!(!acted.message.contains("not applied"), "{}", acted.message);
+    assert!(
+        missed
+            .message
+            .contains("push +2.00 N·s at 2.5 s not applied"),
+        "{}",
+        missed.message
+    );
+}
+
 /// The CLI keeps every finished episode as JSON and makes `sweep.csv` from
 /// those files; the numbers must survive that to the last bit (they did not
 /// before serde_json's exact float parsing: `3.2676014002295907e-13` came

@@ -5,7 +5,7 @@
 use super::spec::{Direction, Episode, SweepPlan, cell};
 use crate::model_mpc::Episode as SlipEpisode;
 use crate::models::slip::scenario::SlipScenario;
-use crate::mpc::{ControllerKind, Walk, walk};
+use crate::mpc::{ControllerKind, EventKind, Walk, walk};
 use crate::overrides::set_path;
 use crate::scenario::{Scenario, ScenarioError};
 use serde::{Deserialize, Serialize};
@@ -195,11 +195,18 @@ pub fn run_episode(plan: &SweepPlan, index: usize) -> EpisodeResult {
 fn fill(row: &mut EpisodeResult, sc: &Scenario, w: &Walk) {
     let s = w.summary(&sc.setup.settings);
     row.status = if s.fell { Status::Fell } else { Status::Walked };
-    row.message = if s.fell {
-        s.outcome.clone()
-    } else {
-        String::new()
-    };
+    // A push that never acted is said beside the outcome, not left out.
+    let missed = w
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::PushMissed)
+        .map(|e| e.label.as_str());
+    let fell = s.fell.then_some(s.outcome.as_str());
+    row.message = fell
+        .into_iter()
+        .chain(missed)
+        .collect::<Vec<_>>()
+        .join("; ");
     row.fell_step = match w.outcome {
         crate::mpc::WalkOutcome::Fell { step, .. } => Some(step),
         _ => None,
