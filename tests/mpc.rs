@@ -455,3 +455,36 @@ fn a_controller_driven_from_outside_decides_as_in_the_walk_loop() {
         assert_eq!(x[3], logged.foothold, "step {n}");
     }
 }
+
+#[test]
+fn a_controller_driven_from_outside_reacts_to_a_push_as_in_the_walk_loop() {
+    let sc = default_short(8);
+    let w = run(&sc.setup, &sc.ground, &ControllerKind::Unified);
+    let pushed = &w.steps[6];
+    let logged = pushed
+        .reaction
+        .as_ref()
+        .expect("the walk reacts to its push");
+    let mut online = Online::new(
+        sc.setup.walker.clone(),
+        &sc.setup.settings,
+        sc.ground.clone(),
+        &ControllerKind::Unified,
+    )
+    .unwrap();
+    assert!(
+        online.react(0.1, &logged.q_measured).is_err(),
+        "no step decided yet"
+    );
+    for s in &w.steps[..=6] {
+        assert_eq!(
+            online.decide(s.step, &s.x).unwrap().u,
+            s.u,
+            "step {}",
+            s.step
+        );
+    }
+    let r = online.react(logged.time, &logged.q_measured).unwrap();
+    assert_eq!(r.map(|r| r.u), Some(logged.u));
+    assert!(online.react(f64::NAN, &logged.q_measured).is_err());
+}

@@ -202,11 +202,15 @@ fn view_centre(controller: &dyn Controller, walker: &Walker, x_meas: &Section) -
 /// [`walk`] would give it. The robot's hip tracks [`Online::reference`]
 /// during the step with the decided gains (`τ = −[kp1 kp2 kd1 kd2]·(q − qᵈ(t))`,
 /// [`Online::hip_torque`]) and takes the toe impulses at the touchdown. Pushes
-/// are the caller's; the in-step reaction is not offered here.
+/// are the caller's: when the robot detects one, [`Online::react`] gives the
+/// gains for the rest of the swing (for a controller that reacts within a
+/// step).
 pub struct Online<G: Ground> {
     controller: Box<dyn Controller>,
     walker: Walker,
     ground: G,
+    /// The touchdown last decided at and the centre of its view.
+    decided: Option<(usize, f64)>,
 }
 
 impl<G: Ground> Online<G> {
@@ -222,16 +226,41 @@ impl<G: Ground> Online<G> {
             controller: kind.build(&walker, settings)?,
             walker,
             ground,
+            decided: None,
         })
     }
 
     /// The controls for the step that starts at touchdown `n` (which sets the
     /// map's timed updates) from the measured section state `x`.
     pub fn decide(&mut self, n: usize, x: &Section) -> Result<Decision, Error> {
-        let view = self
-            .ground
-            .view(n, view_centre(self.controller.as_ref(), &self.walker, x));
-        self.controller.decide(x, &view)
+        let centre = view_centre(self.controller.as_ref(), &self.walker, x);
+        self.decided = Some((n, centre));
+        self.controller.decide(x, &self.ground.view(n, centre))
+    }
+
+    /// A push was detected in the step last decided: `t` [s] after its impact
+    /// the measured full state is `q`. The controls for the rest of the swing
+    /// (same impulses, new gains), or `None` to keep the step's (and for a
+    /// controller that does not react within a step).
+    pub fn react(&mut self, t: f64, q: &State) -> Result<Option<Reaction>, Error> {
+        let Some((n, centre)) = self.decided else {
+            return Err(Error::InvalidParameter {
+                field: "t",
+                value: t,
+                reason: "no step was decided to react within",
+            });
+        };
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(Error::InvalidParameter {
+                field: "t",
+                value: t,
+                reason: "must be a finite time >= 0 after the impact",
+            });
+        }
+        if !self.controller.reacts_within_step() {
+            return Ok(None);
+        }
+        self.controller.react(t, q, &self.ground.view(n, centre))
     }
 
     /// The PD reference `qᵈ(t)` the hip tracks in the coming step (the

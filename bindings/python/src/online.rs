@@ -20,8 +20,8 @@ use stepwise::mpc::{ControllerKind, Online, TerrainGround};
 /// the step the hip tracks `reference(t)` with the decided gains
 /// (`hip_torque(t, q, u)`, t [s] after the impact), and the toe impulses act
 /// at the impact. The terrain it sees is the scenario's, with its perception
-/// window and timed updates; pushes and the in-step reaction are the
-/// caller's.
+/// window and timed updates. Pushes are the caller's: when one is detected,
+/// `react(t, q)` gives the gains for the rest of the swing.
 #[pyclass(module = "stepwise", unsendable)]
 pub struct Controller {
     online: Online<TerrainGround>,
@@ -78,6 +78,21 @@ impl Controller {
         Ok(out)
     }
 
+    /// A push was detected in the step last decided: `t` [s] after its
+    /// impact the measured full state is `q` (4,). The controls `u` (6,) for
+    /// the rest of the swing (same impulses, new gains), or None to keep the
+    /// step's (and for a controller that does not react within a step).
+    fn react<'py>(
+        &mut self,
+        py: Python<'py>,
+        t: f64,
+        q: &Bound<'py, PyAny>,
+    ) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
+        let q = full_state(q)?;
+        let r = self.online.react(t, &q).map_err(value_error)?;
+        Ok(r.map(|r| PyArray1::from_slice(py, r.u.as_slice())))
+    }
+
     /// The PD reference `qᵈ(t)` (4,) of the coming step at `t` [s] after the impact.
     fn reference<'py>(&self, py: Python<'py>, t: f64) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_slice(py, self.online.reference().eval(t).as_slice())
@@ -86,16 +101,18 @@ impl Controller {
     /// The hip torque [N·m] of the gains of `u` (6,) at `t` [s] after the
     /// impact in full state `q` = [θst, θsw, θ̇st, θ̇sw] (4,).
     fn hip_torque(&self, t: f64, q: &Bound<'_, PyAny>, u: &Bound<'_, PyAny>) -> PyResult<f64> {
-        let v = floats(q, "q")?;
-        if v.len() != 4 {
-            return Err(value_error(Error::DimensionMismatch {
-                what: "q (full state [θst, θsw, θ̇st, θ̇sw])",
-                expected: 4,
-                found: v.len(),
-            }));
-        }
-        Ok(self
-            .online
-            .hip_torque(t, &State::from_column_slice(&v), &controls(u)?))
+        Ok(self.online.hip_torque(t, &full_state(q)?, &controls(u)?))
     }
+}
+
+fn full_state(q: &Bound<'_, PyAny>) -> PyResult<State> {
+    let v = floats(q, "q")?;
+    if v.len() != 4 {
+        return Err(value_error(Error::DimensionMismatch {
+            what: "q (full state [θst, θsw, θ̇st, θ̇sw])",
+            expected: 4,
+            found: v.len(),
+        }));
+    }
+    Ok(State::from_column_slice(&v))
 }

@@ -27,6 +27,19 @@ def test_a_controller_driven_from_python_decides_as_in_the_walk():
     assert c.hip_torque(0.1, q, u) == pytest.approx(-np.dot(u[2:], q - qd), rel=1e-12)
 
 
+def test_before_any_decision_there_is_no_step_to_react_within():
+    c = stepwise.Controller(stepwise.Scenario.default())
+    q = [0.2, -0.3, -1.0, 0.5]
+    with pytest.raises(stepwise.StepwiseError, match="no step was decided"):
+        c.react(0.1, q)
+    c.decide([0.3234, 1.4942, 1.8057, -0.5354], step=0)
+    u = c.react(0.1, q)
+    assert u is None or u.shape == (6,)
+    passive = stepwise.Controller(stepwise.Scenario.default(), "passive")
+    passive.decide([0.3234, 1.4942, 1.8057, -0.5354], step=0)
+    assert passive.react(0.1, q) is None  # it keeps the step's controls
+
+
 def test_a_bad_controller_or_state_is_an_error_naming_it():
     sc = stepwise.Scenario.default()
     with pytest.raises(stepwise.StepwiseError, match="controller"):
