@@ -62,6 +62,7 @@ pub mod disturbance;
 pub mod footholds_first;
 pub mod ground;
 pub mod log;
+pub mod online;
 pub mod open_loop;
 pub mod plant;
 pub mod reaction;
@@ -76,11 +77,12 @@ pub use disturbance::{Disturbances, Push, SensorNoise, Sensors, Slip};
 pub use footholds_first::{FootholdsFirst, FootholdsFirstSettings};
 pub use ground::{Ground, Static, TerrainGround, TerrainView};
 pub use log::{Event, EventKind, Sample, StepLog, Walk, WalkOutcome, WalkSummary, deviation};
+pub use online::Online;
 pub use open_loop::{OpenLoopPlan, open_loop_plan};
 pub use plant::{Plant, PlantStep};
 pub use reaction::{GAIN_PRESETS, recovery_candidates};
 pub use robust::{Robust, RobustSettings, SafetyCheck};
-pub use run::{ControllerKind, Online, WalkSetup, start_state, walk, walk_with};
+pub use run::{ControllerKind, WalkSetup, start_state, walk, walk_with};
 pub use settings::{
     MAX_DETECTION_DELAY, MAX_EVALUATIONS, MAX_SEARCH_BUDGET, MAX_SEARCH_RESTARTS, MAX_STEPS,
     MpcSettings, PlanFrom, ReactionSettings,
