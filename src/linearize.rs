@@ -14,10 +14,10 @@
 //!   saltation matrix: with `∂t_i = −(∇φ_i·S)/(∇φ_i·f_i⁻)`,
 //!   `S⁺ = R_q S⁻ + (R_q f_i⁻ − f_{i+1}⁺) ∂t_i` (and `+ R_u` for `S_u`);
 //!   the last phase ends as above. One phase: no saltation, the code above.
-//!   The sensitivities are integrated in transition form ([`Transition`]):
+//!   The sensitivities are integrated in transition form (`Transition`):
 //!   `Φ = ∂q/∂q_i⁺` from the phase's start and the forced columns `W`, so
 //!   `S = Φ S(t_i⁺) + W`; each saltation gives the next phase's start
-//!   `S(t_i⁺)` ([`Start`]) and the transition restarts from the identity.
+//!   `S(t_i⁺)` (`Start`) and the transition restarts from the identity.
 //! - [`Linearizer::ForwardDifference`], [`Linearizer::CentralDifference`]:
 //!   one plain step per perturbed coordinate, steps from theory:
 //!   `h = √ε·max(|z|, 1)` and `h = ∛ε·max(|z|, 1)` with `ε` machine epsilon.

@@ -9,7 +9,7 @@
 //! 1. **Trigger on what changed**: the incumbent is infeasible, or a planned
 //!    foothold `x_n[3]`, `n ≥ 2`, sits on a cost `c ≥ trigger_cost` *and*
 //!    either the map the controller sees changed since the last replan (new
-//!    terrain revealed, a timed update: [`grid`]) or the incumbent was not on
+//!    terrain revealed, a timed update: `grid`) or the incumbent was not on
 //!    high cost at the last replan. The same map with the same verdict is
 //!    not searched again.
 //! 2. **Search** (discrete, over what the controller sees): a dynamic
@@ -20,7 +20,7 @@
 //!    footholds by `w_terrain · trigger_cost` in `J`.
 //! 3. **Guide through the model**: iLQR with all six controls on the
 //!    walking cost's quadratic part plus `½ guide_weight (p_n − f_n)²`
-//!    ([`guide`]), `guide_iterations` in all.
+//!    (`guide`), `guide_iterations` in all.
 //! 4. **Full unified solve** on the true cost from the guide's controls,
 //!    the solver's `max_iterations` in all. Then the feasible plan with the
 //!    lower true cost wins and is left in the controller's solver — if it

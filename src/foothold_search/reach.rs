@@ -64,7 +64,7 @@ pub struct Reachability {
 }
 
 impl Reachability {
-    /// The full scan ([`TARGETS`], one step and sustained) on `dynamics`
+    /// The full scan (`TARGETS`, one step and sustained) on `dynamics`
     /// from the gait `x_ref` with the quadratic part of the walking cost
     /// `cost` (terrain off).
     pub fn measure(
@@ -84,7 +84,7 @@ impl Reachability {
         )
     }
 
-    /// The quick scan ([`QUICK_TARGETS`], one step only; `sustained` is
+    /// The quick scan (`QUICK_TARGETS`, one step only; `sustained` is
     /// left at the passive step) the global search uses.
     pub fn measure_one_step(
         dynamics: &WalkerDynamics,

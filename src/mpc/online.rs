@@ -15,9 +15,9 @@ use crate::gait::Walker;
 use crate::models::compass_gait::{Controls, Section, State};
 
 /// A controller driven touchdown by touchdown from outside — the caller's own
-/// simulator or robot, in place of [`walk`]'s plant: at touchdown `n` it gets
+/// simulator or robot, in place of [`super::walk`]'s plant: at touchdown `n` it gets
 /// the measured section state and decides with the view of `ground` that
-/// [`walk`] would give it. The robot's hip tracks [`Online::reference`]
+/// [`super::walk`] would give it. The robot's hip tracks [`Online::reference`]
 /// during the step with the decided gains (`τ = −[kp1 kp2 kd1 kd2]·(q − qᵈ(t))`,
 /// [`Online::hip_torque`]) and takes the toe impulses at the touchdown. Pushes
 /// are the caller's: when the robot detects one, [`Online::react`] gives the
