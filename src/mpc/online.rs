@@ -23,6 +23,24 @@ use crate::models::compass_gait::{Controls, Section, State};
 /// are the caller's: when the robot detects one, [`Online::react`] gives the
 /// gains for the rest of the swing (for a controller that reacts within a
 /// step).
+///
+/// ```
+/// use stepwise::mpc::{ControllerKind, Online};
+/// use stepwise::scenario::Scenario;
+///
+/// let sc = Scenario::default_scenario()?;
+/// let (walker, settings) = (sc.setup.walker.clone(), &sc.setup.settings);
+/// let mut controller = Online::new(walker, settings, sc.ground.clone(), &ControllerKind::Unified)?;
+/// // Your robot or simulator; here the library's plant stands in for it.
+/// let (mut plant, mut x, mut records) = (sc.setup.plant.clone(), sc.setup.x0, Vec::new());
+/// for n in 0..3 {
+///     let decision = controller.decide(n, &x)?; // x: the measured state at touchdown n
+///     plant.set_reference(controller.reference());
+///     let step = plant.step(&x, &decision.u, None, &mut records);
+///     x = step.outcome.impact().expect("a touchdown").x_next;
+/// }
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub struct Online<G: Ground> {
     controller: Box<dyn Controller>,
     walker: Walker,
