@@ -322,6 +322,23 @@ fn invalid_loop_settings_are_errors_naming_the_field() {
     assert!(err.to_string().contains("horizon"), "{err}");
 }
 
+/// The unified controller's fallback tracker never searches, so a long horizon is bounded by
+/// the planner alone; the footholds-first search's tables at that horizon are refused, naming
+/// its own `step_spacing`.
+#[test]
+fn a_horizon_past_the_footholds_first_search_limit_is_planned_by_the_unified_controller() {
+    let setup = WalkSetup::passive_start(MpcSettings {
+        horizon: 150,
+        ..short(1)
+    })
+    .unwrap();
+    let walked = run(&setup, &Static(Flat), &ControllerKind::Unified);
+    assert_eq!(walked.steps.len(), 1);
+    let ff = ControllerKind::FootholdsFirstIlqr(Default::default());
+    let err = walk(&setup, &Static(Flat), &ff, &mut |_| {}).unwrap_err();
+    assert!(err.to_string().contains("step_spacing = 0.01"), "{err}");
+}
+
 /// A step the MPC once planned on the default scenario with exact terrain slopes: the
 /// planner's fast integrator stepped over the brief dip of the mid-stance witness (min 5.6e-4
 /// at an accepted step's end) and predicted a touchdown; the plant (rtol 1e-12) struck the

@@ -224,15 +224,33 @@ pub struct FootholdsFirst {
 
 impl FootholdsFirst {
     /// Linearise the walker at its passive gait (analytic, accurate) and
-    /// set up the fixed tracking QP.
+    /// set up the fixed tracking QP; the search plans `mpc.horizon` steps.
     pub fn new(
         walker: &Walker,
         mpc: &MpcSettings,
         settings: &FootholdsFirstSettings,
     ) -> Result<FootholdsFirst, Error> {
+        settings.check_search_size(walker.gait().step_length, mpc.horizon)?;
+        Self::with_search_horizon(walker, mpc, settings, mpc.horizon)
+    }
+
+    /// The fixed tracker alone, with the default settings, for a controller
+    /// that only tracks ([`FootholdsFirst::track`]; the unified controller's
+    /// recovery starts): its search plans one step, so its tables stay
+    /// small at any MPC horizon (at the default spacing the search's tables
+    /// outgrow their limit above a horizon of about 109).
+    pub fn tracker(walker: &Walker, mpc: &MpcSettings) -> Result<FootholdsFirst, Error> {
+        Self::with_search_horizon(walker, mpc, &FootholdsFirstSettings::default(), 1)
+    }
+
+    fn with_search_horizon(
+        walker: &Walker,
+        mpc: &MpcSettings,
+        settings: &FootholdsFirstSettings,
+        horizon: usize,
+    ) -> Result<FootholdsFirst, Error> {
         settings.validate()?;
         let gait = walker.gait();
-        settings.check_search_size(gait.step_length, mpc.horizon)?;
         let (_, jac) = walker.linearize(Linearizer::Analytic, &gait.section, &Controls::zeros())?;
         let jac = jac.ok_or_else(|| Error::Numerical {
             what: "footholds-first tracker",
@@ -258,7 +276,7 @@ impl FootholdsFirst {
         Ok(FootholdsFirst {
             settings: *settings,
             model: walker.model().clone(),
-            horizon: mpc.horizon,
+            horizon,
             w_terrain: c.w_terrain,
             x_ref: gait.section,
             step_passive: gait.step_length,

@@ -18,7 +18,7 @@
 //! controls, `d` the model-error estimate (module [`super`]).
 
 use super::controller::{Controller, Decision, Reaction, RecoveryGuess, Replan, Score};
-use super::footholds_first::{FootholdsFirst, FootholdsFirstSettings};
+use super::footholds_first::FootholdsFirst;
 use super::reaction::{ReactionProblem, TailPolicy, fill_and_score, recovery_candidates};
 use super::robust::Robust;
 use super::settings::{MpcSettings, PlanFrom, ReactionSettings};
@@ -153,7 +153,7 @@ impl Unified {
                     vec![SMatrix::zeros(); horizon],
                 )
             }),
-            tracker: FootholdsFirst::new(walker, settings, &FootholdsFirstSettings::default())?,
+            tracker: FootholdsFirst::tracker(walker, settings)?,
             touchdown: None,
             reacted: false,
             pushed: false,
@@ -191,8 +191,7 @@ impl Unified {
             let walker = adaptation.walker();
             self.dynamics.set_walker(walker)?;
             self.x_ref = walker.gait().section;
-            self.tracker =
-                FootholdsFirst::new(walker, &self.settings, &FootholdsFirstSettings::default())?;
+            self.tracker = FootholdsFirst::tracker(walker, &self.settings)?;
         }
         // The closed loop the spread is propagated through: the fallback
         // tracker's fixed feedback at the passive gait, so that the margins
