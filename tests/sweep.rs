@@ -451,3 +451,127 @@ fn a_push_limit_lies_below_every_scanned_push_that_falls_even_where_a_larger_one
     assert!(runner_survives("lqr", -scanned));
     assert!(limit(1) > 100.0, "bisection alone");
 }
+
+/// Four cheap episodes (passive, 4 steps, two leg lengths × two controllers).
+const CHEAP: &str = r#"
+name = "cheap"
+controllers = ["passive", "footholds-first-lqr"]
+[set]
+"walk.steps" = 4
+[[cases]]
+name = "l"
+[[cases.vary]]
+"plant.l" = [0.98, 1.02]
+"#;
+
+#[test]
+fn merge_keeps_an_episode_run_twice_that_differs_only_in_wall_time_and_names_the_folders_of_one_that_differs_in_its_row()
+ {
+    let tmp = tempfile::tempdir().unwrap();
+    let spec = write_spec(tmp.path(), CHEAP);
+    let dir = |n: &str| tmp.path().join(n).display().to_string();
+    run_ok(&["sweep", &spec, "--out", &dir("full"), "--quiet"]);
+    for (out, shard) in [("s0", "0/2"), ("s1", "1/2"), ("s1b", "1/2")] {
+        run_ok(&[
+            "sweep",
+            &spec,
+            "--out",
+            &dir(out),
+            "--shard",
+            shard,
+            "--quiet",
+        ]);
+    }
+    // The retried shard's episode 1 took another wall time (as a rerun does).
+    let retried = tmp.path().join("s1b/episodes/000001.json");
+    let mut row: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&retried).unwrap()).unwrap();
+    row["timing"]["wall_s"] = serde_json::json!(123.0);
+    std::fs::write(&retried, serde_json::to_vec(&row).unwrap()).unwrap();
+    run_ok(&[
+        "sweep",
+        "merge",
+        &dir("s0"),
+        &dir("s1"),
+        &dir("s1b"),
+        "--out",
+        &dir("merged"),
+    ]);
+    assert_eq!(
+        csv(&tmp.path().join("full")),
+        csv(&tmp.path().join("merged"))
+    );
+    // A full run merged with one of its shards.
+    run_ok(&[
+        "sweep",
+        "merge",
+        &dir("full"),
+        &dir("s1b"),
+        "--out",
+        &dir("m2"),
+    ]);
+    assert_eq!(csv(&tmp.path().join("full")), csv(&tmp.path().join("m2")));
+    // A row that differs in a result is refused, naming both folders.
+    row["steps_walked"] = serde_json::json!(1);
+    std::fs::write(&retried, serde_json::to_vec(&row).unwrap()).unwrap();
+    let o = stepwise(&[
+        "sweep",
+        "merge",
+        &dir("s0"),
+        &dir("s1"),
+        &dir("s1b"),
+        "--out",
+        &dir("m3"),
+    ]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("episode 1 appears twice with different results")
+            && e.contains(&dir("s1b"))
+            && e.lines().count() == 1,
+        "{e}"
+    );
+    assert!(!tmp.path().join("m3").exists(), "nothing is written");
+}
+
+#[test]
+fn merge_into_one_of_its_input_folders_is_refused_before_anything_is_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let spec = write_spec(tmp.path(), CHEAP);
+    let dir = |n: &str| tmp.path().join(n).display().to_string();
+    for (out, shard) in [("s0", "0/2"), ("s1", "1/2")] {
+        run_ok(&[
+            "sweep",
+            &spec,
+            "--out",
+            &dir(out),
+            "--shard",
+            shard,
+            "--quiet",
+        ]);
+    }
+    let before = csv(&tmp.path().join("s0"));
+    // The same folder, spelled another way.
+    let again = tmp.path().join("s1/../s0").display().to_string();
+    let o = stepwise(&["sweep", "merge", &dir("s0"), &dir("s1"), "--out", &again]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("is the input folder") && e.lines().count() == 1,
+        "{e}"
+    );
+    assert_eq!(before, csv(&tmp.path().join("s0")), "s0 was rewritten");
+    // A folder holding another sweep's episodes is refused too.
+    let o = stepwise(&[
+        "sweep",
+        "merge",
+        &dir("s0"),
+        &dir("s1"),
+        "--out",
+        &dir("s1"),
+    ]);
+    assert!(!o.status.success());
+    run_ok(&["sweep", "merge", &dir("s0"), &dir("s1"), "--out", &dir("m")]);
+    // Merging again into the merged folder (it holds no episodes of its own) is fine.
+    run_ok(&["sweep", "merge", &dir("s0"), &dir("s1"), "--out", &dir("m")]);
+}

@@ -240,9 +240,34 @@ pub fn run(args: SweepArgs) -> Result<(), String> {
     Ok(())
 }
 
+/// Whether `a` and `b` are one folder (both must exist to be told apart from a new one).
+fn same_folder(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
 fn merge(dirs: &[PathBuf], out: &Path) -> Result<(), String> {
+    // The merged files beside one input's own episodes would not match them.
+    if let Some(d) = dirs.iter().find(|d| same_folder(d, out)) {
+        return Err(format!(
+            "--out {}: is the input folder {}: choose a new folder for the merged sweep",
+            out.display(),
+            d.display()
+        ));
+    }
+    let kept = read_episodes(out)?;
+    if !kept.is_empty() {
+        return Err(format!(
+            "--out {}: already holds {} finished episodes of a sweep: choose a new folder for the merged sweep",
+            out.display(),
+            kept.len()
+        ));
+    }
     let mut manifest: Option<Manifest> = None;
-    let mut rows: Vec<EpisodeResult> = Vec::new();
+    // Each row with the folder it came from.
+    let mut rows: Vec<(EpisodeResult, &Path)> = Vec::new();
     for d in dirs {
         let m = read_manifest(d)?.ok_or_else(|| format!("{}: no sweep.json", d.display()))?;
         if let Some(first) = &manifest
@@ -256,15 +281,28 @@ fn merge(dirs: &[PathBuf], out: &Path) -> Result<(), String> {
             ));
         }
         manifest.get_or_insert(m);
-        rows.extend(read_episodes(d)?);
+        rows.extend(read_episodes(d)?.into_iter().map(|r| (r, d.as_path())));
     }
     let m = manifest.ok_or("sweep merge needs at least one folder")?;
-    rows.sort_by_key(|r| r.index);
-    rows.dedup_by(|a, b| a.index == b.index && a == b);
-    if let Some(w) = rows.windows(2).find(|w| w[0].index == w[1].index) {
+    rows.sort_by_key(|(r, _)| r.index);
+    // An episode run twice (a retried shard) is kept once; its wall times may differ.
+    if let Some(w) = rows
+        .windows(2)
+        .find(|w| w[0].0.index == w[1].0.index && !w[0].0.same_result(&w[1].0))
+    {
         return Err(format!(
-            "episode {} appears twice with different results",
-            w[0].index
+            "episode {} appears twice with different results ({} and {})",
+            w[0].0.index,
+            w[0].1.display(),
+            w[1].1.display()
+        ));
+    }
+    let mut rows: Vec<EpisodeResult> = rows.into_iter().map(|(r, _)| r).collect();
+    rows.dedup_by_key(|r| r.index);
+    if let Some(r) = rows.iter().find(|r| r.index >= m.episodes) {
+        return Err(format!(
+            "episode {} is not one of the sweep's {} episodes",
+            r.index, m.episodes
         ));
     }
     if rows.len() != m.episodes {

@@ -66,6 +66,18 @@ pub struct EpisodeResult {
     pub timing: Timing,
 }
 
+impl EpisodeResult {
+    /// Whether `self` and `other` are the same episode with the same result: every
+    /// field but the wall times in `timing`, which differ between two runs of one episode.
+    pub fn same_result(&self, other: &EpisodeResult) -> bool {
+        let untimed = |r: &EpisodeResult| EpisodeResult {
+            timing: Timing::default(),
+            ..r.clone()
+        };
+        untimed(self) == untimed(other)
+    }
+}
+
 /// Wall times [s]: not deterministic, written to `timings.csv` only.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Timing {
