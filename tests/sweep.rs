@@ -452,6 +452,22 @@ fn a_push_limit_lies_below_every_scanned_push_that_falls_even_where_a_larger_one
     assert!(limit(1) > 100.0, "bisection alone");
 }
 
+/// A spec error's text, and its line and key.
+fn spec_error(spec: &str) -> (String, Option<usize>, Option<String>) {
+    spec_error_with(spec, &stepwise::sweep::Overrides::default())
+}
+
+fn spec_error_with(
+    spec: &str,
+    overrides: &stepwise::sweep::Overrides,
+) -> (String, Option<usize>, Option<String>) {
+    let err = SweepPlan::from_str_with(spec, "s.toml", Path::new("."), overrides).unwrap_err();
+    let SweepError::Spec { line, key, .. } = &err else {
+        panic!("{err}")
+    };
+    (err.to_string(), *line, key.clone())
+}
+
 /// Four cheap episodes (passive, 4 steps, two leg lengths × two controllers).
 const CHEAP: &str = r#"
 name = "cheap"
@@ -574,4 +590,213 @@ fn merge_into_one_of_its_input_folders_is_refused_before_anything_is_written() {
     run_ok(&["sweep", "merge", &dir("s0"), &dir("s1"), "--out", &dir("m")]);
     // Merging again into the merged folder (it holds no episodes of its own) is fine.
     run_ok(&["sweep", "merge", &dir("s0"), &dir("s1"), "--out", &dir("m")]);
+}
+
+#[test]
+fn a_key_varied_twice_in_one_case_is_an_error_naming_the_key_and_the_line_of_the_second() {
+    // Two crossed tables.
+    let spec = "controllers = [\"passive\"]\n[[cases]]\nname = \"d\"\n\
+                [[cases.vary]]\n\"plant.l\" = [0.98, 1.02]\n\
+                [[cases.vary]]\n\"plant.l\" = [0.9, 1.1]\n";
+    let (e, line, key) = spec_error(spec);
+    assert_eq!((line, key.as_deref()), (Some(7), Some("plant.l")), "{e}");
+    assert!(e.contains("varied twice in case \"d\" (line 5)"), "{e}");
+    // One table, quoted and dotted: the line is the dotted key's, not `[set]`'s.
+    let spec = "controllers = [\"passive\"]\n[set]\n\"walk.steps\" = 5\n\"plant.l\" = 0.9\n\
+                [[cases]]\nname = \"d\"\n[[cases.vary]]\n\"plant.l\" = [0.98, 1.02]\nplant.l = [0.5]\n";
+    let (e, line, key) = spec_error(spec);
+    assert_eq!((line, key.as_deref()), (Some(9), Some("plant.l")), "{e}");
+    assert!(e.contains("varied twice"), "{e}");
+    // A list and an entry of it.
+    let spec = "controllers = [\"passive\"]\n[[cases]]\nname = \"d\"\n[[cases.vary]]\n\
+                pushes = [[{ step = 3, time = 0.1, impulse = 1.0 }]]\n\
+                [[cases.vary]]\n\"pushes[0].time\" = [0.1, 0.2]\n";
+    let (e, line, _) = spec_error(spec);
+    assert_eq!(line, Some(7), "{e}");
+    assert!(e.contains("pushes[0].time: overlaps pushes"), "{e}");
+    // The same key in two cases, and in `[set]` and a case, is a sweep as before.
+    let spec = "controllers = [\"passive\"]\n[set]\n\"plant.l\" = 0.9\n\
+                [[cases]]\nname = \"a\"\n[[cases.vary]]\n\"plant.l\" = [0.98]\n\
+                [[cases]]\nname = \"b\"\n[[cases.vary]]\n\"plant.l\" = [1.02]\n";
+    let plan = SweepPlan::from_str(spec, "s.toml", Path::new(".")).unwrap();
+    assert_eq!(plan.keys, ["plant.l"]);
+    assert_eq!(plan.episodes.len(), 2);
+}
+
+#[test]
+fn an_error_in_a_varied_key_is_reported_at_its_line_in_the_case_not_at_set() {
+    // `[set]` sets the key on line 3; the case varies it on line 8 (then 7).
+    let spec = "controllers = [\"passive\"]\n[set]\n\"plant.m\" = 5.0\n\
+                [[cases]]\nname = \"c\"\n[[cases.vary]]\n\"plant.l\" = [0.98]\n\"plant.m\" = [5.0, 5.1]\n";
+    let (e, line, key) = spec_error(spec);
+    assert_eq!((line, key.as_deref()), (Some(8), Some("plant.m")), "{e}");
+    assert!(e.contains("zipped lists"), "{e}");
+    let spec = "controllers = [\"passive\"]\n[set]\n\"plant.l\" = 0.9\n\
+                [[cases]]\nname = \"c\"\n[[cases.vary]]\n\"plant.l\" = [\"long\"]\n";
+    let (e, line, key) = spec_error(spec);
+    assert_eq!((line, key.as_deref()), (Some(7), Some("plant.l")), "{e}");
+    assert!(e.contains("not accepted by scenario default"), "{e}");
+}
+
+#[test]
+fn a_key_set_twice_in_set_is_an_error_at_the_second() {
+    let spec = "[set]\n\"plant.l\" = 0.9\nplant.l = 0.95\n";
+    let (e, line, key) = spec_error(spec);
+    assert_eq!((line, key.as_deref()), (Some(3), Some("plant.l")), "{e}");
+    assert!(e.contains("set twice in [set] (also line 2)"), "{e}");
+}
+
+#[test]
+fn push_limit_mode_refuses_a_spec_that_sets_the_searched_impulse_itself() {
+    use stepwise::sweep::Overrides;
+    let pl = "[push_limit]\nmax = 2.0\nscan = 2\ntolerance = 1.0\n";
+    // Varied in a case.
+    let spec = format!(
+        "controllers = [\"passive\"]\n{pl}[[cases]]\nname = \"v\"\n[[cases.vary]]\n\"pushes[0].impulse\" = [1, 2]\n"
+    );
+    let (e, line, key) = spec_error(&spec);
+    assert_eq!(
+        (line, key.as_deref()),
+        (Some(9), Some("pushes[0].impulse")),
+        "{e}"
+    );
+    assert!(
+        e.contains("varied in case \"v\", but the push-limit search sets it"),
+        "{e}"
+    );
+    // Set in `[set]`, directly or inside the list of pushes.
+    let spec = format!("controllers = [\"passive\"]\n[set]\n\"pushes[0].impulse\" = 1.5\n{pl}");
+    let (e, line, _) = spec_error(&spec);
+    assert_eq!(line, Some(3), "{e}");
+    assert!(e.contains("set in [set], but the push-limit search"), "{e}");
+    let spec = format!(
+        "controllers = [\"passive\"]\n[set]\npushes = [{{ step = 3, time = 0.1, impulse = 1.5 }}]\n{pl}"
+    );
+    let (e, _, key) = spec_error(&spec);
+    assert_eq!(key.as_deref(), Some("pushes"), "{e}");
+    // Set by `--set`.
+    let ov = Overrides {
+        set: vec![stepwise::overrides::parse("pushes[0].impulse=1.5").unwrap()],
+        ..Default::default()
+    };
+    let (e, line, key) = spec_error_with(&format!("controllers = [\"passive\"]\n{pl}"), &ov);
+    assert_eq!(
+        (line, key.as_deref()),
+        (None, Some("--set pushes[0].impulse")),
+        "{e}"
+    );
+    // The push's other keys, and another push's impulse, may be varied.
+    let spec = format!(
+        "controllers = [\"passive\"]\n{pl}[[cases]]\nname = \"v\"\n[[cases.vary]]\n\"pushes[0].time\" = [0.1, 0.2]\n"
+    );
+    assert!(SweepPlan::from_str(&spec, "s.toml", Path::new(".")).is_ok());
+}
+
+#[test]
+fn push_limit_key_must_be_a_pushs_impulse_and_its_errors_point_at_the_key_line() {
+    for bad in ["plant.l", "pushes[0].time", "pushes[0]", "pushes.impulse"] {
+        let spec = format!(
+            "controllers = [\"passive\"]\n[set]\n\"walk.steps\" = 8\n[push_limit]\nmax = 2.0\nkey = \"{bad}\"\n"
+        );
+        let (e, line, key) = spec_error(&spec);
+        assert_eq!(
+            (line, key.as_deref()),
+            (Some(6), Some("push_limit.key")),
+            "{e}"
+        );
+        assert!(
+            e.contains(&format!(
+                "\"{bad}\": must be a push's impulse, pushes[N].impulse"
+            )),
+            "{e}"
+        );
+    }
+    // A push the scenario does not have: the `key` line, not a `[set]` line.
+    let spec = "controllers = [\"passive\"]\n[set]\n\"walk.steps\" = 8\n\
+                [push_limit]\nmax = 2.0\nkey = \"pushes[3].impulse\"\n";
+    let (e, line, key) = spec_error(spec);
+    assert_eq!(
+        (line, key.as_deref()),
+        (Some(6), Some("push_limit.key")),
+        "{e}"
+    );
+    assert!(e.contains("\"pushes[3].impulse\": "), "{e}");
+    // A bad field of `[push_limit]` is reported at its own line.
+    let spec = "controllers = [\"passive\"]\n[push_limit]\nmax = 2.0\ntolerance = 5.0\n";
+    let (e, line, _) = spec_error(spec);
+    assert_eq!(line, Some(4), "{e}");
+}
+
+#[test]
+fn an_entry_given_twice_is_an_error_naming_it() {
+    use stepwise::sweep::Overrides;
+    let (e, line, key) = spec_error("controllers = [\"unified\", \"passive\", \"unified\"]\n");
+    assert_eq!(
+        (line, key.as_deref()),
+        (Some(1), Some("controllers")),
+        "{e}"
+    );
+    assert!(e.ends_with("\"unified\" given twice"), "{e}");
+    let (e, line, key) = spec_error("scenarios = [\n  \"default\",\n  \"default\",\n]\n");
+    assert_eq!((line, key.as_deref()), (Some(3), Some("scenarios")), "{e}");
+    assert!(e.ends_with("\"default\" given twice"), "{e}");
+    let (e, line, key) = spec_error(
+        "controllers = [\"passive\"]\n[push_limit]\ndirections = [\"forward\", \"forward\"]\n",
+    );
+    assert_eq!(
+        (line, key.as_deref()),
+        (Some(3), Some("push_limit.directions")),
+        "{e}"
+    );
+    assert!(e.ends_with("\"forward\" given twice"), "{e}");
+    let spec = "controllers = [\"passive\"]\n\
+                [[cases]]\nname = \"l\"\n[[cases.vary]]\n\"plant.l\" = [0.98]\n\
+                [[cases]]\nname = \"l\"\n[[cases.vary]]\n\"plant.l\" = [1.02]\n";
+    let (e, line, key) = spec_error(spec);
+    assert_eq!(
+        (line, key.as_deref()),
+        (Some(7), Some("cases[1].name")),
+        "{e}"
+    );
+    assert!(
+        e.contains("\"l\" given twice (also cases[0], line 3)"),
+        "{e}"
+    );
+    // Two files that would share a label in the rows.
+    let tmp = tempfile::tempdir().unwrap();
+    for d in ["a", "b"] {
+        std::fs::create_dir(tmp.path().join(d)).unwrap();
+        std::fs::write(tmp.path().join(d).join("ground.toml"), DEFAULT).unwrap();
+    }
+    let spec = "scenarios = [\"a/ground.toml\", \"b/ground.toml\"]\ncontrollers = [\"passive\"]\n";
+    let err = SweepPlan::from_str(spec, "s.toml", tmp.path()).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("\"a/ground.toml\" and \"b/ground.toml\" would both be labelled \"ground\""),
+        "{err}"
+    );
+    // `--controllers`, through the library and the command line.
+    let ov = Overrides {
+        controllers: Some(vec!["passive".into(), "passive".into()]),
+        ..Default::default()
+    };
+    let (e, line, key) = spec_error_with("", &ov);
+    assert_eq!((line, key.as_deref()), (None, Some("--controllers")), "{e}");
+    let spec = write_spec(tmp.path(), CHEAP);
+    let out = tmp.path().join("o").display().to_string();
+    let o = stepwise(&[
+        "sweep",
+        &spec,
+        "--controllers",
+        "passive,passive",
+        "--out",
+        &out,
+        "--quiet",
+    ]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("--controllers: \"passive\" given twice") && e.lines().count() == 1,
+        "{e}"
+    );
 }

@@ -13,8 +13,11 @@ use crate::mpc::ControllerKind;
 use crate::overrides::{flatten, segments, set_path};
 use crate::scenario::{DEFAULT, PAPER, ScenarioSpec};
 use serde::Deserialize;
+use std::collections::HashMap;
+use std::hash::Hash;
 use std::path::{Path, PathBuf};
-use toml::{Table, Value};
+use toml::de::{DeTable, DeValue};
+use toml::{Spanned, Table, Value};
 
 /// Most episodes one sweep may hold.
 pub const MAX_EPISODES: usize = 100_000;
@@ -25,7 +28,9 @@ pub const MAX_TOTAL_STEPS: u64 = 20_000_000;
 #[derive(Clone, Debug, Deserialize, PartialEq, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PushLimitSpec {
-    /// The scenario key of the searched magnitude [N·s]. Default `"pushes[0].impulse"`.
+    /// The scenario key of the searched magnitude [N·s]: a push's impulse,
+    /// `pushes[N].impulse`, which nothing else in the spec may set. Default
+    /// `"pushes[0].impulse"`.
     pub key: String,
     /// Largest magnitude tried [N·s], in (0, 1000]. Default 10.
     pub max: f64,
@@ -62,7 +67,7 @@ impl PushLimitSpec {
 }
 
 /// Direction of a searched push.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, Hash, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Direction {
     Forward,
@@ -229,6 +234,155 @@ fn line_of_key(text: &str, key: &str) -> Option<usize> {
         .map(|i| i + 1)
 }
 
+/// One step of a path into the spec document: a key or a list entry.
+#[derive(Clone, Copy)]
+enum At<'k> {
+    Key(&'k str),
+    Item(usize),
+}
+use At::{Item, Key};
+
+/// Where the spec's keys and values are: 1-based lines from the parsed document's spans
+/// (no lines when the document cannot be parsed that way).
+struct Lines<'a> {
+    text: &'a str,
+    doc: Option<Spanned<DeTable<'a>>>,
+}
+
+fn entry<'t, 'i>(table: &'t DeTable<'i>, key: &str) -> Option<&'t Spanned<DeValue<'i>>> {
+    table
+        .iter()
+        .find(|(k, _)| k.get_ref().as_ref() == key)
+        .map(|(_, v)| v)
+}
+
+impl<'a> Lines<'a> {
+    fn new(text: &'a str) -> Lines<'a> {
+        Lines {
+            text,
+            doc: DeTable::parse(text).ok(),
+        }
+    }
+
+    fn line(&self, pos: usize) -> usize {
+        self.text[..pos.min(self.text.len())].matches('\n').count() + 1
+    }
+
+    /// The value at `path` (keys of tables, entries of lists).
+    fn get(&self, path: &[At]) -> Option<&Spanned<DeValue<'a>>> {
+        let (first, rest) = path.split_first()?;
+        let Key(k) = first else { return None };
+        let mut cur = entry(self.doc.as_ref()?.get_ref(), k)?;
+        for step in rest {
+            cur = match (step, cur.get_ref()) {
+                (Key(k), DeValue::Table(t)) => entry(t, k)?,
+                (Item(i), DeValue::Array(a)) => a.get(*i)?,
+                _ => return None,
+            };
+        }
+        Some(cur)
+    }
+
+    /// The line of the value at `path`.
+    fn at(&self, path: &[At]) -> Option<usize> {
+        self.get(path).map(|v| self.line(v.span().start))
+    }
+
+    /// The dotted keys of the table at `path` as [`flatten`] gives them, each with its line.
+    fn leaves(&self, path: &[At]) -> Vec<(String, usize)> {
+        fn walk(lines: &Lines, t: &DeTable, prefix: &str, out: &mut Vec<(String, usize)>) {
+            for (k, v) in t.iter() {
+                let name = match prefix {
+                    "" => k.get_ref().to_string(),
+                    p => format!("{p}.{}", k.get_ref()),
+                };
+                match v.get_ref() {
+                    DeValue::Table(t) => walk(lines, t, &name, out),
+                    _ => out.push((name, lines.line(v.span().start))),
+                }
+            }
+        }
+        let mut out = Vec::new();
+        if let Some(DeValue::Table(t)) = self.get(path).map(|v| v.get_ref()) {
+            walk(self, t, "", &mut out);
+        }
+        out
+    }
+}
+
+/// The line of each of `items`' keys, in order, from `leaves` (the same table's keys
+/// with their lines): a key's n-th occurrence gets its n-th line.
+fn lines_of(items: &[(String, Value)], leaves: &[(String, usize)]) -> Vec<Option<usize>> {
+    let mut used = vec![false; leaves.len()];
+    items
+        .iter()
+        .map(|(k, _)| {
+            let i = (0..leaves.len()).find(|&i| !used[i] && leaves[i].0 == *k)?;
+            used[i] = true;
+            Some(leaves[i].1)
+        })
+        .collect()
+}
+
+/// The first entry of `items` equal to an earlier one: `(its index, the earlier's)`.
+fn first_duplicate<T: Hash + Eq>(items: &[T]) -> Option<(usize, usize)> {
+    let mut seen: HashMap<&T, usize> = HashMap::new();
+    items
+        .iter()
+        .enumerate()
+        .find_map(|(j, x)| seen.insert(x, j).map(|i| (j, i)))
+}
+
+/// A parsed dotted path (`pushes[0].impulse` → `[("pushes", Some(0)), ("impulse", None)]`).
+type KeyPath = Vec<(String, Option<usize>)>;
+
+/// Whether setting the path `a` also sets (part of) the value at the path `b`: `a` is `b`
+/// or a table or list above it.
+fn covers(a: &KeyPath, b: &KeyPath) -> bool {
+    let n = a.len();
+    n >= 1
+        && n <= b.len()
+        && a[..n - 1] == b[..n - 1]
+        && a[n - 1].0 == b[n - 1].0
+        && (a[n - 1].1.is_none() || a[n - 1].1 == b[n - 1].1)
+}
+
+/// Whether setting `key` (parsed) to `value` gives a value to the path `target`: the
+/// same key, or a table or list above it whose value holds `target`'s entry.
+fn gives(key: &KeyPath, value: &Value, target: &KeyPath) -> bool {
+    if !covers(key, target) {
+        return false;
+    }
+    let n = key.len();
+    let mut v = value;
+    if key[n - 1].1.is_none()
+        && let Some(i) = target[n - 1].1
+    {
+        let Some(x) = v.as_array().and_then(|a| a.get(i)) else {
+            return false;
+        };
+        v = x;
+    }
+    for (name, index) in &target[n..] {
+        let Some(x) = v.get(name.as_str()) else {
+            return false;
+        };
+        v = x;
+        if let Some(i) = index {
+            let Some(x) = v.as_array().and_then(|a| a.get(*i)) else {
+                return false;
+            };
+            v = x;
+        }
+    }
+    true
+}
+
+/// `pushes[N].impulse`: the only keys a push-limit search may search.
+fn is_push_impulse(path: &KeyPath) -> bool {
+    matches!(path.as_slice(), [(p, Some(_)), (i, None)] if p == "pushes" && i == "impulse")
+}
+
 /// A value as a CSV cell: strings without quotes.
 pub fn cell(v: &Value) -> String {
     match v {
@@ -304,16 +458,19 @@ impl SweepPlan {
             let line = e.span().map(|s| text[..s.start].matches('\n').count() + 1);
             err(line, None, e.message().trim().replace('\n', " "))
         })?;
-        // Where a key comes from: the file's line, or the override's flag.
-        let overridden = |k: &str| overrides.set.iter().any(|(o, _)| o == k);
-        let origin = |k: &str| -> (Option<usize>, String) {
-            if overridden(k) {
-                (None, format!("--set {k}"))
-            } else if k == "controllers" && overrides.controllers.is_some() {
-                (None, "--controllers".into())
-            } else {
-                (line_of_key(text, k), k.into())
+        let lines = Lines::new(text);
+        // The line of a field (`path`), else of the first `name =` in the file.
+        let line_at = |path: &[At], name: &str| lines.at(path).or_else(|| line_of_key(text, name));
+        // Where the controllers come from: the file's line, or the flag.
+        let controllers_at = |item: Option<usize>| -> (Option<usize>, String) {
+            if overrides.controllers.is_some() {
+                return (None, "--controllers".into());
             }
+            let line = item.and_then(|i| lines.at(&[Key("controllers"), Item(i)]));
+            (
+                line.or_else(|| line_at(&[Key("controllers")], "controllers")),
+                "controllers".into(),
+            )
         };
         if let Some(c) = &overrides.controllers {
             spec.controllers = c.clone();
@@ -325,48 +482,155 @@ impl SweepPlan {
         }
         if spec.scenarios.is_empty() {
             return Err(err(
-                line_of_key(text, "scenarios"),
+                line_at(&[Key("scenarios")], "scenarios"),
                 Some("scenarios".into()),
                 "must name at least one scenario".into(),
             ));
         }
+        if let Some((j, _)) = first_duplicate(&spec.scenarios) {
+            return Err(err(
+                line_at(&[Key("scenarios"), Item(j)], "scenarios"),
+                Some("scenarios".into()),
+                format!("\"{}\" given twice", spec.scenarios[j]),
+            ));
+        }
         if spec.controllers.is_empty() {
-            let (line, key) = origin("controllers");
+            let (line, key) = controllers_at(None);
             return Err(err(
                 line,
                 Some(key),
                 "must name at least one controller".into(),
             ));
         }
+        if let Some((j, _)) = first_duplicate(&spec.controllers) {
+            let (line, key) = controllers_at(Some(j));
+            return Err(err(
+                line,
+                Some(key),
+                format!("\"{}\" given twice", spec.controllers[j]),
+            ));
+        }
+        if let Some((j, i)) =
+            first_duplicate(&spec.cases.iter().map(|c| &c.name).collect::<Vec<_>>())
+        {
+            return Err(err(
+                lines.at(&[Key("cases"), Item(j), Key("name")]),
+                Some(format!("cases[{j}].name")),
+                format!(
+                    "\"{}\" given twice (also cases[{i}]{}): the rows of two cases must be told apart",
+                    spec.cases[j].name,
+                    lines
+                        .at(&[Key("cases"), Item(i), Key("name")])
+                        .map_or(String::new(), |l| format!(", line {l}"))
+                ),
+            ));
+        }
+        // The key a push-limit search sets (parsed): nothing else may set it.
+        let mut searched: Option<KeyPath> = None;
         if let Some(p) = &spec.push_limit {
-            let line = line_of_key(text, "[push_limit]");
+            let header = line_of_key(text, "[push_limit]");
+            let line = |field: &str| lines.at(&[Key("push_limit"), Key(field)]).or(header);
             if !(p.max.is_finite() && p.max > 0.0 && p.max <= 1000.0) {
                 return Err(err(
-                    line,
+                    line("max"),
                     Some("push_limit.max".into()),
                     format!("{}: must be in (0, 1000] N·s", p.max),
                 ));
             }
             if !(p.tolerance >= 1e-3 && p.tolerance <= p.max) {
                 return Err(err(
-                    line,
+                    line("tolerance"),
                     Some("push_limit.tolerance".into()),
                     format!("{}: must be in [0.001, max] N·s", p.tolerance),
                 ));
             }
             if !(1..=100).contains(&p.scan) {
                 return Err(err(
-                    line,
+                    line("scan"),
                     Some("push_limit.scan".into()),
                     format!("{}: must be in 1..=100", p.scan),
                 ));
             }
             if p.directions.is_empty() {
                 return Err(err(
-                    line,
+                    line("directions"),
                     Some("push_limit.directions".into()),
                     "must hold forward and/or backward".into(),
                 ));
+            }
+            if let Some((j, _)) = first_duplicate(&p.directions) {
+                return Err(err(
+                    lines
+                        .at(&[Key("push_limit"), Key("directions"), Item(j)])
+                        .or(line("directions")),
+                    Some("push_limit.directions".into()),
+                    format!("\"{}\" given twice", p.directions[j].name()),
+                ));
+            }
+            match segments(&p.key) {
+                Ok(path) if is_push_impulse(&path) => searched = Some(path),
+                _ => {
+                    return Err(err(
+                        line("key"),
+                        Some("push_limit.key".into()),
+                        format!(
+                            "\"{}\": must be a push's impulse, pushes[N].impulse [N·s]",
+                            p.key
+                        ),
+                    ));
+                }
+            }
+        }
+        // A key the push-limit search sets may not be set by the spec too: its value would be lost.
+        let searched_by = |k: &str, values: &[&Value]| -> bool {
+            match (&searched, segments(k)) {
+                (Some(target), Ok(path)) => values.iter().any(|v| gives(&path, v, target)),
+                _ => false,
+            }
+        };
+        let search_note = |p: &PushLimitSpec| {
+            format!(
+                "the push-limit search sets it (push_limit.key = \"{}\"): leave it to the search",
+                p.key
+            )
+        };
+        // `[set]`, each key with its line: a key may be set there once.
+        let set_items = flatten(&spec.set);
+        let set_lines: Vec<Option<usize>> = lines_of(&set_items, &lines.leaves(&[Key("set")]))
+            .into_iter()
+            .zip(&set_items)
+            .map(|(l, (k, _))| l.or_else(|| line_of_key(text, k)))
+            .collect();
+        if let Some((j, i)) = first_duplicate(&set_items.iter().map(|(k, _)| k).collect::<Vec<_>>())
+        {
+            // Reported at the later of the two lines, naming the earlier.
+            let (j, i) = match (set_lines[j], set_lines[i]) {
+                (Some(a), Some(b)) if b > a => (i, j),
+                _ => (j, i),
+            };
+            return Err(err(
+                set_lines[j],
+                Some(set_items[j].0.clone()),
+                format!(
+                    "set twice in [set]{}",
+                    set_lines[i].map_or(String::new(), |l| format!(" (also line {l})"))
+                ),
+            ));
+        }
+        if let Some(p) = &spec.push_limit {
+            for ((k, v), line) in set_items.iter().zip(&set_lines) {
+                if searched_by(k, &[v]) {
+                    return Err(err(
+                        *line,
+                        Some(k.clone()),
+                        format!("set in [set], but {}", search_note(p)),
+                    ));
+                }
+            }
+            for (k, v) in &overrides.set {
+                if searched_by(k, &[v]) {
+                    return Err(err(None, Some(format!("--set {k}")), search_note(p)));
+                }
             }
         }
         let mut bases = Vec::new();
@@ -382,7 +646,7 @@ impl SweepPlan {
                     let path = dir.join(p);
                     let t = std::fs::read_to_string(&path).map_err(|e| {
                         err(
-                            line_of_key(text, "scenarios"),
+                            line_at(&[Key("scenarios")], "scenarios"),
                             Some("scenarios".into()),
                             format!("{p}: {e}"),
                         )
@@ -404,27 +668,42 @@ impl SweepPlan {
                 table,
             });
         }
+        // The rows name their scenario by its label: two bases may not share one.
+        if let Some((j, i)) = first_duplicate(&bases.iter().map(|b| &b.label).collect::<Vec<_>>()) {
+            return Err(err(
+                line_at(&[Key("scenarios"), Item(j)], "scenarios"),
+                Some("scenarios".into()),
+                format!(
+                    "\"{}\" and \"{}\" would both be labelled \"{}\" in the rows: rename one file",
+                    spec.scenarios[i], spec.scenarios[j], bases[j].label
+                ),
+            ));
+        }
         // A spec of SLIP scenarios that names no controllers runs the SLIP's.
-        let named = line_of_key(text, "controllers").is_some() || overrides.controllers.is_some();
+        let named = lines.at(&[Key("controllers")]).is_some()
+            || line_of_key(text, "controllers").is_some()
+            || overrides.controllers.is_some();
         if !named && bases.iter().all(|b| b.slip) {
             spec.controllers = slip::CONTROLLERS.iter().map(|c| c.to_string()).collect();
         }
         for base in &bases {
-            if let Some(c) = spec.controllers.iter().find(|c| !base.runs(c)) {
-                let (line, key) = origin("controllers");
+            if let Some(j) = spec.controllers.iter().position(|c| !base.runs(c)) {
+                let (line, key) = controllers_at(Some(j));
                 return Err(err(
                     line,
                     Some(key),
                     format!(
-                        "unknown controller `{c}` for scenario {} (one of {})",
+                        "unknown controller `{}` for scenario {} (one of {})",
+                        spec.controllers[j],
                         base.label,
                         base.controller_names()
                     ),
                 ));
             }
         }
-        // Expand the cases.
+        // Expand the cases; per case, the line of each varied key.
         let mut cases = Vec::new();
+        let mut case_lines: Vec<HashMap<String, Option<usize>>> = Vec::new();
         let mut keys: Vec<String> = Vec::new();
         let none: Vec<CaseSpec> = vec![CaseSpec {
             name: "base".into(),
@@ -435,14 +714,49 @@ impl SweepPlan {
         } else {
             &spec.cases
         };
-        for c in case_specs {
+        for (ci, c) in case_specs.iter().enumerate() {
             let mut axes = Vec::new();
             let mut points: Vec<Point> = vec![Vec::new()];
-            for group in &c.vary {
+            // The keys this case varies so far: parsed, with their lines.
+            let mut varied: Vec<(String, KeyPath, Option<usize>)> = Vec::new();
+            for (gi, group) in c.vary.iter().enumerate() {
                 let mut len = None;
                 let mut lists = Vec::new();
-                for (k, v) in &flatten(group) {
-                    let line = line_of_key(text, k);
+                let items = flatten(group);
+                let group_lines = lines_of(
+                    &items,
+                    &lines.leaves(&[Key("cases"), Item(ci), Key("vary"), Item(gi)]),
+                );
+                for ((k, v), line) in items.iter().zip(group_lines) {
+                    let line = line.or_else(|| line_of_key(text, k));
+                    let path = segments(k).map_err(|m| err(line, Some(k.clone()), m))?;
+                    // One key varied twice (or a table and a key in it) would be
+                    // labelled with one value and walked with the other.
+                    if let Some((other, _, first)) = varied
+                        .iter()
+                        .find(|(_, p, _)| covers(p, &path) || covers(&path, p))
+                    {
+                        // Reported at the later of the two lines, naming the earlier.
+                        let (mut here, mut there) = ((k, line), (other, *first));
+                        if let (Some(a), Some(b)) = (here.1, there.1)
+                            && b > a
+                        {
+                            (here, there) = (there, here);
+                        }
+                        let at = there.1.map_or(String::new(), |l| format!(" (line {l})"));
+                        let what = match here.0 == there.0 {
+                            true => format!("varied twice in case \"{}\"{at}", c.name),
+                            false => {
+                                format!("overlaps {}, varied in case \"{}\"{at}", there.0, c.name)
+                            }
+                        };
+                        return Err(err(
+                            here.1,
+                            Some(here.0.clone()),
+                            format!("{what}: a case may vary each key once"),
+                        ));
+                    }
+                    varied.push((k.clone(), path, line));
                     let list = match v {
                         Value::Array(a) => a.clone(),
                         _ => {
@@ -453,6 +767,15 @@ impl SweepPlan {
                             ));
                         }
                     };
+                    if let Some(p) = &spec.push_limit
+                        && searched_by(k, &list.iter().collect::<Vec<_>>())
+                    {
+                        return Err(err(
+                            line,
+                            Some(k.clone()),
+                            format!("varied in case \"{}\", but {}", c.name, search_note(p)),
+                        ));
+                    }
                     if list.is_empty() || len.is_some_and(|l| l != list.len()) {
                         return Err(err(
                             line,
@@ -490,6 +813,7 @@ impl SweepPlan {
                     })
                     .collect();
             }
+            case_lines.push(varied.into_iter().map(|(k, _, l)| (k, l)).collect());
             cases.push(Case {
                 name: c.name.clone(),
                 axes,
@@ -498,12 +822,17 @@ impl SweepPlan {
         }
         // Every set key and every varied value must be a key of the scenario format.
         for base in &bases {
-            let check = |k: &str, v: &Value| -> Result<(), SweepError> {
-                let (line, key) = origin(k);
+            let check = |k: &str,
+                         v: &Value,
+                         line: Option<usize>,
+                         key: &str,
+                         what: &str|
+             -> Result<(), SweepError> {
                 let mut t = base.table.clone();
-                set_path(&mut t, k, v.clone()).map_err(|m| err(line, Some(key.clone()), m))?;
-                let s =
-                    toml::to_string(&t).map_err(|e| err(line, Some(key.clone()), e.to_string()))?;
+                set_path(&mut t, k, v.clone())
+                    .map_err(|m| err(line, Some(key.into()), format!("{what}{m}")))?;
+                let s = toml::to_string(&t)
+                    .map_err(|e| err(line, Some(key.into()), format!("{what}{e}")))?;
                 let parsed = match base.slip {
                     true => toml::from_str::<SlipScenarioSpec>(&s).map(|_| ()),
                     false => toml::from_str::<ScenarioSpec>(&s).map(|_| ()),
@@ -511,27 +840,40 @@ impl SweepPlan {
                 parsed.map_err(|e| {
                     err(
                         line,
-                        Some(key.clone()),
+                        Some(key.into()),
                         format!(
-                            "not accepted by scenario {}: {}",
+                            "{what}not accepted by scenario {}: {}",
                             base.label,
                             e.message().trim().replace('\n', " ")
                         ),
                     )
                 })
             };
-            for (k, v) in flatten(&spec.set).iter().chain(&overrides.set) {
-                check(k, v)?;
+            for ((k, v), line) in set_items.iter().zip(&set_lines) {
+                check(k, v, *line, k, "")?;
             }
-            for c in &cases {
+            for (k, v) in &overrides.set {
+                check(k, v, None, &format!("--set {k}"), "")?;
+            }
+            for (c, at) in cases.iter().zip(&case_lines) {
                 for p in &c.points {
                     for (k, v) in p {
-                        check(k, v)?;
+                        check(k, v, at.get(k).copied().flatten(), k, "")?;
                     }
                 }
             }
             if let Some(pl) = &spec.push_limit {
-                check(&pl.key, &Value::Float(pl.max))?;
+                let line = lines
+                    .at(&[Key("push_limit"), Key("key")])
+                    .or_else(|| line_of_key(text, "[push_limit]"));
+                let what = format!("\"{}\": ", pl.key);
+                check(
+                    &pl.key,
+                    &Value::Float(pl.max),
+                    line,
+                    "push_limit.key",
+                    &what,
+                )?;
             }
         }
         let directions: Vec<Option<Direction>> = match &spec.push_limit {
