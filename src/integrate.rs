@@ -52,6 +52,11 @@ pub enum Method {
 
 /// Integrator settings. Two presets: [`Settings::accurate`] (the default)
 /// and [`Settings::fast`] for the planner.
+///
+/// Deserialising a `Settings` on its own fills the keys not given from
+/// [`Settings::accurate`]. A table whose documented default is another
+/// preset is read with [`Settings::over`] (serde `deserialize_with`, e.g.
+/// [`fast_preset`]), so that a key left out keeps that preset's value.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Settings {
@@ -107,8 +112,9 @@ impl Settings {
         }
     }
 
-    /// Check each tolerance, step and time limit is finite and > 0 and
-    /// `max_steps ≥ 1`; the error names the field.
+    /// Check each tolerance, step and time limit is finite and > 0, each
+    /// tolerance at most [`MAX_TOLERANCE`], and `max_steps ≥ 1`; the error
+    /// names the field.
     pub fn validate(&self) -> Result<(), crate::error::Error> {
         for (field, value) in [
             ("rtol", self.rtol),
@@ -124,6 +130,15 @@ impl Settings {
                 });
             }
         }
+        for (field, value) in [("rtol", self.rtol), ("atol", self.atol)] {
+            if value > MAX_TOLERANCE {
+                return Err(crate::error::Error::InvalidParameter {
+                    field,
+                    value,
+                    reason: "must be at most 0.1 (a larger tolerance does not integrate the step)",
+                });
+            }
+        }
         if self.max_steps == 0 {
             return Err(crate::error::Error::InvalidParameter {
                 field: "max_steps",
@@ -133,6 +148,57 @@ impl Settings {
         }
         Ok(())
     }
+}
+
+/// Largest `rtol` and `atol` accepted: a local error of 10 % per step
+/// leaves nothing of the step's dynamics (the presets use 1e-12 and 1e-7).
+pub const MAX_TOLERANCE: f64 = 0.1;
+
+/// The keys of a serialised [`Settings`], each optional.
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PartialSettings {
+    rtol: Option<f64>,
+    atol: Option<f64>,
+    h_max: Option<f64>,
+    max_steps: Option<usize>,
+    t_max: Option<f64>,
+    method: Option<Method>,
+}
+
+impl Settings {
+    /// Deserialise a (possibly partial) settings table: every key given
+    /// replaces `preset`'s, every key left out keeps it.
+    pub fn over<'de, D: serde::Deserializer<'de>>(
+        preset: Settings,
+        deserializer: D,
+    ) -> Result<Settings, D::Error> {
+        let p = <PartialSettings as serde::Deserialize>::deserialize(deserializer)?;
+        Ok(Settings {
+            rtol: p.rtol.unwrap_or(preset.rtol),
+            atol: p.atol.unwrap_or(preset.atol),
+            h_max: p.h_max.unwrap_or(preset.h_max),
+            max_steps: p.max_steps.unwrap_or(preset.max_steps),
+            t_max: p.t_max.unwrap_or(preset.t_max),
+            method: p.method.unwrap_or(preset.method),
+        })
+    }
+}
+
+/// Serde `deserialize_with` for a settings table whose default is
+/// [`Settings::fast`]: the keys left out are the fast preset's.
+pub fn fast_preset<'de, D: serde::Deserializer<'de>>(
+    deserializer: D,
+) -> Result<Settings, D::Error> {
+    Settings::over(Settings::fast(), deserializer)
+}
+
+/// Serde `deserialize_with` for a settings table whose default is
+/// [`Settings::accurate`]: the keys left out are the accurate preset's.
+pub fn accurate_preset<'de, D: serde::Deserializer<'de>>(
+    deserializer: D,
+) -> Result<Option<Settings>, D::Error> {
+    Settings::over(Settings::accurate(), deserializer).map(Some)
 }
 
 /// A state the integrator can advance: a vector space over a [`Real`] with
@@ -1068,6 +1134,22 @@ mod tests {
         let s: Settings = serde_json::from_str(r#"{"method": "dop853"}"#).unwrap();
         assert_eq!(s.method, Method::Dop853);
         assert_eq!(s.rtol, Settings::accurate().rtol);
+    }
+
+    /// A partial table read over a preset keeps the preset's other keys.
+    #[test]
+    fn a_partial_table_read_over_the_fast_preset_keeps_its_other_keys() {
+        let mut de = serde_json::Deserializer::from_str(r#"{"max_steps": 10}"#);
+        let s = fast_preset(&mut de).unwrap();
+        assert_eq!(
+            s,
+            Settings {
+                max_steps: 10,
+                ..Settings::fast()
+            }
+        );
+        let mut de = serde_json::Deserializer::from_str(r#"{"rtol": 1e-7, "oops": 1}"#);
+        assert!(fast_preset(&mut de).is_err());
     }
 
     #[test]

@@ -35,7 +35,10 @@ use nalgebra::SMatrix;
 #[serde(deny_unknown_fields, default)]
 pub struct PlannerSettings {
     /// Integrator settings of the planner's model. Default [`Settings::fast`]
-    /// (DOP853 at rtol = atol = 1e-7: next section state to ~1e-8).
+    /// (DOP853 at rtol = atol = 1e-7: next section state to ~1e-8); a
+    /// partial table keeps the fast preset's values for the keys it leaves
+    /// out.
+    #[serde(deserialize_with = "crate::integrate::fast_preset")]
     pub integrator: Settings,
     /// How `A` and `B` are computed. Default [`Linearizer::Analytic`].
     pub linearizer: Linearizer,
