@@ -32,6 +32,121 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     result
 }
 
+/// A file of a set that could not be written: its path and why.
+#[derive(Debug)]
+pub struct SetWriteError {
+    pub path: std::path::PathBuf,
+    pub source: std::io::Error,
+}
+
+impl std::fmt::Display for SetWriteError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.path.display(), self.source)
+    }
+}
+
+impl std::error::Error for SetWriteError {}
+
+/// Write every `(name, bytes)` of `files` into folder `dir` (created if
+/// missing), all or nothing: each file is first written in full to a
+/// temporary file in `dir` and synced; a target that exists and is not a
+/// regular file is refused; only then are the temporary files renamed over
+/// their targets. On any failure the temporary files are removed and the
+/// targets renamed so far get their old contents back (or are removed if
+/// they were new), so `dir` holds either the whole new set or what it held
+/// before. The error names the file.
+pub fn write_set_atomic<N: AsRef<str>>(
+    dir: &Path,
+    files: &[(N, Vec<u8>)],
+) -> Result<(), SetWriteError> {
+    let at = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| SetWriteError { path, source }
+    };
+    std::fs::create_dir_all(dir).map_err(at(dir))?;
+    let tag = std::process::id();
+    let side = |name: &str, what: &str| dir.join(format!(".{name}.{tag}.{what}"));
+    let targets: Vec<std::path::PathBuf> =
+        files.iter().map(|(n, _)| dir.join(n.as_ref())).collect();
+    let temps: Vec<std::path::PathBuf> =
+        files.iter().map(|(n, _)| side(n.as_ref(), "tmp")).collect();
+    let backups: Vec<std::path::PathBuf> =
+        files.iter().map(|(n, _)| side(n.as_ref(), "old")).collect();
+    let remove_temps = || {
+        for t in &temps {
+            let _ = std::fs::remove_file(t);
+        }
+    };
+    // 1. Every file in full beside its target, and every target replaceable.
+    let prepared = (|| {
+        for ((_, bytes), tmp) in files.iter().zip(&temps) {
+            let mut file = std::fs::File::create(tmp).map_err(at(tmp))?;
+            file.write_all(bytes).map_err(at(tmp))?;
+            file.sync_all().map_err(at(tmp))?;
+        }
+        for target in &targets {
+            match std::fs::symlink_metadata(target) {
+                Ok(meta) if !meta.file_type().is_file() => {
+                    return Err(SetWriteError {
+                        path: target.clone(),
+                        source: std::io::Error::other(
+                            "exists and is not a file (nothing was written)",
+                        ),
+                    });
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    })();
+    if let Err(e) = prepared {
+        remove_temps();
+        return Err(e);
+    }
+    // 2. Old targets set aside, new ones renamed in; undone on a failure.
+    let mut set_aside: Vec<usize> = Vec::new();
+    let mut renamed: Vec<usize> = Vec::new();
+    let mut result = Ok(());
+    for (i, target) in targets.iter().enumerate() {
+        if target.exists() {
+            if let Err(source) = std::fs::rename(target, &backups[i]) {
+                result = Err(SetWriteError {
+                    path: target.clone(),
+                    source,
+                });
+                break;
+            }
+            set_aside.push(i);
+        }
+        if let Err(source) = std::fs::rename(&temps[i], target) {
+            result = Err(SetWriteError {
+                path: target.clone(),
+                source,
+            });
+            break;
+        }
+        renamed.push(i);
+    }
+    match result {
+        Ok(()) => {
+            for &i in &set_aside {
+                let _ = std::fs::remove_file(&backups[i]);
+            }
+            Ok(())
+        }
+        Err(e) => {
+            for &i in &renamed {
+                let _ = std::fs::remove_file(&targets[i]);
+            }
+            for &i in &set_aside {
+                let _ = std::fs::rename(&backups[i], &targets[i]);
+            }
+            remove_temps();
+            Err(e)
+        }
+    }
+}
+
 /// Render rows as CSV (header first) into memory, zeros without a sign.
 pub fn csv_bytes<R: serde::Serialize>(
     rows: impl IntoIterator<Item = R>,
