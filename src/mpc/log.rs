@@ -51,12 +51,15 @@ pub enum EventKind {
     Obstacle,
     /// An in-step reaction changed the gains.
     Reaction,
-    /// A push did not act: the step ended (touchdown or fall) before its time.
+    /// A push did not act: the step ended (touchdown or fall) before its
+    /// time, or the walk ended before its step (`step ≥ steps`).
     PushMissed,
+    /// A slip did not act: the walk ended before its step (`step ≥ steps`).
+    SlipMissed,
 }
 
 impl EventKind {
-    /// `push`, `slip`, `obstacle`, `reaction`, `push_missed`.
+    /// `push`, `slip`, `obstacle`, `reaction`, `push_missed`, `slip_missed`.
     pub fn name(&self) -> &'static str {
         match self {
             EventKind::Push => "push",
@@ -64,7 +67,14 @@ impl EventKind {
             EventKind::Obstacle => "obstacle",
             EventKind::Reaction => "reaction",
             EventKind::PushMissed => "push_missed",
+            EventKind::SlipMissed => "slip_missed",
         }
+    }
+
+    /// A scheduled disturbance that did not act ([`EventKind::PushMissed`],
+    /// [`EventKind::SlipMissed`]).
+    pub fn missed(&self) -> bool {
+        matches!(self, EventKind::PushMissed | EventKind::SlipMissed)
     }
 }
 

@@ -183,6 +183,7 @@ pub fn walk_with<G: Ground>(
             break;
         }
     }
+    run.unreached();
     Ok(run.walk)
 }
 
@@ -246,6 +247,41 @@ impl<'a> Run<'a> {
             magnitude,
             label,
         });
+    }
+
+    /// After a walk that took every step: each push and slip scheduled at
+    /// a step the walk never reached (`step ≥ steps`) is said, not dropped
+    /// ([`EventKind::PushMissed`], [`EventKind::SlipMissed`], at the walk's
+    /// end). After a fall, the steps after it are not reached by design.
+    fn unreached(&mut self) {
+        if matches!(self.walk.outcome, WalkOutcome::Fell { .. }) {
+            return;
+        }
+        let d: &Disturbances = &self.setup.disturbances;
+        let steps = self.setup.settings.steps;
+        let t = self.t;
+        let mut missed = Vec::new();
+        for p in d.pushes.iter().filter(|p| p.step >= steps) {
+            let label = format!(
+                "push {:+.2} N·s at step {} not applied: the walk has {steps} steps (0..={})",
+                p.impulse,
+                p.step,
+                steps - 1
+            );
+            missed.push((p.step, EventKind::PushMissed, p.impulse, label));
+        }
+        for sl in d.slips.iter().filter(|sl| sl.step >= steps) {
+            let label = format!(
+                "slip {:+.3} m at step {} not applied: the walk has {steps} steps (0..={})",
+                sl.distance,
+                sl.step,
+                steps - 1
+            );
+            missed.push((sl.step, EventKind::SlipMissed, sl.distance, label));
+        }
+        for (step, kind, magnitude, label) in missed {
+            self.event(step, t, kind, magnitude, label);
+        }
     }
 
     /// At the touchdown starting step `n`: the stance toe slips, and the
