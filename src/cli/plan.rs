@@ -13,7 +13,7 @@ use super::util::{Source, z};
 use clap::Args;
 use std::path::PathBuf;
 use stepwise::mpc::Ground;
-use stepwise::output::write_atomic;
+use stepwise::output::write_set_atomic;
 use stepwise::paper::plan_experiment;
 use stepwise::report::walk_files::plan_files;
 use stepwise::scenario::{PAPER, Scenario};
@@ -26,14 +26,37 @@ pub struct PlanArgs {
     /// Output folder.
     #[arg(long, default_value = "out/plan")]
     out: PathBuf,
-    /// The legged system (a scenario with `[model] kind = "slip"` plans the SLIP).
-    #[arg(long, value_enum, default_value_t = super::gait::ModelKind::CompassGait)]
-    model: super::gait::ModelKind,
+    /// The legged system. Default: the scenario's (`[model] kind = "slip"`
+    /// plans the SLIP, otherwise the compass gait); one that contradicts the
+    /// scenario's kind is an error.
+    #[arg(long, value_enum)]
+    model: Option<super::gait::ModelKind>,
     /// Set a scenario key before planning (repeatable), as `walk --set`:
     /// `--set cost.w_terrain=30`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
 }
+
+/// Scenario keys the open-loop plan does not read (`stepwise walk` does).
+const PLAN_IGNORES: [&str; 17] = [
+    "walk.steps",
+    "walk.tail",
+    "walk.plan_from",
+    "walk.frame_rate",
+    "walk.recovery_tolerance",
+    "walk.model_error_gain",
+    "walk.search_budget",
+    "walk.search_restarts",
+    "reaction",
+    "pushes",
+    "slips",
+    "noise",
+    "seed",
+    "plant",
+    "global",
+    "estimator",
+    "robust",
+];
 
 pub fn run(args: PlanArgs) -> Result<(), String> {
     let (src, slip) = Source::for_model(
@@ -45,16 +68,21 @@ pub fn run(args: PlanArgs) -> Result<(), String> {
     if slip {
         return super::slip::plan(&src, &args.out);
     }
+    // Keys only the closed loop reads: set on `plan`'s command line they
+    // would change nothing, so they are refused rather than dropped.
+    Source::refuse_ignored_keys(
+        &args.set,
+        &PLAN_IGNORES,
+        "plan",
+        "it plans walk.horizon steps open loop on the model; the closed loop of `walk` reads it",
+    )?;
     super::util::check_out_dir(&args.out)?;
     let sc = Scenario::from_str(&src.text, &src.file, &src.dir).map_err(|e| src.error(e))?;
     let ex = plan_experiment(&sc).map_err(|e| e.to_string())?;
     let plan = &ex.plan;
     let files = plan_files(&sc, &ex).map_err(|e| e.to_string())?;
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
-    for (name, bytes) in &files {
-        let path = args.out.join(name);
-        write_atomic(&path, bytes).map_err(|e| format!("{}: {e}", path.display()))?;
-    }
+    // All files or none, as `walk`.
+    write_set_atomic(&args.out, &files).map_err(|e| e.to_string())?;
     println!("{:>4} {:>10} {:>10} {:>10}", "it", "cost", "terrain", "α");
     for it in &ex.iterations {
         println!(

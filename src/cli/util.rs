@@ -21,21 +21,72 @@ pub struct Source {
 impl Source {
     /// `walk`'s and `plan`'s `--scenario`, `--model` and `--set`: the source
     /// (the SLIP's embedded default for `--model slip`, else `compass`), and
-    /// whether it is a SLIP scenario.
+    /// whether it is a SLIP scenario. Without `--model` the scenario's
+    /// `[model] kind` decides; a `--model` that contradicts the scenario's
+    /// kind is an error naming both.
     pub fn for_model(
         scenario: Option<&Path>,
-        model: ModelKind,
+        model: Option<ModelKind>,
         compass: (&str, &str),
         set: &[String],
     ) -> Result<(Source, bool), String> {
-        let asked = model == ModelKind::Slip;
+        let asked = model == Some(ModelKind::Slip);
         let default = match asked {
             true => (slip::DEFAULT, "<slip>"),
             false => compass,
         };
         let src = Source::read(scenario, default, set)?;
-        let is_slip = asked || slip::is_slip(&src.text);
-        Ok((src, is_slip))
+        let file_is_slip = slip::is_slip(&src.text);
+        if let (Some(m), Some(path)) = (model, scenario) {
+            let name = |k: ModelKind| match k {
+                ModelKind::CompassGait => "compass-gait",
+                ModelKind::Slip => "slip",
+            };
+            let file_kind = if file_is_slip {
+                "[model] kind = \"slip\""
+            } else {
+                "a compass-gait scenario (no [model] kind = \"slip\")"
+            };
+            if (m == ModelKind::Slip) != file_is_slip {
+                return Err(format!(
+                    "--model {}: {} is {file_kind}; give --model {} or leave --model out",
+                    name(m),
+                    path.display(),
+                    name(if file_is_slip {
+                        ModelKind::Slip
+                    } else {
+                        ModelKind::CompassGait
+                    })
+                ));
+            }
+        }
+        Ok((src, asked || file_is_slip))
+    }
+
+    /// The `--set` keys in `set` whose key is one of `ignored` or inside one
+    /// of those tables (`pushes` covers `pushes[0].step`): the first as an
+    /// error saying `command` does not read it.
+    pub fn refuse_ignored_keys(
+        set: &[String],
+        ignored: &[&str],
+        command: &str,
+        why: &str,
+    ) -> Result<(), String> {
+        for arg in set {
+            let (key, _) = overrides::parse(arg)?;
+            let hit = ignored.iter().find(|&&k| {
+                key == k
+                    || key
+                        .strip_prefix(k)
+                        .is_some_and(|rest| rest.starts_with('.') || rest.starts_with('['))
+            });
+            if hit.is_some() {
+                return Err(format!(
+                    "--set {key}: `{command}` does not read this key ({why})"
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// `--scenario FILE` (else `default`, the embedded default) and `--set`.

@@ -2,7 +2,13 @@
 //! also the baselines unified-h1, footholds-first, footholds-first-lqr and
 //! passive on the same plant,
 //! terrain and disturbances). Everything is computed in memory first, then
-//! written atomically, so an error leaves nothing half-written.
+//! written as one set ([`write_set_atomic`]): every file goes to a temporary
+//! file in the folder and all are renamed only when all were written, so an
+//! error leaves the folder as it was, never half-written.
+//!
+//! A walk whose planner never produced a plan is still a result: its files
+//! are written (they show what happened), and then `walk` exits 1 with a
+//! message saying so.
 //!
 //! Outputs in `--out` (default `out/`): `steps.csv`, `trajectory.csv`,
 //! `plans.csv`, `iterations.csv`, `summary.json`, `report.html` — the same
@@ -12,10 +18,10 @@
 use super::util::{Source, z};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use stepwise::ilqr::Status;
-use stepwise::mpc::{ControllerKind, EventKind, Ground, StepLog, WalkSummary, walk};
-use stepwise::output::write_atomic;
+use stepwise::mpc::{ControllerKind, Ground, StepLog, WalkSummary, walk};
+use stepwise::output::write_set_atomic;
 use stepwise::report::walk_files::walk_files;
 use stepwise::scenario::{DEFAULT, Scenario};
 
@@ -24,7 +30,8 @@ pub struct WalkArgs {
     /// Scenario TOML file. Default: the embedded default scenario.
     #[arg(long)]
     scenario: Option<PathBuf>,
-    /// Output folder.
+    /// Output folder. Its files are written all together or not at all; a
+    /// walk whose planner never produced a plan is written, then exits 1.
     #[arg(long, default_value = "out")]
     out: PathBuf,
     /// Also run the baselines (unified-h1, footholds-first, footholds-first-lqr,
@@ -38,9 +45,11 @@ pub struct WalkArgs {
     /// No progress bar and no per-step table (the summary is still printed).
     #[arg(long)]
     quiet: bool,
-    /// The legged system (a scenario with `[model] kind = "slip"` runs the SLIP).
-    #[arg(long, value_enum, default_value_t = super::gait::ModelKind::CompassGait)]
-    model: super::gait::ModelKind,
+    /// The legged system. Default: the scenario's (`[model] kind = "slip"`
+    /// runs the SLIP, otherwise the compass gait); one that contradicts the
+    /// scenario's kind is an error.
+    #[arg(long, value_enum)]
+    model: Option<super::gait::ModelKind>,
     /// Set a scenario key before the walk (repeatable): `--set plant.l=0.95`,
     /// `--set pushes[0].impulse=-3`, `--set seed=3`. The value is read as TOML,
     /// else as a string; the key must be one the scenario format accepts.
@@ -104,6 +113,17 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
     } else {
         vec!["unified"]
     };
+    if let Some((i, n)) = names
+        .iter()
+        .enumerate()
+        .find(|(i, n)| names[..*i].contains(n))
+    {
+        return Err(format!(
+            "--controllers: {n} is given twice (entries {} and {}); each controller runs once",
+            names.iter().position(|m| m == n).unwrap_or(0) + 1,
+            i + 1
+        ));
+    }
     let kinds = names
         .iter()
         .map(|n| {
@@ -161,22 +181,12 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
     }
     let (summaries, files) = walk_files(&sc, &walks).map_err(e)?;
 
-    std::fs::create_dir_all(&args.out).map_err(|err| format!("{}: {err}", args.out.display()))?;
-    let write = |name: &str, bytes: &[u8]| -> Result<(), String> {
-        let path: PathBuf = Path::new(&args.out).join(name);
-        write_atomic(&path, bytes).map_err(|err| format!("{}: {err}", path.display()))
-    };
-    for (name, bytes) in &files {
-        write(name, bytes)?;
-    }
+    // All files or none: a failure leaves `--out` as it was.
+    write_set_atomic(&args.out, &files).map_err(e)?;
 
     print_summary(&summaries);
     for w in &walks {
-        for ev in w
-            .events
-            .iter()
-            .filter(|ev| ev.kind == EventKind::PushMissed)
-        {
+        for ev in w.events.iter().filter(|ev| ev.kind.missed()) {
             println!("note: {}: step {}: {}", w.controller, ev.step, ev.label);
         }
     }
@@ -186,8 +196,10 @@ pub fn run(args: WalkArgs) -> Result<(), String> {
     );
     match summaries.iter().find(|s| s.never_planned()) {
         Some(s) => Err(format!(
-            "{}: the planner produced no plan in any of its {} replans (every start fell in its model)",
-            s.controller, s.replans
+            "{}: the planner produced no plan in any of its {} replans (every start fell in its model); the files in {} show the walk",
+            s.controller,
+            s.replans,
+            args.out.display()
         )),
         None => Ok(()),
     }
