@@ -15,10 +15,36 @@ pub fn parse(arg: &str) -> Result<(String, Value), String> {
     if k.is_empty() {
         return Err(format!("--set {arg}: empty KEY"));
     }
-    let value = toml::from_str::<Table>(&format!("v = {v}"))
-        .ok()
-        .and_then(|mut t| t.remove("v"))
-        .unwrap_or_else(|| Value::String(v.trim().to_string()));
+    let value = match toml::from_str::<Table>(&format!("v = {v}")) {
+        Ok(mut t) if t.len() == 1 => t.remove("v"),
+        // `seed=1<newline>foo=2`: more than one value, which would be lost.
+        Ok(t) => {
+            let extra: Vec<&str> = t.keys().filter(|x| *x != "v").map(String::as_str).collect();
+            return Err(format!(
+                "--set {k}: the value holds more than one TOML value (also {}); give one KEY=VALUE per --set",
+                extra.join(", ")
+            ));
+        }
+        Err(_) => None,
+    };
+    let value = match value {
+        Some(value) => value,
+        None => {
+            let text = v.trim();
+            // A whole number TOML cannot hold (its integers are 64-bit signed):
+            // said, not passed on as a string.
+            let digits = text.strip_prefix(['+', '-']).unwrap_or(text);
+            let whole = !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit());
+            if whole && text.parse::<i64>().is_err() {
+                return Err(format!(
+                    "--set {k}={text}: integers must lie in {}..={} (TOML's 64-bit signed range)",
+                    i64::MIN,
+                    i64::MAX
+                ));
+            }
+            Value::String(text.to_string())
+        }
+    };
     Ok((k.to_string(), value))
 }
 
@@ -136,6 +162,22 @@ mod tests {
         );
         let (_, v) = parse("noise.std=[0.1, 0.2]").unwrap();
         assert_eq!(v.as_array().map(Vec::len), Some(2));
+    }
+
+    #[test]
+    fn a_value_that_would_be_lost_or_changed_is_an_error_naming_the_key() {
+        let e = parse("seed=18446744073709551615").unwrap_err();
+        assert!(
+            e.contains("seed=18446744073709551615") && e.contains("9223372036854775807"),
+            "{e}"
+        );
+        let e = parse("seed=1\nfoo=2").unwrap_err();
+        assert!(e.contains("seed") && e.contains("foo"), "{e}");
+        assert_eq!(
+            parse("seed=9223372036854775807").unwrap().1.as_integer(),
+            Some(i64::MAX)
+        );
+        assert_eq!(parse("name=run_2").unwrap().1.as_str(), Some("run_2"));
     }
 
     #[test]

@@ -137,7 +137,10 @@ pub struct PlantSpec {
     pub g: Option<f64>,
     /// Ramp slope [rad].
     pub slope: Option<f64>,
-    /// Plant integrator. Default [`Settings::accurate`] (rtol = atol = 1e-12).
+    /// Plant integrator. Default [`Settings::accurate`] (rtol = atol = 1e-12);
+    /// a partial table keeps the accurate preset's values for the keys it
+    /// leaves out.
+    #[serde(deserialize_with = "crate::integrate::accurate_preset")]
     pub integrator: Option<Settings>,
 }
 
@@ -369,6 +372,15 @@ pub fn locate(text: &str, key: &str) -> Option<usize> {
         if current.is_empty() && k == table_name && line.contains(&format!("{leaf} =")) {
             return Some(i + 1);
         }
+        // An inline table in its parent's table: `model = { …, psi = -1 }`
+        // under `[local_model]` for `local_model.model.psi`.
+        if let Some((parent, child)) = table_name.rsplit_once('.')
+            && current == parent
+            && k == child
+            && line.contains(&format!("{leaf} ="))
+        {
+            return Some(i + 1);
+        }
     }
     None
 }
@@ -420,6 +432,9 @@ impl Scenario {
         src.check_model_and_start(&spec)?;
         let walker =
             Walker::new(spec.model, spec.bounds, Settings::accurate()).map_err(|e| src.model(e))?;
+        let plant_integrator = spec.plant.integrator.unwrap_or_else(Settings::accurate);
+        src.check_integrator("plant.integrator", &walker, plant_integrator)?;
+        src.check_integrator("planner.integrator", &walker, spec.planner.integrator)?;
         // Uneven ground (`[terrain.heights]`): the plant walks the true
         // profile; the controller's walker knows it too (the heights are
         // mapped before the walk; the perception window and the timed
@@ -429,6 +444,10 @@ impl Scenario {
             .build_heights(base_dir)
             .map_err(|e| src.terrain(e))?;
         let walker = walker.with_heights(heights.clone());
+        if heights.is_some() {
+            src.check_ground(&walker, plant_integrator)?;
+            src.check_ground(&walker, spec.planner.integrator)?;
+        }
         let plant = src.plant(&spec, &walker)?.with_heights(heights);
         let ground = src.ground(&spec, &walker, base_dir)?;
         let x0 = src.start(&spec, &walker)?;
@@ -472,9 +491,82 @@ impl Source<'_> {
                 field,
                 value,
                 reason,
-            } => self.invalid(&format!("{table}.{field}"), fmt_value(value), reason),
+            } => {
+                // Some types name their fields with their table already
+                // (`robust.depth`): not prefixed twice.
+                let key = match field.strip_prefix(table).and_then(|r| r.strip_prefix('.')) {
+                    Some(_) => field.to_string(),
+                    None => format!("{table}.{field}"),
+                };
+                self.invalid(&key, fmt_value(value), reason)
+            }
             other => self.model(other),
         }
+    }
+
+    /// Integrator settings `settings` of table `key` (`plant.integrator`,
+    /// `planner.integrator`) checked on the nominal ramp: each field in range,
+    /// and enough steps of at most `h_max` for the passive gait's own step
+    /// (the error names `h_max` when `h_max · max_steps` cannot reach it).
+    fn check_integrator(
+        &self,
+        key: &str,
+        walker: &Walker,
+        settings: Settings,
+    ) -> Result<(), ScenarioError> {
+        settings.validate().map_err(|e| self.field(key, e))?;
+        let period = walker.gait().period;
+        let reach = settings.h_max * settings.max_steps as f64;
+        if reach < period {
+            return Err(self.invalid(
+                &format!("{key}.h_max"),
+                fmt_value(settings.h_max),
+                &format!(
+                    "with max_steps = {}, steps of at most h_max cover {} s, less than the passive gait's step of {:.3} s",
+                    settings.max_steps,
+                    fmt_value(reach),
+                    period
+                ),
+            ));
+        }
+        walker
+            .with_settings(settings)
+            .map(|_| ())
+            .map_err(|e| self.field(key, e))
+    }
+
+    /// On uneven ground: the passive gait's own step (the check every
+    /// walker makes of its integrator settings) must complete on the
+    /// ground, else the walk cannot be set up; the error says it is the
+    /// ground, and how the step ended, rather than blaming settings that
+    /// complete the step on the nominal ramp.
+    fn check_ground(&self, walker: &Walker, settings: Settings) -> Result<(), ScenarioError> {
+        let Ok(nominal) = walker.with_heights(None).with_settings(settings) else {
+            return Ok(());
+        };
+        let on_ground = nominal.with_heights(walker.model().heights().cloned());
+        let section = walker.gait().section;
+        let outcome = on_ground
+            .return_map()
+            .step(&section, &crate::models::compass_gait::Controls::zeros());
+        let how = match &outcome {
+            crate::return_map::StepOutcome::Impact(_) => return Ok(()),
+            crate::return_map::StepOutcome::Fell { reason, time, .. } => {
+                format!("it fell at t = {time:.3} s: {}", reason.describe())
+            }
+            crate::return_map::StepOutcome::NoImpact { time, .. } => {
+                format!("no touchdown by t = {time:.3} s")
+            }
+        };
+        let foothold = format!("{:.4}", section[3] + walker.gait().step_length);
+        Err(ScenarioError::Parse {
+            file: self.file.into(),
+            line: None,
+            key: Some("terrain.heights".into()),
+            message: format!(
+                "the passive gait's own step, stance toe at s = {foothold} m, does not complete on this ground ({how}); the walk cannot start on it (the integrator settings complete the step on the nominal ramp)"
+            ),
+        })
     }
 
     fn model(&self, source: Error) -> ScenarioError {
@@ -514,11 +606,26 @@ impl Source<'_> {
                 }
                 None => (None, None),
             };
+            let mut message = e.message().trim().replace('\n', " ");
+            // A table header given twice: name the table, not "a key".
+            let header = line
+                .and_then(|l| text.lines().nth(l - 1))
+                .map(str::trim)
+                .filter(|h| h.starts_with('[') && !h.starts_with("[["))
+                .and_then(|h| h.strip_prefix('[')?.split(']').next())
+                .map(|h| h.trim().to_string());
+            let key = match header {
+                Some(table) if message.starts_with("duplicate key") => {
+                    message = format!("table [{table}] is given twice (give each table once)");
+                    Some(table)
+                }
+                _ => key,
+            };
             ScenarioError::Parse {
                 file: file.into(),
                 line,
                 key,
-                message: e.message().trim().replace('\n', " "),
+                message,
             }
         })
     }
@@ -567,6 +674,17 @@ impl Source<'_> {
         for (i, p) in spec.pushes.iter().enumerate() {
             p.validate()
                 .map_err(|e| self.field(&format!("pushes[{i}]"), e))?;
+        }
+        // `push_at` takes the first push of a step: a second one would be
+        // dropped without a word.
+        for (i, p) in spec.pushes.iter().enumerate() {
+            if let Some(j) = spec.pushes[..i].iter().position(|q| q.step == p.step) {
+                return Err(self.invalid(
+                    &format!("pushes[{i}].step"),
+                    p.step.to_string(),
+                    &format!("pushes[{j}] is at this step too: one push per step"),
+                ));
+            }
         }
         for (i, sl) in spec.slips.iter().enumerate() {
             sl.validate()
@@ -639,7 +757,14 @@ impl Source<'_> {
                 field,
                 value,
                 reason,
-            } => self.invalid(&format!("local_model.{field}"), fmt_value(value), reason),
+            } => {
+                // `psi` is a parameter of the `model` table (`paper_eq14`).
+                let table = match field.as_str() {
+                    "psi" => "local_model.model",
+                    _ => "local_model",
+                };
+                self.invalid(&format!("{table}.{field}"), fmt_value(value), reason)
+            }
             other => self.terrain(other),
         })?;
         let timeline = spec

@@ -540,7 +540,44 @@ impl FeatureField {
     }
 }
 
+/// The spacing of the sorted positions `s` where they hold `x`: the length
+/// of the interval containing `x` (`None` outside `s` or with one point).
+fn gap_at(s: &[f64], x: f64) -> Option<f64> {
+    let n = s.len();
+    if n < 2 || !(x >= s[0] && x <= s[n - 1]) {
+        return None;
+    }
+    let i = s.partition_point(|&v| v <= x).clamp(1, n - 1);
+    Some(s[i] - s[i - 1])
+}
+
 impl Feature {
+    /// A feature sampled at positions `s` must be wider than their spacing
+    /// where it lies (`docs/terrain.md`): a Gaussian's `width`, a no-go
+    /// band's `end − start`. `at` names the feature, `spacing_of` what sets
+    /// the spacing (`grid.spacing`, the CSV's points).
+    pub(super) fn check_resolved(
+        &self,
+        at: &str,
+        s: &[f64],
+        spacing_of: &str,
+    ) -> Result<(), TerrainError> {
+        let (field, width, x) = match *self {
+            Feature::Gaussian { center, width, .. } => ("width", width, center),
+            Feature::NoGo { start, end, .. } => ("end - start", end - start, 0.5 * (start + end)),
+            _ => return Ok(()),
+        };
+        match gap_at(s, x) {
+            Some(gap) if width < gap => Err(TerrainError::TooNarrow {
+                at: at.to_string(),
+                field,
+                value: width,
+                spacing: format!("{spacing_of} = {}", super::fmt_spacing(gap)),
+            }),
+            _ => Ok(()),
+        }
+    }
+
     /// Validate and prepare for evaluation. `at` names the feature in errors
     /// (e.g. `"features[2]."`), `base_dir` resolves relative paths, `extent`
     /// is the map's `(first, last)` position (default range of a rough
@@ -718,8 +755,14 @@ impl TerrainSpec {
             }
         };
         let extent = (s[0], s[s.len() - 1]);
+        let spacing_of = match &self.csv {
+            Some(path) => format!("the spacing of {}'s points", path.display()),
+            None => "grid.spacing".to_string(),
+        };
         for (k, feature) in self.features.iter().enumerate() {
-            let field = feature.compile(&format!("features[{k}]."), base_dir, extent)?;
+            let at = format!("features[{k}].");
+            let field = feature.compile(&at, base_dir, extent)?;
+            feature.check_resolved(&at, &s, &spacing_of)?;
             for (ci, &si) in c.iter_mut().zip(&s) {
                 *ci += field.eval(si);
             }

@@ -382,6 +382,87 @@ impl HeightFeature {
     }
 }
 
+/// Default `heights.spacing` [m].
+const DEFAULT_SPACING: f64 = 0.0025;
+
+impl HeightFeature {
+    /// The feature on the grid `grid` of spacing `spacing`: each of its
+    /// widths (a riser, a blend, a bump's σ, a correlation length) at least
+    /// the spacing, and, when the user gave `heights.start` (`start_given`)
+    /// or `heights.end` (`end_given`), the feature inside the grid (the
+    /// profile is constant beyond it, so a part outside would be lost).
+    fn check_on_grid(
+        &self,
+        k: usize,
+        grid: &[f64],
+        spacing: f64,
+        start_given: bool,
+        end_given: bool,
+    ) -> Result<(), TerrainError> {
+        let at = format!("heights.features[{k}].");
+        let (lo, hi) = (grid[0], grid[grid.len() - 1]);
+        let (field, width) = match *self {
+            HeightFeature::Stairs { riser, .. } => ("riser", riser),
+            HeightFeature::SlopeChange { blend, .. } => ("blend", blend),
+            HeightFeature::Bump { width, .. } => ("width", width),
+            HeightFeature::Random { correlation, .. } => ("correlation", correlation),
+        };
+        if grid.len() > 1 && width < spacing {
+            return Err(TerrainError::TooNarrow {
+                at,
+                field,
+                value: width,
+                spacing: format!("heights.spacing = {}", super::fmt_spacing(spacing)),
+            });
+        }
+        // (field, value, where the feature begins, where it ends).
+        let (first, last) = match *self {
+            HeightFeature::Stairs {
+                start,
+                run,
+                count,
+                riser,
+                ..
+            } => (
+                ("start", start, start),
+                match count {
+                    Some(c) if c > 0 => {
+                        let end = start + (c - 1) as f64 * run + riser;
+                        ("count", c as f64, end)
+                    }
+                    _ => ("start", start, start),
+                },
+            ),
+            HeightFeature::SlopeChange { at: s0, .. } => (("at", s0, s0), ("at", s0, s0)),
+            HeightFeature::Bump { center, .. } => {
+                (("center", center, center), ("center", center, center))
+            }
+            HeightFeature::Random { start, end, .. } => (
+                ("start", start.unwrap_or(lo), start.unwrap_or(lo)),
+                ("end", end.unwrap_or(hi), end.unwrap_or(hi)),
+            ),
+        };
+        let at = at.trim_end_matches('.').to_string();
+        if start_given && first.2 < lo {
+            return Err(TerrainError::InvalidValue {
+                at,
+                field: first.0,
+                value: first.1,
+                reason: "puts the feature before heights.start: the grid must cover every feature (the profile is constant beyond it)",
+            });
+        }
+        if end_given && last.2 > hi {
+            return Err(TerrainError::InvalidValue {
+                at,
+                field: last.0,
+                value: last.1,
+                reason: "puts the feature after heights.end: the grid must cover every feature (the profile is constant beyond it)",
+            });
+        }
+        Ok(())
+    }
+}
+
 impl HeightsSpec {
     /// Build the profile. `extent` is the cost map's `(first, last)`
     /// position (the default grid range); relative paths resolve against
@@ -416,6 +497,10 @@ impl HeightsSpec {
                     .enumerate()
                     .map(|(k, f)| f.compile(&format!("heights.features[{k}]."), &grid))
                     .collect::<Result<Vec<_>, _>>()?;
+                let spacing = self.spacing.unwrap_or(DEFAULT_SPACING);
+                for (k, f) in self.features.iter().enumerate() {
+                    f.check_on_grid(k, &grid, spacing, self.start.is_some(), self.end.is_some())?;
+                }
                 let h: Vec<f64> = grid
                     .iter()
                     .map(|&s| compiled.iter().map(|c| c.eval(s)).sum())
@@ -437,7 +522,7 @@ impl HeightsSpec {
     fn grid(&self, extent: (f64, f64)) -> Result<Vec<f64>, TerrainError> {
         let start = self.start.unwrap_or(extent.0);
         let end = self.end.unwrap_or(extent.1);
-        let spacing = self.spacing.unwrap_or(0.0025);
+        let spacing = self.spacing.unwrap_or(DEFAULT_SPACING);
         finite("heights.start", start)?;
         finite("heights.end", end)?;
         positive("heights.spacing", spacing)?;
@@ -522,9 +607,10 @@ pub(super) fn height_points(
     if records.is_empty() {
         return Err(TerrainError::Empty {
             origin: name.to_string(),
+            what: "height profile",
         });
     }
-    sort_and_merge(records, at)
+    sort_and_merge(records, at, "height")
 }
 
 impl Heights {

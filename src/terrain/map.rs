@@ -63,6 +63,7 @@ pub struct TerrainMap {
 pub(super) fn sort_and_merge(
     mut records: Vec<(f64, f64, u64)>,
     at: &dyn Fn(u64) -> String,
+    what: &'static str,
 ) -> Result<(Vec<f64>, Vec<f64>), TerrainError> {
     if !records.is_sorted_by(|a, b| a.0 <= b.0) {
         // Stable on the tag so the first occurrence stays first.
@@ -78,6 +79,7 @@ pub(super) fn sort_and_merge(
             if vi != prev_v {
                 return Err(TerrainError::ConflictingDuplicate {
                     at: at(tag),
+                    what,
                     first_at: at(last_tag),
                     s: si,
                     first: prev_v,
@@ -164,9 +166,10 @@ impl TerrainMap {
         if records.is_empty() {
             return Err(TerrainError::Empty {
                 origin: origin.name().to_string(),
+                what: "terrain map",
             });
         }
-        let (s, c) = sort_and_merge(records, &|tag| origin.at(tag))?;
+        let (s, c) = sort_and_merge(records, &|tag| origin.at(tag), "cost")?;
         Ok(Self::from_sorted_unchecked(s, c))
     }
 
@@ -230,6 +233,7 @@ impl TerrainMap {
         if s.is_empty() {
             return Err(TerrainError::Empty {
                 origin: format!("window [{lo}, {hi}] m"),
+                what: "terrain map",
             });
         }
         Ok(Self::from_sorted_unchecked(s.to_vec(), c.to_vec()))

@@ -79,18 +79,37 @@ pub enum TerrainError {
         value: f64,
         reason: &'static str,
     },
-    /// Two points share `s` but disagree on the cost.
-    #[error("{at}: s = {s} already given with cost {first} at {first_at}, now with cost {second}")]
+    /// Two points share `s` but disagree on the value (`what`: `cost` or
+    /// `height`).
+    #[error(
+        "{at}: s = {s} already given with {what} {first} at {first_at}, now with {what} {second}"
+    )]
     ConflictingDuplicate {
         at: String,
+        what: &'static str,
         first_at: String,
         s: f64,
         first: f64,
         second: f64,
     },
-    /// A map (or a window of one) has no points.
-    #[error("{origin}: the terrain map has no points")]
-    Empty { origin: String },
+    /// A map (or a window of one) or a height profile has no points
+    /// (`what`: `terrain map` or `height profile`).
+    #[error("{origin}: the {what} has no points")]
+    Empty { origin: String, what: &'static str },
+    /// A feature narrower than the spacing of the positions it is sampled
+    /// at: the samples would miss it or blur it into a ramp.
+    #[error(
+        "{at}{field} = {} m is narrower than {spacing} m: the samples cannot resolve it (widen it or make the spacing finer)",
+        crate::numbers::Value(*.value)
+    )]
+    TooNarrow {
+        at: String,
+        field: &'static str,
+        value: f64,
+        /// What sets the spacing and its value [m] (to 9 decimals), as
+        /// printed: `grid.spacing = 0.01`.
+        spacing: String,
+    },
     /// The local fit window holds fewer points than the fit needs and the
     /// settings ask for an error rather than the documented fallback.
     #[error(
@@ -113,6 +132,17 @@ pub enum TerrainError {
     /// The plotting backend failed.
     #[error("plot: {message}")]
     Plot { message: String },
+}
+
+/// A spacing [m] as an error prints it: 9 decimals, trailing zeros cut
+/// (a grid's `0.009999999999999787` is its `0.01`).
+pub(crate) fn fmt_spacing(spacing: f64) -> String {
+    let s = format!("{spacing:.9}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    match s {
+        "" | "0" | "-0" => format!("{spacing:e}"),
+        s => s.to_string(),
+    }
 }
 
 impl TerrainError {

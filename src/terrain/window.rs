@@ -132,6 +132,9 @@ impl TerrainTimeline {
             let u = &updates[k];
             let at = format!("updates[{k}].feature.");
             let field = u.feature.compile(&at, base_dir, extent)?;
+            // Sampled at the map's points, so it must be wider than their spacing.
+            u.feature
+                .check_resolved(&at, base.s(), "the map's spacing")?;
             current = current.with_added(&field, &format!("updates[{k}]"))?;
             match stages.last_mut() {
                 Some((step, map)) if *step == u.step => *map = current.clone(),
