@@ -258,3 +258,183 @@ fn a_bad_key_set_on_the_command_line_fails_naming_it_and_writes_nothing() {
         assert!(!out.exists(), "nothing may be written on error");
     }
 }
+
+/// `walk --quiet --out <out> --controllers unified --set walk.steps=3` plus `set`.
+fn walk_set(out: &Path, set: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "walk",
+        "--quiet",
+        "--controllers",
+        "unified",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "walk.steps=3",
+    ];
+    for s in set {
+        args.extend(["--set", s]);
+    }
+    stepwise(&args)
+}
+
+#[test]
+fn a_planner_integrator_key_set_to_its_documented_default_changes_no_byte() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = tmp.path().join("base");
+    let o = walk_set(&base, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for set in [
+        "planner.integrator.max_steps=100000",
+        "planner.integrator.rtol=1e-7",
+        "planner.integrator.method=\"dop853\"",
+    ] {
+        let out = tmp.path().join("set");
+        let o = walk_set(&out, &[set]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        for name in ["steps.csv", "plans.csv", "trajectory.csv", "iterations.csv"] {
+            assert!(
+                std::fs::read(base.join(name)).unwrap() == std::fs::read(out.join(name)).unwrap(),
+                "--set {set}: {name} differs from the default's"
+            );
+        }
+        // The summary names the --set keys in `file`; every number is the same.
+        let summary = |dir: &Path| {
+            let mut v: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+            v.as_object_mut().unwrap().remove("file");
+            v
+        };
+        assert_eq!(summary(&base), summary(&out), "--set {set}: summary.json");
+    }
+}
+
+#[test]
+fn a_walk_that_cannot_write_one_file_writes_none_and_leaves_no_temporary() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    std::fs::create_dir_all(out.join("summary.json")).unwrap();
+    let o = walk_set(&out, &[]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("summary.json"), "{err}");
+    let left: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(left, ["summary.json"], "only what was there before");
+    assert!(out.join("summary.json").is_dir());
+}
+
+#[test]
+fn a_walk_into_a_folder_that_holds_an_old_run_replaces_every_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("steps.csv"), "old").unwrap();
+    let o = walk_set(&out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_ne!(std::fs::read(out.join("steps.csv")).unwrap(), b"old");
+    let hidden = std::fs::read_dir(&out)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with('.')
+        })
+        .count();
+    assert_eq!(hidden, 0, "no temporary or backup file is left");
+}
+
+#[test]
+fn a_push_or_slip_after_the_last_step_is_printed_as_not_applied() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = walk_set(
+        &tmp.path().join("out"),
+        &["pushes[0].step=20", "slips=[{step=300,distance=0.05}]"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("push +2.00 N·s at step 20 not applied: the walk has 3 steps"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("slip +0.050 m at step 300 not applied"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn a_model_that_contradicts_the_scenario_kind_is_an_error_naming_both() {
+    let tmp = tempfile::tempdir().unwrap();
+    let slip = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/slip.toml");
+    let out = tmp.path().join("out");
+    let o = stepwise(&[
+        "walk",
+        "--model",
+        "compass-gait",
+        "--scenario",
+        slip.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--model compass-gait") && err.contains("kind = \"slip\""),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_controller_named_twice_is_an_error_naming_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let o = stepwise(&[
+        "walk",
+        "--controllers",
+        "unified,passive,unified",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("unified is given twice"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_set_value_that_would_be_changed_or_ignored_is_an_error_naming_the_key() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let o = stepwise(&[
+        "walk",
+        "--set",
+        "seed=18446744073709551615",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("seed=18446744073709551615") && err.contains("64-bit"),
+        "{err}"
+    );
+    let o = stepwise(&[
+        "plan",
+        "--set",
+        "walk.steps=1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--set walk.steps: `plan` does not read this key"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
