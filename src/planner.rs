@@ -40,6 +40,15 @@ pub struct PlannerSettings {
     /// out.
     #[serde(deserialize_with = "crate::integrate::fast_preset")]
     pub integrator: Settings,
+    /// Largest step of the planner's integrator on uneven ground [s]: the
+    /// smaller of this and `integrator.h_max` there (the ramp keeps
+    /// `integrator.h_max`). Default 0.05. DOP853 at 1e-7 takes steps of up
+    /// to 0.1 s over smooth stretches of a swing, and a brief touch of the
+    /// ground — the toe clipping a riser's edge as the legs pass — can lie
+    /// inside one of them, so the planner accepted steps the plant fell in
+    /// (measured: 24 more of 86 staircases walked, `EXPERIMENTS.md`,
+    /// "Uneven ground").
+    pub ground_h_max: f64,
     /// How `A` and `B` are computed. Default [`Linearizer::Analytic`].
     pub linearizer: Linearizer,
     /// Smallest mid-stance clearance the planner accepts [rad]: a planned
@@ -72,6 +81,7 @@ impl Default for PlannerSettings {
     fn default() -> Self {
         PlannerSettings {
             integrator: Settings::fast(),
+            ground_h_max: 0.05,
             linearizer: Linearizer::Analytic,
             clearance_margin: 0.01,
             stance_speed_margin: 0.2,
@@ -88,6 +98,13 @@ impl PlannerSettings {
     /// The integrator settings are checked where the walker takes them
     /// ([`Walker::with_settings`]).
     pub fn validate(&self) -> Result<(), Error> {
+        if !(self.ground_h_max.is_finite() && self.ground_h_max > 0.0 && self.ground_h_max <= 1.0) {
+            return Err(Error::InvalidParameter {
+                field: "ground_h_max",
+                value: self.ground_h_max,
+                reason: "must be in (0, 1] s",
+            });
+        }
         for (field, value, max, reason) in [
             (
                 "clearance_margin",
@@ -173,7 +190,11 @@ impl WalkerDynamics {
     /// integrator settings.
     pub fn new(walker: &Walker, settings: &PlannerSettings) -> Result<WalkerDynamics, Error> {
         settings.validate()?;
-        let walker = walker.with_settings(settings.integrator)?;
+        let mut integrator = settings.integrator;
+        if walker.model().heights().is_some() {
+            integrator.h_max = integrator.h_max.min(settings.ground_h_max);
+        }
+        let walker = walker.with_settings(integrator)?;
         let (lower, upper) = walker.model().bounds().vectors();
         let slope = walker.model().params().slope;
         let margins = HardMargins {

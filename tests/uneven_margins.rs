@@ -257,8 +257,11 @@ fn a_cold_search_restarted_with_fresh_candidates_finds_the_plans_up_2_cm_risers_
 #[test]
 fn a_step_whose_toe_passes_a_riser_within_the_fast_integrators_error_is_not_committed() {
     // Made-up stairs, +1 cm every 1.2 m. Step 8 of the walk without the
-    // check: the fast integrator lands the step, the planner's margins pass
-    // it, and the plant (the same model, integrated accurately) scuffs.
+    // check and with the planner's steps capped at 0.1 s only: the fast
+    // integrator lands the step, the planner's margins pass it, and the
+    // plant (the same model, integrated accurately) scuffs. (At the ground's
+    // default cap, `planner.ground_h_max`, the planner's margins reject it
+    // too.)
     let stairs = |robust: &str| {
         edited(
             "stairs_up",
@@ -269,7 +272,7 @@ fn a_step_whose_toe_passes_a_riser_within_the_fast_integrators_error_is_not_comm
             ],
         )
     };
-    let unchecked = stairs("[robust]\naccurate_step = false\n");
+    let unchecked = stairs("[robust]\naccurate_step = false\n[planner]\nground_h_max = 0.1\n");
     let x = Section::from([
         0.32112215447456655,
         1.4645724045157846,
@@ -287,5 +290,29 @@ fn a_step_whose_toe_passes_a_riser_within_the_fast_integrators_error_is_not_comm
     assert_eq!(plant_fall(&unchecked, &x, &u), Some(FallReason::ToeScuffed));
     assert_eq!(three_views(&unchecked, &x, &u), [false, true, true]);
     assert_eq!(steps_walked(&unchecked, &ControllerKind::Unified), 8);
+    assert_eq!(steps_walked(&stairs(""), &ControllerKind::Unified), 30);
+}
+
+#[test]
+fn a_riser_edge_touched_inside_one_long_planner_step_is_a_fall_for_the_planner() {
+    // Made-up stairs, −2 cm every 1.3 m from 2.0 m, the plant exact and no
+    // noise. With the planner's steps capped at `integrator.h_max` (0.1 s)
+    // alone, DOP853's long steps passed over the swing toe's brief touch of
+    // a tread's edge as the legs crossed: the planner's step landed, the
+    // plant's struck at mid-stance, at step 4. Capped at the ground's
+    // `ground_h_max` (0.05 s) the walk goes on.
+    let stairs = |planner: &str| {
+        edited(
+            "stairs_down",
+            &[
+                ("start = 1.9 ", "start = 2.0 "),
+                ("rise = -0.03 ", "rise = -0.02 "),
+                ("run = 1.6 ", "run = 1.3 "),
+                ("[cost]\n", &format!("{planner}[cost]\n")),
+            ],
+        )
+    };
+    let long = stairs("[planner]\nground_h_max = 0.1\n");
+    assert_eq!(steps_walked(&long, &ControllerKind::Unified), 4);
     assert_eq!(steps_walked(&stairs(""), &ControllerKind::Unified), 30);
 }
