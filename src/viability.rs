@@ -95,6 +95,8 @@ pub(crate) struct Ground<'a> {
     /// state the step starts from (zero for values only).
     stance: f64,
     stance_x: Section,
+    /// `(h, h′, h″)` under the stance toe, read once for the swing.
+    under_stance: (f64, f64, f64),
 }
 
 impl<'a> Ground<'a> {
@@ -104,10 +106,12 @@ impl<'a> Ground<'a> {
     pub fn of_step(model: &'a CompassGait, x: &Section, gradient: bool) -> Option<Ground<'a>> {
         use crate::hybrid::HybridModel;
         let heights = model.heights()?;
+        let stance = model.stance_foothold(x);
         Some(Ground {
             model,
             heights,
-            stance: model.stance_foothold(x),
+            stance,
+            under_stance: heights.derivatives(stance),
             stance_x: if gradient {
                 model.stance_foothold_gradient(x)
             } else {
@@ -118,7 +122,14 @@ impl<'a> Ground<'a> {
 
     /// `e(q)`, `∂e/∂q`, `∂e/∂stance` of the branch gap.
     fn gap(&self, q: &State) -> (f64, State, f64) {
-        self.model.branch_gap(self.heights, q, self.stance)
+        self.model
+            .branch_gap_from(self.heights, q, self.stance, self.under_stance)
+    }
+
+    /// `e(q)` alone.
+    fn gap_value(&self, q: &State) -> f64 {
+        self.model
+            .branch_gap_value_from(self.heights, q, self.stance, self.under_stance.0)
     }
 }
 
@@ -154,7 +165,7 @@ impl<'a> Phase<'a> {
 
     fn e(&self, q: &State) -> f64 {
         match &self.ground {
-            Some(g) => g.gap(q).0,
+            Some(g) => g.gap_value(q),
             None => self.e0 + self.grad_e.dot(q),
         }
     }
@@ -310,7 +321,7 @@ impl<'a> MarginTracker<'a> {
         let samples = ((travel / TOE_SPACING).ceil() as usize).clamp(TOE_SAMPLES, TOE_SAMPLES_MAX);
         self.dipped = (1..samples).any(|k| {
             let q = r.interpolate(k as f64 / samples as f64);
-            2.0 * g.gap(&q).0 + (q[1] - q[0]) < 0.0
+            2.0 * g.gap_value(&q) + (q[1] - q[0]) < 0.0
         });
     }
 

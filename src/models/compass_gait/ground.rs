@@ -79,8 +79,19 @@ impl CompassGait {
     }
 
     fn chord_slope_partials(heights: &Heights, stance: f64, ds: f64) -> (f64, f64, f64) {
-        let (h0, dh0, ddh0) = heights.derivatives(stance);
-        let (h1, dh1, _) = heights.derivatives(stance + ds);
+        let under_stance = heights.derivatives(stance);
+        let under_swing = heights.derivatives(stance + ds);
+        Self::chord_slope_partials_from(ds, under_stance, under_swing)
+    }
+
+    /// [`CompassGait::chord_slope_partials`] from `(h, h′, h″)` under the
+    /// stance toe and under the swing toe (`stance + ds`).
+    #[inline]
+    fn chord_slope_partials_from(
+        ds: f64,
+        (h0, dh0, ddh0): (f64, f64, f64),
+        (h1, dh1, _): (f64, f64, f64),
+    ) -> (f64, f64, f64) {
         if ds.abs() >= SMALL_DS {
             let d = (h1 - h0) / ds;
             (d, (dh1 - d) / ds, (dh1 - dh0) / ds)
@@ -101,9 +112,21 @@ impl CompassGait {
 
     /// `(∂/∂θst, ∂/∂θsw, ∂/∂stance)` of the strike branch at a real state.
     fn strike_partials(&self, heights: &Heights, th_st: f64, th_sw: f64, stance: f64) -> [f64; 3] {
-        let (l, gamma) = (self.params.l, self.params.slope);
         let (ds, _) = self.toe_offset(&Vector4::new(th_st, th_sw, 0.0, 0.0));
-        let (d, d_ds, d_p) = Self::chord_slope_partials(heights, stance, ds);
+        let chord = Self::chord_slope_partials(heights, stance, ds);
+        self.strike_partials_from(th_st, th_sw, chord)
+    }
+
+    /// [`CompassGait::strike_partials`] from the chord slope's
+    /// `(D, ∂D/∂ds, ∂D/∂stance)`.
+    #[inline]
+    fn strike_partials_from(
+        &self,
+        th_st: f64,
+        th_sw: f64,
+        (d, d_ds, d_p): (f64, f64, f64),
+    ) -> [f64; 3] {
+        let (l, gamma) = (self.params.l, self.params.slope);
         let k = 2.0 / (1.0 + d * d);
         let ds_st = l * sin_cos_f64(th_st - gamma).1;
         let ds_sw = -l * sin_cos_f64(th_sw - gamma).1;
@@ -177,7 +200,10 @@ impl CompassGait {
     /// `∂e/∂stance`: the legs'-crossing branch is the active one while
     /// `e < 0`, and the swing leg's mid-stance clearance is read until `e`
     /// rises through zero (`crate::viability`). On flat ground (`D = 0`)
-    /// `e = γ − θsw`, the flat phase's end.
+    /// `e = γ − θsw`, the flat phase's end. (The definition: the margins use
+    /// [`CompassGait::branch_gap_from`], its bits for fewer evaluations of
+    /// `h`, checked by a test.)
+    #[cfg(test)]
     pub(crate) fn branch_gap(
         &self,
         heights: &Heights,
@@ -192,6 +218,74 @@ impl CompassGait {
             Vector4::new(0.5 * (r_st + 1.0), 0.5 * (r_sw - 1.0), 0.0, 0.0),
             0.5 * r_p,
         )
+    }
+
+    /// `CompassGait::branch_gap` from `under_stance = h.derivatives(stance)`,
+    /// read once per swing by the caller (the stance toe stands still while
+    /// the margins evaluate the gap thousands of times): one evaluation of
+    /// the profile, under the swing toe, instead of four. The same
+    /// operations on the same values as `branch_gap`, so the same bits.
+    pub(crate) fn branch_gap_from(
+        &self,
+        heights: &Heights,
+        q: &State,
+        stance: f64,
+        under_stance: (f64, f64, f64),
+    ) -> (f64, State, f64) {
+        let (ds, _) = self.toe_offset(q);
+        let under_swing = heights.derivatives(stance + ds);
+        let e = self.gap_value(heights, q, stance, ds, under_stance.0, under_swing.0);
+        let [r_st, r_sw, r_p] = self.strike_partials_from(
+            q[0],
+            q[1],
+            Self::chord_slope_partials_from(ds, under_stance, under_swing),
+        );
+        (
+            e,
+            Vector4::new(0.5 * (r_st + 1.0), 0.5 * (r_sw - 1.0), 0.0, 0.0),
+            0.5 * r_p,
+        )
+    }
+
+    /// The value of [`CompassGait::branch_gap_from`] alone (the toe checks
+    /// and the phase's start need no gradient).
+    pub(crate) fn branch_gap_value_from(
+        &self,
+        heights: &Heights,
+        q: &State,
+        stance: f64,
+        h_stance: f64,
+    ) -> f64 {
+        let (ds, _) = self.toe_offset(q);
+        let h_swing = if ds.abs() >= SMALL_DS {
+            heights.derivatives(stance + ds).0
+        } else {
+            // Unread: the chord slope is then `h′` at the midpoint.
+            0.0
+        };
+        self.gap_value(heights, q, stance, ds, h_stance, h_swing)
+    }
+
+    /// `e = (strike − legs)/2` with the strike branch from the ground's
+    /// heights under both toes, as [`CompassGait::strike_on`] computes it.
+    #[inline]
+    fn gap_value(
+        &self,
+        heights: &Heights,
+        q: &State,
+        stance: f64,
+        ds: f64,
+        h_stance: f64,
+        h_swing: f64,
+    ) -> f64 {
+        let flat = Vector4::new(-1.0, -1.0, 0.0, 0.0).dot(q) + 2.0 * self.params.slope;
+        let d = if ds.abs() >= SMALL_DS {
+            (h_swing - h_stance) / ds
+        } else {
+            heights.derivatives(stance + 0.5 * ds).1
+        };
+        let strike = flat - d.atan() * 2.0;
+        0.5 * (strike - (q[1] - q[0]))
     }
 
     /// Is the strike branch the active one of the witness on uneven ground?
@@ -267,5 +361,47 @@ impl CompassGait {
         let (ds, _) = self.toe_offset(q);
         let steep = heights.derivatives(stance + ds).1.abs() > MAX_FOOTHOLD_SLOPE;
         (rising >= 0.0 || steep).then_some(FallReason::ToeScuffed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The margins' branch gap from the stance toe's heights read once is
+    /// the definition's to the bit: value, gradient and stance derivative,
+    /// on rough ground, on a bump's flank and with the legs (nearly)
+    /// together, where the chord slope is the midpoint's `h′`.
+    #[test]
+    fn branch_gap_from_the_stance_heights_is_the_definitions_bits() {
+        let points = (0..400).map(|i| {
+            let s = -0.5 + 0.005 * i as f64;
+            (s, 0.01 * (7.0 * s).sin() + 0.004 * (23.0 * s).cos())
+        });
+        let heights = Heights::from_points(points).unwrap();
+        let model = CompassGait::new(Params::default(), ControlBounds::default()).unwrap();
+        let bits = |v: f64| v.to_bits();
+        for i in 0..2000 {
+            let t = i as f64;
+            let th_st = 0.35 * (0.37 * t).sin();
+            // Every tenth pair has the legs within 1e-7 rad of each other.
+            let th_sw = if i % 10 == 0 {
+                th_st - 1e-7 * (0.5 + 0.5 * (0.11 * t).cos())
+            } else {
+                0.4 * (0.23 * t).cos()
+            };
+            let q = Vector4::new(th_st, th_sw, (0.7 * t).sin(), -(0.3 * t).cos());
+            let stance = 0.6 * (0.05 * t).sin();
+            let (e, grad, e_p) = model.branch_gap(&heights, &q, stance);
+            let under = heights.derivatives(stance);
+            let (e2, grad2, e_p2) = model.branch_gap_from(&heights, &q, stance, under);
+            let e3 = model.branch_gap_value_from(&heights, &q, stance, under.0);
+            assert_eq!(bits(e), bits(e2), "{q:?} {stance}");
+            assert_eq!(bits(e), bits(e3), "{q:?} {stance}");
+            assert_eq!(bits(e_p), bits(e_p2), "{q:?} {stance}");
+            for k in 0..4 {
+                assert_eq!(bits(grad[k]), bits(grad2[k]), "{q:?} {stance}");
+            }
+        }
     }
 }
