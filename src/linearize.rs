@@ -95,7 +95,9 @@ pub(crate) struct Transition<const NQ: usize, const NU: usize, const NP: usize> 
     pub(crate) phi: SMatrix<f64, NQ, NQ>,
     pub(crate) w: SMatrix<f64, NQ, NU>,
     pub(crate) w_p: SMatrix<f64, NQ, NP>,
-    skip: usize,
+    /// The first `skip` columns of `W` (the reset controls') are zero
+    /// throughout.
+    pub(crate) skip: usize,
 }
 
 impl<const NQ: usize, const NU: usize, const NP: usize> Transition<NQ, NU, NP> {

@@ -49,6 +49,35 @@ pub trait ParametricModel<const NQ: usize, const NX: usize, const NU: usize, con
         s_p: &SMatrix<f64, NQ, NP>,
     ) -> SMatrix<f64, NQ, NP>;
 
+    /// The whole right-hand side of the pass written into `out`: `q̇`,
+    /// `(Φ̇, Ẇ)` as [`HybridModel::flow_sensitivity_skipping_into`] (the
+    /// first `zero` columns of `W` are zero) and `Ẇ_θ` as
+    /// [`ParametricModel::flow_param_sensitivity`], to the bit. A model may
+    /// share the work of the two. Default: the two, one after the other.
+    #[allow(clippy::type_complexity)]
+    #[inline(always)]
+    fn flow_param_sensitivity_skipping_into(
+        &self,
+        t: f64,
+        u: &SVector<f64, NU>,
+        (q, phi, w, w_p): (
+            &SVector<f64, NQ>,
+            &SMatrix<f64, NQ, NQ>,
+            &SMatrix<f64, NQ, NU>,
+            &SMatrix<f64, NQ, NP>,
+        ),
+        zero: usize,
+        (q_dot, d_phi, d_w, d_w_p): (
+            &mut SVector<f64, NQ>,
+            &mut SMatrix<f64, NQ, NQ>,
+            &mut SMatrix<f64, NQ, NU>,
+            &mut SMatrix<f64, NQ, NP>,
+        ),
+    ) {
+        self.flow_sensitivity_skipping_into(0, t, u, (q, phi, w), zero, (q_dot, d_phi, d_w));
+        *d_w_p = self.flow_param_sensitivity(t, q, u, w_p);
+    }
+
     /// `S_θ(0) = ∂M(D⁻¹(x; θ), u; θ)/∂θ` at fixed `x`, `u`.
     fn initial_param_sensitivity(
         &self,
@@ -92,17 +121,30 @@ where
     M: ParametricModel<NQ, NX, NU, NP>,
 {
     type Y = Sensitivity<NQ, NU, NP>;
+    // As the A/B pass's: the event location's trial steps carry `q` alone
+    // (the same `q`, the same root; the root's step is then taken in full).
+    const PRIMARY_TRIALS: bool = true;
+    #[inline(always)]
+    fn rhs_primary_into(&self, t: f64, y: &Self::Y, out: &mut Self::Y) {
+        out.q = self.model.flow_sensitivity_primary_in(0, t, &y.q, &self.u);
+    }
+    #[inline(always)]
+    fn rhs_into(&self, t: f64, y: &Self::Y, out: &mut Self::Y) {
+        let s = &y.s;
+        let o = &mut out.s;
+        self.model.flow_param_sensitivity_skipping_into(
+            t,
+            &self.u,
+            (&y.q, &s.phi, &s.w, &s.w_p),
+            s.skip,
+            (&mut out.q, &mut o.phi, &mut o.w, &mut o.w_p),
+        );
+        o.skip = s.skip;
+    }
+    #[inline]
     fn rhs(&self, t: f64, y: &Self::Y) -> Self::Y {
-        let (q, phi, w) = self
-            .model
-            .flow_sensitivity(t, &y.q, &self.u, &y.s.phi, &y.s.w);
         let mut out = *y;
-        out.q = q;
-        out.s.phi = phi;
-        out.s.w = w;
-        out.s.w_p = self
-            .model
-            .flow_param_sensitivity(t, &y.q, &self.u, &y.s.w_p);
+        self.rhs_into(t, y, &mut out);
         out
     }
     fn guard(&self, y: &Self::Y) -> f64 {

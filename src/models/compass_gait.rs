@@ -231,6 +231,10 @@ struct AccelPartials {
     acc_q: [[f64; 4]; 2],
     acc_tau: [f64; 2],
     tau_k: [f64; 4],
+    /// The hip torque and `sin θst`, `sin θsw` (for the parameter partials).
+    tau: f64,
+    s_st: f64,
+    s_sw: f64,
 }
 
 /// Constants of the swing dynamics, computed once from the parameters.
@@ -522,6 +526,9 @@ impl CompassGait {
             acc_q,
             acc_tau: [i12 - i11, i22 - i12],
             tau_k: dev.map(|d| -d),
+            tau,
+            s_st,
+            s_sw,
         }
     }
 

@@ -33,7 +33,11 @@ impl CompassGait {
     /// `k = (m11, m22, mlb, g1, g2)` of [`Coefficients`], chained with
     /// `∂k/∂θ`. The slope does not enter the flow (angles are from the true
     /// vertical).
-    fn accel_param_partials(&self, t: f64, q: &State, u: &Controls) -> [[f64; 5]; 2] {
+    /// From the flow's partials at the same `(t, q, u)`, whose torque and
+    /// leg sines it shares (the same values: `τ` is
+    /// [`CompassGait::hip_torque`]'s sum, the sines `sin_cos_f64`'s).
+    #[inline(always)]
+    fn accel_param_partials(&self, p: &AccelPartials, q: &State) -> [[f64; 5]; 2] {
         let Coefficients {
             m11,
             m22,
@@ -43,9 +47,7 @@ impl CompassGait {
         } = self.coefficients;
         let Params { m, mh, l, b, g, .. } = self.params;
         let a = l - b;
-        let tau = self.hip_torque(t, q, u);
-        let (s_st, _) = sin_cos_f64(q[0]);
-        let (s_sw, _) = sin_cos_f64(q[1]);
+        let (tau, s_st, s_sw) = (p.tau, p.s_st, p.s_sw);
         let (s, c) = (q[0] - q[1]).sin_cos();
         let m12 = -mlb * c;
         let inv_det = 1.0 / (m11 * m22 - m12 * m12);
@@ -85,6 +87,16 @@ impl CompassGait {
         }
         out
     }
+
+    /// `ds += F_θ`, the rows of `q̈`.
+    #[inline(always)]
+    fn add_param_partials(&self, p: &AccelPartials, q: &State, ds: &mut SMatrix<f64, 4, 5>) {
+        let f_p = self.accel_param_partials(p, q);
+        for j in 0..5 {
+            ds[(2, j)] += f_p[0][j];
+            ds[(3, j)] += f_p[1][j];
+        }
+    }
 }
 
 impl crate::sensitivity::ParametricModel<4, 4, 6, 5> for CompassGait {
@@ -105,12 +117,38 @@ impl crate::sensitivity::ParametricModel<4, 4, 6, 5> for CompassGait {
     ) -> SMatrix<f64, 4, 5> {
         let p = self.accel_partials(t, q, u);
         let mut ds = propagate_sensitivity(&p, s_p, false);
-        let f_p = self.accel_param_partials(t, q, u);
-        for j in 0..5 {
-            ds[(2, j)] += f_p[0][j];
-            ds[(3, j)] += f_p[1][j];
-        }
+        self.add_param_partials(&p, q, &mut ds);
         ds
+    }
+
+    /// One evaluation of the flow's partials for `Φ`, `W` and `W_θ` (they
+    /// were evaluated twice, once for each part, and the parameter partials
+    /// computed the torque and the sines once more).
+    #[inline(always)]
+    fn flow_param_sensitivity_skipping_into(
+        &self,
+        t: f64,
+        u: &Controls,
+        (q, phi, w, w_p): (
+            &State,
+            &SMatrix<f64, 4, 4>,
+            &SMatrix<f64, 4, 6>,
+            &SMatrix<f64, 4, 5>,
+        ),
+        zero: usize,
+        (q_dot, d_phi, d_w, d_w_p): (
+            &mut State,
+            &mut SMatrix<f64, 4, 4>,
+            &mut SMatrix<f64, 4, 6>,
+            &mut SMatrix<f64, 4, 5>,
+        ),
+    ) {
+        let p = self.accel_partials(t, q, u);
+        *q_dot = Vector4::new(q[2], q[3], p.acc[0], p.acc[1]);
+        propagate_sensitivity_into(&p, phi, false, 0, d_phi);
+        propagate_sensitivity_into(&p, w, true, zero.min(2), d_w);
+        propagate_sensitivity_into(&p, w_p, false, 0, d_w_p);
+        self.add_param_partials(&p, q, d_w_p);
     }
 
     /// The lift `[x0, 2γ − x0, x1, x2]` and the impact map with `θ` as
