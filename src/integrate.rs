@@ -305,11 +305,8 @@ impl<Y: OdeState<T = f64>> StepRecord<Y> {
     /// The step's cubic Hermite interpolant at `s ∈ [0, 1]` (the dense
     /// output of every consumer: trajectory samples, quadratures, margins).
     pub fn interpolate(&self, s: f64) -> Y {
-        self.interpolate_with_rate(s).0
-    }
-
-    /// The cubic Hermite interpolant at `s ∈ [0, 1]` and its time derivative.
-    pub fn interpolate_with_rate(&self, s: f64) -> (Y, Y) {
+        // The value alone (the margins' toe checks call this thousands of
+        // times a swing), the same sums as `interpolate_with_rate`'s.
         let h = self.t1 - self.t0;
         let (s2, s3) = (s * s, s * s * s);
         let mut y = Y::zero();
@@ -317,6 +314,14 @@ impl<Y: OdeState<T = f64>> StepRecord<Y> {
         y.axpy(h * (s3 - 2.0 * s2 + s), &self.f0);
         y.axpy(-2.0 * s3 + 3.0 * s2, &self.y1);
         y.axpy(h * (s3 - s2), &self.f1);
+        y
+    }
+
+    /// The cubic Hermite interpolant at `s ∈ [0, 1]` and its time derivative.
+    pub fn interpolate_with_rate(&self, s: f64) -> (Y, Y) {
+        let h = self.t1 - self.t0;
+        let s2 = s * s;
+        let y = self.interpolate(s);
         let mut y_dot = Y::zero();
         if h > 0.0 {
             y_dot.axpy((6.0 * s2 - 6.0 * s) / h, &self.y0);

@@ -118,7 +118,9 @@ impl<const N: usize> Reference<N> {
         if tr <= 0.0 {
             return self.first.map(T::from);
         }
-        let i = ((tr * self.inv_dt) as usize).min(self.coeffs.len() - 1);
+        // `tr > 0` or NaN here: through `i64` (the cheaper saturating
+        // conversion) the same index as directly to `usize`.
+        let i = (((tr * self.inv_dt) as i64) as usize).min(self.coeffs.len() - 1);
         let c = &self.coeffs[i];
         let s = (t - i as f64 * self.dt) * self.inv_dt;
         SVector::from_fn(|k, _| {

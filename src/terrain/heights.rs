@@ -605,7 +605,7 @@ impl Heights {
     /// `h(s)` [m]. `O(log n)`, allocation-free; constant beyond the points.
     #[inline]
     pub fn height(&self, s: f64) -> f64 {
-        self.interpolant.eval(s).0
+        self.interpolant.value(s)
     }
 
     /// `(h, h′, h″)` at `s` [m, –, 1/m].

@@ -48,6 +48,14 @@ pub(crate) struct Pchip {
     inv_spacing: f64,
 }
 
+/// Where an abscissa lies: NaN, at or beyond an end knot (the value
+/// there), or inside interval `i` at `t = (x − s_i)/h_i`.
+enum Place {
+    Nan,
+    End(f64),
+    Inside(usize, f64),
+}
+
 /// The one-sided end slope from the two end intervals (`h0`, `delta0` the
 /// end one), shape-preserving (SciPy's `_edge_case`).
 fn end_slope(h0: f64, h1: f64, delta0: f64, delta1: f64) -> f64 {
@@ -109,10 +117,12 @@ impl Pchip {
     }
 
     /// The `i` with `s_i ≤ x < s_{i+1}`, for `s_0 < x < s_{n−1}`.
-    #[inline]
+    #[inline(always)]
     fn interval(&self, x: f64) -> usize {
         let n = self.s.len();
-        let guess = (((x - self.s[0]) * self.inv_spacing) as usize).min(n - 2);
+        // `x − s_0 > 0`: through `i64` (the cheaper saturating conversion)
+        // the same index as directly to `usize`.
+        let guess = ((((x - self.s[0]) * self.inv_spacing) as i64) as usize).min(n - 2);
         if self.s[guess] <= x && x < self.s[guess + 1] {
             return guess;
         }
@@ -120,30 +130,62 @@ impl Pchip {
         self.s.partition_point(|&v| v <= x) - 1
     }
 
-    /// `(c, c', c'')` at `x`.
-    #[inline]
-    pub(crate) fn eval(&self, x: f64) -> (f64, f64, f64) {
+    /// Where `x` lies.
+    #[inline(always)]
+    fn locate(&self, x: f64) -> Place {
         let n = self.s.len();
         if x.is_nan() {
-            return (f64::NAN, f64::NAN, f64::NAN);
+            return Place::Nan;
         }
         if x <= self.s[0] {
-            return (self.c[0], 0.0, 0.0);
+            return Place::End(self.c[0]);
         }
         if x >= self.s[n - 1] {
-            return (self.c[n - 1], 0.0, 0.0);
+            return Place::End(self.c[n - 1]);
         }
         let i = self.interval(x);
         let (s0, s1) = (self.s[i], self.s[i + 1]);
+        let t = ((x - s0) / (s1 - s0)).clamp(0.0, 1.0);
+        Place::Inside(i, t)
+    }
+
+    /// `c` on interval `i` at `t`.
+    #[inline(always)]
+    fn value_at(&self, i: usize, t: f64) -> f64 {
         let (c0, c1) = (self.c[i], self.c[i + 1]);
         let (d0, d1) = (self.d[i], self.d[i + 1]);
-        let h = s1 - s0;
-        let t = ((x - s0) / h).clamp(0.0, 1.0);
+        let h = self.s[i + 1] - self.s[i];
         let (t2, t3) = (t * t, t * t * t);
         // The value as a convex combination of c0, c1 plus the slope terms
         // (both basis weights in [0, 1]: no cancellation of large values).
         let w1 = 3.0 * t2 - 2.0 * t3;
-        let value = (1.0 - w1) * c0 + w1 * c1 + h * ((t3 - 2.0 * t2 + t) * d0 + (t3 - t2) * d1);
+        (1.0 - w1) * c0 + w1 * c1 + h * ((t3 - 2.0 * t2 + t) * d0 + (t3 - t2) * d1)
+    }
+
+    /// `c` at `x`, as [`Pchip::eval`]'s first component (the walker's guard
+    /// and toe checks need the height alone, thousands of times a step).
+    #[inline]
+    pub(crate) fn value(&self, x: f64) -> f64 {
+        match self.locate(x) {
+            Place::Inside(i, t) => self.value_at(i, t),
+            Place::End(c) => c,
+            Place::Nan => f64::NAN,
+        }
+    }
+
+    /// `(c, c', c'')` at `x`.
+    #[inline]
+    pub(crate) fn eval(&self, x: f64) -> (f64, f64, f64) {
+        let (i, t) = match self.locate(x) {
+            Place::Inside(i, t) => (i, t),
+            Place::End(c) => return (c, 0.0, 0.0),
+            Place::Nan => return (f64::NAN, f64::NAN, f64::NAN),
+        };
+        let value = self.value_at(i, t);
+        let (c0, c1) = (self.c[i], self.c[i + 1]);
+        let (d0, d1) = (self.d[i], self.d[i + 1]);
+        let h = self.s[i + 1] - self.s[i];
+        let t2 = t * t;
         let jump = c0 - c1;
         let slope = 6.0 * (t2 - t) * (jump / h)
             + (3.0 * t2 - 4.0 * t + 1.0) * d0
@@ -177,6 +219,22 @@ mod tests {
                 let expected = s.partition_point(|&v| v <= x) - 1;
                 assert_eq!(p.interval(x), expected, "x = {x}");
             }
+        }
+    }
+
+    /// The value alone is `eval`'s value to the bit, inside, at the knots,
+    /// beyond both ends and for NaN.
+    #[test]
+    fn value_is_evals_value() {
+        let s: Vec<f64> = (0..300).map(|i| (i as f64 * 0.05).powi(2)).collect();
+        let c: Vec<f64> = s.iter().map(|v| (3.0 * v).sin()).collect();
+        let p = Pchip::new(s.clone(), c);
+        let (lo, hi) = (s[0], s[s.len() - 1]);
+        let mut points: Vec<f64> = s.clone();
+        points.extend((0..=5000).map(|k| lo - 1.0 + (hi - lo + 2.0) * k as f64 / 5000.0));
+        points.push(f64::NAN);
+        for x in points {
+            assert_eq!(p.value(x).to_bits(), p.eval(x).0.to_bits(), "x = {x}");
         }
     }
 }

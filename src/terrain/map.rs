@@ -264,7 +264,7 @@ impl TerrainMap {
     /// Constant beyond the data range; NaN for a NaN `s`.
     #[inline]
     pub fn cost(&self, s: f64) -> f64 {
-        self.interpolant.eval(s).0
+        self.interpolant.value(s)
     }
 
     /// `(c, c', c'')` at `s` [–, 1/m, 1/m²]. `O(log n)`, allocation-free.

@@ -41,12 +41,12 @@ use crate::terrain::Heights;
 /// rule `δh = h′(s) δs` (exact for first-order dual numbers).
 #[inline]
 fn h_at<T: Real>(heights: &Heights, s: T) -> T {
-    let (h, dh, _) = heights.derivatives(s.re());
     if is_plain_f64::<T>() {
-        T::from(h)
-    } else {
-        T::from(h) + (s - T::from(s.re())) * dh
+        // The height alone (the guard's, thousands of times a step).
+        return T::from(heights.height(s.re()));
     }
+    let (h, dh, _) = heights.derivatives(s.re());
+    T::from(h) + (s - T::from(s.re())) * dh
 }
 
 /// Steepest ground (relative to the ramp) a toe can land on: 45°.
@@ -258,7 +258,7 @@ impl CompassGait {
     ) -> f64 {
         let (ds, _) = self.toe_offset(q);
         let h_swing = if ds.abs() >= SMALL_DS {
-            heights.derivatives(stance + ds).0
+            heights.height(stance + ds)
         } else {
             // Unread: the chord slope is then `h′` at the midpoint.
             0.0
