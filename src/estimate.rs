@@ -474,12 +474,13 @@ impl Estimator {
             .set_params(self.model.params().with_theta(theta))
             .ok()?;
         let map = ReturnMap::new(&self.model, self.integrator);
-        let (outcome, jac) = map.linearize_params::<4, 4, 6, 5>(x_prev, u);
-        let (step, jac) = (outcome.impact()?, jac?);
-        let r = jac.a * n * jac.a.transpose() + n;
+        // `A` and `C` (no `B`: the filter does not read it).
+        let (outcome, jac) = map.linearize_state_params::<4, 4, 6, 5>(x_prev, u);
+        let (step, (a, c)) = (outcome.impact()?, jac?);
+        let r = a * n * a.transpose() + n;
         Some(Linearized {
             e: x - step.x_next,
-            h: jac.c * mask,
+            h: c * mask,
             r,
             r_inv: r.try_inverse(),
         })

@@ -50,27 +50,28 @@ pub trait ParametricModel<const NQ: usize, const NX: usize, const NU: usize, con
     ) -> SMatrix<f64, NQ, NP>;
 
     /// The whole right-hand side of the pass written into `out`: `q̇`,
-    /// `(Φ̇, Ẇ)` as [`HybridModel::flow_sensitivity_skipping_into`] (the
-    /// first `zero` columns of `W` are zero) and `Ẇ_θ` as
+    /// `(Φ̇, Ẇ)` as [`HybridModel::flow_sensitivity_skipping_into`] (`W`'s
+    /// `NV` columns are the controls' first ones, `NU` or none; the first
+    /// `zero` of them are zero) and `Ẇ_θ` as
     /// [`ParametricModel::flow_param_sensitivity`], to the bit. A model may
     /// share the work of the two. Default: the two, one after the other.
     #[allow(clippy::type_complexity)]
     #[inline(always)]
-    fn flow_param_sensitivity_skipping_into(
+    fn flow_param_sensitivity_skipping_into<const NV: usize>(
         &self,
         t: f64,
         u: &SVector<f64, NU>,
         (q, phi, w, w_p): (
             &SVector<f64, NQ>,
             &SMatrix<f64, NQ, NQ>,
-            &SMatrix<f64, NQ, NU>,
+            &SMatrix<f64, NQ, NV>,
             &SMatrix<f64, NQ, NP>,
         ),
         zero: usize,
         (q_dot, d_phi, d_w, d_w_p): (
             &mut SVector<f64, NQ>,
             &mut SMatrix<f64, NQ, NQ>,
-            &mut SMatrix<f64, NQ, NU>,
+            &mut SMatrix<f64, NQ, NV>,
             &mut SMatrix<f64, NQ, NP>,
         ),
     ) {
@@ -109,18 +110,29 @@ pub struct ParamJacobians<const NX: usize, const NU: usize, const NP: usize> {
 
 /// The swing with the parameter columns `W_θ` beside `Φ` and `W` (the
 /// A/B pass's [`Sensitivity`], `NP` columns wider).
-struct Variational<'a, M, const NQ: usize, const NX: usize, const NU: usize, const NP: usize> {
+/// `NV` is the number of control columns carried: `NU`, or 0 when `B` is
+/// not wanted (the estimator's pass; `q`, `Φ` and `W_θ` do not depend on
+/// `W`, and the steps are chosen on `q` alone: the same bits either way).
+struct Variational<
+    'a,
+    M,
+    const NQ: usize,
+    const NX: usize,
+    const NU: usize,
+    const NP: usize,
+    const NV: usize,
+> {
     model: &'a M,
     u: SVector<f64, NU>,
     stance: f64,
 }
 
-impl<M, const NQ: usize, const NX: usize, const NU: usize, const NP: usize> Problem
-    for Variational<'_, M, NQ, NX, NU, NP>
+impl<M, const NQ: usize, const NX: usize, const NU: usize, const NP: usize, const NV: usize> Problem
+    for Variational<'_, M, NQ, NX, NU, NP, NV>
 where
     M: ParametricModel<NQ, NX, NU, NP>,
 {
-    type Y = Sensitivity<NQ, NU, NP>;
+    type Y = Sensitivity<NQ, NV, NP>;
     // As the A/B pass's: the event location's trial steps carry `q` alone
     // (the same `q`, the same root; the root's step is then taken in full).
     const PRIMARY_TRIALS: bool = true;
@@ -176,6 +188,65 @@ impl<M> ReturnMap<'_, M> {
     where
         M: ParametricModel<NQ, NX, NU, NP>,
     {
+        self.params_pass::<NQ, NX, NU, NP, NU>(x, u, |start, s| start.full(s))
+    }
+
+    /// [`ReturnMap::linearize_params`] without `B`: `(A, C)`, the same bits,
+    /// for a quarter less work (the estimator's pass, which reads no `B`).
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn linearize_state_params<
+        const NQ: usize,
+        const NX: usize,
+        const NU: usize,
+        const NP: usize,
+    >(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (
+        StepOutcome<NQ, NX>,
+        Option<(SMatrix<f64, NX, NX>, SMatrix<f64, NX, NP>)>,
+    )
+    where
+        M: ParametricModel<NQ, NX, NU, NP>,
+    {
+        // `S_x`, `S_θ` as `Start::full` forms them; `B`, from a zero `S_u`,
+        // is dropped (`A` and `C` do not read it).
+        let (outcome, jacobians) = self.params_pass::<NQ, NX, NU, NP, 0>(x, u, |start, s| {
+            (
+                s.phi * start.s_x,
+                SMatrix::zeros(),
+                s.phi * start.s_p + s.w_p,
+            )
+        });
+        (outcome, jacobians.map(|j| (j.a, j.c)))
+    }
+
+    /// The pass carrying `NV` control columns; `full` gives `(S_x, S_u, S_θ)`
+    /// at the touchdown from the start and the transition.
+    #[allow(clippy::type_complexity)]
+    fn params_pass<
+        const NQ: usize,
+        const NX: usize,
+        const NU: usize,
+        const NP: usize,
+        const NV: usize,
+    >(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        full: impl Fn(
+            &Start<NQ, NX, NU, NP>,
+            &Transition<NQ, NV, NP>,
+        ) -> (
+            SMatrix<f64, NQ, NX>,
+            SMatrix<f64, NQ, NU>,
+            SMatrix<f64, NQ, NP>,
+        ),
+    ) -> (StepOutcome<NQ, NX>, Option<ParamJacobians<NX, NU, NP>>)
+    where
+        M: ParametricModel<NQ, NX, NU, NP>,
+    {
         let model = self.model;
         let q_minus = model.lift(x);
         let (m_q, m_u) = model.reset_jacobians(&q_minus, u);
@@ -186,7 +257,7 @@ impl<M> ReturnMap<'_, M> {
             s_p: model.initial_param_sensitivity(x, u),
         };
         let stance = model.stance_foothold_lifted(x, &q_minus);
-        let problem = Variational::<M, NQ, NX, NU, NP> {
+        let problem = Variational::<M, NQ, NX, NU, NP, NV> {
             model,
             u: *u,
             stance,
@@ -202,7 +273,7 @@ impl<M> ReturnMap<'_, M> {
                 // the planner's pass); `C` does not yet: the terrain's
                 // dependence on γ and l through the lift and the guard is
                 // left out (docs/model.md, "Uneven ground").
-                let (s_x, s_u, s_p) = start.full(&y.s);
+                let (s_x, s_u, s_p) = full(&start, &y.s);
                 let (q, q_dot) = (y.q, y_dot.q);
                 let (ab, event, d_q) =
                     touchdown_jacobians(model, 0, x, stance, &q, &q_dot, &s_x, &s_u);

@@ -125,21 +125,21 @@ impl crate::sensitivity::ParametricModel<4, 4, 6, 5> for CompassGait {
     /// were evaluated twice, once for each part, and the parameter partials
     /// computed the torque and the sines once more).
     #[inline(always)]
-    fn flow_param_sensitivity_skipping_into(
+    fn flow_param_sensitivity_skipping_into<const NV: usize>(
         &self,
         t: f64,
         u: &Controls,
         (q, phi, w, w_p): (
             &State,
             &SMatrix<f64, 4, 4>,
-            &SMatrix<f64, 4, 6>,
+            &SMatrix<f64, 4, NV>,
             &SMatrix<f64, 4, 5>,
         ),
         zero: usize,
         (q_dot, d_phi, d_w, d_w_p): (
             &mut State,
             &mut SMatrix<f64, 4, 4>,
-            &mut SMatrix<f64, 4, 6>,
+            &mut SMatrix<f64, 4, NV>,
             &mut SMatrix<f64, 4, 5>,
         ),
     ) {
