@@ -303,7 +303,10 @@ impl WalkerDynamics {
         if !x.iter().chain(u.iter()).all(|v| v.is_finite()) {
             return None;
         }
-        let ground = Ground::of_step(self.walker.model(), x, false);
+        use crate::hybrid::HybridModel;
+        let model = self.walker.model();
+        let lifted = model.lift(x);
+        let ground = Ground::of_lifted(model, x, &lifted, false);
         let mut tracker = MarginTracker::new(self.margins.slope).on(ground);
         // A swing that breaks a hard margin is stopped there: the margins
         // only fall, so it is rejected whatever follows (the same result for
@@ -313,10 +316,12 @@ impl WalkerDynamics {
             tracker.observe(r);
             !(hard.violated(&tracker.margins()) || tracker.toe_dipped())
         };
-        let outcome = self
-            .walker
-            .return_map()
-            .step_watched::<4, 4, 6>(x, u, Some(&mut go_on));
+        let outcome = self.walker.return_map().step_watched_lifted::<4, 4, 6>(
+            x,
+            &lifted,
+            u,
+            Some(&mut go_on),
+        );
         let margins = tracker.margins();
         if self.margins.violated(&margins) || tracker.toe_dipped() {
             return None;

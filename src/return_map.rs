@@ -160,13 +160,14 @@ impl<'a, M> ReturnMap<'a, M> {
         match observer {
             Some(o) => self.step_core(
                 x,
+                &self.model.lift(x),
                 u,
                 Some(&mut |_, r| {
                     o(r);
                     true
                 }),
             ),
-            None => self.step_core(x, u, None),
+            None => self.step_core(x, &self.model.lift(x), u, None),
         }
     }
 
@@ -185,13 +186,14 @@ impl<'a, M> ReturnMap<'a, M> {
         match observer {
             Some(o) => self.step_core(
                 x,
+                &self.model.lift(x),
                 u,
                 Some(&mut |phase, r| {
                     o(phase, r);
                     true
                 }),
             ),
-            None => self.step_core(x, u, None),
+            None => self.step_core(x, &self.model.lift(x), u, None),
         }
     }
 
@@ -206,9 +208,24 @@ impl<'a, M> ReturnMap<'a, M> {
     where
         M: HybridModel<NQ, NX, NU>,
     {
+        self.step_watched_lifted(x, &self.model.lift(x), u, watcher)
+    }
+
+    /// [`ReturnMap::step_watched`] from the lift `D⁻¹(x)` the caller has
+    /// (on uneven ground a Newton solve the planner's margins need too).
+    pub(crate) fn step_watched_lifted<const NQ: usize, const NX: usize, const NU: usize>(
+        &self,
+        x: &SVector<f64, NX>,
+        lifted: &SVector<f64, NQ>,
+        u: &SVector<f64, NU>,
+        watcher: Watcher<'_, SVector<f64, NQ>>,
+    ) -> StepOutcome<NQ, NX>
+    where
+        M: HybridModel<NQ, NX, NU>,
+    {
         match watcher {
-            Some(w) => self.step_core(x, u, Some(&mut |_, r| w(r))),
-            None => self.step_core(x, u, None),
+            Some(w) => self.step_core(x, lifted, u, Some(&mut |_, r| w(r))),
+            None => self.step_core(x, lifted, u, None),
         }
     }
 
@@ -217,6 +234,7 @@ impl<'a, M> ReturnMap<'a, M> {
     fn step_core<const NQ: usize, const NX: usize, const NU: usize>(
         &self,
         x: &SVector<f64, NX>,
+        lifted: &SVector<f64, NQ>,
         u: &SVector<f64, NU>,
         mut watcher: PhaseWatcher<'_, SVector<f64, NQ>>,
     ) -> StepOutcome<NQ, NX>
@@ -225,9 +243,8 @@ impl<'a, M> ReturnMap<'a, M> {
     {
         // One lift per step (on uneven ground a Newton solve): the reset, the
         // stance foot and the projection all take it.
-        let lifted = self.model.lift(x);
-        let q_plus = self.model.reset(&lifted, u);
-        let stance = self.model.stance_foothold_lifted(x, &lifted);
+        let q_plus = self.model.reset(lifted, u);
+        let stance = self.model.stance_foothold_lifted(x, lifted);
         let last = self.model.phase_count() - 1;
         let mut phase_from = |phase: usize, t: f64, q: SVector<f64, NQ>| {
             let swing = Swing::<M, f64, NQ, NX, NU> {
@@ -271,11 +288,11 @@ impl<'a, M> ReturnMap<'a, M> {
                     t = tc;
                     steps_before += steps;
                 }
-                ending => return self.finish_after(x, &lifted, q_plus, ending, 0),
+                ending => return self.finish_after(x, lifted, q_plus, ending, 0),
             }
         }
         let ending = phase_from(last, t, q);
-        self.finish_after(x, &lifted, q_plus, ending, steps_before)
+        self.finish_after(x, lifted, q_plus, ending, steps_before)
     }
 
     /// Continue a swing from `(t0, q)` (time since the impact) with gains

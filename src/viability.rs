@@ -105,8 +105,20 @@ impl<'a> Ground<'a> {
     /// gradients.
     pub fn of_step(model: &'a CompassGait, x: &Section, gradient: bool) -> Option<Ground<'a>> {
         use crate::hybrid::HybridModel;
+        Self::of_lifted(model, x, &model.lift(x), gradient)
+    }
+
+    /// [`Ground::of_step`] from the lift `D⁻¹(x)` (the step's own: on
+    /// uneven ground a Newton solve, taken once for both).
+    pub fn of_lifted(
+        model: &'a CompassGait,
+        x: &Section,
+        lifted: &State,
+        gradient: bool,
+    ) -> Option<Ground<'a>> {
+        use crate::hybrid::HybridModel;
         let heights = model.heights()?;
-        let stance = model.stance_foothold(x);
+        let stance = model.stance_foothold_lifted(x, lifted);
         Some(Ground {
             model,
             heights,
