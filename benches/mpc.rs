@@ -393,11 +393,17 @@ fn global_search(c: &mut Criterion) {
             },
         );
     }
-    // Warm, not triggered: after the layer moved the plan off the peak.
-    let (outcome, _) = global
+    // Warm, not triggered: after the layer moved the plan off the peak (at
+    // the larger budget: at the default one this replan's candidate does not
+    // win, and the layer tries again at the next replan).
+    let (outcome, _) = big
+        .clone()
         .improve(&x0, &mut solver, status, &dynamics, &cost, &track)
         .unwrap();
-    assert!(outcome.won);
+    assert!(outcome.won, "{outcome:?}");
+    global
+        .improve(&x0, &mut solver.clone(), status, &dynamics, &cost, &track)
+        .unwrap();
     let x1 = solver.solution().xs[1];
     let mut shifted = solver.clone();
     shifted.shift(Tail::Zero);
