@@ -241,3 +241,28 @@ fn walk_compare_runs_the_mpc_beside_the_lqr_and_the_open_loop() {
     );
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn a_slip_push_after_the_last_step_is_reported_as_not_applied() {
+    let dir = std::env::temp_dir().join(format!("stepwise-slip-late-{}", std::process::id()));
+    let out = dir.to_str().unwrap();
+    let (code, stdout, stderr) = stepwise(&[
+        "walk",
+        "--model",
+        "slip",
+        "--quiet",
+        "--set",
+        "walk.steps=3",
+        "--out",
+        out,
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("not applied: the run ended after 3 steps"),
+        "{stdout}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["pushes_not_applied"].is_array(), "{summary}");
+    std::fs::remove_dir_all(dir).ok();
+}

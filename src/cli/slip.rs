@@ -356,6 +356,19 @@ pub fn walk(
         "total_foothold_cost": total,
         "worst_foothold_cost": worst,
     });
+    // Said, not dropped: a push at a step the run never reached.
+    let missed: Vec<usize> = match fell_at {
+        Some(_) => Vec::new(),
+        None => sc
+            .kicks
+            .iter()
+            .map(|(k, _)| *k)
+            .filter(|k| *k >= episode.steps.len())
+            .collect(),
+    };
+    if !missed.is_empty() {
+        summary["pushes_not_applied"] = json!(missed);
+    }
     if compare {
         let rows = std::iter::once(("mpc", &episode))
             .chain(baselines.iter().map(|(n, e)| (*n, e)))
@@ -416,6 +429,12 @@ pub fn walk(
         steps_run,
         fell_at.map_or("no fall".into(), |k| format!("fell in step {k}"))
     );
+    for k in &missed {
+        println!(
+            "note: push at step {k} not applied: the run ended after {} steps",
+            episode.steps.len()
+        );
+    }
     println!(
         "wrote {}/{{steps,trajectory}}.csv, summary.json, report.html",
         out.display()
