@@ -260,26 +260,24 @@ impl<'a> Run<'a> {
         let d: &Disturbances = &self.setup.disturbances;
         let steps = self.setup.settings.steps;
         let t = self.t;
-        let mut missed = Vec::new();
-        for p in d.pushes.iter().filter(|p| p.step >= steps) {
+        let missed: Vec<_> = d
+            .pushes
+            .iter()
+            .filter(|p| p.step >= steps)
+            .map(|p| {
+                let what = format!("push {:+.2} N·s", p.impulse);
+                (p.step, EventKind::PushMissed, p.impulse, what)
+            })
+            .chain(d.slips.iter().filter(|sl| sl.step >= steps).map(|sl| {
+                let what = format!("slip {:+.3} m", sl.distance);
+                (sl.step, EventKind::SlipMissed, sl.distance, what)
+            }))
+            .collect();
+        for (step, kind, magnitude, what) in missed {
             let label = format!(
-                "push {:+.2} N·s at step {} not applied: the walk has {steps} steps (0..={})",
-                p.impulse,
-                p.step,
+                "{what} at step {step} not applied: the walk has {steps} steps (0..={})",
                 steps - 1
             );
-            missed.push((p.step, EventKind::PushMissed, p.impulse, label));
-        }
-        for sl in d.slips.iter().filter(|sl| sl.step >= steps) {
-            let label = format!(
-                "slip {:+.3} m at step {} not applied: the walk has {steps} steps (0..={})",
-                sl.distance,
-                sl.step,
-                steps - 1
-            );
-            missed.push((sl.step, EventKind::SlipMissed, sl.distance, label));
-        }
-        for (step, kind, magnitude, label) in missed {
             self.event(step, t, kind, magnitude, label);
         }
     }
