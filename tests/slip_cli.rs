@@ -266,3 +266,15 @@ fn a_slip_push_after_the_last_step_is_reported_as_not_applied() {
     assert!(summary["pushes_not_applied"].is_array(), "{summary}");
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn a_slip_walk_that_cannot_write_one_file_writes_none() {
+    let dir = std::env::temp_dir().join(format!("stepwise-slip-set-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("summary.json")).unwrap();
+    let out = dir.to_str().unwrap();
+    let (code, _, stderr) = stepwise(&["walk", "--model", "slip", "--quiet", "--out", out]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("summary.json"), "{stderr}");
+    assert!(!dir.join("steps.csv").exists(), "nothing else is written");
+    std::fs::remove_dir_all(dir).ok();
+}

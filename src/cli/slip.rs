@@ -410,16 +410,14 @@ pub fn walk(
     let trajectory = stepwise::report::slip::trajectory_csv(&episode).map_err(|e| e.to_string())?;
     let report = stepwise::report::slip::report_data(&sc, &episode);
     let html = stepwise::report::render_html(&report).map_err(|e| e.to_string())?;
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    for (name, data) in [
-        ("steps.csv", csv.as_bytes()),
-        ("trajectory.csv", &trajectory),
-        ("summary.json", &bytes),
-        ("report.html", html.as_bytes()),
-    ] {
-        let p = out.join(name);
-        stepwise::output::write_atomic(&p, data).map_err(|e| format!("{}: {e}", p.display()))?;
-    }
+    // All files or none, as for the compass gait's walk.
+    let files = [
+        ("steps.csv", csv.into_bytes()),
+        ("trajectory.csv", trajectory),
+        ("summary.json", bytes),
+        ("report.html", html.into_bytes()),
+    ];
+    stepwise::output::write_set_atomic(out, &files).map_err(|e| e.to_string())?;
     let times: Vec<f64> = episode.steps.iter().map(|s| s.replan_s).collect();
     let mean_ms = 1e3 * times.iter().sum::<f64>() / times.len().max(1) as f64;
     let max_ms = 1e3 * times.iter().copied().fold(0.0, f64::max);
