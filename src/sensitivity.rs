@@ -297,3 +297,29 @@ impl<M> ReturnMap<'_, M> {
         (outcome, jacobians)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::gait::Walker;
+    use crate::integrate::Settings;
+    use crate::models::compass_gait::{Controls, Section};
+    use crate::return_map::ReturnMap;
+
+    /// The estimator's pass, without `B`'s columns, gives the full pass's
+    /// `A` and `C` to the bit (whose central-difference twins are in
+    /// `tests/param_sensitivity.rs`), at the gait and off it with controls.
+    #[test]
+    fn the_pass_without_control_columns_gives_the_full_passs_a_and_c() {
+        let w = Walker::default_walker().unwrap();
+        let x0 = w.gait().section;
+        let x1 = Section::new(x0[0] + 0.01, x0[1] - 0.05, x0[2] + 0.1, 0.3);
+        let u1 = Controls::from([0.2, 0.4, 15.0, -8.0, 2.0, -1.0]);
+        let map = ReturnMap::new(w.model(), Settings::accurate());
+        for (x, u) in [(x0, Controls::zeros()), (x1, u1)] {
+            let full = map.linearize_params::<4, 4, 6, 5>(&x, &u).1.unwrap();
+            let (a, c) = map.linearize_state_params::<4, 4, 6, 5>(&x, &u).1.unwrap();
+            assert_eq!(a, full.a);
+            assert_eq!(c, full.c);
+        }
+    }
+}
