@@ -46,8 +46,8 @@ pub struct PlannerSettings {
     /// to 0.1 s over smooth stretches of a swing, and a brief touch of the
     /// ground — the toe clipping a riser's edge as the legs pass — can lie
     /// inside one of them, so the planner accepted steps the plant fell in
-    /// (measured: 24 more of 86 staircases walked, `EXPERIMENTS.md`,
-    /// "Uneven ground").
+    /// (measured: the unified controller walks 62 of the stairs sweeps' 86
+    /// staircases instead of 46, `EXPERIMENTS.md`, "Uneven ground").
     pub ground_h_max: f64,
     /// How `A` and `B` are computed. Default [`Linearizer::Analytic`].
     pub linearizer: Linearizer,
