@@ -180,6 +180,39 @@ fn without_a_push_the_controller_never_reacts_and_walks_as_without_the_reaction(
 /// with or without the recovery guesses, which it no longer needs. (Before
 /// the search ran on the ramp, this push felled the controller without the
 /// guesses.)
+/// A backward push early in a swing on the default walk without its cost
+/// patches (both controllers in the same gait when pushed): every reaction
+/// candidate survives the pushed swing and none the stored plan's policy
+/// after it, so the candidates are compared by where the swing ends. Scored
+/// without the final cost of that state, the cheapest first step won and
+/// left a 9 cm step from which no start survived (a fall at step 4); the
+/// one-step controller, whose score always had it, walked.
+#[test]
+fn after_a_backward_push_the_reaction_ends_the_swing_where_the_walk_can_go_on() {
+    let set: Vec<_> = [
+        "terrain.features=[]",
+        "terrain.updates=[]",
+        "pushes[0].step=3",
+        "pushes[0].time=0.1",
+        "pushes[0].impulse=-3.0",
+    ]
+    .iter()
+    .map(|a| stepwise::overrides::parse(a).unwrap())
+    .collect();
+    let text = stepwise::overrides::apply(stepwise::scenario::DEFAULT, &set).unwrap();
+    let sc = Scenario::from_str(&text, "pushed.toml", Path::new(".")).unwrap();
+    let h1 = run(&sc, &ControllerKind::UnifiedH1);
+    assert!(completed(&h1), "{:?}", h1.outcome);
+    let w = run(&sc, &ControllerKind::Unified);
+    assert!(completed(&w), "{:?}", w.outcome);
+    assert!(w.steps[3].reaction.as_ref().is_some_and(|r| r.changed()));
+    let pushed_step = w.steps[4].foothold - w.steps[3].foothold;
+    let gait = sc.setup.walker.gait().step_length;
+    assert!(pushed_step > 0.5 * gait, "the pushed step: {pushed_step} m");
+    let status = w.steps[4].replan.as_ref().map(|r| r.status);
+    assert_ne!(status, Some(stepwise::ilqr::Status::InitialRolloutFailed));
+}
+
 #[test]
 fn a_replan_the_tracker_cannot_start_starts_from_a_searched_surviving_rollout() {
     let mut sc = pushed(-3.5, false);

@@ -139,8 +139,8 @@ pub enum RecoveryGuess {
 }
 
 /// How a candidate did in the planner's model: whole steps survived
-/// (0 = the current swing falls, `N` = the whole remaining plan) and the
-/// cost of the steps survived (plus the final cost when all were).
+/// (0 = the current swing falls, `N` = the whole remaining plan) and its
+/// cost (what the cost includes is the scorer's: `mpc::reaction`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Score {
     pub stages: usize,
@@ -153,6 +153,19 @@ impl Score {
         stages: 0,
         cost: f64::INFINITY,
     };
+
+    /// `stages` survived at `cost` (`Σ L_n + Φ`); a cost that is not finite
+    /// counts as infinite.
+    pub fn new(stages: usize, cost: f64) -> Score {
+        Score {
+            stages,
+            cost: if cost.is_finite() {
+                cost
+            } else {
+                f64::INFINITY
+            },
+        }
+    }
 
     /// Lexicographic: more steps survived, then lower cost.
     pub fn beats(&self, other: &Score) -> bool {

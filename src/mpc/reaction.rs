@@ -33,7 +33,11 @@
 //! **Score.** After a large push the stored plan's policy may fall in the
 //! model whatever the gains, so candidates are compared lexicographically
 //! ([`Score`]): more whole steps survived in the model first (the rest of
-//! the pushed swing counts as the first), then lower cost. A candidate is
+//! the pushed swing counts as the first), then lower cost over the steps
+//! survived, `Φ` of the last state reached included (the plan over the
+//! shorter horizon: without it the cheapest first step won, and after a
+//! backward push that was one ending 9 cm long, from which nothing
+//! survived; `EXPERIMENTS.md`, "Pushes"). A candidate is
 //! *feasible* when it survives at least the pushed swing. When no candidate
 //! is feasible, or none beats the planned gains, the planned gains stay.
 //!
@@ -165,22 +169,13 @@ impl<C: Cost<4, 6>> ReactionProblem<'_, C> {
                     cost += self.cost.stage_cost(n, &x, &u) + penalty;
                     x = next;
                 }
-                None => return (Score { stages: n, cost }, Some(x1)),
+                None => {
+                    return (Score::new(n, cost + self.cost.final_cost(&x)), Some(x1));
+                }
             }
         }
         cost += self.cost.final_cost(&x);
-        let cost = if cost.is_finite() {
-            cost
-        } else {
-            f64::INFINITY
-        };
-        (
-            Score {
-                stages: self.horizon,
-                cost,
-            },
-            Some(x1),
-        )
+        (Score::new(self.horizon, cost), Some(x1))
     }
 
     /// The search of the module docs. Returns the controls for the rest of
@@ -327,7 +322,10 @@ pub fn recovery_candidates(
 /// or the tracker's control aiming at the passive step where the policy
 /// gives `None` (u = 0 past a predicted fall). Scored like
 /// [`ReactionProblem::score`] from a touchdown: stages survived, then the
-/// cost `Σ L_n + Φ`.
+/// cost `Σ L_n + Φ` — of the stages survived alone when one falls (with `Φ`
+/// of the last state reached, as the reaction scores, the recovery guesses
+/// walked fewer steps of `sweeps/mismatch_third.toml`, `EXPERIMENTS.md`,
+/// "Pushes").
 pub fn fill_and_score<C: Cost<4, 6>>(
     guess: &mut [Controls],
     x0: &Section,
@@ -347,21 +345,8 @@ pub fn fill_and_score<C: Cost<4, 6>>(
                 total += cost.stage_cost(n, &x, &u);
                 x = next;
             }
-            None => {
-                return Score {
-                    stages: n,
-                    cost: total,
-                };
-            }
+            None => return Score::new(n, total),
         }
     }
-    total += cost.final_cost(&x);
-    Score {
-        stages: guess.len(),
-        cost: if total.is_finite() {
-            total
-        } else {
-            f64::INFINITY
-        },
-    }
+    Score::new(guess.len(), total + cost.final_cost(&x))
 }
