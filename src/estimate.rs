@@ -26,7 +26,10 @@
 //! a push the controller missed) is not used. A step with a detected push is
 //! not used either.
 //!
-//! The controller's model ([`Adaptation`]) is rebuilt from `θ̂` when it has
+//! The controller plans with `θ̂` while `θ̂` predicts the transitions it has
+//! not yet seen better than the nominal model (by `adopt_ratio`), else with
+//! the nominal model ([`Estimator::planning_theta`]). Its model
+//! ([`Adaptation`]) is rebuilt from those parameters when they have
 //! moved by more than `rebuild_tolerance` (relative) since the last
 //! rebuild: its passive gait is found by Newton from the current one and the
 //! PD reference re-sampled ([`Walker::with_params`]), between replans. The
@@ -133,6 +136,13 @@ pub struct EstimatorSettings {
     /// through the horizon's second and last footholds [–], in [0, 10];
     /// 0 turns it off. Default 0 (`docs/planner.md`).
     pub foothold_spread_sigmas: f64,
+    /// Plan with `θ̂` only while it predicts the transitions it has not yet
+    /// seen better than the nominal model: while the running mean of
+    /// `eᵀN⁻¹e` of its predictions is at most this fraction of the nominal
+    /// model's, else plan with the nominal model [–], in [0, 1]; 0 plans
+    /// with `θ̂` always. Default 0.5 (`docs/mpc.md`, "Estimating the
+    /// model": under large sensor noise `θ̂` wanders with the noise).
+    pub adopt_ratio: f64,
 }
 
 impl Default for EstimatorSettings {
@@ -150,6 +160,7 @@ impl Default for EstimatorSettings {
             iterations: 4,
             margin_sigmas: 3.0,
             foothold_spread_sigmas: 0.0,
+            adopt_ratio: 0.5,
         }
     }
 }
@@ -219,6 +230,9 @@ impl EstimatorSettings {
         if !(self.margin_sigmas.is_finite() && (0.0..=10.0).contains(&self.margin_sigmas)) {
             return bad("margin_sigmas", self.margin_sigmas, "must be in [0, 10]");
         }
+        if !(self.adopt_ratio.is_finite() && (0.0..=1.0).contains(&self.adopt_ratio)) {
+            return bad("adopt_ratio", self.adopt_ratio, "must be in [0, 1]");
+        }
         let f = self.foothold_spread_sigmas;
         if !(f.is_finite() && (0.0..=10.0).contains(&f)) {
             return bad("foothold_spread_sigmas", f, "must be in [0, 10]");
@@ -251,6 +265,10 @@ pub struct Update {
 
 /// Halvings of a Gauss–Newton step of the iterated EKF before it gives up.
 const MAX_HALVINGS: usize = 6;
+
+/// Weight of the newest transition in the running means of
+/// [`Estimator::planning_theta`] (about the last three transitions).
+const ADOPT_WEIGHT: f64 = 0.3;
 
 /// The prediction of one transition at some `θ`: innovation `e`, `H = C`
 /// (estimated columns), `R` and `R⁻¹`.
@@ -288,6 +306,10 @@ pub struct Estimator {
     theta: Theta,
     cov: SMatrix<f64, 5, 5>,
     mask: Theta,
+    /// Running means of `eᵀN⁻¹e` of the predictions at `θ̂` (before each
+    /// update) and at the nominal `θ₀`, over the transitions since `θ̂`
+    /// first left `θ₀`; `None` before.
+    prediction_errors: Option<(f64, f64)>,
     /// The model at `θ̂`, tracking the controller's PD reference.
     model: CompassGait,
     integrator: crate::integrate::Settings,
@@ -307,6 +329,7 @@ impl Estimator {
             theta: nominal,
             cov: SMatrix::from_diagonal(&prior.component_mul(&prior)),
             mask,
+            prediction_errors: None,
             model: walker.model().clone(),
             integrator: *walker.settings(),
         })
@@ -325,6 +348,61 @@ impl Estimator {
     /// `P`.
     pub fn covariance(&self) -> &SMatrix<f64, 5, 5> {
         &self.cov
+    }
+
+    /// The parameters the controller plans with: `θ̂` while its
+    /// predictions of the transitions since it left `θ₀` beat the nominal
+    /// model's by `adopt_ratio` (running means of `eᵀN⁻¹e`), else `θ₀`. A
+    /// model error shows as a nominal prediction error that `θ̂` removes;
+    /// sensor noise as errors of both, `θ̂`'s no smaller (it was fitted to
+    /// earlier noise), and planning with `θ̂` then plans with a wrong model.
+    pub fn planning_theta(&self) -> Theta {
+        let ratio = self.settings.adopt_ratio;
+        match self.prediction_errors {
+            Some((j_est, j_nom)) if ratio > 0.0 && j_est > ratio * j_nom => self.nominal,
+            _ => self.theta,
+        }
+    }
+
+    /// Fold one transition's prediction errors at `θ̂` (`e`) and at `θ₀`
+    /// into the running means (weight [`ADOPT_WEIGHT`] on the newest).
+    fn compare_with_nominal(
+        &mut self,
+        x_prev: &Section,
+        u: &Controls,
+        x: &Section,
+        e: &Section,
+        n: &SMatrix<f64, 4, 4>,
+    ) {
+        if self.theta == self.nominal {
+            return;
+        }
+        let Ok(()) = self
+            .model
+            .set_params(self.model.params().with_theta(&self.nominal))
+        else {
+            return;
+        };
+        let map = ReturnMap::new(&self.model, self.integrator);
+        let outcome = map.step::<4, 4, 6>(x_prev, u);
+        let Some(step) = outcome.impact() else {
+            return;
+        };
+        let e_nom = x - step.x_next;
+        let weighted = |e: &Section| {
+            e.iter()
+                .zip(n.diagonal().iter())
+                .map(|(e, v)| e * e / v)
+                .sum::<f64>()
+        };
+        let (j_est, j_nom) = (weighted(e), weighted(&e_nom));
+        self.prediction_errors = Some(match self.prediction_errors {
+            None => (j_est, j_nom),
+            Some((a, b)) => (
+                a + ADOPT_WEIGHT * (j_est - a),
+                b + ADOPT_WEIGHT * (j_nom - b),
+            ),
+        });
     }
 
     /// The parameters at `θ̂`.
@@ -368,6 +446,7 @@ impl Estimator {
             return none;
         };
         let innovation = at.e;
+        self.compare_with_nominal(x_prev, u, x, &innovation, &n);
         let Some(nis) = at.nis(&self.cov).filter(|nis| nis.is_finite()) else {
             let _ = self.model.set_params(self.params());
             return none;
@@ -573,15 +652,16 @@ impl Adaptation {
             return false;
         }
         self.estimator.observe(&x_prev, &u, x);
+        let target = self.estimator.planning_theta();
         let s = &self.estimator.settings;
         let built = self.walker.model().params().theta();
-        let moved = (0..5).any(|i| {
-            (self.estimator.theta[i] - built[i]).abs() > s.rebuild_tolerance * s.prior_std[i]
-        });
+        let moved =
+            (0..5).any(|i| (target[i] - built[i]).abs() > s.rebuild_tolerance * s.prior_std[i]);
         if !moved {
             return false;
         }
-        match self.walker.with_params(self.estimator.params()) {
+        let params = self.estimator.model.params().with_theta(&target);
+        match self.walker.with_params(params) {
             Ok(walker) => {
                 self.walker = walker;
                 self.gait_linearization = None;

@@ -19,6 +19,16 @@ fn normal(rng: &mut ChaCha8Rng) -> f64 {
 /// `θ̂` after `transitions` observed steps of the default walk on a plant
 /// set by the `[plant]` keys, with noise of std `noise` on every measurement.
 fn estimate_after(plant_keys: &str, noise: [f64; 4], transitions: usize, seed: u64) -> Theta {
+    estimate_and_model_after(plant_keys, noise, transitions, seed).0
+}
+
+/// `θ̂` and the parameters of the model the controller then plans with.
+fn estimate_and_model_after(
+    plant_keys: &str,
+    noise: [f64; 4],
+    transitions: usize,
+    seed: u64,
+) -> (Theta, Theta) {
     // The margins off: this is about the estimate (with them on, slope 0.060
     // and noise seed 3 falls at step 2: `docs/mpc.md`).
     let text = format!(
@@ -46,16 +56,27 @@ fn estimate_after(plant_keys: &str, noise: [f64; 4], transitions: usize, seed: u
         // The plant tracks the controller's PD reference.
         plant.set_reference(controller.reference());
         let step = plant.step(&x, &decision.u, None, &mut records);
-        x = step.outcome.impact().expect("the plant walks").x_next;
+        x = step
+            .outcome
+            .impact()
+            .expect(&format!("the plant walks, seed {seed}"))
+            .x_next;
     }
-    *controller.adaptation().unwrap().estimator().theta()
+    let adaptation = controller.adaptation().unwrap();
+    (
+        *adaptation.estimator().theta(),
+        adaptation.walker().model().params().theta(),
+    )
 }
 
 fn check(plant_keys: &str, index: usize, truth: f64, noise: [f64; 4]) {
     let seeds: &[u64] = if noise == [0.0; 4] { &[1] } else { &[1, 2, 3] };
     for &seed in seeds {
-        let theta = estimate_after(plant_keys, noise, 10, seed);
+        let (theta, planned) = estimate_and_model_after(plant_keys, noise, 10, seed);
         let err = (theta[index] - truth).abs() / truth;
+        // A model error the estimate removes is one the controller plans for.
+        let planned_err = (planned[index] - truth).abs() / truth;
+        assert!(planned_err < 0.01, "planned with {}", planned.transpose());
         println!(
             "{plant_keys}, noise {noise:?}, seed {seed}: {} = {:.5} (error {:.3} %), θ̂ = {}",
             PARAM_NAMES[index],
@@ -85,6 +106,25 @@ fn the_estimate_stays_at_the_model_when_the_plant_is_the_model() {
 }
 
 const NOISE: [f64; 4] = [0.0005, 0.001, 0.001, 0.0005];
+
+/// Sensor noise 10 times the assumed (`[estimator] sensor_std` at its
+/// default) on a plant that is the model: `θ̂` follows the noise (by 4–19 %
+/// of a parameter), predicts the next transitions no better than the
+/// nominal model, and the controller plans with the nominal model
+/// (planning with `θ̂` made 15 of 20 walks at 20× fall,
+/// `sweeps/noise_large.toml`).
+#[test]
+fn an_estimate_that_only_follows_the_noise_is_not_planned_with() {
+    let sc = Scenario::default_scenario().unwrap();
+    let nominal = sc.setup.walker.model().params().theta();
+    for seed in [1, 2, 3, 4, 5, 6] {
+        let (theta, planned) = estimate_and_model_after("", NOISE.map(|v| 10.0 * v), 10, seed);
+        let moved = (theta - nominal).component_div(&nominal).amax();
+        println!("seed {seed}: θ̂ moved by up to {:.1} %", 100.0 * moved);
+        assert!(moved > 1e-3, "the noise moved the estimate");
+        assert_eq!(planned, nominal, "seed {seed}");
+    }
+}
 
 #[test]
 fn leg_length_of_a_short_legged_plant_is_within_one_percent_in_ten_steps() {
