@@ -593,6 +593,24 @@ fn merge_into_one_of_its_input_folders_is_refused_before_anything_is_written() {
 }
 
 #[test]
+fn a_point_listed_twice_in_one_case_is_an_error_naming_both() {
+    let spec = "controllers = [\"passive\"]\n[[cases]]\nname = \"d\"\n\
+                [[cases.vary]]\n\"plant.l\" = [0.98, 1.02, 0.98]\n";
+    let (e, line, key) = spec_error(spec);
+    assert_eq!((line, key.as_deref()), (Some(5), Some("plant.l")), "{e}");
+    assert!(e.contains("value 3 (0.98) repeats value 1"), "{e}");
+    // Zipped lists: the point is the tuple, so a repeated value in one list is fine.
+    let spec = "controllers = [\"passive\"]\n[[cases]]\nname = \"d\"\n\
+                [[cases.vary]]\n\"plant.l\" = [0.98, 0.98]\n\"plant.m\" = [5.0, 5.5]\n";
+    let plan = SweepPlan::from_str(spec, "s.toml", Path::new(".")).unwrap();
+    assert_eq!(plan.episodes.len(), 2);
+    let spec = "controllers = [\"passive\"]\n[[cases]]\nname = \"d\"\n\
+                [[cases.vary]]\n\"plant.l\" = [0.98, 0.98]\n\"plant.m\" = [5.0, 5.0]\n";
+    let (e, _, _) = spec_error(spec);
+    assert!(e.contains("value 2 (0.98, 5.0) repeats value 1"), "{e}");
+}
+
+#[test]
 fn a_key_varied_twice_in_one_case_is_an_error_naming_the_key_and_the_line_of_the_second() {
     // Two crossed tables.
     let spec = "controllers = [\"passive\"]\n[[cases]]\nname = \"d\"\n\

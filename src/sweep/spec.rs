@@ -722,6 +722,7 @@ impl SweepPlan {
             for (gi, group) in c.vary.iter().enumerate() {
                 let mut len = None;
                 let mut lists = Vec::new();
+                let mut first_line = None;
                 let items = flatten(group);
                 let group_lines = lines_of(
                     &items,
@@ -791,9 +792,32 @@ impl SweepPlan {
                     if !keys.contains(k) {
                         keys.push(k.clone());
                     }
+                    first_line = first_line.or(line);
                     lists.push((k.clone(), list));
                 }
                 let Some(len) = len else { continue };
+                // A point listed twice would run twice and count twice in every table.
+                let tuples: Vec<String> = (0..len)
+                    .map(|j| {
+                        let values: Vec<String> =
+                            lists.iter().map(|(_, l)| l[j].to_string()).collect();
+                        values.join(", ")
+                    })
+                    .collect();
+                if let Some((j, i)) = first_duplicate(&tuples) {
+                    let (k, _) = &lists[0];
+                    return Err(err(
+                        first_line,
+                        Some(k.clone()),
+                        format!(
+                            "value {} ({}) repeats value {} of the list in case \"{}\": each point once",
+                            j + 1,
+                            tuples[j],
+                            i + 1,
+                            c.name
+                        ),
+                    ));
+                }
                 if points.len().saturating_mul(len) > MAX_EPISODES {
                     return Err(err(
                         None,
