@@ -111,7 +111,11 @@ fn a_band_within_the_reach_is_crossed_under_sensor_noise() {
 /// the edge of the reach leaves its stance-speed margin 1.5 std of the
 /// noise propagated along it above the hard margin. Taken, it lands long
 /// and the walker falls backwards in the next step; refused, the walker
-/// walks on (a foothold on the band's edge is the price).
+/// walks on (a foothold on the band's edge is the price). With the model
+/// planned from every move of the estimate (`adopt_ratio = 0`, as before
+/// session 12): at the default the estimate's noise-driven moves are not
+/// planned with, and the crossing taken unchecked walks (`EXPERIMENTS.md`,
+/// "Large sensor noise").
 #[test]
 fn a_crossing_the_sensor_noise_could_topple_is_not_taken() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
@@ -121,7 +125,7 @@ fn a_crossing_the_sensor_noise_could_topple_is_not_taken() {
         .replace("end = 5.65", "end = 5.62");
     let run = |kappa: f64| {
         let noisy = format!(
-            "{text}\n[noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n\n[global]\nnoise_sigmas = {kappa:?}\n"
+            "{text}\n[noise]\nstd = [0.0005, 0.001, 0.001, 0.0005]\n\n[global]\nnoise_sigmas = {kappa:?}\n\n[estimator]\nadopt_ratio = 0.0\n"
         );
         unified(&Scenario::from_str(&noisy, "band 0.62", &dir).unwrap(), 14)
     };
