@@ -58,7 +58,8 @@ pub(super) struct Grid {
     /// the previous point (`u32::MAX`: from `f_0`).
     value: Vec<f64>,
     back: Vec<u32>,
-    /// `kernel[m]`: the stage cost of a step of `m` grid spacings.
+    /// `kernel[m_top − m]`: the stage cost of a step of `m` grid spacings,
+    /// longest step first (the order of the points behind a point).
     kernel: Vec<f64>,
 }
 
@@ -139,7 +140,7 @@ impl Grid {
         let stage_len = |l: f64| w_nominal * (l - step_passive).powi(2);
         let m_top = m_max.min(np - 1);
         for m in m_min..=m_top {
-            self.kernel[m] = stage_len(m as f64 * d);
+            self.kernel[m_top - m] = stage_len(m as f64 * d);
         }
         self.value[..n_steps * np].fill(f64::INFINITY);
         self.back[..n_steps * np].fill(u32::MAX);
@@ -166,7 +167,10 @@ impl Grid {
                 if top < m_min {
                     continue;
                 }
-                let (v, m) = first_min(&prev[p2 - top..=p2 - m_min], &self.kernel[m_min..=top]);
+                let (v, m) = first_min(
+                    &prev[p2 - top..=p2 - m_min],
+                    &self.kernel[m_top - top..=m_top - m_min],
+                );
                 if v.is_finite() {
                     cur[p2] = v + w_terrain * self.cost[p2];
                     back[p2] = (p2 - m_min - m) as u32;
@@ -189,33 +193,42 @@ impl Grid {
     }
 }
 
-/// `min_i (before[len − 1 − i] + kernel[i])` and the first `i` that attains
-/// it (`f64::INFINITY` if none is finite): the DP's inner loop, `before` the
-/// cost-to-come of the points behind in position order, `kernel` the step
-/// costs from the shortest step. Four independent running minima, so the
-/// loop is not one chain of dependent compares.
+/// `min_i (before[len − 1 − i] + kernel[len − 1 − i])` and the first `i`
+/// that attains it (`f64::INFINITY` if none is finite): the DP's inner
+/// loop, `before` the cost-to-come of the points behind in position order,
+/// `kernel` the step costs in the same order (longest step first), `i` the
+/// step's excess over the shortest. Two passes: the minimum in eight
+/// independent lanes (no index to carry, so the compiler vectorises it),
+/// then the last position that attains it, the same sum recomputed, so the
+/// value and the index are those of one scan in step order.
 fn first_min(before: &[f64], kernel: &[f64]) -> (f64, usize) {
-    const LANES: usize = 4;
-    let mut best = [(f64::INFINITY, usize::MAX); LANES];
-    let mut values = before.iter().rev().zip(kernel).map(|(v, k)| v + k);
-    let mut i = 0;
-    'chunks: loop {
-        for lane in best.iter_mut() {
-            let Some(v) = values.next() else {
-                break 'chunks;
-            };
-            if v < lane.0 {
-                *lane = (v, i);
-            }
-            i += 1;
+    const LANES: usize = 8;
+    let len = before.len().min(kernel.len());
+    let (before, kernel) = (&before[..len], &kernel[..len]);
+    let mut lanes = [f64::INFINITY; LANES];
+    let (b_chunks, k_chunks) = (before.chunks_exact(LANES), kernel.chunks_exact(LANES));
+    let (b_rest, k_rest) = (b_chunks.remainder(), k_chunks.remainder());
+    for (b, k) in b_chunks.zip(k_chunks) {
+        for l in 0..LANES {
+            let v = b[l] + k[l];
+            lanes[l] = if v < lanes[l] { v } else { lanes[l] };
         }
     }
-    best.iter().fold((f64::INFINITY, usize::MAX), |a, &b| {
-        match b.0 < a.0 || (b.0 == a.0 && b.1 < a.1) {
-            true => b,
-            false => a,
-        }
-    })
+    let mut best = f64::INFINITY;
+    for (b, k) in b_rest.iter().zip(k_rest) {
+        let v = b + k;
+        best = if v < best { v } else { best };
+    }
+    for v in lanes {
+        best = if v < best { v } else { best };
+    }
+    if !(best < f64::INFINITY) {
+        return (f64::INFINITY, usize::MAX);
+    }
+    match (0..len).rev().find(|&j| before[j] + kernel[j] == best) {
+        Some(j) => (before[j] + kernel[j], len - 1 - j),
+        None => (f64::INFINITY, usize::MAX),
+    }
 }
 
 #[cfg(test)]
@@ -272,6 +285,40 @@ mod tests {
         );
         assert!(passive > 10.0 && j < 1.0, "{passive} {j} {out:?}");
         assert!(out.iter().all(|f| !(2.0..=2.6).contains(f)), "{out:?}");
+    }
+
+    /// The two-pass minimum against one scan in step order (first strict
+    /// minimum wins), with ties, infinities and NaNs, at every length.
+    #[test]
+    fn the_two_pass_minimum_is_the_first_of_one_scan() {
+        let mut seed = 7_u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            (seed >> 33) as usize
+        };
+        for len in 0..40 {
+            for _ in 0..50 {
+                let pick = |r: usize| match r % 7 {
+                    0 => f64::INFINITY,
+                    1 => f64::NAN,
+                    2 => 0.0,
+                    3 => -0.0,
+                    r => (r % 3) as f64 * 0.25,
+                };
+                let before: Vec<f64> = (0..len).map(|_| pick(next())).collect();
+                let kernel: Vec<f64> = (0..len).map(|_| pick(next()).abs().min(1.0)).collect();
+                let mut want = (f64::INFINITY, usize::MAX);
+                for i in 0..len {
+                    let v = before[len - 1 - i] + kernel[len - 1 - i];
+                    if v < want.0 {
+                        want = (v, i);
+                    }
+                }
+                let got = first_min(&before, &kernel);
+                assert_eq!(got.1, want.1, "{before:?} {kernel:?}");
+                assert_eq!(got.0.to_bits(), want.0.to_bits(), "{before:?} {kernel:?}");
+            }
+        }
     }
 
     /// The same map seen one step later is no change; a cost revealed
