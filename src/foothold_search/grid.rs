@@ -222,7 +222,7 @@ fn first_min(before: &[f64], kernel: &[f64]) -> (f64, usize) {
     for v in lanes {
         best = if v < best { v } else { best };
     }
-    if !(best < f64::INFINITY) {
+    if best == f64::INFINITY {
         return (f64::INFINITY, usize::MAX);
     }
     match (0..len).rev().find(|&j| before[j] + kernel[j] == best) {
