@@ -182,14 +182,15 @@ impl<'a> Phase<'a> {
         }
     }
 
-    /// Where `e` rises through zero within the step (`crossing`).
-    fn end(&self, r: &StepRecord<State>) -> Option<f64> {
+    /// Where `e` rises through zero within the step (`crossing`), from
+    /// `e` at its ends, `e0 = e(y0)` and `e1 = e(y1)`.
+    fn end(&self, r: &StepRecord<State>, e0: f64, e1: f64) -> Option<f64> {
         match &self.ground {
-            Some(g) => crossing_by(r, |q| {
+            Some(g) => crossing_by(r, e0, e1, |q| {
                 let (e, grad, _) = g.gap(q);
                 (e, grad)
             }),
-            None => crossing(r, |q| self.e(q)),
+            None => crossing(r, e0, e1, |q| self.e(q)),
         }
     }
 }
@@ -208,16 +209,38 @@ enum Point {
 struct PhaseMinimum {
     over: bool,
     min: Option<Margin>,
+    /// The last step's end (its bits) and `e` there: the next step starts
+    /// there, and on uneven ground `e` is the branch gap, not cheap.
+    last_end: Option<([u64; 4], f64)>,
+}
+
+/// The bits of a state, to tell a repeated state without `==`'s `0 = −0`.
+fn bits(q: &State) -> [u64; 4] {
+    [
+        q[0].to_bits(),
+        q[1].to_bits(),
+        q[2].to_bits(),
+        q[3].to_bits(),
+    ]
 }
 
 impl PhaseMinimum {
     /// Updates the minimum with the step `r` (primary state); `at(point, s)`
     /// reads the margin at `s ∈ [0, 1]`.
     fn scan(&mut self, phase: &Phase, r: &StepRecord<State>, at: impl Fn(Point, f64) -> Margin) {
-        if self.over || phase.e(&r.y0) >= 0.0 {
+        if self.over {
+            return;
+        }
+        let e0 = match self.last_end {
+            Some((end, e)) if end == bits(&r.y0) => e,
+            _ => phase.e(&r.y0),
+        };
+        if e0 >= 0.0 {
             self.over = true;
             return;
         }
+        let e1 = phase.e(&r.y1);
+        self.last_end = Some((bits(&r.y1), e1));
         let mut keep = |m: Margin| {
             if self.min.is_none_or(|b| m.value < b.value) {
                 self.min = Some(m);
@@ -226,7 +249,7 @@ impl PhaseMinimum {
         if r.t0 == 0.0 {
             keep(at(Point::Fixed, 0.0));
         }
-        let end = phase.end(r);
+        let end = phase.end(r, e0, e1);
         for s in minima(r, &phase.grad_v) {
             if s < end.unwrap_or(1.0) {
                 keep(at(Point::Fixed, s));
@@ -255,6 +278,92 @@ pub(crate) const TOE_SAMPLES_MAX: usize = 64;
 /// "Uneven ground").
 pub(crate) const TOE_SPACING: f64 = 0.0025;
 
+/// How often a piece of a step is halved before its toe samples are
+/// evaluated one by one ([`Piece::dips`]).
+const TOE_SPLITS: usize = 3;
+
+/// Fewest toe samples in a piece worth certifying as a whole (a
+/// certificate costs about two samples).
+const TOE_CERTIFY_MIN: usize = 3;
+
+/// A piece `[from, to]` of an accepted step (`s`, the step's own
+/// parameter), with its angles `θst`, `θsw` as cubic Bézier curves.
+struct Piece {
+    st: [f64; 4],
+    sw: [f64; 4],
+    from: f64,
+    to: f64,
+}
+
+impl Piece {
+    /// Halves by de Casteljau at the midpoint.
+    fn split(&self) -> (Piece, Piece) {
+        let half = |p: &[f64; 4]| {
+            let (a, b, c) = (
+                0.5 * (p[0] + p[1]),
+                0.5 * (p[1] + p[2]),
+                0.5 * (p[2] + p[3]),
+            );
+            let (d, e) = (0.5 * (a + b), 0.5 * (b + c));
+            let m = 0.5 * (d + e);
+            ([p[0], a, d, m], [m, e, c, p[3]])
+        };
+        let ((st_l, st_r), (sw_l, sw_r)) = (half(&self.st), half(&self.sw));
+        let mid = 0.5 * (self.from + self.to);
+        (
+            Piece {
+                st: st_l,
+                sw: sw_l,
+                from: self.from,
+                to: mid,
+            },
+            Piece {
+                st: st_r,
+                sw: sw_r,
+                from: mid,
+                to: self.to,
+            },
+        )
+    }
+
+    /// Does one of the toe samples `k ∈ [k0, k1)` (at `s = k/samples`, all
+    /// inside the piece) dip (`dips(k)`)? The whole piece is first offered
+    /// to [`CompassGait::strike_positive_over`]: where it is certain the
+    /// strike branch stays positive no sample there can dip, and the
+    /// samples are not evaluated; else it is halved (`splits` more times)
+    /// or its samples evaluated. The same answer as evaluating every sample.
+    fn dips(
+        &self,
+        g: &Ground,
+        k0: usize,
+        k1: usize,
+        samples: usize,
+        splits: usize,
+        dips: &impl Fn(usize) -> bool,
+    ) -> bool {
+        if k0 >= k1 {
+            return false;
+        }
+        if k1 - k0 < TOE_CERTIFY_MIN {
+            return (k0..k1).any(dips);
+        }
+        if g.model
+            .strike_positive_over(g.heights, g.stance, g.under_stance.0, &self.st, &self.sw)
+        {
+            return false;
+        }
+        if splits == 0 {
+            return (k0..k1).any(dips);
+        }
+        let (left, right) = self.split();
+        // The samples at or before the midpoint (`mid · samples` is exact:
+        // `mid` is dyadic, `samples` ≤ 64).
+        let k_mid = ((left.to * samples as f64).floor() as usize + 1).clamp(k0, k1);
+        left.dips(g, k0, k_mid, samples, splits - 1, dips)
+            || right.dips(g, k_mid, k1, samples, splits - 1, dips)
+    }
+}
+
 /// Collects the margins of a swing from its accepted steps, in order.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct MarginTracker<'a> {
@@ -262,6 +371,9 @@ pub(crate) struct MarginTracker<'a> {
     ground: Option<Ground<'a>>,
     /// The toe passed below the ground inside a step ([`MarginTracker::toe_dipped`]).
     dipped: bool,
+    /// The last toe-checked step's end (its bits) and the swing toe's
+    /// position there (the next step starts there).
+    toe_last: Option<([u64; 4], f64)>,
     clearance: PhaseMinimum,
     stance_speed: PhaseMinimum,
 }
@@ -272,6 +384,7 @@ impl<'a> MarginTracker<'a> {
             slope,
             ground: None,
             dipped: false,
+            toe_last: None,
             clearance: PhaseMinimum::default(),
             stance_speed: PhaseMinimum::default(),
         }
@@ -329,12 +442,35 @@ impl<'a> MarginTracker<'a> {
             return;
         }
         let toe = |q: &State| g.model.swing_toe(q)[0];
-        let travel = (toe(&r.y1) - toe(&r.y0)).abs();
+        let toe0 = match self.toe_last {
+            Some((end, x)) if end == bits(&r.y0) => x,
+            _ => toe(&r.y0),
+        };
+        let toe1 = toe(&r.y1);
+        self.toe_last = Some((bits(&r.y1), toe1));
+        let travel = (toe1 - toe0).abs();
         let samples = ((travel / TOE_SPACING).ceil() as usize).clamp(TOE_SAMPLES, TOE_SAMPLES_MAX);
-        self.dipped = (1..samples).any(|k| {
+        let dips = |k: usize| {
             let q = r.interpolate(k as f64 / samples as f64);
             2.0 * g.gap_value(&q) + (q[1] - q[0]) < 0.0
-        });
+        };
+        // The interpolant's angles as cubic Bézier curves on s ∈ [0, 1].
+        let h = r.t1 - r.t0;
+        let bezier = |j: usize| {
+            [
+                r.y0[j],
+                r.y0[j] + h * r.f0[j] / 3.0,
+                r.y1[j] - h * r.f1[j] / 3.0,
+                r.y1[j],
+            ]
+        };
+        let piece = Piece {
+            st: bezier(0),
+            sw: bezier(1),
+            from: 0.0,
+            to: 1.0,
+        };
+        self.dipped = piece.dips(g, 1, samples, samples, TOE_SPLITS, &dips);
     }
 
     /// Did the swing toe pass below the ground between the integrator's
@@ -409,20 +545,26 @@ fn hermite_primary(r: &StepRecord<Sensitivity<4, 6, 0>>) -> StepRecord<State> {
 
 /// Where on `[0, 1]` does `e(q(s))` rise through zero within the step
 /// (`e(start) < 0 ≤ e(end)`)? Bisection-safeguarded Newton on the Hermite
-/// interpolant, to ~1e-14 in `s`. `e` must be affine in `q`.
-fn crossing(r: &StepRecord<State>, e: impl Fn(&State) -> f64) -> Option<f64> {
+/// interpolant, to ~1e-14 in `s`; `e0`, `e1` are `e` at the step's ends.
+/// `e` must be affine in `q`.
+fn crossing(r: &StepRecord<State>, e0: f64, e1: f64, e: impl Fn(&State) -> f64) -> Option<f64> {
     let h = r.t1 - r.t0;
     // e is affine in q: its rate along s is (e(q̇) − e(0))·h.
-    newton_crossing(r, e(&r.y0), e(&r.y1), |q, q_dot| {
+    newton_crossing(r, e0, e1, |q, q_dot| {
         (e(q), (e(q_dot) - e(&State::zeros())) * h)
     })
 }
 
 /// [`crossing`] for an `e` that is not affine in `q`: `e(q)` returns its
 /// value and gradient, and Newton's rate along `s` is `∇e(q)·q̇ h`.
-fn crossing_by(r: &StepRecord<State>, e: impl Fn(&State) -> (f64, State)) -> Option<f64> {
+fn crossing_by(
+    r: &StepRecord<State>,
+    e0: f64,
+    e1: f64,
+    e: impl Fn(&State) -> (f64, State),
+) -> Option<f64> {
     let h = r.t1 - r.t0;
-    newton_crossing(r, e(&r.y0).0, e(&r.y1).0, |q, q_dot| {
+    newton_crossing(r, e0, e1, |q, q_dot| {
         let (g, grad) = e(q);
         (g, grad.dot(q_dot) * h)
     })
@@ -541,5 +683,137 @@ impl Penalty {
             e.l_ux += mg.m_u * mg.m_x.transpose() * c;
         }
         e
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::compass_gait::{ControlBounds, Params};
+
+    /// A linear congruential generator's uniform numbers in `[lo, hi)`.
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self, lo: f64, hi: f64) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            lo + (hi - lo) * ((self.0 >> 11) as f64 / (1u64 << 53) as f64)
+        }
+    }
+
+    /// Rough ground (1 cm) and stairs of ±2 cm risers 1 cm wide.
+    fn grounds() -> Vec<Heights> {
+        let rough = (0..2000).map(|i| {
+            let s = -1.0 + 0.0025 * i as f64;
+            (
+                s,
+                0.01 * (7.0 * s).sin() + 0.004 * (23.0 * s).cos() + 0.002 * (61.0 * s).sin(),
+            )
+        });
+        let stairs = |rise: f64| {
+            (0..2000).map(move |i| {
+                let s = -1.0 + 0.0025 * i as f64;
+                let k = ((s + 1.0) / 0.3).floor();
+                let f = (((s + 1.0) - 0.3 * k) / 0.01).clamp(0.0, 1.0);
+                (s, rise * (k + f * f * (3.0 - 2.0 * f)))
+            })
+        };
+        vec![
+            Heights::from_points(rough).unwrap(),
+            Heights::from_points(stairs(0.02)).unwrap(),
+            Heights::from_points(stairs(-0.02)).unwrap(),
+        ]
+    }
+
+    /// Random steps of a swing past the legs' crossing or before it, the
+    /// swing toe near the ground: the toe check with its certificates gives
+    /// the answer of evaluating every sample, and wherever a piece is
+    /// certified the strike branch is positive at every point of it.
+    #[test]
+    fn the_toe_checks_certificates_never_change_its_answer() {
+        let mut rng = Lcg(42);
+        let (mut certified, mut dipped, mut clear) = (0, 0, 0);
+        for heights in grounds() {
+            let model = CompassGait::new(Params::default(), ControlBounds::default())
+                .unwrap()
+                .with_heights(Some(heights.clone()));
+            let gamma = model.params().slope;
+            for _ in 0..4000 {
+                let stance = rng.next(-0.5, 2.5);
+                let th_st = rng.next(-0.35, 0.35);
+                // The toe on the ramp: θsw = 2γ − θst, then moved.
+                let th_sw = 2.0 * gamma - th_st + rng.next(-0.05, 0.05);
+                let y0 = State::new(th_st, th_sw, rng.next(0.5, 2.0), rng.next(-2.0, 1.0));
+                let f0 = State::new(y0[2], y0[3], rng.next(-3.0, 3.0), rng.next(-8.0, 8.0));
+                let h = rng.next(0.001, 0.06);
+                let mut y1 = y0 + f0 * h;
+                y1[2] += rng.next(-0.1, 0.1);
+                y1[3] += rng.next(-0.3, 0.3);
+                let f1 = State::new(y1[2], y1[3], f0[2], f0[3] + rng.next(-1.0, 1.0));
+                let r = StepRecord {
+                    t0: 0.1,
+                    y0,
+                    f0,
+                    t1: 0.1 + h,
+                    y1,
+                    f1,
+                };
+                let g = Ground {
+                    model: &model,
+                    heights: &heights,
+                    stance,
+                    stance_x: Section::zeros(),
+                    under_stance: heights.derivatives(stance),
+                };
+                let strike = |q: &State| 2.0 * g.gap_value(q) + (q[1] - q[0]);
+                let samples = 8 + (rng.next(0.0, 57.0) as usize);
+                let dips = |k: usize| strike(&r.interpolate(k as f64 / samples as f64)) < 0.0;
+                let every = (1..samples).any(dips);
+                let bezier = |j: usize| {
+                    [
+                        r.y0[j],
+                        r.y0[j] + h * r.f0[j] / 3.0,
+                        r.y1[j] - h * r.f1[j] / 3.0,
+                        r.y1[j],
+                    ]
+                };
+                let piece = Piece {
+                    st: bezier(0),
+                    sw: bezier(1),
+                    from: 0.0,
+                    to: 1.0,
+                };
+                assert_eq!(
+                    piece.dips(&g, 1, samples, samples, TOE_SPLITS, &dips),
+                    every,
+                    "{r:?}"
+                );
+                if model.strike_positive_over(
+                    &heights,
+                    stance,
+                    g.under_stance.0,
+                    &piece.st,
+                    &piece.sw,
+                ) {
+                    certified += 1;
+                    for k in 0..=1000 {
+                        let q = r.interpolate(k as f64 / 1000.0);
+                        assert!(strike(&q) > 0.0, "{r:?} at {k}");
+                    }
+                }
+                if every {
+                    dipped += 1;
+                } else {
+                    clear += 1;
+                }
+            }
+        }
+        // Every kind occurred.
+        assert!(
+            certified > 500 && dipped > 500 && clear > 500,
+            "{certified} {dipped} {clear}"
+        );
     }
 }

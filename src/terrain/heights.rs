@@ -700,6 +700,42 @@ impl Heights {
         self.interpolant.eval(s)
     }
 
+    /// `(min, max)` of the points' heights that bound `h` on `[lo, hi]`
+    /// (`lo ≤ hi`, both finite): the PCHIP interpolant does not overshoot,
+    /// so on each interval `h` lies between its two points' heights, and
+    /// beyond the points it is the end height [m]. Allocation-free,
+    /// `O(log n)` plus the points in the range.
+    pub(crate) fn bounds_over(&self, lo: f64, hi: f64) -> (f64, f64) {
+        let (s, c) = (self.s(), self.heights());
+        let n = s.len();
+        // The last point at or below `lo` (the first if none), the first at
+        // or above `hi` (the last if none).
+        let i = if lo <= s[0] {
+            0
+        } else if lo >= s[n - 1] {
+            n - 1
+        } else {
+            // s[0] < lo < s[n − 1]: a guess from the mean spacing (right at
+            // once on the generators' even grids), else a binary search.
+            let guess =
+                ((((lo - s[0]) * ((n - 1) as f64 / (s[n - 1] - s[0]))) as i64) as usize).min(n - 2);
+            if s[guess] <= lo && lo < s[guess + 1] {
+                guess
+            } else {
+                s.partition_point(|&v| v <= lo) - 1
+            }
+        };
+        let j = s[i..]
+            .iter()
+            .position(|&v| v >= hi)
+            .map_or(n - 1, |k| i + k);
+        c[i..=j]
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            })
+    }
+
     /// Largest `|h′|` at the points and midpoints (how steep the ground gets) [–].
     pub fn max_slope(&self) -> f64 {
         let s = self.s();
@@ -850,6 +886,40 @@ mod tests {
         assert!(
             toml::from_str::<HeightsSpec>("[[features]]\nkind = \"stairs\"\nstep = 1\n").is_err()
         );
+    }
+
+    /// `bounds_over` contains the profile on the range (dense samples),
+    /// inside, across and beyond the points, on even and uneven points.
+    #[test]
+    fn bounds_over_contains_the_profile() {
+        let even = Heights::from_points((0..400).map(|i| {
+            let s = 0.0025 * i as f64;
+            (s, 0.01 * (37.0 * s).sin())
+        }))
+        .unwrap();
+        let uneven = Heights::from_points((0..300).map(|i| {
+            let s = (i as f64 * 0.004).powi(2);
+            (
+                s,
+                0.02 * (11.0 * s).cos() + if i % 7 == 0 { 0.01 } else { 0.0 },
+            )
+        }))
+        .unwrap();
+        for h in [even, uneven] {
+            let (lo, hi) = h.range();
+            for k in 0..2000 {
+                let a = lo - 0.1 + (hi - lo + 0.2) * ((k * 7919) % 2000) as f64 / 2000.0;
+                let b = a + 0.05 * (k % 13) as f64 / 13.0;
+                let (min, max) = h.bounds_over(a, b);
+                for j in 0..=100 {
+                    let v = h.height(a + (b - a) * j as f64 / 100.0);
+                    assert!(
+                        v >= min - 1e-15 && v <= max + 1e-15,
+                        "{a} {b} {v} {min} {max}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -49,6 +49,24 @@ fn h_at<T: Real>(heights: &Heights, s: T) -> T {
     T::from(h) + (s - T::from(s.re())) * dh
 }
 
+/// Smallest `|ds|` [m] of a piece of swing [`CompassGait::strike_positive_over`]
+/// certifies (well above [`SMALL_DS`]: the chord slope's rounding stays
+/// below 1e-13).
+const CERTIFY_MIN_DS: f64 = 1e-3;
+
+/// How far apart toe and ground must be [m] for
+/// [`CompassGait::strike_positive_over`] (the strike branch is then at
+/// least ~1e-8 rad).
+const CERTIFY_GAP: f64 = 1e-7;
+
+/// Padding of the angles' bounds [rad] (the interpolant's rounding is
+/// ~1e-15).
+const CERTIFY_PAD: f64 = 1e-9;
+
+/// Largest `|θ − γ|` [rad] of a piece [`CompassGait::strike_positive_over`]
+/// certifies (sin monotone, cos positive, `|m| < π/2`).
+const CERTIFY_MAX_ANGLE: f64 = 1.2;
+
 /// Steepest ground (relative to the ramp) a toe can land on: 45°.
 const MAX_FOOTHOLD_SLOPE: f64 = 1.0;
 
@@ -264,6 +282,70 @@ impl CompassGait {
             0.0
         };
         self.gap_value(heights, q, stance, ds, h_stance, h_swing)
+    }
+
+    /// Is the strike branch `2γ − θst − θsw − 2 atan D`, as
+    /// [`CompassGait::branch_gap_value_from`] computes it, positive at every
+    /// point of a piece of swing whose angles are the cubic Bézier curves
+    /// with control points `st` (θst) and `sw` (θsw)? `true` only when that
+    /// is certain (the toe checks then need not evaluate it there); `false`
+    /// when it may not be.
+    ///
+    /// The curves lie in their control points' hull, so `A = θst − γ` and
+    /// `B = θsw − γ` lie in boxes, and with them the swing toe's offset
+    /// `ds = l(sin A − sin B)`, `dn = l(cos A − cos B)` (the same as
+    /// [`CompassGait::toe_offset`]'s). With `|A|, |B| < π/2` and `ds ≠ 0`,
+    /// `strike > 0 ⟺ D < dn/ds`, i.e. the toe above the ground under it
+    /// (`ds > 0`) or below it (`ds < 0`, behind the stance toe); the ground
+    /// over the box's `ds` lies within the profile's knot values there
+    /// ([`Heights::bounds_over`]). The box must be clear of the ground by
+    /// [`CERTIFY_GAP`] and `|ds|` at least [`CERTIFY_MIN_DS`]: then the
+    /// strike branch is at least ~1e-8 rad, far above its rounding errors
+    /// (≲ 1e-13), so the computed value is positive too.
+    pub(crate) fn strike_positive_over(
+        &self,
+        heights: &Heights,
+        stance: f64,
+        h_stance: f64,
+        st: &[f64; 4],
+        sw: &[f64; 4],
+    ) -> bool {
+        let (l, gamma) = (self.params.l, self.params.slope);
+        let hull = |p: &[f64; 4]| {
+            let lo = p[0].min(p[1]).min(p[2]).min(p[3]);
+            let hi = p[0].max(p[1]).max(p[2]).max(p[3]);
+            (lo - gamma - CERTIFY_PAD, hi - gamma + CERTIFY_PAD)
+        };
+        let ((a_lo, a_hi), (b_lo, b_hi)) = (hull(st), hull(sw));
+        // Also false for NaN.
+        let inside = |lo: f64, hi: f64| lo >= -CERTIFY_MAX_ANGLE && hi <= CERTIFY_MAX_ANGLE;
+        if !(inside(a_lo, a_hi) && inside(b_lo, b_hi)) {
+            return false;
+        }
+        let ((sa_lo, ca_lo), (sa_hi, ca_hi)) = (sin_cos_f64(a_lo), sin_cos_f64(a_hi));
+        let ((sb_lo, cb_lo), (sb_hi, cb_hi)) = (sin_cos_f64(b_lo), sin_cos_f64(b_hi));
+        // sin rises on (−π/2, π/2); cos peaks at 0.
+        let cos_range = |lo: f64, hi: f64, c_lo: f64, c_hi: f64| {
+            let top = if lo <= 0.0 && hi >= 0.0 {
+                1.0
+            } else {
+                c_lo.max(c_hi)
+            };
+            (c_lo.min(c_hi), top)
+        };
+        let (ca_min, ca_max) = cos_range(a_lo, a_hi, ca_lo, ca_hi);
+        let (cb_min, cb_max) = cos_range(b_lo, b_hi, cb_lo, cb_hi);
+        let (ds_lo, ds_hi) = (l * (sa_lo - sb_hi), l * (sa_hi - sb_lo));
+        let (dn_lo, dn_hi) = (l * (ca_min - cb_max), l * (ca_max - cb_min));
+        if ds_lo >= CERTIFY_MIN_DS {
+            let (_, ground_hi) = heights.bounds_over(stance + ds_lo, stance + ds_hi);
+            dn_lo - (ground_hi - h_stance) >= CERTIFY_GAP
+        } else if ds_hi <= -CERTIFY_MIN_DS {
+            let (ground_lo, _) = heights.bounds_over(stance + ds_lo, stance + ds_hi);
+            dn_hi - (ground_lo - h_stance) <= -CERTIFY_GAP
+        } else {
+            false
+        }
     }
 
     /// `e = (strike − legs)/2` with the strike branch from the ground's
