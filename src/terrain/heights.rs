@@ -707,33 +707,47 @@ impl Heights {
     /// `O(log n)` plus the points in the range.
     pub(crate) fn bounds_over(&self, lo: f64, hi: f64) -> (f64, f64) {
         let (s, c) = (self.s(), self.heights());
-        let n = s.len();
         // The last point at or below `lo` (the first if none), the first at
         // or above `hi` (the last if none).
-        let i = if lo <= s[0] {
+        let i = self.point_at_or_below(lo);
+        let k = self.point_at_or_below(hi);
+        let j = if s[k] < hi {
+            (k + 1).min(s.len() - 1)
+        } else {
+            k
+        };
+        let (mut min, mut max) = (c[i], c[i]);
+        for &v in &c[i..=j] {
+            if v < min {
+                min = v;
+            }
+            if v > max {
+                max = v;
+            }
+        }
+        (min, max)
+    }
+
+    /// The last point at or below `x` (the first if none; `x` not NaN).
+    #[inline]
+    fn point_at_or_below(&self, x: f64) -> usize {
+        let s = self.s();
+        let n = s.len();
+        if x <= s[0] {
             0
-        } else if lo >= s[n - 1] {
+        } else if x >= s[n - 1] {
             n - 1
         } else {
-            // s[0] < lo < s[n − 1]: a guess from the mean spacing (right at
+            // s[0] < x < s[n − 1]: a guess from the mean spacing (right at
             // once on the generators' even grids), else a binary search.
             let guess =
-                ((((lo - s[0]) * ((n - 1) as f64 / (s[n - 1] - s[0]))) as i64) as usize).min(n - 2);
-            if s[guess] <= lo && lo < s[guess + 1] {
+                ((((x - s[0]) * ((n - 1) as f64 / (s[n - 1] - s[0]))) as i64) as usize).min(n - 2);
+            if s[guess] <= x && x < s[guess + 1] {
                 guess
             } else {
-                s.partition_point(|&v| v <= lo) - 1
+                s.partition_point(|&v| v <= x) - 1
             }
-        };
-        let j = s[i..]
-            .iter()
-            .position(|&v| v >= hi)
-            .map_or(n - 1, |k| i + k);
-        c[i..=j]
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-                (a.min(v), b.max(v))
-            })
+        }
     }
 
     /// Largest `|h′|` at the points and midpoints (how steep the ground gets) [–].
