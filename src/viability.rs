@@ -240,7 +240,10 @@ impl PhaseMinimum {
             return;
         }
         let e1 = phase.e(&r.y1);
-        self.last_end = Some((bits(&r.y1), e1));
+        if phase.ground.is_some() {
+            // (An affine `e` is cheaper than the comparison.)
+            self.last_end = Some((bits(&r.y1), e1));
+        }
         let mut keep = |m: Margin| {
             if self.min.is_none_or(|b| m.value < b.value) {
                 self.min = Some(m);
