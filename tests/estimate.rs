@@ -59,7 +59,7 @@ fn estimate_and_model_after(
         x = step
             .outcome
             .impact()
-            .expect(&format!("the plant walks, seed {seed}"))
+            .unwrap_or_else(|| panic!("the plant walks, seed {seed}"))
             .x_next;
     }
     let adaptation = controller.adaptation().unwrap();
