@@ -299,6 +299,26 @@ struct Piece {
 }
 
 impl Piece {
+    /// The whole step: the interpolant's angles as cubic Bézier curves on
+    /// `s ∈ [0, 1]`.
+    fn of_step(r: &StepRecord<State>) -> Piece {
+        let h = r.t1 - r.t0;
+        let bezier = |j: usize| {
+            [
+                r.y0[j],
+                r.y0[j] + h * r.f0[j] / 3.0,
+                r.y1[j] - h * r.f1[j] / 3.0,
+                r.y1[j],
+            ]
+        };
+        Piece {
+            st: bezier(0),
+            sw: bezier(1),
+            from: 0.0,
+            to: 1.0,
+        }
+    }
+
     /// Halves by de Casteljau at the midpoint.
     fn split(&self) -> (Piece, Piece) {
         let half = |p: &[f64; 4]| {
@@ -457,23 +477,7 @@ impl<'a> MarginTracker<'a> {
             let q = r.interpolate(k as f64 / samples as f64);
             2.0 * g.gap_value(&q) + (q[1] - q[0]) < 0.0
         };
-        // The interpolant's angles as cubic Bézier curves on s ∈ [0, 1].
-        let h = r.t1 - r.t0;
-        let bezier = |j: usize| {
-            [
-                r.y0[j],
-                r.y0[j] + h * r.f0[j] / 3.0,
-                r.y1[j] - h * r.f1[j] / 3.0,
-                r.y1[j],
-            ]
-        };
-        let piece = Piece {
-            st: bezier(0),
-            sw: bezier(1),
-            from: 0.0,
-            to: 1.0,
-        };
-        self.dipped = piece.dips(g, 1, samples, samples, TOE_SPLITS, &dips);
+        self.dipped = Piece::of_step(r).dips(g, 1, samples, samples, TOE_SPLITS, &dips);
     }
 
     /// Did the swing toe pass below the ground between the integrator's
@@ -774,20 +778,7 @@ mod tests {
                 let samples = 8 + (rng.next(0.0, 57.0) as usize);
                 let dips = |k: usize| strike(&r.interpolate(k as f64 / samples as f64)) < 0.0;
                 let every = (1..samples).any(dips);
-                let bezier = |j: usize| {
-                    [
-                        r.y0[j],
-                        r.y0[j] + h * r.f0[j] / 3.0,
-                        r.y1[j] - h * r.f1[j] / 3.0,
-                        r.y1[j],
-                    ]
-                };
-                let piece = Piece {
-                    st: bezier(0),
-                    sw: bezier(1),
-                    from: 0.0,
-                    to: 1.0,
-                };
+                let piece = Piece::of_step(&r);
                 assert_eq!(
                     piece.dips(&g, 1, samples, samples, TOE_SPLITS, &dips),
                     every,
